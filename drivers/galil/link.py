@@ -1,0 +1,123 @@
+"""Byte links to a controller, chosen by URL through pyserial's ``serial_for_url``.
+
+Accepted forms (the same client code runs on each):
+
+* ``socket://192.168.0.2:23`` — the controller's Ethernet command port (TCP);
+* ``192.168.0.2`` or ``192.168.0.2:1000`` or gclib's ``"192.168.0.2 --direct -s ALL"`` —
+  a bare address as gclib takes it (TCP, port 23 unless given);
+* ``/dev/ttyUSB0``, ``COM3`` — RS-232 at 115200 8N1 with RTS/CTS, as the DMC-40x0 main port;
+* ``/dev/pts/N`` — a pty (an emulator's virtual serial port; no hardware handshake);
+* any other pyserial URL (``loop://``, ``rfc2217://…``).
+"""
+
+from __future__ import annotations
+
+import re
+import select
+from dataclasses import dataclass
+
+import serial
+
+from .errors import GalilConnectionError
+
+_BARE_ADDRESS = re.compile(r"^(?P<host>[A-Za-z0-9.\-]+|\[[0-9a-fA-F:]+\])(?::(?P<port>\d+))?$")
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """What a URL resolved to: pyserial URL plus serial settings, and the TCP endpoint."""
+
+    url: str
+    is_serial: bool
+    host: str | None = None
+    port: int | None = None
+    rtscts: bool = False
+
+
+def resolve(url: str) -> LinkSpec:
+    """Turn a user's address into a pyserial URL (never any I/O)."""
+    text = url.strip().split()[0] if url.strip() else ""
+    if not text:
+        raise ValueError("empty controller address")
+    if text.startswith("socket://"):
+        m = _BARE_ADDRESS.match(text[len("socket://"):].split("?")[0])
+        if not m:
+            raise ValueError(f"bad socket URL {url!r}")
+        return LinkSpec(text, False, m["host"], int(m["port"] or 23))
+    if "://" in text:
+        return LinkSpec(text, True)
+    if text.startswith("/") or re.match(r"^COM\d+$", text, re.IGNORECASE):
+        return LinkSpec(text, True, rtscts=not text.startswith(("/dev/pts/", "/dev/ptmx")))
+    m = _BARE_ADDRESS.match(text)
+    if not m:
+        raise ValueError(f"not a controller address: {url!r}")
+    host, port = m["host"], int(m["port"] or 23)
+    return LinkSpec(f"socket://{host}:{port}", False, host, port)
+
+
+class ByteLink:
+    """A pyserial port used as a non-blocking byte pipe with ``select``-based waits.
+
+    pyserial's ``read(n)`` waits for ``n`` bytes or its timeout; a Galil reply has no length,
+    so the port runs with timeout 0 (read what is there) and this class waits on the file
+    descriptor against the caller's monotonic deadline.
+    """
+
+    def __init__(self, spec: LinkSpec, connect_timeout: float = 5.0) -> None:
+        self.spec = spec
+        try:
+            self.port = serial.serial_for_url(
+                spec.url, do_not_open=True, timeout=0, write_timeout=connect_timeout
+            )
+            if spec.is_serial:
+                self.port.baudrate = 115200
+                self.port.bytesize = serial.EIGHTBITS
+                self.port.parity = serial.PARITY_NONE
+                self.port.stopbits = serial.STOPBITS_ONE
+                self.port.rtscts = spec.rtscts
+            self.port.open()
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise GalilConnectionError(f"cannot open {spec.url}: {exc}") from exc
+        try:
+            self._fd: int | None = self.port.fileno()
+        except Exception:  # loop:// has no descriptor; fall back to polling reads
+            self._fd = None
+
+    def write(self, data: bytes) -> None:
+        try:
+            self.port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise GalilConnectionError(f"write to {self.spec.url} failed: {exc}") from exc
+
+    def read_some(self, timeout: float) -> bytes:
+        """Whatever arrives within ``timeout`` seconds (b"" if nothing did)."""
+        try:
+            if self._fd is not None:
+                ready, _, _ = select.select([self._fd], [], [], max(timeout, 0.0))
+                if not ready:
+                    return b""
+                data = self.port.read(65536)
+                if not data:
+                    raise GalilConnectionError(f"{self.spec.url}: link closed by the peer")
+                return data
+            self.port.timeout = max(timeout, 0.0)
+            data = self.port.read(max(self.port.in_waiting, 1))
+            self.port.timeout = 0
+            return data
+        except (serial.SerialException, OSError) as exc:
+            raise GalilConnectionError(f"read from {self.spec.url} failed: {exc}") from exc
+
+    def drain(self) -> bytes:
+        """Discard and return what is already waiting (a stale reply after a timeout)."""
+        out = bytearray()
+        while True:
+            chunk = self.read_some(0.0)
+            if not chunk:
+                return bytes(out)
+            out += chunk
+
+    def close(self) -> None:
+        try:
+            self.port.close()
+        except Exception:  # closing a dead link must not raise
+            pass

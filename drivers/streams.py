@@ -1,0 +1,100 @@
+"""The one data type every measured stream travels as: :class:`SampleBlock`.
+
+Drivers produce blocks, the bridge fans them out and records them, the replayer reads them
+back and reasoning consumes them. Keeping the type this small (a name, a time base, channel
+names and units, one 2-D array) is what lets a recording replayed through the same interface
+give reasoning bit-identical input to the live run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class SampleBlock:
+    """A contiguous run of samples of one stream.
+
+    ``data`` has shape ``(n_samples, n_channels)``. A regular stream gives ``rate`` (Hz) and
+    the time of its first sample ``t0``; an irregular one (Galil data records with losses,
+    MAVLink messages) gives explicit ``timestamps`` and ``rate=None``. Times are seconds on
+    the stand's clock (or vehicle time for aircraft streams), never receive time.
+    """
+
+    stream: str
+    t0: float
+    rate: float | None
+    channels: tuple[str, ...]
+    units: tuple[str, ...]
+    data: np.ndarray
+    timestamps: np.ndarray | None = None
+    meta: dict[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.data.ndim != 2:
+            raise ValueError(f"{self.stream}: data must be 2-D (n_samples, n_channels)")
+        if self.data.shape[1] != len(self.channels):
+            raise ValueError(
+                f"{self.stream}: {self.data.shape[1]} columns for {len(self.channels)} channels"
+            )
+        if len(self.units) != len(self.channels):
+            raise ValueError(f"{self.stream}: one unit per channel is required")
+        if self.rate is None and self.timestamps is None:
+            raise ValueError(f"{self.stream}: give a rate or explicit timestamps")
+        if self.timestamps is not None and len(self.timestamps) != self.data.shape[0]:
+            raise ValueError(f"{self.stream}: one timestamp per sample is required")
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.data.shape[0])
+
+    def times(self) -> np.ndarray:
+        """Time of every sample, seconds."""
+        if self.timestamps is not None:
+            return np.asarray(self.timestamps, dtype=float)
+        assert self.rate is not None
+        return self.t0 + np.arange(self.n_samples) / self.rate
+
+    def column(self, channel: str) -> np.ndarray:
+        """One channel's samples by name."""
+        try:
+            return self.data[:, self.channels.index(channel)]
+        except ValueError:
+            raise KeyError(f"{self.stream} has no channel {channel!r}") from None
+
+    def same_as(self, other: SampleBlock) -> bool:
+        """Bit-identical content (what a replayed recording must give)."""
+        if (self.stream, self.t0, self.rate, self.channels, self.units) != (
+            other.stream,
+            other.t0,
+            other.rate,
+            other.channels,
+            other.units,
+        ):
+            return False
+        if self.data.dtype != other.data.dtype or not np.array_equal(self.data, other.data):
+            return False
+        if (self.timestamps is None) != (other.timestamps is None):
+            return False
+        return self.timestamps is None or np.array_equal(self.timestamps, other.timestamps)
+
+
+def concatenate(blocks: Sequence[SampleBlock]) -> SampleBlock:
+    """Join consecutive blocks of one stream into one (for tests, reports and reasoning)."""
+    if not blocks:
+        raise ValueError("no blocks to concatenate")
+    first = blocks[0]
+    data = np.concatenate([b.data for b in blocks], axis=0)
+    timestamps = None
+    if first.timestamps is not None or any(b.timestamps is not None for b in blocks):
+        timestamps = np.concatenate([b.times() for b in blocks])
+        rate = None
+    else:
+        rate = first.rate
+    return SampleBlock(
+        first.stream, first.t0, rate, first.channels, first.units, data, timestamps,
+        dict(first.meta),
+    )

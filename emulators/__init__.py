@@ -1,0 +1,1 @@
+"""Emulators: the stand's hardware in software, speaking the real wire protocols."""

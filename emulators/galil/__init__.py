@@ -1,0 +1,16 @@
+"""A Galil DMC-4030 in software: command interpreter, profiler, servo, and its links."""
+
+from .controller import DMC4030, Port
+from .plant import AxisMechanics, AxisPlant, BuiltinAxisPlant
+from .server import GalilServer, LocalLink, PtyServer
+
+__all__ = [
+    "DMC4030",
+    "AxisMechanics",
+    "AxisPlant",
+    "BuiltinAxisPlant",
+    "GalilServer",
+    "LocalLink",
+    "Port",
+    "PtyServer",
+]

@@ -1,0 +1,353 @@
+"""The DMC-4030 emulator's core: state, servo time, line assembly and command dispatch.
+
+A :class:`DMC4030` owns three :class:`~emulators.galil.axis.Axis` objects, an axis plant, the
+interpreter state (variables, arrays, TC, formats, routing) and the servo clock. Links
+(TCP handles, UDP handles, the serial pty, in-process callers) are :class:`Port` objects that
+feed bytes to :meth:`DMC4030.receive` and get back exactly what the controller would put on
+the wire. Time moves only through :meth:`advance_to` (a lockstep clock) or the real-time
+thread of :meth:`start_realtime`; commands act at the current servo instant, so a ``QR``
+and a ``TP`` read at the same instant agree.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import resources
+
+from drivers.galil.protocol import MAX_LINE, REVISION_REQUEST, split_commands
+from drivers.galil.record import AxisRecord, DataRecord
+
+from . import numfmt
+from .axis import Axis
+from .errors import CommandRejected
+from .plant import AxisPlant, BuiltinAxisPlant
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+log = logging.getLogger(__name__)
+
+MODEL = "DMC4030"
+FIRMWARE = "Rev 1.2h"
+N_AXES = 3
+AXES = "ABC"
+#: A handler's way of saying "answer nothing now" (DL waits for its terminator).
+NO_REPLY = object()
+
+
+def load_parameters() -> dict[str, dict]:
+    text = resources.files("emulators.galil").joinpath("parameters.toml").read_text("utf-8")
+    return tomllib.loads(text)
+
+
+PARAMETERS = load_parameters()
+
+
+@dataclass(eq=False)
+class Port:
+    """One way into the controller: an Ethernet handle, the serial port, or in-process.
+
+    ``push`` delivers bytes the controller emits on its own (unsolicited messages, DR
+    records); it must never block the servo loop.
+    """
+
+    kind: str  # "tcp", "udp", "serial", "local"
+    handle: int | None = None  # 0–7 = A–H for Ethernet
+    push: Callable[[bytes], None] = lambda data: None
+    peer: tuple[str, int] = ("127.0.0.1", 0)
+    local_port: int = 23
+    echo: bool = False
+    buffer: bytearray = field(default_factory=bytearray)
+    overflow: bool = False
+    download: list[str] | None = None  # lines of a DL in progress
+    closed: bool = False
+
+    @property
+    def letter(self) -> str:
+        return "ABCDEFGH"[self.handle] if self.handle is not None else "S"
+
+
+class DMC4030:
+    """A Galil DMC-4030 in software. Thread-safe: every entry point takes the lock."""
+
+    def __init__(self, plant: AxisPlant | None = None, serial_number: int = 4030) -> None:
+        self.plant: AxisPlant = plant or BuiltinAxisPlant(N_AXES)
+        self.serial_number = serial_number
+        self.lock = threading.RLock()
+        self.handles: dict[int, Port] = {}
+        self.serial_ports: list[Port] = []
+        self.on_close_handle: Callable[[Port], None] = lambda port: None
+        self._realtime: threading.Thread | None = None
+        self._stop_realtime = threading.Event()
+        self.reset()
+
+    # -- state ---------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Power-up state (RS): factory defaults, motors off, positions zero."""
+        with self.lock:
+            defaults = {spec["attr"]: float(spec["default"]) for spec in PARAMETERS.values()}
+            self.axes = [Axis(i, defaults) for i in range(N_AXES)]
+            for a in self.axes:
+                a.next_mode = "PR"
+            self.tm = 1000.0
+            self.t = getattr(self, "t", 0.0)
+            self.sample = getattr(self, "sample", 0)
+            self.tc = 0
+            self.variables: dict[str, float] = {}
+            self.arrays: dict[str, list[float]] = {}
+            self.pf = (10, 0)
+            self.vf = (10, 4)
+            self.lz = True
+            self.cw = 2
+            self.cw_handshake = 1
+            self.cf = "S"
+            self.cn = [-1.0, -1.0, -1.0, 0.0, 0.0]
+            self.outputs = 0
+            self.dr_samples = 0
+            self.dr_handle: int | None = None
+            self.program: list[str] = []
+            from .program import Threads  # local: program imports the interpreter
+
+            self.threads = Threads(self)
+            self.plant.set_outputs(self.outputs)
+
+    @property
+    def dt(self) -> float:
+        """Real servo period: TM 1000 is 976.5625 µs (a 1024 Hz sample clock)."""
+        return self.tm / 1.024e6
+
+    # -- time --------------------------------------------------------------------------
+
+    def advance_to(self, t: float) -> None:
+        """Run servo samples up to stand time ``t`` (the lockstep clock calls this)."""
+        while True:
+            with self.lock:
+                dt = self.dt
+                if self.t + dt > t + 1e-12:
+                    return
+                self._tick(dt)
+
+    def _tick(self, dt: float) -> None:
+        plant = self.plant
+        volts = []
+        for k, axis in enumerate(self.axes):
+            fwd, rev = plant.limit_switches(k)
+            volts.append(axis.tick(dt, plant.encoder(k), plant.aux_encoder(k), fwd, rev,
+                                   plant.home_switch(k)))
+        plant.step(volts, dt)
+        self.t += dt
+        self.sample += 1
+        if self.threads.running:
+            self.threads.step()
+        n = self.dr_samples
+        if n and self.sample % n == 0 and self.dr_handle is not None:
+            port = self.handles.get(self.dr_handle)
+            if port is not None:
+                port.push(self.data_record().pack())
+
+    def start_realtime(self, clock) -> None:
+        """Run the servo on its own thread against a real-time clock (``hil emulate``)."""
+        if self._realtime is not None:
+            return
+        self._stop_realtime.clear()
+
+        def run() -> None:
+            while not self._stop_realtime.is_set():
+                self.advance_to(clock.now())
+                time.sleep(0.001)
+
+        self._realtime = threading.Thread(target=run, name="dmc4030-servo", daemon=True)
+        self._realtime.start()
+
+    def stop_realtime(self) -> None:
+        self._stop_realtime.set()
+        if self._realtime is not None:
+            self._realtime.join(timeout=2.0)
+            self._realtime = None
+
+    # -- ports and handles ------------------------------------------------------------------
+
+    def open_handle(self, port: Port) -> bool:
+        """Give an Ethernet connection a free handle; False when all eight are taken."""
+        with self.lock:
+            for h in range(8):
+                if h not in self.handles:
+                    port.handle = h
+                    self.handles[h] = port
+                    return True
+            return False
+
+    def close_handle(self, port: Port) -> None:
+        with self.lock:
+            if port.handle is not None and self.handles.get(port.handle) is port:
+                del self.handles[port.handle]
+                if self.dr_handle == port.handle:
+                    self.dr_samples = 0
+                    self.dr_handle = None
+            port.closed = True
+
+    def attach_serial(self, port: Port) -> None:
+        with self.lock:
+            port.echo = True  # EO1 is the serial default
+            self.serial_ports.append(port)
+
+    # -- bytes in, bytes out ----------------------------------------------------------------
+
+    def receive(self, data: bytes, port: Port) -> bytes:
+        """Feed bytes from a link; return the reply bytes for every completed line."""
+        out = bytearray()
+        with self.lock:
+            if port.echo and port.kind == "serial":
+                out += data
+            for b in data:
+                if b == 0x0D:  # CR ends a command line
+                    line = bytes(port.buffer)
+                    port.buffer.clear()
+                    if port.overflow:
+                        port.overflow = False
+                        self.tc = 5
+                        out += b"?"
+                        continue
+                    out += self._line(line, port)
+                elif b == 0x0A:  # a lone LF is ignored (hosts that send CR LF)
+                    continue
+                elif len(port.buffer) >= MAX_LINE and port.download is None:
+                    port.overflow = True
+                else:
+                    port.buffer.append(b)
+        return bytes(out)
+
+    def _line(self, raw: bytes, port: Port) -> bytes:
+        if port.download is not None:
+            return self._download_line(raw, port)
+        if not raw.isascii():
+            self.tc = 1
+            return b"?"
+        text = raw.decode("ascii")
+        if text.strip() == "":
+            return b":"
+        from .commands import execute  # the command table imports this module
+
+        out = bytearray()
+        for command in split_commands(text):
+            s = command.strip()
+            if not s or s.startswith("'"):
+                continue
+            if s.startswith(REVISION_REQUEST.decode()):
+                out += f"{MODEL} {FIRMWARE}\r\n:".encode()
+                continue
+            try:
+                reply = execute(self, s, port)
+            except CommandRejected as exc:
+                self.tc = exc.code
+                out += b"?"
+                continue
+            if reply is NO_REPLY:
+                return bytes(out)
+            if reply is None:
+                out += b":"
+            elif isinstance(reply, bytes):
+                out += reply + b":"
+            else:
+                out += reply.encode("ascii", "replace") + b"\r\n:"
+        return bytes(out) or b":"
+
+    def _download_line(self, raw: bytes, port: Port) -> bytes:
+        assert port.download is not None
+        text = raw.decode("ascii", "replace")
+        end = text.find("\\")
+        if end < 0:
+            for ch in ("\x1a", "\x11", "\x04"):
+                end = text.find(ch) if end < 0 else end
+        if end >= 0:
+            if text[:end]:
+                port.download.append(text[:end])
+            program, port.download = port.download, None
+            if any(len(line) > MAX_LINE for line in program) or len(program) > 2000:
+                self.tc = 60
+                return b"??"
+            self.program = program
+            return b"::"
+        port.download.append(text)
+        return b""
+
+    def unsolicited(self, text: str) -> None:
+        """Emit program output where CF routes it, high bit set under CW1."""
+        data = text.encode("ascii", "replace")
+        if self.cw == 1:
+            data = bytes(b | 0x80 for b in data)
+        if self.cf == "S":
+            targets = list(self.serial_ports)
+        else:
+            port = self.handles.get("ABCDEFGH".index(self.cf))
+            targets = [port] if port is not None else []
+        for port in targets:
+            port.push(data)
+
+    # -- the data record ------------------------------------------------------------------
+
+    def data_record(self, blocks: str = "") -> DataRecord:
+        """The record as ``QR`` returns it now (``blocks`` like ``"ABCI"``; empty = all)."""
+        want = blocks or "ABCSTI"
+        plant = self.plant
+        rec = DataRecord(
+            sample_number=self.sample & 0xFFFF,
+            has_general="I" in want,
+            has_s="S" in want,
+            has_t="T" in want,
+        )
+        rec.inputs[0] = plant.digital_inputs() & 0xFF
+        rec.outputs[0] = self.outputs & 0xFF
+        rec.handle_status = [
+            (2 if p.kind == "tcp" else 1) if (p := self.handles.get(h)) else 0 for h in range(8)
+        ]
+        rec.error_code = self.tc
+        rec.thread_status = self.threads.mask()
+        for k, axis in enumerate(self.axes):
+            if axis.letter not in want:
+                continue
+            rec.axes[axis.letter] = AxisRecord(
+                status=axis.status_word(),
+                switches=axis.record_switches(),
+                stop_code=axis.stop_code,
+                reference_position=round(axis.rp),
+                motor_position=axis.tp,
+                position_error=axis.te,
+                aux_position=axis.td,
+                velocity_x64=int(axis.tv * 64),
+                torque_code=max(-32768, min(32767, round(axis.tt * 3276.8))),
+                analog_code=max(-32768, min(32767, round(plant.analog_input(k + 1) * 3276.8))),
+                user_variable=int(self.variables.get(f"ZA{axis.letter}", 0)),
+            )
+        return rec
+
+    # -- helpers the command table uses --------------------------------------------------
+
+    def axis_letters(self, mask: str) -> list[Axis]:
+        """Axes named by a mask (``"AC"``); empty means all axes."""
+        mask = mask.replace(" ", "").replace(",", "")
+        if not mask:
+            return list(self.axes)
+        if not re.fullmatch(r"[A-H]+", mask):
+            raise CommandRejected(1)
+        out = []
+        for letter in mask:
+            if letter not in AXES:
+                raise CommandRejected(4)
+            out.append(self.axes[AXES.index(letter)])
+        return out
+
+    def format_position(self, value: float) -> str:
+        return numfmt.by_format(value, self.pf, not self.lz)
+
+    def format_variable(self, value: float) -> str:
+        return numfmt.by_format(value, self.vf, not self.lz)

@@ -1,0 +1,280 @@
+"""The DMC-4030 emulator on real links: TCP handles, UDP handles, a pty, and in-process.
+
+* TCP (port 23 semantics): each connection takes one of the eight Ethernet handles A–H; a
+  ninth gets a TCP reset, as the controller sends one (DMC-40x0 user manual, Ethernet page).
+* UDP: each new peer that sends a command takes a handle; replies go back as datagrams, and
+  ``DR`` streams data records to a UDP handle.
+* A pty in raw mode is a virtual RS-232 port (echo on until ``EO0``).
+* :class:`LocalLink` talks to the controller in-process, bytes in and bytes out.
+
+Everything binds 127.0.0.1 unless told otherwise. Nothing a client sends can stop the
+server: bad bytes get ``?`` from the interpreter, a dead client only ends its own handle.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import select
+import socket
+import struct
+import threading
+import tty
+
+from .controller import DMC4030, Port
+
+log = logging.getLogger(__name__)
+
+#: Unsolicited bytes kept for a client that is not reading, before the oldest are dropped.
+MAX_PENDING = 65536
+
+
+class _TcpHandle:
+    """One accepted connection: replies from its own thread, pushes from the servo thread."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.lock = threading.Lock()
+        self.pending = bytearray()
+        self.dropped = 0
+        self.close_after_reply = False
+
+    def send_reply(self, data: bytes) -> None:
+        with self.lock:
+            if self.pending:
+                data = bytes(self.pending) + data
+                self.pending.clear()
+            self.sock.sendall(data)
+
+    def push(self, data: bytes) -> None:
+        # Never block the servo loop: send what the socket takes now, keep the rest.
+        if self.lock.acquire(blocking=False):
+            try:
+                if not self.pending:
+                    try:
+                        sent = self.sock.send(data, socket.MSG_DONTWAIT)
+                        data = data[sent:]
+                    except (BlockingIOError, InterruptedError):
+                        pass
+                    except OSError:
+                        return
+                self._keep(data)
+            finally:
+                self.lock.release()
+        else:
+            self._keep(data)
+
+    def _keep(self, data: bytes) -> None:
+        self.pending += data
+        excess = len(self.pending) - MAX_PENDING
+        if excess > 0:
+            del self.pending[:excess]
+            self.dropped += excess
+
+
+class GalilServer:
+    """Serve a :class:`DMC4030` on TCP + UDP at ``host:port`` (0 picks a free port)."""
+
+    def __init__(self, controller: DMC4030, host: str = "127.0.0.1", port: int = 0,
+                 udp: bool = True) -> None:
+        self.controller = controller
+        self._tcp = socket.create_server((host, port), reuse_port=False)
+        self.host, self.port = self._tcp.getsockname()[:2]
+        self._udp: socket.socket | None = None
+        if udp:
+            self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self._udp.bind((host, self.port))
+            self._udp_ports: dict[tuple[str, int], Port] = {}
+        self._connections: dict[Port, _TcpHandle] = {}
+        self._threads: list[threading.Thread] = []
+        self._closing = threading.Event()
+        controller.on_close_handle = self._close_handle
+        self._spawn(self._accept_loop, "galil-tcp-accept")
+        if self._udp is not None:
+            self._spawn(self._udp_loop, "galil-udp")
+
+    @property
+    def url(self) -> str:
+        return f"socket://{self.host}:{self.port}"
+
+    def _spawn(self, target, name: str, *args) -> None:
+        t = threading.Thread(target=target, args=args, name=name, daemon=True)
+        t.start()
+        self._threads.append(t)
+
+    # -- TCP -----------------------------------------------------------------------------
+
+    def _accept_loop(self) -> None:
+        while not self._closing.is_set():
+            try:
+                sock, peer = self._tcp.accept()
+            except OSError:
+                return
+            handle = _TcpHandle(sock)
+            port = Port("tcp", push=handle.push, peer=peer[:2], local_port=self.port)
+            if not self.controller.open_handle(port):
+                # All eight handles busy: the controller answers a ninth master with a reset.
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                sock.close()
+                continue
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._connections[port] = handle
+            self._spawn(self._serve_tcp, f"galil-handle-{port.letter}", port, handle)
+
+    def _serve_tcp(self, port: Port, handle: _TcpHandle) -> None:
+        sock = handle.sock
+        try:
+            while not self._closing.is_set() and not port.closed:
+                data = sock.recv(4096)
+                if not data:
+                    break
+                reply = self.controller.receive(data, port)
+                if reply:
+                    handle.send_reply(reply)
+                if handle.close_after_reply:
+                    break
+        except OSError:
+            pass  # reset by the client: its handle is freed below
+        finally:
+            self.controller.close_handle(port)
+            self._connections.pop(port, None)
+            with contextlib.suppress(OSError):
+                sock.close()
+
+    def _close_handle(self, port: Port) -> None:
+        """IH…=> closes a handle (called under the controller lock)."""
+        if port.kind == "udp":
+            self.controller.close_handle(port)
+            self._udp_ports.pop(port.peer, None)
+            return
+        handle = self._connections.get(port)
+        if handle is None:
+            return
+        handle.close_after_reply = True
+        if port is not getattr(threading.current_thread(), "_galil_port", None):
+            with contextlib.suppress(OSError):
+                handle.sock.shutdown(socket.SHUT_RDWR)
+
+    # -- UDP -----------------------------------------------------------------------------
+
+    def _udp_loop(self) -> None:
+        assert self._udp is not None
+        sock = self._udp
+        while not self._closing.is_set():
+            try:
+                data, peer = sock.recvfrom(2048)
+            except OSError:
+                return
+            port = self._udp_ports.get(peer)
+            if port is None:
+                port = Port("udp", peer=peer[:2], local_port=self.port,
+                            push=lambda d, p=peer: self._udp_send(d, p))
+                if not self.controller.open_handle(port):
+                    continue  # no handle free: the datagram is ignored
+                self._udp_ports[peer] = port
+            reply = self.controller.receive(data, port)
+            if reply:
+                self._udp_send(reply, peer)
+
+    def _udp_send(self, data: bytes, peer: tuple[str, int]) -> None:
+        try:
+            assert self._udp is not None
+            self._udp.sendto(data, peer)
+        except OSError:
+            pass  # UDP is unreliable by contract; the host counts lost records
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def close(self) -> None:
+        self._closing.set()
+        with contextlib.suppress(OSError):
+            self._tcp.close()
+        if self._udp is not None:
+            with contextlib.suppress(OSError):
+                self._udp.close()
+        for handle in list(self._connections.values()):
+            with contextlib.suppress(OSError):
+                handle.sock.shutdown(socket.SHUT_RDWR)
+        for t in self._threads:
+            t.join(timeout=2.0)
+
+    def __enter__(self) -> GalilServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class PtyServer:
+    """The controller's RS-232 main port as a pty in raw mode; clients open :attr:`path`."""
+
+    def __init__(self, controller: DMC4030) -> None:
+        self.controller = controller
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # no line discipline: bytes pass as on a real wire
+        # Keeping our own slave fd open means a client closing its end gives no EIO.
+        self.path = os.ttyname(self._slave)
+        self.port = Port("serial", push=self._write)
+        controller.attach_serial(self.port)
+        self._closing = threading.Event()
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._loop, name="galil-pty", daemon=True)
+        self._thread.start()
+
+    def _write(self, data: bytes) -> None:
+        with self._lock:
+            view = memoryview(data)
+            while view and not self._closing.is_set():
+                try:
+                    n = os.write(self.master, view)
+                    view = view[n:]
+                except BlockingIOError:
+                    select.select([], [self.master], [], 0.1)
+                except OSError:
+                    return
+
+    def _loop(self) -> None:
+        while not self._closing.is_set():
+            try:
+                ready, _, _ = select.select([self.master], [], [], 0.1)
+                if not ready:
+                    continue
+                data = os.read(self.master, 4096)
+            except OSError:
+                return
+            if data:
+                reply = self.controller.receive(data, self.port)
+                if reply:
+                    self._write(reply)
+
+    def close(self) -> None:
+        self._closing.set()
+        self._thread.join(timeout=2.0)
+        with self.controller.lock:
+            if self.port in self.controller.serial_ports:
+                self.controller.serial_ports.remove(self.port)
+        for fd in (self.master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def __enter__(self) -> PtyServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class LocalLink:
+    """In-process access: the same interpreter and framing, no socket."""
+
+    def __init__(self, controller: DMC4030) -> None:
+        self.controller = controller
+        self.unsolicited = bytearray()
+        self.port = Port("local", push=self.unsolicited.extend)
+
+    def send(self, data: bytes) -> bytes:
+        return self.controller.receive(data, self.port)
+
+    def command(self, line: str) -> bytes:
+        return self.send(line.encode("ascii") + b"\r")

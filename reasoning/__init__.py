@@ -1,0 +1,1 @@
+"""Reasoning: diagnosis and prognosis on SampleBlock streams; imports only drivers.streams."""
