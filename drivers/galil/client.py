@@ -298,6 +298,20 @@ class Galil:
                 link.close()
                 raise
 
+    def data_record_stream(self, samples: int = 2, udp_port: int | None = None):
+        """Start ``DR`` streaming to a new UDP handle (same host; UDP port = the TCP port).
+
+        A real controller accepts UDP on port 23 and on any port ≥ 1000 (IK); the emulator
+        listens for UDP on its TCP port number.
+        """
+        from .datarecord_stream import DataRecordStream
+
+        if self.spec.host is None:
+            raise GalilConnectionError("data records need an Ethernet link (not serial)")
+        tm = self.number("MG _TM")
+        return DataRecordStream(self.spec.host, udp_port or self.spec.port or 23, samples,
+                                sample_period=tm / 1.024e6, timeout=self.timeout)
+
     def messages(self, timeout: float = 0.0) -> list[str]:
         """Unsolicited lines (high-bit bytes under ``CW1``) received so far on this link."""
         with self._lock:

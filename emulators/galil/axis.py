@@ -112,6 +112,7 @@ class Axis:
             self.stopping = True
             self.stop_decel = self.dc if decel is None else decel
             self.pending_code = code
+            self.stop_code = code  # SC names the reason as soon as the stop begins
 
     def abort(self) -> None:
         if self.profiling:

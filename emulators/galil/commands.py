@@ -125,6 +125,8 @@ def set_parameter(ctl: DMC4030, axis: Axis, name: str, spec: dict, value: float)
             value = max(math.floor(value / step) * step, step if value else 0.0)
         else:
             value = round(value / step) * step
+    if spec["format"] in ("int", "position") and float(value).is_integer():
+        value = int(value)
     setattr(axis, spec["attr"], value)
     if name == "PT":
         start_tracking(axis) if value == 1 else axis.stop(SC_STOP)

@@ -87,6 +87,8 @@ class DMC4030:
         self.on_close_handle: Callable[[Port], None] = lambda port: None
         self._realtime: threading.Thread | None = None
         self._stop_realtime = threading.Event()
+        #: Python exceptions the interpreter turned into "?" (each one is a bug to fix).
+        self.internal_errors = 0
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
@@ -94,7 +96,7 @@ class DMC4030:
     def reset(self) -> None:
         """Power-up state (RS): factory defaults, motors off, positions zero."""
         with self.lock:
-            defaults = {spec["attr"]: float(spec["default"]) for spec in PARAMETERS.values()}
+            defaults = {spec["attr"]: spec["default"] for spec in PARAMETERS.values()}
             self.axes = [Axis(i, defaults) for i in range(N_AXES)]
             for a in self.axes:
                 a.next_mode = "PR"
@@ -249,6 +251,12 @@ class DMC4030:
                 reply = execute(self, s, port)
             except CommandRejected as exc:
                 self.tc = exc.code
+                out += b"?"
+                continue
+            except Exception:  # an emulator bug must not take the link down with it
+                log.exception("internal error on %r", s)
+                self.internal_errors += 1
+                self.tc = 1
                 out += b"?"
                 continue
             if reply is NO_REPLY:

@@ -106,11 +106,15 @@ class GalilServer:
     # -- TCP -----------------------------------------------------------------------------
 
     def _accept_loop(self) -> None:
+        self._tcp.settimeout(0.1)  # wake up to notice close()
         while not self._closing.is_set():
             try:
                 sock, peer = self._tcp.accept()
+            except TimeoutError:
+                continue
             except OSError:
                 return
+            sock.settimeout(None)
             handle = _TcpHandle(sock)
             port = Port("tcp", push=handle.push, peer=peer[:2], local_port=self.port)
             if not self.controller.open_handle(port):
@@ -161,9 +165,12 @@ class GalilServer:
     def _udp_loop(self) -> None:
         assert self._udp is not None
         sock = self._udp
+        sock.settimeout(0.1)
         while not self._closing.is_set():
             try:
                 data, peer = sock.recvfrom(2048)
+            except TimeoutError:
+                continue
             except OSError:
                 return
             port = self._udp_ports.get(peer)
