@@ -100,20 +100,22 @@ class Galil:
             )
         return self._link
 
-    def _exchange(self, line: str, timeout: float) -> list:
+    def _exchange(self, line: str, timeout: float, payload: bytes | None = None,
+                  wanted: int | None = None) -> list:
         """Send one line, return its replies (one per command on the line)."""
-        if "\r" in line or "\n" in line:
-            raise ValueError("one command line at a time (no CR/LF inside)")
-        try:
-            raw = line.encode("ascii")
-        except UnicodeEncodeError:
-            raise ValueError(f"non-ASCII in command {line!r}") from None
+        if payload is None:
+            if "\r" in line or "\n" in line:
+                raise ValueError("one command line at a time (no CR/LF inside)")
+            try:
+                payload = line.encode("ascii") + b"\r"
+            except UnicodeEncodeError:
+                raise ValueError(f"non-ASCII in command {line!r}") from None
+            wanted = count_replies(line)
         link = self._require_link()
-        wanted = count_replies(line)
         framer = self._framer
         framer.replies.clear()
         try:
-            link.write(raw + b"\r")
+            link.write(payload)
             deadline = time.monotonic() + timeout
             while len(framer.replies) < wanted:
                 remaining = deadline - time.monotonic()
@@ -160,6 +162,19 @@ class Galil:
             return int(float(code_text)), message.strip()
         except ValueError:
             return -1, text or "controller gave no TC1 reason"
+
+    def download(self, program: str, timeout: float | None = None) -> None:
+        """``DL`` a program (lines separated by newlines); the controller answers ``::``."""
+        lines = [line.rstrip("\r") for line in program.strip("\n").split("\n")]
+        if any("\\" in line or not line.isascii() for line in lines):
+            raise ValueError("program lines must be ASCII without a backslash")
+        payload = b"DL\r" + b"".join(line.encode() + b"\r" for line in lines) + b"\\\r"
+        timeout = self.timeout if timeout is None else timeout
+        with self._lock:
+            replies = self._exchange("DL", timeout, payload, wanted=2)
+            if not all(r.ok for r in replies):
+                code, message = self._why(timeout)
+                raise GalilCommandError(code, message, "DL")
 
     def number(self, text: str) -> float:
         """A command whose reply is one number (``MG _TPA``, ``TPA``)."""
