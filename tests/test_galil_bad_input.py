@@ -136,7 +136,10 @@ def test_unsolicited_messages_are_separated(galil: Galil, clock) -> None:
     galil.command("XQ #HELLO")
     clock.advance(0.01)
     assert galil.command("MG 1") == "1.0000"  # replies are not polluted
-    messages = galil.messages(timeout=0.5)
+    messages: list[str] = []
+    deadline = time.monotonic() + 2.0
+    while len(messages) < 2 and time.monotonic() < deadline:
+        messages += galil.messages(timeout=0.2)
     assert messages == ["hello from thread", " 42.0000"]
 
 

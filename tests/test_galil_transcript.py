@@ -34,7 +34,10 @@ TRANSCRIPT: list[tuple[bytes, bytes]] = [
     (b"MG (1+2)*3\r", b" 9.0000\r\n:"),
     (b"MG 2+(2*3)\r", b" 8.0000\r\n:"),
     (b"DM MyArray[1000]\r", b":"),  # §1.5 (CR DM example)
-    (b'MG "MyArray contains",MyArray[-1]," elements"\r', b"MyArray contains 1000.0000 elements\r\n:"),
+    (
+        b'MG "MyArray contains",MyArray[-1]," elements"\r',
+        b"MyArray contains 1000.0000 elements\r\n:",
+    ),
     (b"DM arr[3];arr[1]=1;arr[2]=2\r", b":::"),  # §1.4 one terminator per command
     (b"MG arr[0],arr[1],arr[2]\r", b" 0.0000 1.0000 2.0000\r\n:"),  # §1.5 MG items
     (b"V1=15\r", b":"),  # §1.5 variables follow VF

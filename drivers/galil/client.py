@@ -300,7 +300,8 @@ class Galil:
                         size = HEADER.unpack_from(buf)[2]
                         if len(buf) >= size + 1:
                             if buf[size : size + 1] != OK:
-                                raise GalilProtocolError(f"QR record not followed by ':' ({buf[size:size+1]!r})")
+                                tail = bytes(buf[size : size + 1])
+                                raise GalilProtocolError(f"QR record ends {tail!r}, not ':'")
                             if len(buf) > size + 1:
                                 self._framer.feed(bytes(buf[size + 1 :]))
                             return decode_record(bytes(buf[:size]))
@@ -328,15 +329,20 @@ class Galil:
                                 sample_period=tm / 1.024e6, timeout=self.timeout)
 
     def messages(self, timeout: float = 0.0) -> list[str]:
-        """Unsolicited lines (high-bit bytes under ``CW1``) received so far on this link."""
+        """Unsolicited lines (high-bit bytes under ``CW1``) received so far on this link.
+
+        With a ``timeout``, waits up to that long for at least one complete line.
+        """
+        deadline = time.monotonic() + timeout
         with self._lock:
-            if self._link is not None:
-                if timeout > 0 and not self._messages:
-                    self._framer.feed(self._link.read_some(timeout))
-                else:
-                    self._framer.feed(self._link.read_some(0.0))
+            while self._link is not None:
+                remaining = deadline - time.monotonic()
+                self._framer.feed(self._link.read_some(max(remaining, 0.0) if not
+                                  (self._messages or self._framer.messages) else 0.0))
                 self._messages.extend(self._framer.messages)
                 self._framer.messages.clear()
+                if self._messages or remaining <= 0:
+                    break
             out = list(self._messages)
             self._messages.clear()
             return out

@@ -64,10 +64,7 @@ def unwrap_samples(numbers: list[int], start: int | None = None) -> list[int]:
     out = []
     prev = start
     for n in numbers:
-        if prev is None:
-            full = n
-        else:
-            full = prev + ((n - prev) & 0xFFFF)
+        full = n if prev is None else prev + (n - prev & 65535)
         out.append(full)
         prev = full
     return out
@@ -109,7 +106,7 @@ class DataRecordStream:
                 raise GalilTimeoutError(text, self.timeout, framer.partial)
             try:
                 data = self.sock.recv(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError as exc:
                 raise GalilConnectionError(f"UDP {text!r}: {exc}") from exc
@@ -126,7 +123,7 @@ class DataRecordStream:
         while not self._stop.is_set():
             try:
                 data = self.sock.recv(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 return

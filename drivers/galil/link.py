@@ -12,6 +12,8 @@ Accepted forms (the same client code runs on each):
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
 import select
 from dataclasses import dataclass
@@ -96,7 +98,9 @@ class ByteLink:
                 ready, _, _ = select.select([self._fd], [], [], max(timeout, 0.0))
                 if not ready:
                     return b""
-                data = self.port.read(65536)
+                # The descriptor is the socket or tty itself and pyserial keeps no buffer of
+                # its own, so one os.read replaces pyserial's second select per chunk.
+                data = os.read(self._fd, 65536)
                 if not data:
                     raise GalilConnectionError(f"{self.spec.url}: link closed by the peer")
                 return data
@@ -117,7 +121,5 @@ class ByteLink:
             out += chunk
 
     def close(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # closing a dead link must not raise
             self.port.close()
-        except Exception:  # closing a dead link must not raise
-            pass

@@ -17,7 +17,7 @@ from drivers.galil.protocol import TC_MESSAGES
 
 from . import numfmt
 from .axis import SC_RUNNING, SC_STOP, Axis
-from .controller import AXES, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, DMC4030, Port
+from .controller import AXES, DMC4030, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, Port
 from .errors import CommandRejected
 from .expression import evaluate
 from .message import render
@@ -277,7 +277,7 @@ def _position_set(ctl: DMC4030, name: str, a: Axis, value: float) -> None:
         return
     if not -2147483648 <= value <= 2147483647:
         raise CommandRejected(6)
-    v = int(round(value))
+    v = round(value)
     if name == "PA":
         if a.profiling and a.pt != 1:
             raise CommandRejected(7)
@@ -583,7 +583,10 @@ def data_record_rate(ctl: DMC4030, rest: str, port: Port) -> str | None:
             raise CommandRejected(6)
         handle = h
     elif handle is None:
-        handle = port.handle if port.kind == "udp" else ("ABCDEFGH".find(ctl.cf) if ctl.cf != "S" else None)
+        if port.kind == "udp":
+            handle = port.handle
+        elif ctl.cf != "S":
+            handle = "ABCDEFGH".find(ctl.cf)
     if n0:
         n = int(evaluate(n0, ctx))
         if n != 0 and not 2 <= n <= 30000:
@@ -689,7 +692,7 @@ def limit_disable(ctl: DMC4030, rest: str, port: Port) -> str | None:
     return axis_parameter(ctl, "LD", rest)
 
 
-# -- programs ---------------------------------------------------------------------------------------
+# -- programs ------------------------------------------------------------------------------
 
 
 @command("DL")

@@ -210,23 +210,36 @@ class DMC4030:
         with self.lock:
             if port.echo and port.kind == "serial":
                 out += data
-            for b in data:
-                if b == 0x0D:  # CR ends a command line
-                    line = bytes(port.buffer)
-                    port.buffer.clear()
-                    if port.overflow:
-                        port.overflow = False
-                        self.tc = 5
-                        out += b"?"
-                        continue
-                    out += self._line(line, port)
-                elif b == 0x0A:  # a lone LF is ignored (hosts that send CR LF)
+            start = 0
+            while True:
+                cr = data.find(b"\r", start)
+                chunk = data[start:] if cr < 0 else data[start:cr]
+                self._collect(chunk, port)
+                if cr < 0:
+                    break
+                start = cr + 1
+                line = bytes(port.buffer)
+                port.buffer.clear()
+                if port.overflow:
+                    port.overflow = False
+                    self.tc = 5
+                    out += b"?"
                     continue
-                elif len(port.buffer) >= MAX_LINE and port.download is None:
-                    port.overflow = True
-                else:
-                    port.buffer.append(b)
+                out += self._line(line, port)
         return bytes(out)
+
+    @staticmethod
+    def _collect(chunk: bytes, port: Port) -> None:
+        """Append part of a line; a lone LF is dropped, past 80 characters the line is lost."""
+        if b"\n" in chunk:
+            chunk = chunk.replace(b"\n", b"")
+        if port.overflow:
+            return
+        if port.download is None and len(port.buffer) + len(chunk) > MAX_LINE:
+            port.overflow = True
+            port.buffer.clear()
+            return
+        port.buffer += chunk
 
     def _line(self, raw: bytes, port: Port) -> bytes:
         if port.download is not None:

@@ -125,7 +125,9 @@ _GLOBAL = {
     "CO": lambda c, s: 0,
     "CF": lambda c, s: ord(c.cf),
     "CW": lambda c, s: c.cw,
-    "DR": lambda c, s: c.dr_samples if s in ("", "0") else (c.dr_handle if c.dr_handle is not None else -1),
+    "DR": lambda c, s: c.dr_samples if s in ("", "0") else (
+        -1 if c.dr_handle is None else c.dr_handle
+    ),
     "NO": lambda c, s: c.threads.mask(),
     "XQ": lambda c, s: c.threads.line(int(s or 0)),
     "LZ": lambda c, s: int(c.lz),

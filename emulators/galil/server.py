@@ -31,46 +31,59 @@ MAX_PENDING = 65536
 
 
 class _TcpHandle:
-    """One accepted connection: replies from its own thread, pushes from the servo thread."""
+    """One accepted connection: replies from its own thread, pushes from the servo thread.
+
+    Pushed bytes (unsolicited messages) wait in ``pending`` under a lock never held across
+    I/O, so the servo loop never blocks on a client; whoever releases the send lock last
+    flushes them, which closes the race between a reply in flight and a push.
+    """
 
     def __init__(self, sock: socket.socket) -> None:
         self.sock = sock
-        self.lock = threading.Lock()
+        self.lock = threading.Lock()  # serialises writes to the socket
+        self._pending_lock = threading.Lock()
         self.pending = bytearray()
         self.dropped = 0
         self.close_after_reply = False
 
+    def _take(self) -> bytes:
+        with self._pending_lock:
+            data = bytes(self.pending)
+            self.pending.clear()
+        return data
+
     def send_reply(self, data: bytes) -> None:
         with self.lock:
-            if self.pending:
-                data = bytes(self.pending) + data
-                self.pending.clear()
-            self.sock.sendall(data)
+            self.sock.sendall(self._take() + data)
+        self._flush()
 
     def push(self, data: bytes) -> None:
-        # Never block the servo loop: send what the socket takes now, keep the rest.
-        if self.lock.acquire(blocking=False):
+        with self._pending_lock:
+            self.pending += data
+            excess = len(self.pending) - MAX_PENDING
+            if excess > 0:
+                del self.pending[:excess]
+                self.dropped += excess
+        self._flush()
+
+    def _flush(self) -> None:
+        while self.pending:
+            if not self.lock.acquire(blocking=False):
+                return  # the holder flushes after it releases
             try:
-                if not self.pending:
-                    try:
-                        sent = self.sock.send(data, socket.MSG_DONTWAIT)
-                        data = data[sent:]
-                    except (BlockingIOError, InterruptedError):
-                        pass
-                    except OSError:
-                        return
-                self._keep(data)
+                data = self._take()
+                try:
+                    sent = self.sock.send(data, socket.MSG_DONTWAIT)
+                except (BlockingIOError, InterruptedError):
+                    sent = 0
+                except OSError:
+                    return
+                if sent < len(data):
+                    with self._pending_lock:
+                        self.pending[:0] = data[sent:]
+                    return  # the client is not reading: keep it for later
             finally:
                 self.lock.release()
-        else:
-            self._keep(data)
-
-    def _keep(self, data: bytes) -> None:
-        self.pending += data
-        excess = len(self.pending) - MAX_PENDING
-        if excess > 0:
-            del self.pending[:excess]
-            self.dropped += excess
 
 
 class GalilServer:

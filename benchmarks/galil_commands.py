@@ -1,0 +1,95 @@
+"""Galil link throughput, as ratios against a bare TCP echo measured in the same run.
+
+* ``MG _TPA`` round trips through the driver against the emulator (its own process,
+  real-time servo running), next to a bare TCP echo server (its own process) that answers
+  each line with the same reply bytes, driven by a bare socket client;
+* QR records/s sustained through the driver;
+* DR at n=2 for 10 s over UDP, with the count of lost records.
+
+Prints a human table and, last, one JSON line.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+
+ECHO = r"""
+import socket
+srv = socket.create_server(("127.0.0.1", 0)); print(srv.getsockname()[1], flush=True)
+c, _ = srv.accept(); c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+while True:
+    d = c.recv(4096)
+    if not d:
+        break
+    c.sendall(b" 0.0000\r\n:" * d.count(b"\r"))
+"""
+
+
+def _spawn(code: list[str]) -> tuple[subprocess.Popen, str]:
+    proc = subprocess.Popen(code, stdout=subprocess.PIPE, text=True)
+    return proc, proc.stdout.readline()
+
+
+def bare_echo(n: int) -> float:
+    proc, line = _spawn([sys.executable, "-c", ECHO])
+    try:
+        sock = socket.create_connection(("127.0.0.1", int(line)))
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        t = time.perf_counter()
+        for _ in range(n):
+            sock.sendall(b"MG _TPA\r")
+            got = b""
+            while not got.endswith(b":"):
+                got += sock.recv(64)
+        rate = n / (time.perf_counter() - t)
+        sock.close()
+        return rate
+    finally:
+        proc.kill()
+
+
+def main() -> None:
+    from drivers.galil import Galil
+
+    n = 20000
+    echo_rate = bare_echo(n)
+    proc, line = _spawn([sys.executable, "-m", "hil.cli", "emulate", "galil"])
+    url = line.split("url ")[1].rstrip(")\n")
+    try:
+        with Galil.open(url) as g:
+            g.command("SH;JGA=5000;BGA")
+            t = time.perf_counter()
+            for _ in range(n):
+                g.command("MG _TPA")
+            cmd_rate = n / (time.perf_counter() - t)
+            m = 5000
+            t = time.perf_counter()
+            for _ in range(m):
+                g.data_record()
+            qr_rate = m / (time.perf_counter() - t)
+            with g.data_record_stream(samples=2) as stream:
+                time.sleep(10.0)
+                stream.read_records()
+                received, lost = stream.received, stream.lost
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    figures = {
+        "mg_tpa_commands_per_s": round(cmd_rate),
+        "bare_echo_round_trips_per_s": round(echo_rate),
+        "ratio_to_bare_echo": round(cmd_rate / echo_rate, 3),
+        "qr_records_per_s": round(qr_rate),
+        "dr_n2_10s_received": received,
+        "dr_n2_10s_lost": lost,
+    }
+    for k, v in figures.items():
+        print(f"{k:32s} {v}")
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()

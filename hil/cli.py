@@ -1,0 +1,103 @@
+"""``hil``: the project's front door.
+
+This first cut carries the Galil commands; the stand (``demo``, ``run``, ``report``) arrives
+with the bridge issue and says so when asked for.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from drivers.clock import RealTimeClock
+
+
+def _emulate_galil(args: argparse.Namespace) -> int:
+    from emulators.galil import DMC4030, GalilServer, PtyServer
+
+    ctl = DMC4030()
+    host, _, port = args.listen.rpartition(":")
+    server = GalilServer(ctl, host=host or "127.0.0.1", port=int(port or 0))
+    print(f"DMC-4030 emulator on TCP/UDP {server.host}:{server.port} "
+          f"(url socket://{server.host}:{server.port})", flush=True)
+    pty = None
+    if args.pty:
+        pty = PtyServer(ctl)
+        print(f"RS-232 port on {pty.path}", flush=True)
+    ctl.start_realtime(RealTimeClock())
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        ctl.stop_realtime()
+        server.close()
+        if pty is not None:
+            pty.close()
+    return 0
+
+
+def _galil_terminal(args: argparse.Namespace) -> int:
+    from drivers.galil import Galil, GalilError
+
+    try:
+        galil = Galil.open(args.url, timeout=args.timeout)
+    except GalilError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    status = 0
+    with galil:
+        commands = args.command or None
+
+        def run(text: str) -> None:
+            nonlocal status
+            try:
+                reply = galil.command(text)
+                print(reply if reply else ":")
+            except GalilError as exc:
+                print(f"? {exc}", file=sys.stderr)
+                status = 1
+
+        if commands:
+            for text in commands:
+                run(text)
+        else:
+            while True:
+                try:
+                    text = input(": ")
+                except EOFError:
+                    break
+                if text.strip():
+                    run(text.strip())
+    return status
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hil", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="cmd", required=True)
+
+    emulate = sub.add_parser("emulate", help="run an emulator for outside clients")
+    what = emulate.add_subparsers(dest="device", required=True)
+    g = what.add_parser("galil", help="a DMC-4030 on TCP (and UDP) and optionally a pty")
+    g.add_argument("--listen", default="127.0.0.1:0",
+                   help="HOST:PORT to bind (default 127.0.0.1 and a free port)")
+    g.add_argument("--pty", action="store_true", help="also serve the RS-232 port on a pty")
+    g.set_defaults(func=_emulate_galil)
+
+    term = sub.add_parser("galil", help="send commands to a Galil and print the replies")
+    term.add_argument("url", help="socket://HOST:PORT, a bare address, or a serial/pty path")
+    term.add_argument("command", nargs="*", help="commands; an interactive prompt without")
+    term.add_argument("--timeout", type=float, default=5.0)
+    term.set_defaults(func=_galil_terminal)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
