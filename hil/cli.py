@@ -1,7 +1,7 @@
 """``hil``: the project's front door.
 
-This first cut carries the Galil commands; the stand (``demo``, ``run``, ``report``) arrives
-with the bridge issue and says so when asked for.
+This first cut carries the Galil commands and a demo of the emulated controller; ``run``,
+``report`` and the full stand demo arrive with the bridge issue.
 """
 
 from __future__ import annotations
@@ -74,9 +74,18 @@ def _galil_terminal(args: argparse.Namespace) -> int:
     return status
 
 
+def _demo(args: argparse.Namespace) -> int:
+    from .demo import main as demo_main
+
+    return demo_main()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
+
+    demo = sub.add_parser("demo", help="the emulated stand in lockstep (what exists so far)")
+    demo.set_defaults(func=_demo)
 
     emulate = sub.add_parser("emulate", help="run an emulator for outside clients")
     what = emulate.add_subparsers(dest="device", required=True)
