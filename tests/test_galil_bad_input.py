@@ -150,3 +150,22 @@ def test_program_error_prints_code(galil: Galil, clock) -> None:
     clock.advance(0.01)
     assert galil.messages(timeout=0.5) == ["?6 KP 99999"]
     assert galil.number("MG _NO") == 0
+
+
+def test_ih_closes_other_handles_but_answers_the_sender(server) -> None:
+    other = socket.create_connection((server.host, server.port))
+    me = socket.create_connection((server.host, server.port))
+    try:
+        other.sendall(b"WH\r")
+        assert other.recv(16) == b"IHA\r\n:"
+        me.sendall(b"IHT=>-3\r")  # EPICS's "close all other connections"
+        assert me.recv(16) == b":"
+        other.settimeout(2.0)
+        assert other.recv(16) == b""  # closed by the controller
+        me.sendall(b"IHS=>-2\r")  # close my own handle, after the reply
+        me.settimeout(2.0)
+        assert me.recv(16) == b":"
+        assert me.recv(16) == b""
+    finally:
+        other.close()
+        me.close()

@@ -141,6 +141,8 @@ class GalilServer:
 
     def _serve_tcp(self, port: Port, handle: _TcpHandle) -> None:
         sock = handle.sock
+        # IHS=> closes the sender's own handle: it must get its ':' before the close.
+        threading.current_thread()._galil_port = port  # type: ignore[attr-defined]
         try:
             while not self._closing.is_set() and not port.closed:
                 data = sock.recv(4096)
