@@ -7,6 +7,7 @@ This first cut carries the Galil commands and a demo of the emulated controller;
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 
@@ -27,10 +28,9 @@ def _emulate_galil(args: argparse.Namespace) -> int:
         print(f"RS-232 port on {pty.path}", flush=True)
     ctl.start_realtime(RealTimeClock())
     try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
+        with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is the way to stop it
+            while True:
+                time.sleep(1.0)
     finally:
         ctl.stop_realtime()
         server.close()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 from drivers.galil import Galil
 from drivers.galil.record import decode_record, record_size
 
@@ -63,9 +65,6 @@ def test_dr_stream_loses_nothing(galil: Galil, clock) -> None:
     with galil.data_record_stream(samples=2) as stream:
         for _ in range(20):
             clock.advance(0.05)
-        clock.advance(0.0)
-        import time
-
         deadline = time.monotonic() + 2.0
         expected = int(clock.now() * 1024) // 2
         while stream.received < expected - 30 and time.monotonic() < deadline:

@@ -9,6 +9,7 @@ as lost records, never hidden.
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import threading
 import time
@@ -164,11 +165,9 @@ class DataRecordStream:
             return
         self._stop.set()
         self._thread.join(timeout=1.0)
-        try:
+        with contextlib.suppress(OSError):  # the controller may already be gone
             self.sock.settimeout(0.5)
             self.sock.send(b"DR 0\r")
-        except OSError:
-            pass
         self.sock.close()
 
     def __enter__(self) -> DataRecordStream:

@@ -59,7 +59,7 @@ def execute(ctl: DMC4030, text: str, port: Port) -> str | bytes | None:
 # -- argument forms -------------------------------------------------------------------------
 
 
-def fields(ctl: DMC4030, rest: str) -> list[tuple[int, str]]:
+def fields(rest: str) -> list[tuple[int, str]]:
     """``A=expr``, ``*=expr``, or positional ``e1,e2,e3``: (axis index, text) pairs."""
     rest = rest.strip()
     m = _ASSIGN_AXIS.match(rest)
@@ -78,7 +78,7 @@ def fields(ctl: DMC4030, rest: str) -> list[tuple[int, str]]:
 
 def axis_parameter(ctl: DMC4030, name: str, rest: str) -> str | None:
     spec = PARAMETERS[name]
-    pairs = fields(ctl, rest)
+    pairs = fields(rest)
     if not pairs:
         if rest.strip() and re.fullmatch(r"\s*[A-H]+\s*", rest):
             raise CommandRejected(50)
@@ -237,7 +237,7 @@ def abort(ctl: DMC4030, rest: str, port: Port) -> None:
 
 def _position_command(name: str) -> Handler:
     def handler(ctl: DMC4030, rest: str, port: Port) -> str | None:
-        pairs = fields(ctl, rest)
+        pairs = fields(rest)
         queries = []
         ctx = operands(ctl)
         for k, text in pairs:
@@ -466,11 +466,6 @@ def configure(ctl: DMC4030, rest: str, port: Port) -> str | None:
     return ",".join(out) if out else None
 
 
-@command("IT")
-def independent_time_constant(ctl: DMC4030, rest: str, port: Port) -> str | None:
-    return axis_parameter(ctl, "IT", rest)
-
-
 # -- messages, variables, arrays ---------------------------------------------------------------
 
 
@@ -663,7 +658,7 @@ def internet_handles(ctl: DMC4030, rest: str, port: Port) -> None:
         p = ctl.handles.get("ABCDEFGH".index(which))
         victims = [p] if p is not None and p.kind in kinds else []
     for victim in victims:
-        ctl.on_close_handle(victim)
+        ctl.on_close_handle(victim, victim is port)
 
 
 @command("ID")
@@ -685,11 +680,6 @@ def burn(ctl: DMC4030, rest: str, port: Port) -> None:
 @command("RS")
 def reset(ctl: DMC4030, rest: str, port: Port) -> None:
     ctl.reset()
-
-
-@command("LD")
-def limit_disable(ctl: DMC4030, rest: str, port: Port) -> str | None:
-    return axis_parameter(ctl, "LD", rest)
 
 
 # -- programs ------------------------------------------------------------------------------

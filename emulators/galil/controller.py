@@ -43,6 +43,19 @@ AXES = "ABC"
 NO_REPLY = object()
 
 
+def _command_table():
+    """The command table's ``execute`` (imported late: the table imports this module)."""
+    global _execute
+    if _execute is None:
+        from .commands import execute
+
+        _execute = execute
+    return _execute
+
+
+_execute = None
+
+
 def load_parameters() -> dict[str, dict]:
     text = resources.files("emulators.galil").joinpath("parameters.toml").read_text("utf-8")
     return tomllib.loads(text)
@@ -84,7 +97,8 @@ class DMC4030:
         self.lock = threading.RLock()
         self.handles: dict[int, Port] = {}
         self.serial_ports: list[Port] = []
-        self.on_close_handle: Callable[[Port], None] = lambda port: None
+        #: Closes an Ethernet handle for IH; the flag says it is the sender (close after its reply).
+        self.on_close_handle: Callable[[Port, bool], None] = lambda port, sender: None
         self._realtime: threading.Thread | None = None
         self._stop_realtime = threading.Event()
         #: Python exceptions the interpreter turned into "?" (each one is a bug to fix).
@@ -250,9 +264,8 @@ class DMC4030:
         text = raw.decode("ascii")
         if text.strip() == "":
             return b":"
-        from .commands import execute  # the command table imports this module
-
         out = bytearray()
+        execute = _command_table()
         for command in split_commands(text):
             s = command.strip()
             if not s or s.startswith("'"):

@@ -141,8 +141,6 @@ class GalilServer:
 
     def _serve_tcp(self, port: Port, handle: _TcpHandle) -> None:
         sock = handle.sock
-        # IHS=> closes the sender's own handle: it must get its ':' before the close.
-        threading.current_thread()._galil_port = port  # type: ignore[attr-defined]
         try:
             while not self._closing.is_set() and not port.closed:
                 data = sock.recv(4096)
@@ -161,8 +159,8 @@ class GalilServer:
             with contextlib.suppress(OSError):
                 sock.close()
 
-    def _close_handle(self, port: Port) -> None:
-        """IH…=> closes a handle (called under the controller lock)."""
+    def _close_handle(self, port: Port, sender: bool) -> None:
+        """IH…=> closes a handle (called under the controller lock); the sender after its reply."""
         if port.kind == "udp":
             self.controller.close_handle(port)
             self._udp_ports.pop(port.peer, None)
@@ -171,7 +169,7 @@ class GalilServer:
         if handle is None:
             return
         handle.close_after_reply = True
-        if port is not getattr(threading.current_thread(), "_galil_port", None):
+        if not sender:
             with contextlib.suppress(OSError):
                 handle.sock.shutdown(socket.SHUT_RDWR)
 
