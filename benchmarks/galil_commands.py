@@ -2,7 +2,8 @@
 
 * ``MG _TPA`` round trips through the driver against the emulator (its own process,
   real-time servo running), next to a bare TCP echo server (its own process) that answers
-  each line with the same reply bytes, driven by a bare socket client;
+  each line with the same reply bytes, driven by a bare socket client; the two are measured
+  in interleaved batches and reported as medians;
 * QR records/s sustained through the driver;
 * DR at n=2 for 10 s over UDP, with the count of lost records.
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import json
 import socket
+import statistics
 import subprocess
 import sys
 import time
@@ -34,38 +36,42 @@ def _spawn(code: list[str]) -> tuple[subprocess.Popen, str]:
     return proc, proc.stdout.readline()
 
 
-def bare_echo(n: int) -> float:
-    proc, line = _spawn([sys.executable, "-c", ECHO])
-    try:
-        sock = socket.create_connection(("127.0.0.1", int(line)))
-        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        t = time.perf_counter()
-        for _ in range(n):
-            sock.sendall(b"MG _TPA\r")
-            got = b""
-            while not got.endswith(b":"):
-                got += sock.recv(64)
-        rate = n / (time.perf_counter() - t)
-        sock.close()
-        return rate
-    finally:
-        proc.kill()
+def _echo_batch(sock: socket.socket, n: int) -> float:
+    t = time.perf_counter()
+    for _ in range(n):
+        sock.sendall(b"MG _TPA\r")
+        got = b""
+        while not got.endswith(b":"):
+            got += sock.recv(64)
+    return n / (time.perf_counter() - t)
+
+
+def _driver_batch(galil, n: int) -> float:
+    t = time.perf_counter()
+    for _ in range(n):
+        galil.command("MG _TPA")
+    return n / (time.perf_counter() - t)
 
 
 def main() -> None:
     from drivers.galil import Galil
 
-    n = 20000
-    echo_rate = bare_echo(n)
-    proc, line = _spawn([sys.executable, "-m", "hil.cli", "emulate", "galil"])
-    url = line.split("url ")[1].rstrip(")\n")
+    rounds, batch = 15, 2000
+    echo_proc, line = _spawn([sys.executable, "-c", ECHO])
+    emu_proc, emu_line = _spawn([sys.executable, "-m", "hil.cli", "emulate", "galil"])
+    url = emu_line.split("url ")[1].rstrip(")\n")
     try:
+        sock = socket.create_connection(("127.0.0.1", int(line)))
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         with Galil.open(url) as g:
-            g.command("SH;JGA=5000;BGA")
-            t = time.perf_counter()
-            for _ in range(n):
-                g.command("MG _TPA")
-            cmd_rate = n / (time.perf_counter() - t)
+            g.command("SH;JGA=5000;BGA")  # the servo and profiler are busy while we measure
+            # This machine is shared and its speed drifts: interleave short batches of the
+            # baseline and the emulator so both see the same conditions, then take medians.
+            echo_rates, cmd_rates = [], []
+            for _ in range(rounds):
+                echo_rates.append(_echo_batch(sock, batch))
+                cmd_rates.append(_driver_batch(g, batch))
+            ratios = [c / e for c, e in zip(cmd_rates, echo_rates, strict=True)]
             m = 5000
             t = time.perf_counter()
             for _ in range(m):
@@ -75,13 +81,16 @@ def main() -> None:
                 time.sleep(10.0)
                 stream.read_records()
                 received, lost = stream.received, stream.lost
+        sock.close()
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        emu_proc.terminate()
+        emu_proc.wait(timeout=10)
+        echo_proc.kill()
     figures = {
-        "mg_tpa_commands_per_s": round(cmd_rate),
-        "bare_echo_round_trips_per_s": round(echo_rate),
-        "ratio_to_bare_echo": round(cmd_rate / echo_rate, 3),
+        "mg_tpa_commands_per_s": round(statistics.median(cmd_rates)),
+        "bare_echo_round_trips_per_s": round(statistics.median(echo_rates)),
+        "ratio_to_bare_echo": round(statistics.median(ratios), 3),
+        "ratio_min_max": [round(min(ratios), 3), round(max(ratios), 3)],
         "qr_records_per_s": round(qr_rate),
         "dr_n2_10s_received": received,
         "dr_n2_10s_lost": lost,

@@ -16,6 +16,7 @@ import contextlib
 import os
 import re
 import select
+import time
 from dataclasses import dataclass
 
 import serial
@@ -67,6 +68,7 @@ class ByteLink:
 
     def __init__(self, spec: LinkSpec, connect_timeout: float = 5.0) -> None:
         self.spec = spec
+        self.write_timeout = connect_timeout
         try:
             self.port = serial.serial_for_url(
                 spec.url, do_not_open=True, timeout=0, write_timeout=connect_timeout
@@ -86,8 +88,30 @@ class ByteLink:
             self._fd = None
 
     def write(self, data: bytes) -> None:
+        """Write everything or raise; a descriptor-backed port is written directly.
+
+        pyserial's own ``write`` polls ``select`` and its timeout object on every call, which
+        on a 10 µs command budget is most of the cost; the port stays pyserial's to open,
+        configure and close.
+        """
         try:
-            self.port.write(data)
+            if self._fd is None:
+                self.port.write(data)
+                return
+            view = memoryview(data)
+            deadline = None
+            while view:
+                try:
+                    view = view[os.write(self._fd, view):]
+                except BlockingIOError:
+                    if deadline is None:
+                        deadline = time.monotonic() + self.write_timeout
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0:
+                        raise GalilConnectionError(
+                            f"write to {self.spec.url} timed out (peer not reading)"
+                        ) from None
+                    select.select([], [self._fd], [], remaining)
         except (serial.SerialException, OSError) as exc:
             raise GalilConnectionError(f"write to {self.spec.url} failed: {exc}") from exc
 

@@ -38,6 +38,8 @@ TC_MESSAGES: dict[int, str] = _load_codes()
 
 def split_commands(line: str) -> list[str]:
     """Split one command line on ``;`` outside double quotes (``MG "a;b"`` stays whole)."""
+    if '"' not in line:
+        return line.split(";")
     parts: list[str] = []
     start = 0
     quoted = False

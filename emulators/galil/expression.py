@@ -9,8 +9,10 @@ which is what gclib's ``GMotionComplete`` relies on when it polls ``MG (_BGA=0)`
 from __future__ import annotations
 
 import math
+import operator
 import re
 from collections.abc import Callable
+from functools import lru_cache
 from typing import Protocol
 
 from .errors import CommandRejected
@@ -35,24 +37,30 @@ _FUNC = re.compile(r"@([A-Z]{2,4})\[")
 _OPS = ("<=", ">=", "<>", "+", "-", "*", "/", "&", "|", "=", "<", ">")
 
 
-def _apply(op: str, a: float, b: float) -> float:
-    if op == "+":
-        return a + b
-    if op == "-":
-        return a - b
-    if op == "*":
-        return a * b
-    if op == "/":
-        if b == 0:
-            raise CommandRejected(6)
-        return a / b
-    if op == "&":
-        return float(int(a) & int(b))
-    if op == "|":
-        return float(int(a) | int(b))
-    return float(
-        {"=": a == b, "<": a < b, ">": a > b, "<=": a <= b, ">=": a >= b, "<>": a != b}[op]
-    )
+def _divide(a: float, b: float) -> float:
+    if b == 0:
+        raise CommandRejected(6)
+    return a / b
+
+
+def _compare(test: Callable[[float, float], bool]) -> Callable[[float, float], float]:
+    return lambda a, b: 1.0 if test(a, b) else 0.0
+
+
+_APPLY: dict[str, Callable[[float, float], float]] = {
+    "+": operator.add,
+    "-": operator.sub,
+    "*": operator.mul,
+    "/": _divide,
+    "&": lambda a, b: float(int(a) & int(b)),
+    "|": lambda a, b: float(int(a) | int(b)),
+    "=": _compare(operator.eq),
+    "<": _compare(operator.lt),
+    ">": _compare(operator.gt),
+    "<=": _compare(operator.le),
+    ">=": _compare(operator.ge),
+    "<>": _compare(operator.ne),
+}
 
 
 #: Pure math functions; I/O functions (@AN, @IN, @OUT) go to the context.
@@ -72,59 +80,66 @@ MATH: dict[str, Callable[[float], float]] = {
 }
 
 
-class Parser:
-    """A cursor over one expression; ``evaluate`` consumes it all or raises."""
+Compiled = Callable[[Context], float]
 
-    def __init__(self, text: str, ctx: Context) -> None:
+
+class Parser:
+    """Turns one expression into a closure over a Context; parsed once, run many times.
+
+    Clients poll the same few expressions (``MG _TPA``, ``MG (_BGA=0)``) thousands of times
+    a second, so the text is parsed once and cached; only the closure runs per command.
+    """
+
+    def __init__(self, text: str) -> None:
         self.s = text
         self.i = 0
-        self.ctx = ctx
 
     def _skip(self) -> None:
         while self.i < len(self.s) and self.s[self.i] == " ":
             self.i += 1
 
-    def evaluate(self) -> float:
-        value = self.expression()
+    def parse(self) -> Compiled:
+        fn = self.expression()
         self._skip()
         if self.i != len(self.s):
             raise CommandRejected(59 if self.s[self.i] in "()" else 1)
-        return quantize(value)
+        return fn
 
-    def expression(self) -> float:
-        value = self.unary()
+    def expression(self) -> Compiled:
+        fn = self.unary()
         while True:
             self._skip()
             op = next((o for o in _OPS if self.s.startswith(o, self.i)), None)
             if op is None:
-                return value
+                return fn
             self.i += len(op)
-            value = _apply(op, value, self.unary())
+            fn = _binary(_APPLY[op], fn, self.unary())
 
-    def unary(self) -> float:
+    def unary(self) -> Compiled:
         self._skip()
         if self.s.startswith("-", self.i):
             self.i += 1
-            return -self.unary()
+            inner = self.unary()
+            return lambda ctx: -inner(ctx)
         if self.s.startswith("(", self.i):
             self.i += 1
-            value = self.expression()
+            fn = self.expression()
             self._skip()
             if not self.s.startswith(")", self.i):
                 raise CommandRejected(59)
             self.i += 1
-            return value
+            return fn
         return self.atom()
 
-    def _bracketed(self) -> float:
-        value = self.expression()
+    def _bracketed(self) -> Compiled:
+        fn = self.expression()
         self._skip()
         if not self.s.startswith("]", self.i):
             raise CommandRejected(55)
         self.i += 1
-        return value
+        return fn
 
-    def atom(self) -> float:
+    def atom(self) -> Compiled:
         s, i = self.s, self.i
         if i >= len(s):
             raise CommandRejected(50)
@@ -132,38 +147,54 @@ class Parser:
         if m:
             self.i = m.end()
             whole, _, frac = m.group()[1:].partition(".")
-            return int(whole, 16) + (int(frac, 16) / 16 ** len(frac) if frac else 0.0)
+            value = int(whole, 16) + (int(frac, 16) / 16 ** len(frac) if frac else 0.0)
+            return lambda ctx: value
         m = _NUMBER.match(s, i)
         if m:
             self.i = m.end()
-            return float(m.group())
+            number = float(m.group())
+            return lambda ctx: number
         m = _OPERAND.match(s, i)
         if m:
             self.i = m.end()
-            return self.ctx.operand(m.group())
+            name = m.group()
+            return lambda ctx: ctx.operand(name)
         m = _FUNC.match(s, i)
         if m:
             self.i = m.end()
             arg = self._bracketed()
-            name = m.group(1)
-            if name in MATH:
-                return MATH[name](arg)
-            return self.ctx.function(name, arg)
+            fname = m.group(1)
+            if fname in MATH:
+                math_fn = MATH[fname]
+                return lambda ctx: math_fn(arg(ctx))
+            return lambda ctx: ctx.function(fname, arg(ctx))
         if s.startswith("TIME", i) and not (i + 4 < len(s) and s[i + 4].isalnum()):
             self.i = i + 4
-            return self.ctx.time()
+            return lambda ctx: ctx.time()
         m = _NAME.match(s, i)
         if m:
             self.i = m.end()
+            vname = m.group()
             if self.s.startswith("[", self.i):
                 self.i += 1
-                return self.ctx.array_element(m.group(), self._bracketed())
-            return self.ctx.variable(m.group())
+                index = self._bracketed()
+                return lambda ctx: ctx.array_element(vname, index(ctx))
+            return lambda ctx: ctx.variable(vname)
         raise CommandRejected(1)
+
+
+def _binary(apply: Callable[[float, float], float], left: Compiled, right: Compiled) -> Compiled:
+    return lambda ctx: apply(left(ctx), right(ctx))
+
+
+@lru_cache(maxsize=4096)
+def compile_expression(text: str) -> Compiled:
+    """Parse once; raises CommandRejected (with the TC code) for a malformed expression."""
+    if not text.strip():
+        raise CommandRejected(50)
+    return Parser(text).parse()
 
 
 def evaluate(text: str, ctx: Context) -> float:
     """Evaluate a whole expression string; raises CommandRejected with the TC code."""
-    if not text.strip():
-        raise CommandRejected(50)
-    return Parser(text, ctx).evaluate()
+    return quantize(compile_expression(text)(ctx))

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 from . import numfmt
 from .errors import CommandRejected
-from .expression import Context, evaluate
+from .expression import Context, compile_expression
+from .numfmt import quantize
 
 MAX_STRING = 76
 _FORMAT = re.compile(r"\{([FZ$])(-?\d+)(?:\.(\d))?\}|\{([NSPE])([0-9A-H]?)\}")
@@ -62,16 +64,21 @@ def _format_number(value: float, kind: str | None, digits: int, decimals: int,
     return numfmt.by_format(value, vf, leading_zeros)
 
 
-def render(args: str, ctx: Context, vf: tuple[int, int], leading_zeros: bool) -> Message:
-    """Build the text of ``MG args``."""
-    out: list[str] = []
+Item = tuple  # ("text", str) or ("number", kind, digits, decimals, compiled expression)
+
+
+@lru_cache(maxsize=1024)
+def parse(args: str) -> tuple[tuple[Item, ...], bool]:
+    """Parse ``MG`` arguments once into items and the newline flag (cached: hosts poll)."""
+    items: list[Item] = []
     newline = True
     for raw in split_items(args):
         item = raw.strip()
         if not item:
             raise CommandRejected(50)
         kind: str | None = None
-        digits, decimals = vf
+        digits: int | None = None
+        decimals: int | None = None
         while item.startswith("{"):
             m = _FORMAT.match(item)
             if not m:
@@ -95,8 +102,23 @@ def render(args: str, ctx: Context, vf: tuple[int, int], leading_zeros: bool) ->
             text = item[1:-1]
             if len(text) > MAX_STRING or '"' in text:
                 raise CommandRejected(52)
-            out.append(text)
+            items.append(("text", text))
             continue
-        value = evaluate(item, ctx)
+        items.append(("number", kind, digits, decimals, compile_expression(item)))
+    return tuple(items), newline
+
+
+def render(args: str, ctx: Context, vf: tuple[int, int], leading_zeros: bool) -> Message:
+    """Build the text of ``MG args``."""
+    items, newline = parse(args)
+    out: list[str] = []
+    for item in items:
+        if item[0] == "text":
+            out.append(item[1])
+            continue
+        _, kind, digits, decimals, fn = item
+        value = quantize(fn(ctx))
+        if digits is None:
+            digits, decimals = vf
         out.append(_format_number(value, kind, abs(digits), decimals, vf, leading_zeros))
     return Message("".join(out), newline)
