@@ -539,6 +539,24 @@ def output_port(ctl: DMC4030, rest: str, port: Port) -> str | None:
     return None
 
 
+@command("AQ")
+def analog_configuration(ctl: DMC4030, rest: str, port: Port) -> str | None:
+    """AQ n,m: input n's range (1 ±5 V, 2 ±10 V, 3 0–5 V, 4 0–10 V; negative = differential)."""
+    parts = [p.strip() for p in rest.split(",")]
+    if len(parts) != 2 or not parts[0]:
+        raise CommandRejected(50)
+    n = int(evaluate(parts[0], operands(ctl)))
+    if not 1 <= n <= 8:
+        raise CommandRejected(6)
+    if parts[1] == "?":
+        return numfmt.integer(ctl.aq[n - 1])
+    m = int(evaluate(parts[1], operands(ctl)))
+    if abs(m) not in (1, 2, 3, 4):
+        raise CommandRejected(6)
+    ctl.aq[n - 1] = m
+    return None
+
+
 @command("TI")
 def tell_inputs(ctl: DMC4030, rest: str, port: Port) -> str:
     arg = rest.strip()

@@ -127,6 +127,7 @@ class DMC4030:
             self.cw_handshake = 1
             self.cf = "S"
             self.cn = [-1.0, -1.0, -1.0, 0.0, 0.0]
+            self.aq = [2] * 8  # analog input ranges: 2 = ±10 V
             self.outputs = 0
             self.dr_samples = 0
             self.dr_handle: int | None = None

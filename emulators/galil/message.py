@@ -18,6 +18,7 @@ from .expression import Context, compile_expression
 from .numfmt import quantize
 
 MAX_STRING = 76
+_TRAILING = re.compile(r"\{[^{}]*\}$")
 _FORMAT = re.compile(r"\{([FZ$])(-?\d+)(?:\.(\d))?\}|\{([NSPE])([0-9A-H]?)\}")
 
 
@@ -94,6 +95,15 @@ def parse(args: str) -> tuple[tuple[Item, ...], bool]:
             elif m.group(4) == "S":
                 kind = "S"
             item = item[m.end():].strip()
+        trailing = _TRAILING.search(item) if not item.startswith('"') else None
+        if trailing:  # the format may also follow the value: MG _BN{Z10.0}
+            m = _FORMAT.fullmatch(trailing.group())
+            if not m or not m.group(1):
+                raise CommandRejected(53)
+            kind, digits, decimals = m.group(1), int(m.group(2)), int(m.group(3) or 0)
+            if not (1 <= abs(digits) <= 10 and decimals <= 4):
+                raise CommandRejected(53)
+            item = item[: trailing.start()].strip()
         if not item:
             continue
         if item.startswith('"'):

@@ -123,6 +123,7 @@ _GLOBAL = {
     "TI": lambda c, s: c.plant.digital_inputs() & 0xFF if s in ("", "0") else 0,
     "OP": lambda c, s: c.outputs if s in ("", "0") else 0,
     "CO": lambda c, s: 0,
+    "AQ": lambda c, s: c.aq[int(s) - 1] if s.isdigit() and 1 <= int(s) <= 8 else 0,
     "CF": lambda c, s: ord(c.cf),
     "CW": lambda c, s: c.cw,
     "DR": lambda c, s: c.dr_samples if s in ("", "0") else (

@@ -64,7 +64,11 @@ class Threads:
             raise CommandRejected(19)
         if not self.ctl.program:
             raise CommandRejected(10)
-        if label:
+        if label.isdigit():  # XQ n: start at a line number (EPICS sends XQ 0,0)
+            pc = int(label)
+            if pc >= len(self.ctl.program):
+                raise CommandRejected(11)
+        elif label:
             pc = self.labels().get(label.lstrip("#"))
             if pc is None:
                 raise CommandRejected(10)
