@@ -64,8 +64,9 @@ def test_viam_serial_sequence(pty_server) -> None:
     with Galil.open(pty_server.path) as g:
         g.command("EO 0")
         assert g.command("ID").splitlines()[0].startswith("FW, DMC4030")
-        for command in ("MOA", "MTA=1", "AGA=1", "LCA=-1", "ACA=256000", "DCA=256000", "SHA", "PTA=1",
-                        "SPA=10000", "PAA=100", "STA"):
+        sequence = ("MOA", "MTA=1", "AGA=1", "LCA=-1", "ACA=256000", "DCA=256000", "SHA",
+                    "PTA=1", "SPA=10000", "PAA=100", "STA")
+        for command in sequence:
             g.command(command)
         assert g.stop_code("A") == 4
         assert g.number("TEA") == 0
