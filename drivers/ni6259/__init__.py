@@ -1,0 +1,77 @@
+"""Driver for the NI PCI-6259 cards, in the shape of nidaqmx, over CAN or NI-DAQmx."""
+
+from __future__ import annotations
+
+from .constants import (
+    READ_ALL_AVAILABLE,
+    WAIT_INFINITELY,
+    AcquisitionType,
+    CJCSource,
+    DAQmxErrors,
+    TerminalConfiguration,
+    ThermocoupleType,
+)
+from .errors import DaqError, DaqGapWarning, DaqNotFoundError, DaqReadError, DaqWarning
+from .system import DEFAULT_DEVICES, CanDevices, open_bus
+from .task import Task
+
+
+class DaqSystem:
+    """The DAQ as a whole: pick a backend by name, then make tasks.
+
+    ``DaqSystem.open("can", bus="virtual")`` reaches card emulators in this process,
+    ``bus="remote", url="ws://127.0.0.1:PORT/"`` emulators in another process, and
+    ``DaqSystem.open("nidaqmx")`` a real card through NI's driver.
+    """
+
+    def __init__(self, backend: str, devices: CanDevices | None = None) -> None:
+        self.backend = backend
+        self.devices = devices
+
+    @classmethod
+    def open(cls, backend: str = "can", bus: str = "virtual", channel: str = "flea",
+             url: str | None = None, devices: dict[str, int] | None = None) -> DaqSystem:
+        if backend == "can":
+            return cls("can", CanDevices(open_bus(bus, channel, url), devices))
+        if backend == "nidaqmx":
+            from .nidaqmx_backend import _nidaqmx
+
+            _nidaqmx()  # fail now, with the install hint, not at the first task
+            return cls("nidaqmx")
+        raise ValueError(f"unknown DAQ backend {backend!r}: use 'can' or 'nidaqmx'")
+
+    def task(self, name: str = ""):
+        if self.backend == "nidaqmx":
+            from .nidaqmx_backend import NidaqmxTask
+
+            return NidaqmxTask(name)
+        return Task(name, devices=self.devices)
+
+    def close(self) -> None:
+        if self.devices is not None:
+            self.devices.close()
+
+    def __enter__(self) -> DaqSystem:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+__all__ = [
+    "DEFAULT_DEVICES",
+    "READ_ALL_AVAILABLE",
+    "WAIT_INFINITELY",
+    "AcquisitionType",
+    "CJCSource",
+    "DAQmxErrors",
+    "DaqError",
+    "DaqGapWarning",
+    "DaqNotFoundError",
+    "DaqReadError",
+    "DaqSystem",
+    "DaqWarning",
+    "Task",
+    "TerminalConfiguration",
+    "ThermocoupleType",
+]

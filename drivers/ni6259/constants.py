@@ -1,0 +1,70 @@
+"""nidaqmx's enumerations, with nidaqmx's numeric values, so code written for one runs on both."""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+READ_ALL_AVAILABLE = -1
+WAIT_INFINITELY = -1.0
+
+
+class TerminalConfiguration(IntEnum):
+    DEFAULT = -1
+    RSE = 10083
+    NRSE = 10078
+    DIFF = 10106
+    PSEUDO_DIFF = 12529
+
+
+class AcquisitionType(IntEnum):
+    FINITE = 10178
+    CONTINUOUS = 10123
+    HW_TIMED_SINGLE_POINT = 12522
+
+
+class ThermocoupleType(IntEnum):
+    B = 10047
+    E = 10055
+    J = 10072
+    K = 10073
+    N = 10077
+    R = 10082
+    S = 10085
+    T = 10086
+
+
+class CJCSource(IntEnum):
+    BUILT_IN = 10200
+    CONSTANT_USER_VALUE = 10116
+    SCANNABLE_CHANNEL = 10113
+
+
+class VoltageUnits(IntEnum):
+    VOLTS = 10348
+
+
+class TemperatureUnits(IntEnum):
+    DEG_C = 10143
+
+
+class Edge(IntEnum):
+    RISING = 10280
+    FALLING = 10171
+
+
+class DAQmxErrors(IntEnum):
+    """The nidaqmx error codes this driver raises."""
+
+    SAMPLES_NO_LONGER_AVAILABLE = -200279
+    SAMPLES_NOT_YET_AVAILABLE = -200284
+    INPUT_FIFO_OVERFLOW = -200010
+    INVALID_ATTRIBUTE_VALUE = -200077
+    PHYSICAL_CHAN_DOES_NOT_EXIST = -200170
+    INVALID_PHYS_CHAN_NAME = -201237
+    INVALID_DEVICE_ID = -200220
+    SAMP_RATE_TOO_HIGH = -200332
+    PHYS_CHAN_MEAS_TYPE = -200431
+    INVALID_TASK = -200088
+    READ_NO_INPUT_CHANS_IN_TASK = -200478
+    OPERATION_TIMED_OUT = -200474
+    UNKNOWN = -1

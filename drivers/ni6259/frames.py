@@ -1,0 +1,105 @@
+"""The DAQ's CAN FD framing: one definition for the driver and the card emulator.
+
+Each card answers on three 11-bit identifiers from its base (Dev1 0x100, Dev2 0x200):
+
+* ``base + 0`` host → card, configuration: RESET, ADD_AI (physical channel, range, terminal
+  configuration), TIMING (rate, samples per channel), START, STOP.
+* ``base + 1`` card → host, status: the acknowledgement of each configuration frame (a
+  status code, and for START the stand time of the first sample), and unsolicited FIFO
+  overflow reports.
+* ``base + 2`` card → host, data: 64-byte frames, ``seq`` (u16, per frame), the index of the
+  first scan (u32), the scan count and channel count, then up to 28 raw 16-bit codes scan by
+  scan. Sequence numbers and scan indices make loss and reordering visible to the host.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+CONFIG, STATUS, DATA = 0, 1, 2
+FRAME_BYTES = 64
+DATA_HEADER = struct.Struct("<HIBB")  # seq, first scan index, scans, channels
+CODES_PER_FRAME = (FRAME_BYTES - DATA_HEADER.size) // 2  # 28
+
+# configuration opcodes
+RESET, ADD_AI, TIMING, START, STOP = 0x01, 0x02, 0x03, 0x04, 0x05
+OVERFLOW = 0x80  # card → host: samples lost in the card's FIFO
+
+# status codes in acknowledgements
+OK = 0
+BAD_CHANNEL = 1
+BAD_RANGE = 2
+BAD_TERMINAL = 3
+RATE_TOO_HIGH = 4
+NOT_CONFIGURED = 5
+RUNNING = 6
+BAD_FRAME = 7
+
+#: The 6259's bipolar input ranges, volts, by range index.
+RANGES = (10.0, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1)
+#: Terminal configurations on the wire.
+TERMINALS = ("RSE", "NRSE", "DIFF")
+
+TIMING_BODY = struct.Struct("<dI")
+STATUS_BODY = struct.Struct("<BBxxxxxxd")  # opcode, status, pad, value (f64)
+
+
+def config(opcode: int, body: bytes = b"") -> bytes:
+    return bytes([opcode]) + body
+
+
+def add_ai(channel: int, range_index: int, terminal: int) -> bytes:
+    return config(ADD_AI, bytes([channel, range_index, terminal]))
+
+
+def timing(rate: float, samples_per_channel: int) -> bytes:
+    return config(TIMING, TIMING_BODY.pack(rate, samples_per_channel))
+
+
+def status(opcode: int, code: int, value: float = 0.0) -> bytes:
+    return STATUS_BODY.pack(opcode, code, value)
+
+
+def parse_status(data: bytes) -> tuple[int, int, float]:
+    return STATUS_BODY.unpack_from(bytes(data).ljust(STATUS_BODY.size, b"\0"))
+
+
+def scans_per_frame(n_channels: int) -> int:
+    return max(1, CODES_PER_FRAME // n_channels)
+
+
+@dataclass(frozen=True)
+class DataFrame:
+    seq: int
+    first_scan: int
+    codes: np.ndarray  # (scans, channels) int16
+
+    def pack(self) -> bytes:
+        scans, channels = self.codes.shape
+        body = DATA_HEADER.pack(self.seq & 0xFFFF, self.first_scan & 0xFFFFFFFF, scans, channels)
+        return (body + self.codes.astype("<i2").tobytes()).ljust(FRAME_BYTES, b"\0")
+
+
+def parse_data(data: bytes) -> DataFrame:
+    """Decode a data frame; raises ValueError on a frame that cannot be one."""
+    if len(data) < DATA_HEADER.size:
+        raise ValueError(f"data frame too short ({len(data)} bytes)")
+    seq, first, scans, channels = DATA_HEADER.unpack_from(data)
+    if channels == 0 or scans * channels > CODES_PER_FRAME:
+        raise ValueError(f"data frame claims {scans} scans of {channels} channels")
+    n = scans * channels
+    codes = np.frombuffer(bytes(data), dtype="<i2", count=n, offset=DATA_HEADER.size)
+    return DataFrame(seq, first, codes.reshape(scans, channels))
+
+
+def pack_scans(seq: int, first_scan: int, codes: np.ndarray) -> list[bytes]:
+    """Cut a (scans, channels) block of codes into data frames."""
+    per = scans_per_frame(codes.shape[1])
+    out = []
+    for i in range(0, codes.shape[0], per):
+        out.append(DataFrame(seq, first_scan + i, codes[i : i + per]).pack())
+        seq = (seq + 1) & 0xFFFF
+    return out

@@ -1,0 +1,466 @@
+"""The nidaqmx shape over the stand's DAQ: Task, channel collections, timing, reads.
+
+Code written against nidaqmx (``Task``, ``ai_channels.add_ai_voltage_chan``,
+``timing.cfg_samp_clk_timing``, ``read``, ``in_stream`` with ``AnalogMultiChannelReader``)
+runs here unchanged against a card on CAN — the emulator or any card speaking the framing of
+:mod:`drivers.ni6259.frames`. Bad channel names and ranges are refused at configuration, as
+DAQmx does; a reader that falls behind gets −200279, a read that times out −200284, and frames
+lost on the way show up as a gap (NaN samples and a :class:`DaqGapWarning`), never silently.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..streams import SampleBlock
+from . import frames, thermocouple
+from .constants import (
+    READ_ALL_AVAILABLE,
+    WAIT_INFINITELY,
+    AcquisitionType,
+    CJCSource,
+    DAQmxErrors,
+    TerminalConfiguration,
+    ThermocoupleType,
+)
+from .errors import DaqError, DaqGapWarning, DaqReadError
+from .system import CanDevices
+
+_PHYSICAL = re.compile(r"^(?P<dev>[A-Za-z][A-Za-z0-9_]*)/ai(?P<a>\d+)(?::(?P<b>\d+))?$")
+_TERMINAL_WIRE = {TerminalConfiguration.RSE: 0, TerminalConfiguration.NRSE: 1,
+                  TerminalConfiguration.DIFF: 2, TerminalConfiguration.DEFAULT: 0}
+_STATUS_ERRORS = {
+    frames.BAD_CHANNEL: (DAQmxErrors.PHYSICAL_CHAN_DOES_NOT_EXIST, "physical channel refused"),
+    frames.BAD_RANGE: (DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "range not supported"),
+    frames.BAD_TERMINAL: (DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
+                          "terminal configuration not supported on this channel"),
+    frames.RATE_TOO_HIGH: (DAQmxErrors.SAMP_RATE_TOO_HIGH, "sample rate too high"),
+    frames.NOT_CONFIGURED: (DAQmxErrors.INVALID_TASK, "task not configured"),
+    frames.RUNNING: (DAQmxErrors.INVALID_TASK, "task already running"),
+    frames.BAD_FRAME: (DAQmxErrors.UNKNOWN, "card rejected a malformed frame"),
+}
+
+
+def default_buffer(rate: float) -> int:
+    """DAQmx's automatic input buffer size for a continuous task, per channel."""
+    if rate <= 100:
+        return 1_000
+    if rate <= 10_000:
+        return 10_000
+    if rate <= 1_000_000:
+        return 100_000
+    return 1_000_000
+
+
+@dataclass
+class AIChannel:
+    name: str
+    device: str
+    ai: int
+    range_index: int
+    terminal: int
+    kind: str = "voltage"  # or "thermocouple"
+    cjc: float = 25.0
+    min_val: float = -5.0
+    max_val: float = 5.0
+
+    @property
+    def physical_channel(self) -> str:
+        return f"{self.device}/ai{self.ai}"
+
+    @property
+    def unit(self) -> str:
+        return "degC" if self.kind == "thermocouple" else "V"
+
+    @property
+    def span(self) -> float:
+        return frames.RANGES[self.range_index]
+
+
+class AIChannelCollection:
+    """``task.ai_channels``: add channels; index by int or name; iterate; len."""
+
+    def __init__(self, task: Task) -> None:
+        self._task = task
+        self._channels: list[AIChannel] = []
+
+    def __len__(self) -> int:
+        return len(self._channels)
+
+    def __iter__(self):
+        return iter(self._channels)
+
+    def __getitem__(self, key: int | str) -> AIChannel:
+        if isinstance(key, str):
+            for c in self._channels:
+                if c.name == key:
+                    return c
+            raise KeyError(key)
+        return self._channels[key]
+
+    def _expand(self, physical_channel: str) -> list[tuple[str, int]]:
+        out = []
+        for part in physical_channel.split(","):
+            m = _PHYSICAL.match(part.strip())
+            if not m:
+                raise DaqError(f"invalid physical channel name {part.strip()!r}",
+                               DAQmxErrors.INVALID_PHYS_CHAN_NAME, self._task.name)
+            dev = m["dev"]
+            if dev not in self._task._devices.devices:
+                raise DaqError(f"device {dev!r} does not exist",
+                               DAQmxErrors.INVALID_DEVICE_ID, self._task.name)
+            a = int(m["a"])
+            b = int(m["b"]) if m["b"] is not None else a
+            step = 1 if b >= a else -1
+            for ai in range(a, b + step, step):
+                if ai > 31:
+                    raise DaqError(f"{dev}/ai{ai} does not exist on an NI 6259",
+                                   DAQmxErrors.PHYSICAL_CHAN_DOES_NOT_EXIST, self._task.name)
+                out.append((dev, ai))
+        return out
+
+    def _add(self, physical_channel: str, name: str, make) -> AIChannel:
+        self._task._check_idle()
+        expanded = self._expand(physical_channel)
+        devices = {d for d, _ in expanded} | {c.device for c in self._channels}
+        if len(devices) > 1:
+            raise DaqError("one task reads one device here", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
+                           self._task.name)
+        added = []
+        for k, (dev, ai) in enumerate(expanded):
+            cname = name if name and len(expanded) == 1 else (
+                f"{name}{k}" if name else f"{dev}/ai{ai}")
+            if any(c.ai == ai for c in self._channels):
+                raise DaqError(f"{dev}/ai{ai} is already in the task",
+                               DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
+            channel = make(cname, dev, ai)
+            self._channels.append(channel)
+            added.append(channel)
+        return added[0]
+
+    def add_ai_voltage_chan(self, physical_channel: str, name_to_assign_to_channel: str = "",
+                            terminal_config: TerminalConfiguration = TerminalConfiguration.DEFAULT,
+                            min_val: float = -5.0, max_val: float = 5.0, units=None,
+                            custom_scale_name: str = "") -> AIChannel:
+        range_index = _coerce_range(min_val, max_val, self._task.name)
+        terminal = TerminalConfiguration(terminal_config)
+        if terminal == TerminalConfiguration.PSEUDO_DIFF:
+            raise DaqError("pseudo-differential is not available on an NI 6259",
+                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
+
+        def make(cname: str, dev: str, ai: int) -> AIChannel:
+            if terminal == TerminalConfiguration.DIFF and not (ai < 8 or 16 <= ai < 24):
+                raise DaqError(f"{dev}/ai{ai} cannot be differential (pairs are ai0-7, 16-23)",
+                               DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
+            return AIChannel(cname, dev, ai, range_index, _TERMINAL_WIRE[terminal],
+                             min_val=min_val, max_val=max_val)
+
+        return self._add(physical_channel, name_to_assign_to_channel, make)
+
+    def add_ai_thrmcpl_chan(self, physical_channel: str, name_to_assign_to_channel: str = "",
+                            min_val: float = 0.0, max_val: float = 100.0, units=None,
+                            thermocouple_type: ThermocoupleType = ThermocoupleType.J,
+                            cjc_source: CJCSource = CJCSource.CONSTANT_USER_VALUE,
+                            cjc_val: float = 25.0, cjc_channel: str = "") -> AIChannel:
+        if ThermocoupleType(thermocouple_type) != ThermocoupleType.T:
+            raise DaqError("only type T thermocouples are wired to this stand",
+                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
+        if CJCSource(cjc_source) != CJCSource.CONSTANT_USER_VALUE:
+            raise DaqError("an NI 6259 has no built-in cold-junction sensor: use a constant",
+                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
+        if not -270 <= min_val < max_val <= 400:
+            raise DaqError("type T covers -270 to 400 degC", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
+                           self._task.name)
+
+        def make(cname: str, dev: str, ai: int) -> AIChannel:
+            return AIChannel(cname, dev, ai, len(frames.RANGES) - 1, 2 if ai < 8 else 0,
+                             kind="thermocouple", cjc=cjc_val, min_val=min_val, max_val=max_val)
+
+        return self._add(physical_channel, name_to_assign_to_channel, make)
+
+
+def _coerce_range(min_val: float, max_val: float, task: str) -> int:
+    """The smallest 6259 range containing [min_val, max_val], as DAQmx coerces it."""
+    if not (math.isfinite(min_val) and math.isfinite(max_val)) or min_val >= max_val:
+        raise DaqError("min_val must be below max_val", DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
+    need = max(abs(min_val), abs(max_val))
+    fitting = [i for i, r in enumerate(frames.RANGES) if r >= need - 1e-12]
+    if not fitting:
+        raise DaqError(f"±{need:g} V is beyond the NI 6259's ±10 V inputs",
+                       DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
+    return fitting[-1]
+
+
+class Timing:
+    def __init__(self, task: Task) -> None:
+        self._task = task
+        self.samp_clk_rate = 1000.0
+        self.samp_quant_samp_mode = AcquisitionType.FINITE
+        self.samp_quant_samp_per_chan = 1000
+        self.configured = False
+
+    def cfg_samp_clk_timing(self, rate: float, source: str = "", active_edge=None,
+                            sample_mode: AcquisitionType = AcquisitionType.FINITE,
+                            samps_per_chan: int = 1000) -> None:
+        self._task._check_idle()
+        if source:
+            raise DaqError("only the onboard sample clock is available",
+                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
+        if not rate > 0:
+            raise DaqError("rate must be positive", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
+                           self._task.name)
+        self.samp_clk_rate = float(rate)
+        self.samp_quant_samp_mode = AcquisitionType(sample_mode)
+        self.samp_quant_samp_per_chan = int(samps_per_chan)
+        self.configured = True
+
+
+class InStream:
+    """Acquisition bookkeeping: buffer, position, losses (what DAQmx keeps per task)."""
+
+    def __init__(self, task: Task) -> None:
+        self._task = task
+        self.input_buf_size = 0
+        self.curr_read_pos = 0
+        self.total_samp_per_chan_acquired = 0
+        self.gaps = 0  # samples read as NaN because their frame never arrived
+        self.late_frames = 0  # frames that arrived after their samples were read
+        self.reordered_frames = 0
+        self.card_overflows = 0
+
+    @property
+    def avail_samp_per_chan(self) -> int:
+        self._task._collect()
+        return self._task._highest - self.curr_read_pos
+
+
+class Task:
+    """An analog-input task on one NI 6259 reached over CAN."""
+
+    def __init__(self, new_task_name: str = "", *, devices: CanDevices) -> None:
+        self._closed = True
+        self.name = new_task_name or f"_unnamedTask<{id(self):x}>"
+        self._devices = devices
+        self.ai_channels = AIChannelCollection(self)
+        self.timing = Timing(self)
+        self.in_stream = InStream(self)
+        self._running = False
+        self._done = False
+        self._ring: np.ndarray | None = None
+        self._filled: np.ndarray | None = None
+        self._highest = 0
+        self._expected_seq: int | None = None
+        self._overwritten = False
+        self.t_start = 0.0
+        self.actual_rate = 0.0
+        self._closed = False
+
+    # -- lifecycle -----------------------------------------------------------------------
+
+    @property
+    def channel_names(self) -> list[str]:
+        return [c.name for c in self.ai_channels]
+
+    @property
+    def number_of_channels(self) -> int:
+        return len(self.ai_channels)
+
+    @property
+    def device(self) -> str:
+        return self.ai_channels[0].device
+
+    def _check_idle(self) -> None:
+        if self._closed:
+            raise DaqError("the task is closed", DAQmxErrors.INVALID_TASK, self.name)
+        if self._running:
+            raise DaqError("stop the task before changing it", DAQmxErrors.INVALID_TASK,
+                           self.name)
+
+    def _request(self, payload: bytes, timeout: float = 2.0) -> float:
+        dev = self.device
+        queue = self._devices.status[dev]
+        self._devices.send_config(dev, payload)
+        deadline = time.monotonic() + timeout
+        while True:
+            self._devices.pump(0.01)
+            while queue:
+                op, code, value = frames.parse_status(queue.popleft())
+                if op == frames.OVERFLOW:
+                    self.in_stream.card_overflows += 1
+                    continue
+                if op != payload[0]:
+                    continue
+                if code != frames.OK:
+                    err, text = _STATUS_ERRORS.get(code, (DAQmxErrors.UNKNOWN, "card error"))
+                    raise DaqError(f"{dev}: {text}", err, self.name)
+                return value
+            if time.monotonic() > deadline:
+                raise DaqError(f"{dev} did not answer on the CAN bus",
+                               DAQmxErrors.OPERATION_TIMED_OUT, self.name)
+
+    def start(self) -> None:
+        if self._closed:
+            raise DaqError("the task is closed", DAQmxErrors.INVALID_TASK, self.name)
+        if self._running:
+            return
+        if not len(self.ai_channels):
+            raise DaqError("no input channels", DAQmxErrors.READ_NO_INPUT_CHANS_IN_TASK,
+                           self.name)
+        timing = self.timing
+        self._request(frames.config(frames.RESET))
+        for c in self.ai_channels:
+            self._request(frames.add_ai(c.ai, c.range_index, c.terminal))
+        finite = timing.samp_quant_samp_mode == AcquisitionType.FINITE
+        samples = timing.samp_quant_samp_per_chan if finite else 0
+        self.actual_rate = self._request(frames.timing(timing.samp_clk_rate, samples))
+        size = samples if finite else max(timing.samp_quant_samp_per_chan,
+                                          default_buffer(self.actual_rate))
+        self.in_stream.input_buf_size = size
+        self._ring = np.zeros((size, len(self.ai_channels)), dtype=np.int16)
+        self._filled = np.zeros(size, dtype=bool)
+        self._highest = 0
+        self.in_stream.curr_read_pos = 0
+        self._expected_seq = None
+        self._overwritten = False
+        self._devices.data[self.device].clear()
+        self.t_start = self._request(frames.config(frames.START))
+        self._running = True
+
+    def stop(self) -> None:
+        if self._running:
+            self._running = False
+            self._request(frames.config(frames.STOP))
+
+    def close(self) -> None:
+        if self._closed:
+            warnings.warn(f"task {self.name} already closed", ResourceWarning, stacklevel=2)
+            return
+        try:
+            if self._running:
+                self.stop()
+        finally:
+            self._closed = True
+
+    def __enter__(self) -> Task:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if not self._closed:
+            self.close()
+
+    # -- data ------------------------------------------------------------------------------
+
+    def _collect(self) -> None:
+        """Move this device's frames into the ring (by scan index, so order does not matter)."""
+        if self._ring is None:
+            return
+        self._devices.pump(0.0)
+        queue = self._devices.data[self.device]
+        ring, filled = self._ring, self._filled
+        size = ring.shape[0]
+        n_ch = ring.shape[1]
+        pos = self.in_stream.curr_read_pos
+        while queue:
+            try:
+                frame = frames.parse_data(queue.popleft())
+            except ValueError:
+                continue
+            if frame.codes.shape[1] != n_ch:
+                continue  # a frame of an earlier configuration
+            if self._expected_seq is not None and frame.seq != self._expected_seq:
+                self.in_stream.reordered_frames += 1
+            self._expected_seq = (frame.seq + 1) & 0xFFFF
+            first = frame.first_scan
+            scans = frame.codes.shape[0]
+            if first + scans <= pos:
+                self.in_stream.late_frames += 1
+                continue
+            end = first + scans
+            if end - pos > size:
+                self._overwritten = True
+            idx = np.arange(first, end) % size
+            ring[idx] = frame.codes
+            filled[idx] = True
+            self._highest = max(self._highest, end)
+        self.in_stream.total_samp_per_chan_acquired = self._highest
+
+    def _take(self, n: int) -> tuple[np.ndarray, int]:
+        """Scale and remove ``n`` scans from the ring: (channels × n array, first index)."""
+        ring, filled = self._ring, self._filled
+        pos = self.in_stream.curr_read_pos
+        idx = np.arange(pos, pos + n) % ring.shape[0]
+        codes = ring[idx]
+        ok = filled[idx]
+        filled[idx] = False
+        out = np.empty((len(self.ai_channels), n))
+        for j, c in enumerate(self.ai_channels):
+            volts = codes[:, j] * (c.span / 32768.0)
+            out[j] = thermocouple.from_measured(volts, c.cjc) if c.kind == "thermocouple" else volts
+        if not ok.all():
+            missing = int((~ok).sum())
+            self.in_stream.gaps += missing
+            out[:, ~ok] = np.nan
+            warnings.warn(DaqGapWarning(
+                f"{self.name}: {missing} samples per channel lost in transfer at scans "
+                f"{pos}..{pos + n - 1}"), stacklevel=3)
+        self.in_stream.curr_read_pos = pos + n
+        return out, pos
+
+    def _read_array(self, n: int, timeout: float) -> tuple[np.ndarray, int]:
+        if self._closed:
+            raise DaqError("the task is closed", DAQmxErrors.INVALID_TASK, self.name)
+        if not self._running:
+            self.start()
+        deadline = None if timeout == WAIT_INFINITELY else time.monotonic() + timeout
+        finite = self.timing.samp_quant_samp_mode == AcquisitionType.FINITE
+        total = self.timing.samp_quant_samp_per_chan if finite else None
+        while True:
+            self._collect()
+            if self._overwritten:
+                self._overwritten = False
+                size = self._ring.shape[0]
+                self.in_stream.curr_read_pos = self._highest - size
+                raise DaqReadError(
+                    "The application is not able to keep up with the hardware acquisition: "
+                    "samples were overwritten before they were read.",
+                    DAQmxErrors.SAMPLES_NO_LONGER_AVAILABLE, 0, self.name)
+            available = self._highest - self.in_stream.curr_read_pos
+            want = n
+            if n == READ_ALL_AVAILABLE:
+                want = available if not finite else total - self.in_stream.curr_read_pos
+            if finite:
+                want = min(want, total - self.in_stream.curr_read_pos)
+            if available >= want:
+                return self._take(want)
+            if deadline is not None and time.monotonic() >= deadline:
+                raise DaqReadError(
+                    f"Some or all of the samples requested have not yet been acquired "
+                    f"({available} of {want} available).",
+                    DAQmxErrors.SAMPLES_NOT_YET_AVAILABLE, 0, self.name)
+            self._devices.pump(0.002)
+
+    def read(self, number_of_samples_per_channel=None, timeout: float = 10.0):
+        """nidaqmx's ``read``: scalars and lists shaped as nidaqmx returns them."""
+        n = 1 if number_of_samples_per_channel is None else number_of_samples_per_channel
+        data, _ = self._read_array(n, timeout)
+        n_ch = data.shape[0]
+        if number_of_samples_per_channel is None:
+            return float(data[0, 0]) if n_ch == 1 else data[:, 0].tolist()
+        return data[0].tolist() if n_ch == 1 else data.tolist()
+
+    def read_block(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
+                   timeout: float = 10.0) -> SampleBlock:
+        """The same samples as a SampleBlock on the stand's time base."""
+        data, first = self._read_array(number_of_samples_per_channel, timeout)
+        return SampleBlock(
+            self.name, self.t_start + first / self.actual_rate, self.actual_rate,
+            tuple(self.channel_names), tuple(c.unit for c in self.ai_channels),
+            np.ascontiguousarray(data.T),
+            meta={"device": self.device, "first_sample": first},
+        )

@@ -1,0 +1,256 @@
+"""An NI PCI-6259 in software, configured and streamed over CAN FD.
+
+The card keeps the 6259's analog-input facts: ai0–ai31, RSE/NRSE/DIFF (DIFF only on ai0–7
+and ai16–23, paired with +8), seven bipolar ranges with 16-bit codes that clip at the range,
+a sample clock derived from a 20 MHz timebase, a 1 MS/s aggregate limit (1.25 MS/s for one
+channel) and a 4,095-sample FIFO. Samples leave the FIFO as CAN FD data frames; when the bus
+will not take them, the FIFO fills and overflows, and the card says so on its status
+identifier — never silently.
+
+Configuration frames are handled as they arrive (a python-can Notifier thread); samples are
+produced only by :meth:`advance_to`, which the lockstep clock calls (or the card's own thread
+in real time), so a lockstep run is deterministic.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Protocol
+
+import can
+import numpy as np
+
+from drivers.ni6259 import frames
+
+from .channel_map import CardWiring
+
+log = logging.getLogger(__name__)
+
+TIMEBASE = 20e6
+AGGREGATE_RATE = 1.0e6
+SINGLE_CHANNEL_RATE = 1.25e6
+FIFO_SAMPLES = 4095
+DIFF_CAPABLE = set(range(0, 8)) | set(range(16, 24))
+
+
+class SensorSource(Protocol):
+    """What the card samples: the stand's sensors, in physical units, up to time ``t``."""
+
+    t: float
+
+    def sample(self, sensor: str, times: np.ndarray) -> np.ndarray: ...
+
+
+class NI6259Card:
+    def __init__(self, wiring: CardWiring, sensors: SensorSource, bus: can.BusABC,
+                 seed: int = 0) -> None:
+        self.wiring = wiring
+        self.sensors = sensors
+        self.bus = bus
+        self.base = wiring.can_id
+        self.rng = np.random.default_rng(seed + wiring.can_id)
+        self.lock = threading.RLock()
+        self.overflows = 0  # FIFO overflow events
+        self.lost_samples = 0
+        self.frames_sent = 0
+        self._reset()
+
+    def _reset(self) -> None:
+        self.channels: list[tuple[int, int, int]] = []  # (ai, range index, terminal)
+        self.rate = 0.0
+        self.samples_per_channel = 0
+        self.running = False
+        self.t_start = 0.0
+        self.next_scan = 0
+        self.seq = 0
+        self.fifo: list[np.ndarray] = []  # blocks of codes not yet on the bus
+        self.fifo_first = 0  # scan index of fifo[0][0]
+
+    # -- configuration ---------------------------------------------------------------------
+
+    def on_message(self, msg: can.Message) -> None:
+        """A frame from the bus (the rack routes configuration frames here)."""
+        if msg.arbitration_id != self.base + frames.CONFIG or msg.is_error_frame:
+            return
+        data = bytes(msg.data)
+        with self.lock:
+            try:
+                reply = self._configure(data)
+            except Exception:  # a malformed frame must never stop the card
+                log.exception("bad configuration frame %s", data.hex())
+                reply = frames.status(data[0] if data else 0, frames.BAD_FRAME)
+        self._send(frames.STATUS, reply)
+
+    def _configure(self, data: bytes) -> bytes:
+        if not data:
+            return frames.status(0, frames.BAD_FRAME)
+        op = data[0]
+        if op == frames.RESET:
+            self._reset()
+            return frames.status(op, frames.OK)
+        if self.running and op != frames.STOP:
+            return frames.status(op, frames.RUNNING)
+        if op == frames.ADD_AI:
+            if len(data) < 4:
+                return frames.status(op, frames.BAD_FRAME)
+            ai, rng, term = data[1], data[2], data[3]
+            if ai > 31 or any(c[0] == ai for c in self.channels):
+                return frames.status(op, frames.BAD_CHANNEL)
+            if rng >= len(frames.RANGES):
+                return frames.status(op, frames.BAD_RANGE)
+            if term >= len(frames.TERMINALS) or (
+                frames.TERMINALS[term] == "DIFF" and ai not in DIFF_CAPABLE
+            ):
+                return frames.status(op, frames.BAD_TERMINAL)
+            self.channels.append((ai, rng, term))
+            return frames.status(op, frames.OK)
+        if op == frames.TIMING:
+            if len(data) < 1 + frames.TIMING_BODY.size:
+                return frames.status(op, frames.BAD_FRAME)
+            rate, samples = frames.TIMING_BODY.unpack_from(data, 1)
+            n = max(len(self.channels), 1)
+            limit = SINGLE_CHANNEL_RATE if n == 1 else AGGREGATE_RATE / n
+            if not 0 < rate <= limit:
+                return frames.status(op, frames.RATE_TOO_HIGH, limit)
+            divisor = max(1, round(TIMEBASE / rate))  # the sample clock is a timebase divisor
+            self.rate = TIMEBASE / divisor
+            self.samples_per_channel = samples
+            return frames.status(op, frames.OK, self.rate)
+        if op == frames.START:
+            if not self.channels or not self.rate:
+                return frames.status(op, frames.NOT_CONFIGURED)
+            self.running = True
+            self.t_start = self.sensors.t
+            self.next_scan = 0
+            self.fifo_first = 0
+            self.fifo = []
+            return frames.status(op, frames.OK, self.t_start)
+        if op == frames.STOP:
+            self.running = False
+            return frames.status(op, frames.OK)
+        return frames.status(op, frames.BAD_FRAME)
+
+    # -- sampling ----------------------------------------------------------------------------
+
+    def advance_to(self, t: float) -> None:
+        """Sample every scan whose time is before ``t`` (and the stand's present), send it."""
+        with self.lock:
+            if not self.running:
+                return
+            horizon = min(t, self.sensors.t)
+            last = int(np.ceil((horizon - self.t_start) * self.rate - 1e-9))  # scans < horizon
+            if self.samples_per_channel:
+                last = min(last, self.samples_per_channel)
+            if last > self.next_scan:
+                self.fifo.append(self._scan(self.next_scan, last))
+                self.next_scan = last
+                if self.samples_per_channel and last >= self.samples_per_channel:
+                    self.running = False
+            self._drain()
+
+    def _scan(self, first: int, last: int) -> np.ndarray:
+        times = self.t_start + np.arange(first, last) / self.rate
+        codes = np.empty((last - first, len(self.channels)), dtype=np.int16)
+        for j, (ai, rng, _term) in enumerate(self.channels):
+            wire = self.wiring.wires.get(ai)
+            if wire is None:
+                volts = self.wiring.unwired_noise * self.rng.standard_normal(times.size)
+            else:
+                volts = wire.volts(self.sensors.sample(wire.sensor, times))
+            full = frames.RANGES[rng]
+            code = np.rint(volts * (32768.0 / full))
+            codes[:, j] = np.clip(code, -32768, 32767)
+        return codes
+
+    def _drain(self) -> None:
+        n_ch = len(self.channels)
+        while self.fifo:
+            block = self.fifo[0]
+            per = frames.scans_per_frame(n_ch)
+            sent = 0
+            for i in range(0, block.shape[0], per):
+                payload = frames.DataFrame(self.seq, self.fifo_first + i, block[i : i + per])
+                if not self._send(frames.DATA, payload.pack(), timeout=0.0):
+                    break
+                self.seq = (self.seq + 1) & 0xFFFF
+                sent = min(block.shape[0], i + per)
+            if sent < block.shape[0]:
+                self.fifo[0] = block[sent:]
+                self.fifo_first += sent
+                self._check_overflow(n_ch)
+                return
+            self.fifo.pop(0)
+            self.fifo_first += block.shape[0]
+
+    def _check_overflow(self, n_ch: int) -> None:
+        held = sum(b.shape[0] for b in self.fifo) * n_ch
+        if held <= FIFO_SAMPLES:
+            return
+        keep = FIFO_SAMPLES // n_ch
+        total = sum(b.shape[0] for b in self.fifo)
+        drop = total - keep
+        merged = np.concatenate(self.fifo)[drop:]
+        self.fifo = [merged]
+        self.fifo_first += drop
+        self.overflows += 1
+        self.lost_samples += drop
+        self._send(frames.STATUS, frames.status(frames.OVERFLOW, frames.OK, float(drop)))
+
+    def _send(self, kind: int, data: bytes, timeout: float | None = 0.5) -> bool:
+        msg = can.Message(arbitration_id=self.base + kind, is_extended_id=False, is_fd=True,
+                          bitrate_switch=True, data=data)
+        try:
+            self.bus.send(msg, timeout=timeout)
+        except can.CanError:
+            return False
+        if kind == frames.DATA:
+            self.frames_sent += 1
+        return True
+
+
+
+class CardRack:
+    """The cards on one CAN bus: routes configuration frames, steps their sample clocks.
+
+    One Notifier reads the bus (python-can allows one per bus) and hands each card its
+    frames. The rack is what a lockstep clock attaches, or what runs its own thread in real
+    time.
+    """
+
+    def __init__(self, bus: can.BusABC, cards: list[NI6259Card]) -> None:
+        self.bus = bus
+        self.cards = cards
+        self._notifier = can.Notifier(bus, [self._route], timeout=0.05)
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+
+    def _route(self, msg: can.Message) -> None:
+        for card in self.cards:
+            card.on_message(msg)
+
+    def card(self, device: str) -> NI6259Card:
+        return next(c for c in self.cards if c.wiring.device == device)
+
+    def advance_to(self, t: float) -> None:
+        for card in self.cards:
+            card.advance_to(t)
+
+    def start_realtime(self, period: float = 0.005) -> None:
+        """Sample on a thread at the stand's own pace (the plant's clock leads)."""
+        def run() -> None:
+            while not self._stop.is_set():
+                for card in self.cards:
+                    card.advance_to(card.sensors.t)
+                time.sleep(period)
+
+        self._thread = threading.Thread(target=run, name="ni6259-rack", daemon=True)
+        self._thread.start()
+
+    def shutdown(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self._notifier.stop(timeout=1.0)

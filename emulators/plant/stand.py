@@ -1,0 +1,237 @@
+"""The FLEA stand in software: three actuators, the coupling, faults and every sensor.
+
+:class:`Stand` implements the Galil emulator's :class:`~emulators.galil.plant.AxisPlant`
+(axis A = nominal test actuator, B = faulty test actuator, C = load actuator), so the
+controller's servo drives it exactly as it drives the built-in plant. Motor currents reach
+the host through the Galil's analog inputs 1–3 (1 V/A current monitors). The DAQ cards read
+the other sensors (load cell, nut accelerometers, thermocouples) through :meth:`sample`,
+which interpolates the per-servo-sample history at their own sample clocks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .actuator import TWO_PI, Actuator
+from .faults import FaultSchedule
+from .parameters import StandParameters, load_parameters
+
+HISTORY = 1 << 15  # servo samples kept for the DAQ cards (32 s at TM 1000)
+#: Current monitors on the Galil analog inputs: volts per ampere.
+CURRENT_MONITOR = 1.0
+ROLES = ("nominal", "faulty", "load")
+
+_TRACKS = ("t", "force", "speed_nominal", "speed_faulty", "phase_nominal", "phase_faulty",
+           "tc_nut_nominal", "tc_housing_nominal", "tc_nut_faulty", "tc_housing_faulty",
+           "spall_nominal", "spall_faulty")
+
+
+class Stand:
+    """Physics of the whole stand, stepped once per Galil servo sample."""
+
+    n_axes = 3
+
+    def __init__(self, params: StandParameters | None = None,
+                 faults: FaultSchedule | None = None, seed: int = 0,
+                 jam: dict | None = None) -> None:
+        self.params = params or load_parameters(seed=seed)
+        p = self.params
+        self.faults = faults or FaultSchedule.empty()
+        self.rng = np.random.default_rng(seed + 1_000_003)
+        self.actuators = [Actuator(a, p.ambient_temperature, p.bus_voltage)
+                          for a in (p.nominal, p.faulty, p.load)]
+        self.nominal, self.faulty, self.load = self.actuators
+        if jam is None:
+            from .parameters import load_jam
+
+            jam = load_jam()
+        self.jam = jam
+        self.t = 0.0
+        self.outputs = 0
+        self.coupled: int | None = None  # index of the coupled test actuator
+        self._engaged = (0.0, 0.0)
+        self.force = 0.0
+        self._jams = [self.faults.on("jam", r) for r in ROLES]
+        self._spalls = [self.faults.on("spall", r) for r in ROLES]
+        self._motor = [self.faults.on("motor_failure", r) for r in ROLES]
+        self._sensor_faults = {f.sensor: [] for f in self.faults.sensor}
+        for f in self.faults.sensor:
+            self._sensor_faults[f.sensor].append(f)
+        self._phase = [0.0, 0.0]
+        self.history = {name: np.zeros(HISTORY) for name in _TRACKS}
+        self.ticks = 0
+        self._record()
+
+    # -- the axis interface (called by the Galil servo loop) --------------------------------
+
+    def set_outputs(self, bits: int) -> None:
+        c = self.params.coupling
+        self.outputs = bits
+        if bits & (1 << (c.nominal_output - 1)):
+            target = 0
+        elif bits & (1 << (c.faulty_output - 1)):
+            target = 1
+        else:
+            target = None
+        if target != self.coupled:
+            self.coupled = target
+            if target is not None:  # the electromagnet engages at zero force
+                self._engaged = (self.actuators[target].position, self.load.position)
+            self.force = 0.0
+
+    def step(self, volts: list[float], dt: float) -> None:
+        t = self.t
+        force = 0.0
+        k = self.coupled
+        if k is not None:
+            test = self.actuators[k]
+            c = self.params.coupling
+            x0, y0 = self._engaged
+            force = c.stiffness * ((test.position - x0) + (self.load.position - y0)) + (
+                c.damping * (test.velocity + self.load.velocity)
+            )
+        self.force = force
+        jam = self.jam
+        for n, act in enumerate(self.actuators):
+            on = force if (n == 2 or n == k) and k is not None else 0.0
+            if self._motor[n] and not act.motor_failed:
+                act.motor_failed = any(f.level(t) > 0 for f in self._motor[n])
+            if self._jams[n]:
+                level = sum(f.level(t) for f in self._jams[n])
+                press = abs(on) * (1.0 + jam["asymmetry"] * (1 if on > 0 else -1 if on < 0 else 0))
+                act.jam_force = level * jam["friction"] * (jam["preload"] + press)
+            act.step(volts[n], on, dt)
+        per_turn = self.params.vibration.balls_per_turn / TWO_PI
+        self._phase[0] += per_turn * abs(self.nominal.speed) * dt
+        self._phase[1] += per_turn * abs(self.faulty.speed) * dt
+        self.t = t + dt
+        self.ticks += 1
+        self._record()
+
+    def _record(self) -> None:
+        i = self.ticks % HISTORY
+        h = self.history
+        nom, fau = self.nominal, self.faulty
+        h["t"][i] = self.t
+        h["force"][i] = self.force
+        h["speed_nominal"][i] = nom.speed
+        h["speed_faulty"][i] = fau.speed
+        h["phase_nominal"][i] = self._phase[0]
+        h["phase_faulty"][i] = self._phase[1]
+        h["tc_nut_nominal"][i] = nom.t_nut
+        h["tc_housing_nominal"][i] = nom.t_housing
+        h["tc_nut_faulty"][i] = fau.t_nut
+        h["tc_housing_faulty"][i] = fau.t_housing
+        h["spall_nominal"][i] = sum(f.level(self.t) for f in self._spalls[0])
+        h["spall_faulty"][i] = sum(f.level(self.t) for f in self._spalls[1])
+
+    def _faulted(self, name: str, value: float) -> float:
+        for f in self._sensor_faults.get(name, ()):
+            value = f.apply(self.t, value)
+        return value
+
+    def encoder(self, axis: int) -> int:
+        raw = self.actuators[axis].encoder()
+        name = f"encoder_{ROLES[axis]}"
+        return round(self._faulted(name, raw)) if name in self._sensor_faults else raw
+
+    def aux_encoder(self, axis: int) -> int:
+        return self.actuators[axis].encoder()
+
+    def limit_switches(self, axis: int) -> tuple[bool, bool]:
+        act = self.actuators[axis]
+        half = act.p.stroke / 2
+        return act.position >= half, act.position <= -half
+
+    def home_switch(self, axis: int) -> bool:
+        return self.actuators[axis].position < 0.0
+
+    def analog_input(self, channel: int) -> float:
+        if 1 <= channel <= 3:
+            name = f"current_{ROLES[channel - 1]}"
+            amps = self.actuators[channel - 1].current
+            amps += self.params.noise.current * self.rng.standard_normal()
+            return max(-10.0, min(10.0, self._faulted(name, amps) * CURRENT_MONITOR))
+        return 0.0
+
+    def digital_inputs(self) -> int:
+        return 0xFF
+
+    # -- sensors for the DAQ cards ------------------------------------------------------------
+
+    def sample(self, sensor: str, times: np.ndarray, noise: bool = True) -> np.ndarray:
+        """Sensor readings in physical units (N, g, °C) at ``times``, within recent history.
+
+        Times must lie between the oldest kept servo sample and the stand's present.
+        ``noise=False`` gives the noise-free reading (what tests compare the DAQ against).
+        """
+        lo = max(0, self.ticks - HISTORY + 1)
+        if times.size == 0:
+            return np.zeros(0)
+        h = self.history
+        t_first = h["t"][lo % HISTORY]
+        dt = (self.t - t_first) / max(self.ticks - lo, 1)
+        k_a = max(lo, int((times[0] - t_first) / dt) + lo - 2)
+        k_b = min(self.ticks, int((times[-1] - t_first) / dt) + lo + 2)
+        idx = np.arange(k_a, k_b + 1) % HISTORY
+        ts = h["t"][idx]
+        sigma = self.params.noise
+        if sensor == "load_cell":
+            values = np.interp(times, ts, h["force"][idx])
+            if noise:
+                values = values + sigma.load_cell * self.rng.standard_normal(times.size)
+        elif sensor.startswith("tc_"):
+            values = np.interp(times, ts, h[sensor][idx])
+            if noise:
+                values = values + sigma.thermocouple * self.rng.standard_normal(times.size)
+        elif sensor.startswith("accel_"):
+            values = self._vibration(sensor[len("accel_"):], times, ts, idx, noise)
+        else:
+            raise KeyError(f"no DAQ sensor {sensor!r}")
+        for f in self._sensor_faults.get(sensor, ()):
+            values = f.apply_block(times, values)
+        return values
+
+    def _vibration(self, role: str, times, ts, idx, noise: bool = True) -> np.ndarray:
+        v = self.params.vibration
+        h = self.history
+        speed = np.interp(times, ts, h[f"speed_{role}"][idx])
+        phase = np.interp(times, ts, h[f"phase_{role}"][idx])
+        revs = np.abs(speed) / TWO_PI
+        force = np.interp(times, ts, h["force"][idx])
+        coupled = self.coupled == ROLES.index(role)
+        load_factor = np.sqrt(1.0 + np.abs(force) / 100.0) if coupled else 1.0
+        amplitude = v.gain * revs * load_factor
+        angle = TWO_PI * phase
+        signal = amplitude * (np.sin(angle) + 0.3 * np.sin(2 * angle + 0.7))
+        spall = np.interp(times, ts, h[f"spall_{role}"][idx])
+        if spall.any():
+            pass_rate = np.maximum(v.balls_per_turn * revs, 1e-3)
+            since = (phase - np.floor(phase)) / pass_rate  # s since the last ball pass
+            burst = np.exp(-since / v.spall_decay) * np.sin(TWO_PI * v.resonance * since)
+            signal = signal + spall * v.spall_impulse * burst * np.minimum(revs / 5.0, 1.0)
+        if noise:
+            signal = signal + v.noise * self.rng.standard_normal(times.size)
+        return signal
+
+    # -- what the tests and the bridge read directly ---------------------------------------
+
+    def temperatures(self, role: str) -> tuple[float, float, float]:
+        act = self.actuators[ROLES.index(role)]
+        return act.t_winding, act.t_housing, act.t_nut
+
+    @property
+    def motor_failed(self) -> bool:
+        return any(a.motor_failed for a in self.actuators)
+
+    def describe(self) -> dict[str, float]:
+        return {"t": self.t, "force": self.force,
+                **{f"{r}_current": a.current for r, a in zip(ROLES, self.actuators, strict=True)}}
+
+
+def flea_stand(seed: int = 0, faults: FaultSchedule | None = None) -> Stand:
+    """The shipped FLEA stand with articles drawn by ``seed``."""
+    return Stand(load_parameters(seed=seed), faults, seed=seed)
+
+
+__all__ = ["Stand", "flea_stand"]

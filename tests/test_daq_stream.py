@@ -1,0 +1,197 @@
+"""The full FLEA channel set through the DAQ driver, lockstep, over the virtual CAN bus."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from rig import Rig
+
+from drivers.ni6259 import (
+    AcquisitionType,
+    DaqError,
+    DaqGapWarning,
+    DaqReadError,
+    TerminalConfiguration,
+    ThermocoupleType,
+)
+from drivers.ni6259.stream_readers import AnalogMultiChannelReader
+
+LOW = ["load_cell", "tc_nut_nominal", "tc_housing_nominal", "tc_nut_faulty", "tc_housing_faulty"]
+
+
+@pytest.fixture
+def rig():
+    r = Rig()
+    yield r
+    r.close()
+
+
+def low_speed_task(rig: Rig, samps: int = 1000):
+    task = rig.daq.task("low")
+    task.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell", TerminalConfiguration.DIFF,
+                                         -10.0, 10.0)
+    for k, name in enumerate(LOW[1:], start=1):
+        task.ai_channels.add_ai_thrmcpl_chan(f"Dev1/ai{k}", name, 0.0, 200.0,
+                                             thermocouple_type=ThermocoupleType.T, cjc_val=25.0)
+    task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.CONTINUOUS,
+                                    samps_per_chan=samps)
+    return task
+
+
+def high_speed_task(rig: Rig):
+    task = rig.daq.task("high")
+    task.ai_channels.add_ai_voltage_chan("Dev2/ai0:1", "accel", TerminalConfiguration.RSE,
+                                         -5.0, 5.0)
+    task.timing.cfg_samp_clk_timing(20000.0, sample_mode=AcquisitionType.CONTINUOUS,
+                                    samps_per_chan=100000)
+    return task
+
+
+def test_full_channel_set_for_60_seconds(rig: Rig) -> None:
+    rig.servo()
+    rig.command("SB 2;OFC=0.6")  # load the faulty actuator
+    low, high = low_speed_task(rig), high_speed_task(rig)
+    low.start()
+    high.start()
+    counts = {"low": 0, "high": 0}
+    step = 0.1
+    worst = {"low": 0.0, "tc": 0.0, "high": 0.0}
+    noise = rig.stand.params.noise
+    for k in range(1, 601):
+        t = k * step
+        rig.sine("B", t)
+        rig.clock.sleep_until(t)
+        for task, key in ((low, "low"), (high, "high")):
+            block = task.read_block(timeout=0.0)
+            counts[key] += block.n_samples
+            times = block.times()
+            if key == "low":
+                truth = 0.02 * rig.stand.sample("load_cell", times, noise=False)  # 0.02 V/N
+                err = np.abs(block.column("load_cell") - truth)
+                # one code of ±10 V is 0.305 mV; the amplifier sees the cell's noise
+                assert err.max() < 10 / 32768 + 5 * 0.02 * noise.load_cell
+                worst["low"] = max(worst["low"], err.max())
+                for name in LOW[1:]:
+                    tc = np.abs(block.column(name) - rig.stand.sample(name, times, noise=False))
+                    # one code of ±0.1 V is 3.05 µV, about 0.08 K of type T
+                    assert tc.max() < 0.1 + 5 * noise.thermocouple
+                    worst["tc"] = max(worst["tc"], tc.max())
+            else:
+                for j, role in enumerate(("nominal", "faulty")):
+                    truth = 0.1 * rig.stand.sample(f"accel_{role}", times, noise=False)
+                    err = np.abs(block.data[:, j] - truth)
+                    vib = rig.stand.params.vibration.noise * 0.1
+                    assert err.max() < 5 / 32768 * 5 + 5 * vib
+                    worst["high"] = max(worst["high"], err.max())
+    assert counts == {"low": 60_000, "high": 1_200_000}
+    for task in (low, high):
+        assert task.in_stream.gaps == 0
+        assert task.in_stream.reordered_frames == 0
+        assert task.in_stream.late_frames == 0
+        task.close()
+    assert abs(rig.stand.force) > 50  # the load cell saw a real load
+
+
+def test_gap_is_reported_not_hidden(rig: Rig) -> None:
+    task = low_speed_task(rig)
+    task.start()
+    rig.clock.sleep_until(0.2)
+    dev = rig.daq.devices
+    dev.pump()
+    frames_waiting = dev.data["Dev1"]
+    assert len(frames_waiting) >= 3
+    frames_waiting.remove(frames_waiting[1])  # lose one frame in transfer
+    first, second = frames_waiting[0], frames_waiting[1]
+    frames_waiting[0], frames_waiting[1] = second, first  # and deliver two out of order
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        block = task.read_block(timeout=0.0)
+    assert block.n_samples == 200  # the count stays exact
+    assert any(issubclass(w.category, DaqGapWarning) for w in caught)
+    lost = np.isnan(block.data[:, 0]).sum()
+    assert lost == task.in_stream.gaps > 0
+    assert task.in_stream.reordered_frames >= 1
+    task.close()
+
+
+def test_slow_reader_gets_200279(rig: Rig) -> None:
+    task = low_speed_task(rig, samps=1000)  # DAQmx buffers 10 000 samples at 1 kHz
+    task.start()
+    rig.clock.sleep_until(12.0)
+    with pytest.raises(DaqReadError) as err:
+        task.read(100, timeout=0.0)
+    assert err.value.error_code == -200279
+    assert len(task.read(100, timeout=0.0)[0]) == 100  # reading resumes at the newest data
+
+
+def test_timeout_gives_200284(rig: Rig) -> None:
+    task = low_speed_task(rig)
+    task.start()
+    rig.clock.sleep_until(0.1)
+    with pytest.raises(DaqReadError) as err:
+        task.read(2000, timeout=0.05)
+    assert err.value.error_code == -200284
+
+
+@pytest.mark.parametrize("channel, kwargs, code", [
+    ("Dev1/ai40", {}, -200170),
+    ("Dev9/ai0", {}, -200220),
+    ("Dev1/x0", {}, -201237),
+    ("Dev1/ai0", {"min_val": -20.0, "max_val": 20.0}, -200077),
+    ("Dev1/ai8", {"terminal_config": TerminalConfiguration.DIFF}, -200077),
+])
+def test_bad_configuration_refused(rig: Rig, channel: str, kwargs: dict, code: int) -> None:
+    task = rig.daq.task()
+    with pytest.raises(DaqError) as err:
+        task.ai_channels.add_ai_voltage_chan(channel, **kwargs)
+    assert err.value.error_code == code
+
+
+def test_rate_beyond_aggregate_limit(rig: Rig) -> None:
+    task = rig.daq.task()
+    task.ai_channels.add_ai_voltage_chan("Dev2/ai0:3", min_val=-10, max_val=10)
+    task.timing.cfg_samp_clk_timing(400_000.0, sample_mode=AcquisitionType.CONTINUOUS)
+    with pytest.raises(DaqError) as err:
+        task.start()
+    assert err.value.error_code == -200332
+
+
+def test_range_coercion_and_return_shapes(rig: Rig) -> None:
+    one = rig.daq.task("one")
+    ch = one.ai_channels.add_ai_voltage_chan("Dev1/ai0", min_val=-2.5, max_val=2.5)
+    assert ch.span == 5.0  # coerced up to the ±5 V range
+    one.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.CONTINUOUS)
+    one.start()
+    rig.clock.sleep_until(0.05)
+    assert isinstance(one.read(timeout=0), float)
+    assert len(one.read(5, timeout=0)) == 5
+    one.close()
+    many = low_speed_task(rig)
+    many.start()
+    rig.clock.sleep_until(0.2)
+    assert len(many.read(timeout=0)) == 5
+    rows = many.read(7, timeout=0)
+    assert len(rows) == 5 and all(len(r) == 7 for r in rows)
+    data = np.zeros((5, 50))
+    assert AnalogMultiChannelReader(many.in_stream).read_many_sample(data, 50, timeout=0) == 50
+    assert 20 < data[2].mean() < 30  # the nominal housing near ambient
+    with pytest.raises(DaqError):
+        AnalogMultiChannelReader(many.in_stream).read_many_sample(np.zeros((4, 10)), 10)
+
+
+def test_nidaqmx_backend_names_what_is_missing() -> None:
+    from drivers.ni6259 import DaqNotFoundError, DaqSystem
+
+    try:
+        import nidaqmx  # noqa: F401
+    except ImportError:
+        with pytest.raises(DaqNotFoundError, match="nidaqmx"):
+            DaqSystem.open("nidaqmx")
+    else:  # NI's package is here: without NI's driver the task says so
+        system = DaqSystem.open("nidaqmx")
+        try:
+            system.task("probe").close()
+        except DaqNotFoundError as exc:
+            assert "NI-DAQmx" in str(exc)
