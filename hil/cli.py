@@ -39,6 +39,43 @@ def _emulate_galil(args: argparse.Namespace) -> int:
     return 0
 
 
+def _emulate_daq(args: argparse.Namespace) -> int:
+    """Both NI-6259 cards on a CAN bus, sampling the stand (held by an idle DMC-4030 servo)."""
+    from drivers.ni6259.system import open_bus
+    from emulators.galil import DMC4030
+    from emulators.ni6259 import flea_rack
+    from emulators.plant import flea_stand
+
+    stand = flea_stand(seed=args.seed)
+    controller = DMC4030(plant=stand)
+    channel = "hil-daq"
+    server = None
+    if args.bus == "remote":
+        from emulators.ni6259.remote import RemoteBusServer
+
+        host, _, port = args.listen.rpartition(":")
+        server = RemoteBusServer(channel, host or "127.0.0.1", int(port or 0))
+        print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {server.url}", flush=True)
+    bus = open_bus("virtual" if args.bus == "remote" else args.bus, args.channel or channel)
+    rack = flea_rack(stand, bus, seed=args.seed)
+    if args.bus != "remote":
+        print(f"NI-6259 Dev1 and Dev2 on {args.bus} CAN channel {args.channel or channel}",
+              flush=True)
+    controller.start_realtime(RealTimeClock())
+    rack.start_realtime()
+    try:
+        with contextlib.suppress(KeyboardInterrupt):
+            while True:
+                time.sleep(1.0)
+    finally:
+        rack.shutdown()
+        controller.stop_realtime()
+        bus.shutdown()
+        if server is not None:
+            server.close()
+    return 0
+
+
 def _galil_terminal(args: argparse.Namespace) -> int:
     from drivers.galil import Galil, GalilError
 
@@ -94,6 +131,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="HOST:PORT to bind (default 127.0.0.1 and a free port)")
     g.add_argument("--pty", action="store_true", help="also serve the RS-232 port on a pty")
     g.set_defaults(func=_emulate_galil)
+
+    d = what.add_parser("daq", help="both NI-6259 cards on a CAN bus, sampling the stand")
+    d.add_argument("--bus", choices=("remote", "virtual", "socketcan"), default="remote",
+                   help="remote: a WebSocket CAN server for other processes (default)")
+    d.add_argument("--listen", default="127.0.0.1:0", help="HOST:PORT for --bus remote")
+    d.add_argument("--channel", default="", help="CAN channel (socketcan: can0)")
+    d.add_argument("--seed", type=int, default=0, help="article spread and sensor noise")
+    d.set_defaults(func=_emulate_daq)
 
     term = sub.add_parser("galil", help="send commands to a Galil and print the replies")
     term.add_argument("url", help="socket://HOST:PORT, a bare address, or a serial/pty path")

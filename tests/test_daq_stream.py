@@ -195,3 +195,32 @@ def test_nidaqmx_backend_names_what_is_missing() -> None:
             system.task("probe").close()
         except DaqNotFoundError as exc:
             assert "NI-DAQmx" in str(exc)
+
+
+def test_remote_bus_from_another_process() -> None:
+    """`hil emulate daq --bus remote` serves both cards; the driver reads them in real time."""
+    import re
+    import subprocess
+    import sys
+
+    from drivers.ni6259 import DaqSystem
+
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "emulate", "daq", "--bus",
+                             "remote", "--listen", "127.0.0.1:0"], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        url = re.search(r"(ws://\S+)", proc.stdout.readline()).group(1)
+        with DaqSystem.open("can", bus="remote", url=url) as daq:
+            task = daq.task("remote")
+            task.ai_channels.add_ai_thrmcpl_chan("Dev1/ai2", "housing", 0, 200,
+                                                 thermocouple_type=ThermocoupleType.T)
+            task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.CONTINUOUS)
+            task.start()
+            block = task.read_block(500, timeout=10.0)
+            assert block.n_samples == 500
+            assert 20 < float(np.nanmean(block.data)) < 30  # a cold stand at ambient
+            assert task.in_stream.gaps == 0
+            task.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)

@@ -34,6 +34,18 @@ SC_HOMED = 10
 class Axis:
     """State of one axis; the controller calls :meth:`tick` once per servo sample."""
 
+    # Slots: the servo loop reads these a few dozen times per sample per axis.
+    __slots__ = (  # noqa: RUF023 - grouped: state, then parameters
+        "_hist_i", "_history", "aux_offset", "e_prev", "error_exceeded", "final_decel",
+        "forward_active", "hm_dir", "hm_phase", "hm_state", "home_active", "index", "integral",
+        "jg", "letter", "mode", "motor_off", "next_mode", "offset", "pa", "peak_count",
+        "pending_code", "pr", "profile_done", "profiling", "ref", "reverse_active", "rp",
+        "stop_code", "stop_decel", "stopping", "target", "td", "te", "tp", "tt", "tv", "vel",
+        # parameters (parameters.toml)
+        "kp", "ki", "kd", "tl", "tk", "il", "of", "er", "oe", "mt", "ld", "fl", "bl", "sd",
+        "ac", "dc", "sp", "hv", "it", "ag", "pt", "lc",
+    )
+
     def __init__(self, index: int, parameters: dict[str, float]) -> None:
         self.index = index
         self.letter = "ABCDEFGH"[index]

@@ -155,11 +155,8 @@ class DMC4030:
 
     def _tick(self, dt: float) -> None:
         plant = self.plant
-        volts = []
-        for k, axis in enumerate(self.axes):
-            fwd, rev = plant.limit_switches(k)
-            volts.append(axis.tick(dt, plant.encoder(k), plant.aux_encoder(k), fwd, rev,
-                                   plant.home_switch(k)))
+        sense = plant.sense
+        volts = [axis.tick(dt, *sense(k)) for k, axis in enumerate(self.axes)]
         plant.step(volts, dt)
         self.t += dt
         self.sample += 1

@@ -22,6 +22,10 @@ class AxisPlant(Protocol):
     def step(self, volts: list[float], dt: float) -> None:
         """Apply each axis's command voltage for ``dt`` seconds."""
 
+    def sense(self, axis: int) -> tuple[int, int, bool, bool, bool]:
+        """Everything the servo reads each sample: (encoder, aux encoder, forward limit,
+        reverse limit, home), in one call because it is made a thousand times a second."""
+
     def encoder(self, axis: int) -> int:
         """Main encoder, quadrature counts."""
 
@@ -93,6 +97,12 @@ class BuiltinAxisPlant:
 
     def encoder(self, axis: int) -> int:
         return math.floor(self._counts(axis) + 0.5)
+
+    def sense(self, axis: int) -> tuple[int, int, bool, bool, bool]:
+        c = self._counts(axis)
+        m = self.axes[axis]
+        enc = math.floor(c + 0.5)
+        return enc, enc, c >= m.forward_limit, c <= m.reverse_limit, c < m.home_position
 
     def aux_encoder(self, axis: int) -> int:
         return self.encoder(axis)

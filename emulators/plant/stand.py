@@ -24,6 +24,7 @@ ROLES = ("nominal", "faulty", "load")
 _TRACKS = ("t", "force", "speed_nominal", "speed_faulty", "phase_nominal", "phase_faulty",
            "tc_nut_nominal", "tc_housing_nominal", "tc_nut_faulty", "tc_housing_faulty",
            "spall_nominal", "spall_faulty")
+_COLUMN = {name: k for k, name in enumerate(_TRACKS)}
 
 
 class Stand:
@@ -58,7 +59,11 @@ class Stand:
         for f in self.faults.sensor:
             self._sensor_faults[f.sensor].append(f)
         self._phase = [0.0, 0.0]
-        self.history = {name: np.zeros(HISTORY) for name in _TRACKS}
+        self._any_spall = any(self._spalls)
+        self._encoder_faults = any(f.sensor.startswith("encoder_") for f in self.faults.sensor)
+        # One tuple per servo sample in a ring of Python objects: cheaper per sample than
+        # writing numpy scalars; the DAQ converts only the window it samples.
+        self._history: list[tuple] = [()] * HISTORY
         self.ticks = 0
         self._record()
 
@@ -109,21 +114,22 @@ class Stand:
         self._record()
 
     def _record(self) -> None:
-        i = self.ticks % HISTORY
-        h = self.history
         nom, fau = self.nominal, self.faulty
-        h["t"][i] = self.t
-        h["force"][i] = self.force
-        h["speed_nominal"][i] = nom.speed
-        h["speed_faulty"][i] = fau.speed
-        h["phase_nominal"][i] = self._phase[0]
-        h["phase_faulty"][i] = self._phase[1]
-        h["tc_nut_nominal"][i] = nom.t_nut
-        h["tc_housing_nominal"][i] = nom.t_housing
-        h["tc_nut_faulty"][i] = fau.t_nut
-        h["tc_housing_faulty"][i] = fau.t_housing
-        h["spall_nominal"][i] = sum(f.level(self.t) for f in self._spalls[0])
-        h["spall_faulty"][i] = sum(f.level(self.t) for f in self._spalls[1])
+        t = self.t
+        if self._any_spall:
+            spall_n = sum(f.level(t) for f in self._spalls[0])
+            spall_f = sum(f.level(t) for f in self._spalls[1])
+        else:
+            spall_n = spall_f = 0.0
+        self._history[self.ticks % HISTORY] = (
+            t, self.force, nom.speed, fau.speed, self._phase[0], self._phase[1],
+            nom.t_nut, nom.t_housing, fau.t_nut, fau.t_housing, spall_n, spall_f,
+        )
+
+    def _window(self, first_tick: int, last_tick: int) -> np.ndarray:
+        """History rows of ticks ``first_tick..last_tick`` as a (rows, tracks) array."""
+        ring = self._history
+        return np.array([ring[k % HISTORY] for k in range(first_tick, last_tick + 1)])
 
     def _faulted(self, name: str, value: float) -> float:
         for f in self._sensor_faults.get(name, ()):
@@ -134,6 +140,14 @@ class Stand:
         raw = self.actuators[axis].encoder()
         name = f"encoder_{ROLES[axis]}"
         return round(self._faulted(name, raw)) if name in self._sensor_faults else raw
+
+    def sense(self, axis: int) -> tuple[int, int, bool, bool, bool]:
+        act = self.actuators[axis]
+        raw = act.encoder()
+        enc = self.encoder(axis) if self._encoder_faults else raw
+        x = act.position
+        half = act.p.stroke / 2
+        return enc, raw, x >= half, x <= -half, x < 0.0
 
     def aux_encoder(self, axis: int) -> int:
         return self.actuators[axis].encoder()
@@ -168,43 +182,45 @@ class Stand:
         lo = max(0, self.ticks - HISTORY + 1)
         if times.size == 0:
             return np.zeros(0)
-        h = self.history
-        t_first = h["t"][lo % HISTORY]
+        t_first = self._history[lo % HISTORY][0]
         dt = (self.t - t_first) / max(self.ticks - lo, 1)
         k_a = max(lo, int((times[0] - t_first) / dt) + lo - 2)
         k_b = min(self.ticks, int((times[-1] - t_first) / dt) + lo + 2)
-        idx = np.arange(k_a, k_b + 1) % HISTORY
-        ts = h["t"][idx]
+        window = self._window(k_a, k_b)
+        ts = window[:, 0]
+
+        def h(track: str) -> np.ndarray:
+            return window[:, _COLUMN[track]]
+
         sigma = self.params.noise
         if sensor == "load_cell":
-            values = np.interp(times, ts, h["force"][idx])
+            values = np.interp(times, ts, h("force"))
             if noise:
                 values = values + sigma.load_cell * self.rng.standard_normal(times.size)
         elif sensor.startswith("tc_"):
-            values = np.interp(times, ts, h[sensor][idx])
+            values = np.interp(times, ts, h(sensor))
             if noise:
                 values = values + sigma.thermocouple * self.rng.standard_normal(times.size)
         elif sensor.startswith("accel_"):
-            values = self._vibration(sensor[len("accel_"):], times, ts, idx, noise)
+            values = self._vibration(sensor[len("accel_"):], times, ts, h, noise)
         else:
             raise KeyError(f"no DAQ sensor {sensor!r}")
         for f in self._sensor_faults.get(sensor, ()):
             values = f.apply_block(times, values)
         return values
 
-    def _vibration(self, role: str, times, ts, idx, noise: bool = True) -> np.ndarray:
+    def _vibration(self, role: str, times, ts, h, noise: bool = True) -> np.ndarray:
         v = self.params.vibration
-        h = self.history
-        speed = np.interp(times, ts, h[f"speed_{role}"][idx])
-        phase = np.interp(times, ts, h[f"phase_{role}"][idx])
+        speed = np.interp(times, ts, h(f"speed_{role}"))
+        phase = np.interp(times, ts, h(f"phase_{role}"))
         revs = np.abs(speed) / TWO_PI
-        force = np.interp(times, ts, h["force"][idx])
+        force = np.interp(times, ts, h("force"))
         coupled = self.coupled == ROLES.index(role)
         load_factor = np.sqrt(1.0 + np.abs(force) / 100.0) if coupled else 1.0
         amplitude = v.gain * revs * load_factor
         angle = TWO_PI * phase
         signal = amplitude * (np.sin(angle) + 0.3 * np.sin(2 * angle + 0.7))
-        spall = np.interp(times, ts, h[f"spall_{role}"][idx])
+        spall = np.interp(times, ts, h(f"spall_{role}"))
         if spall.any():
             pass_rate = np.maximum(v.balls_per_turn * revs, 1e-3)
             since = (phase - np.floor(phase)) / pass_rate  # s since the last ball pass
