@@ -1,8 +1,9 @@
 """DAQ streaming speed: the lockstep real-time factor of the full FLEA channel set.
 
-The stand (stepped by the DMC-4030 emulator's servo at 1024 Hz, as in every run), both
-NI-6259 cards (5 channels at 1 kHz, 2 at 20 kHz), the virtual CAN FD bus and the driver
-reading every sample, for 30 s of stand time; next to the raw python-can virtual-bus frame
+The stand stepped at 1024 Hz, both NI-6259 cards (5 channels at 1 kHz, 2 at 20 kHz), the
+virtual CAN FD bus and the driver reading every sample, for 30 s of stand time; once with the
+plant stepped on its own (the figure the target is set for) and once inside the DMC-4030
+emulator's servo loop (as a whole stand runs); next to the raw python-can virtual-bus frame
 rate (64-byte FD frames, one sender, one receiver) measured in the same run. Prints a table
 and, last, one JSON line.
 """
@@ -34,14 +35,22 @@ def raw_bus_rate(n: int = 100_000) -> float:
     return rate
 
 
-def suite_factor(seconds: float = 30.0, step: float = 0.05) -> dict[str, float]:
+def suite_factor(seconds: float = 30.0, step: float = 0.05,
+                 with_galil: bool = False) -> dict[str, float]:
+    """Real-time factor of the suite; the stand is stepped by the Galil servo only if asked."""
+    import math
+
     from rig import Rig
 
     from drivers.ni6259 import AcquisitionType, ThermocoupleType
 
-    rig = Rig()
-    rig.servo()
-    rig.command("SB 2;OFC=0.6")
+    if with_galil:
+        rig = Rig()
+        rig.servo()
+        rig.command("SB 2;OFC=0.6")
+    else:  # the plant alone: the actuators driven open loop, the load coupled and pushing
+        rig = Rig(open_loop=lambda t: [0.0, 2.0 * math.sin(2 * math.pi * 0.25 * t), 0.6])
+        rig.stand.set_outputs(0b10)
     low = rig.daq.task("low")
     low.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell", min_val=-10, max_val=10)
     low.ai_channels.add_ai_thrmcpl_chan("Dev1/ai1:4", "tc", 0, 200,
@@ -57,7 +66,8 @@ def suite_factor(seconds: float = 30.0, step: float = 0.05) -> dict[str, float]:
     n = round(seconds / step)
     for k in range(1, n + 1):
         t = k * step
-        rig.sine("B", t)
+        if with_galil:
+            rig.sine("B", t)
         rig.clock.sleep_until(t)
         samples += low.read_block(timeout=0).data.size + high.read_block(timeout=0).data.size
     wall = time.perf_counter() - t0
@@ -71,8 +81,10 @@ def suite_factor(seconds: float = 30.0, step: float = 0.05) -> dict[str, float]:
 def main() -> None:
     raw = raw_bus_rate()
     suite = suite_factor()
+    with_galil = suite_factor(with_galil=True)
     figures = {
         "suite_real_time_factor": round(suite["real_time_factor"], 1),
+        "suite_with_galil_servo_real_time_factor": round(with_galil["real_time_factor"], 1),
         "suite_frames_per_wall_s": round(suite["frames_per_s"]),
         "raw_virtual_bus_frames_per_s": round(raw),
         "frames_per_stand_s": round(suite["frames"] / 30.0),

@@ -17,7 +17,9 @@ _channels = itertools.count()
 
 
 class Rig:
-    def __init__(self, faults: list[dict] | None = None, seed: int = 0) -> None:
+    def __init__(self, faults: list[dict] | None = None, seed: int = 0,
+                 open_loop=None) -> None:
+        """``open_loop(t) -> [volts A, B, C]`` steps the stand without the Galil servo."""
         self.stand = Stand(load_parameters(seed=seed), FaultSchedule.from_table(faults or []),
                            seed=seed)
         self.galil = DMC4030(plant=self.stand)
@@ -26,7 +28,12 @@ class Rig:
         self.card_bus = open_bus("virtual", self.channel)
         self.rack = flea_rack(self.stand, self.card_bus, seed=seed)
         self.clock = LockstepClock()
-        self.clock.attach(self.galil)
+        if open_loop is None:
+            self.clock.attach(self.galil)
+        else:
+            from emulators.plant.stepper import StandStepper
+
+            self.clock.attach(StandStepper(self.stand, open_loop))
         self.clock.attach(self.rack)
         self.daq = DaqSystem.open("can", bus="virtual", channel=self.channel)
 

@@ -137,3 +137,17 @@ def test_bad_scenario_entries_are_named() -> None:
         FaultSchedule.from_table([{"kind": "jam"}, {"kind": "melt"}])
     with pytest.raises(ValueError, match="fault 1: sensor"):
         FaultSchedule.from_table([{"kind": "bias", "sensor": "nowhere"}])
+
+
+def test_shipped_scenarios_load() -> None:
+    from emulators.plant.scenarios import load_faults, shipped
+
+    names = shipped()
+    assert {"jam_rtf", "spall", "motor_failure", "sensor_faults"} <= set(names)
+    for name in names:
+        schedule = load_faults(name)
+        assert schedule.component or schedule.sensor
+    kinds = {f.kind for f in load_faults("sensor_faults").sensor}
+    assert kinds == {"bias", "drift", "scaling", "dead", "stuck"}
+    with pytest.raises(FileNotFoundError, match="no scenario"):
+        load_faults("nope")

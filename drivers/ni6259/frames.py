@@ -95,11 +95,33 @@ def parse_data(data: bytes) -> DataFrame:
     return DataFrame(seq, first, codes.reshape(scans, channels))
 
 
+#: A data frame as a numpy record (for packing and parsing many frames at once).
+FRAME_DTYPE = np.dtype([("seq", "<u2"), ("first", "<u4"), ("scans", "u1"), ("channels", "u1"),
+                        ("codes", "<i2", (CODES_PER_FRAME,))])
+assert FRAME_DTYPE.itemsize == FRAME_BYTES
+
+
 def pack_scans(seq: int, first_scan: int, codes: np.ndarray) -> list[bytes]:
-    """Cut a (scans, channels) block of codes into data frames."""
-    per = scans_per_frame(codes.shape[1])
-    out = []
-    for i in range(0, codes.shape[0], per):
-        out.append(DataFrame(seq, first_scan + i, codes[i : i + per]).pack())
-        seq = (seq + 1) & 0xFFFF
-    return out
+    """Cut a (scans, channels) block of codes into data frames, all at once."""
+    scans, channels = codes.shape
+    per = scans_per_frame(channels)
+    n = -(-scans // per)
+    records = np.zeros(n, dtype=FRAME_DTYPE)
+    records["seq"] = (seq + np.arange(n)) & 0xFFFF
+    records["first"] = (first_scan + per * np.arange(n)) & 0xFFFFFFFF
+    records["scans"] = per
+    records["scans"][-1] = scans - per * (n - 1)
+    records["channels"] = channels
+    padded = np.zeros((n * per, channels), dtype="<i2")
+    padded[:scans] = codes
+    records["codes"][:, : per * channels] = padded.reshape(n, per * channels)
+    raw = records.tobytes()
+    return [raw[i * FRAME_BYTES : (i + 1) * FRAME_BYTES] for i in range(n)]
+
+
+def parse_many(payloads: list[bytes]) -> np.ndarray:
+    """Decode many 64-byte data frames into a FRAME_DTYPE array (short frames are padded)."""
+    size = FRAME_BYTES
+    joined = b"".join(p if len(p) == size else bytes(p)[:size].ljust(size, b"\0")
+                      for p in payloads)
+    return np.frombuffer(joined, dtype=FRAME_DTYPE)

@@ -362,33 +362,57 @@ class Task:
             return
         self._devices.pump(0.0)
         queue = self._devices.data[self.device]
-        ring, filled = self._ring, self._filled
-        size = ring.shape[0]
-        n_ch = ring.shape[1]
+        size, n_ch = self._ring.shape
         pos = self.in_stream.curr_read_pos
-        while queue:
-            try:
-                frame = frames.parse_data(queue.popleft())
-            except ValueError:
-                continue
-            if frame.codes.shape[1] != n_ch:
-                continue  # a frame of an earlier configuration
-            if self._expected_seq is not None and frame.seq != self._expected_seq:
-                self.in_stream.reordered_frames += 1
-            self._expected_seq = (frame.seq + 1) & 0xFFFF
-            first = frame.first_scan
-            scans = frame.codes.shape[0]
-            if first + scans <= pos:
-                self.in_stream.late_frames += 1
-                continue
-            end = first + scans
-            if end - pos > size:
-                self._overwritten = True
-            idx = np.arange(first, end) % size
-            ring[idx] = frame.codes
-            filled[idx] = True
+        if not queue:
+            return
+        payloads = list(queue)
+        queue.clear()
+        records = frames.parse_many(payloads)
+        records = records[(records["channels"] == n_ch) & (records["scans"] > 0)
+                          & (records["scans"].astype(int) * n_ch <= frames.CODES_PER_FRAME)]
+        if records.size == 0:
+            return
+        seqs = records["seq"].astype(np.int64)
+        expected = np.empty_like(seqs)
+        expected[0] = seqs[0] if self._expected_seq is None else self._expected_seq
+        expected[1:] = (seqs[:-1] + 1) & 0xFFFF
+        self.in_stream.reordered_frames += int((seqs != expected).sum())
+        self._expected_seq = int((seqs[-1] + 1) & 0xFFFF)
+        firsts = records["first"].astype(np.int64)
+        scans = records["scans"].astype(np.int64)
+        ends = firsts + scans
+        late = ends <= pos
+        self.in_stream.late_frames += int(late.sum())
+        per = frames.CODES_PER_FRAME // n_ch
+        codes = records["codes"][:, : per * n_ch].reshape(-1, per, n_ch)
+        if (scans == per).all() and not late.any() and (np.diff(firsts) == per).all():
+            # the usual case: whole frames in order, one copy into the ring
+            start, end = int(firsts[0]), int(ends[-1])
+            block = codes.reshape(-1, n_ch)
+            self._store(start, block)
             self._highest = max(self._highest, end)
+        else:
+            for k in np.flatnonzero(~late):
+                self._store(int(firsts[k]), codes[k, : scans[k]])
+                self._highest = max(self._highest, int(ends[k]))
+        if self._highest - pos > size:
+            self._overwritten = True
         self.in_stream.total_samp_per_chan_acquired = self._highest
+
+    def _store(self, first: int, codes: np.ndarray) -> None:
+        """Write scans starting at index ``first`` into the ring (wrapping), marking them."""
+        size = self._ring.shape[0]
+        n = codes.shape[0]
+        if n >= size:
+            codes, first, n = codes[-size:], first + n - size, size
+        i = first % size
+        head = min(n, size - i)
+        self._ring[i : i + head] = codes[:head]
+        self._filled[i : i + head] = True
+        if head < n:
+            self._ring[: n - head] = codes[head:]
+            self._filled[: n - head] = True
 
     def _take(self, n: int) -> tuple[np.ndarray, int]:
         """Scale and remove ``n`` scans from the ring: (channels × n array, first index)."""

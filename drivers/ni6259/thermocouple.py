@@ -6,6 +6,8 @@ junction compensation, as DAQmx does: E_measured + E(T_cjc) = E(T), solved for T
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 # E(T) in µV, T in °C (ITS-90 type T, 0..400 °C)
@@ -24,8 +26,15 @@ def emf(temperature) -> np.ndarray:
     """Type T EMF in volts at ``temperature`` °C (reference junction at 0 °C)."""
     t = np.asarray(temperature, dtype=float)
     pos = np.polynomial.polynomial.polyval(t, _POSITIVE)
+    if t.size and t.min() >= 0:  # the stand never goes below 0 °C: skip the other branch
+        return pos * 1e-6
     neg = np.polynomial.polynomial.polyval(t, _NEGATIVE)
     return np.where(t >= 0, pos, neg) * 1e-6
+
+
+@lru_cache(maxsize=64)
+def _cold_junction(temperature: float) -> float:
+    return float(emf(temperature))
 
 
 _TABLE_E = emf(_TABLE_T)
@@ -38,9 +47,9 @@ def temperature(volts) -> np.ndarray:
 
 def measured_volts(hot: np.ndarray, cold_junction: float) -> np.ndarray:
     """What a card measures across a type T pair with its cold junction at ``cold_junction``."""
-    return emf(hot) - emf(cold_junction)
+    return emf(hot) - _cold_junction(float(cold_junction))
 
 
 def from_measured(volts: np.ndarray, cold_junction: float) -> np.ndarray:
     """Cold-junction-compensated temperature from the measured volts."""
-    return temperature(np.asarray(volts) + emf(cold_junction))
+    return temperature(np.asarray(volts) + _cold_junction(float(cold_junction)))

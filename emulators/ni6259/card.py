@@ -169,13 +169,13 @@ class NI6259Card:
         while self.fifo:
             block = self.fifo[0]
             per = frames.scans_per_frame(n_ch)
+            payloads = frames.pack_scans(self.seq, self.fifo_first, block)
             sent = 0
-            for i in range(0, block.shape[0], per):
-                payload = frames.DataFrame(self.seq, self.fifo_first + i, block[i : i + per])
-                if not self._send(frames.DATA, payload.pack(), timeout=0.0):
+            for payload in payloads:
+                if not self._send(frames.DATA, payload, timeout=0.0):
                     break
                 self.seq = (self.seq + 1) & 0xFFFF
-                sent = min(block.shape[0], i + per)
+                sent = min(block.shape[0], sent + per)
             if sent < block.shape[0]:
                 self.fifo[0] = block[sent:]
                 self.fifo_first += sent
