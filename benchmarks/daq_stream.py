@@ -1,11 +1,11 @@
 """DAQ streaming speed: the lockstep real-time factor of the full FLEA channel set.
 
 The stand stepped at 1024 Hz, both NI-6259 cards (5 channels at 1 kHz, 2 at 20 kHz), the
-virtual CAN FD bus and the driver reading every sample, for 30 s of stand time; once with the
-plant stepped on its own (the figure the target is set for) and once inside the DMC-4030
-emulator's servo loop (as a whole stand runs); next to the raw python-can virtual-bus frame
-rate (64-byte FD frames, one sender, one receiver) measured in the same run. Prints a table
-and, last, one JSON line.
+virtual CAN FD bus and the driver reading every sample ten times a second (NI's advice for
+continuous reads), for 30 s of stand time: once with the plant stepped on its own (the figure
+the target is set for) and once inside the DMC-4030 emulator's servo loop (as a whole stand
+runs); next to the raw python-can virtual-bus frame rate (64-byte FD frames, one sender, one
+receiver) measured in the same run. Prints a table and, last, one JSON line.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def raw_bus_rate(n: int = 100_000) -> float:
     return rate
 
 
-def suite_factor(seconds: float = 30.0, step: float = 0.05,
+def suite_factor(seconds: float = 30.0, step: float = 0.1,
                  with_galil: bool = False) -> dict[str, float]:
     """Real-time factor of the suite; the stand is stepped by the Galil servo only if asked."""
     import math

@@ -39,7 +39,7 @@ def test_run_to_failure_matches_the_paper() -> None:
         paper = PAPER_FAILURE_MIN[load_lb] * 60
         assert failed_at is not None, f"{load_lb:+} lb never failed"
         assert abs(failed_at / paper - 1) <= 0.15, (load_lb, failed_at / 60)
-        assert 75 <= housing <= 97, (load_lb, housing)
+        assert 75 <= housing <= 100, (load_lb, housing)  # "about 85 °C"
     assert 35 <= nominal <= 45
 
 

@@ -386,12 +386,11 @@ class Task:
         self.in_stream.late_frames += int(late.sum())
         per = frames.CODES_PER_FRAME // n_ch
         codes = records["codes"][:, : per * n_ch].reshape(-1, per, n_ch)
-        if (scans == per).all() and not late.any() and (np.diff(firsts) == per).all():
-            # the usual case: whole frames in order, one copy into the ring
-            start, end = int(firsts[0]), int(ends[-1])
-            block = codes.reshape(-1, n_ch)
-            self._store(start, block)
-            self._highest = max(self._highest, end)
+        if not late.any() and (firsts[1:] == ends[:-1]).all():
+            # the usual case: frames in order, back to back: one copy into the ring
+            valid = np.arange(per)[None, :] < scans[:, None]
+            self._store(int(firsts[0]), codes[valid])
+            self._highest = max(self._highest, int(ends[-1]))
         else:
             for k in np.flatnonzero(~late):
                 self._store(int(firsts[k]), codes[k, : scans[k]])

@@ -55,6 +55,7 @@ class NI6259Card:
         self.overflows = 0  # FIFO overflow events
         self.lost_samples = 0
         self.frames_sent = 0
+        self._templates: dict[int, can.Message] = {}
         self._reset()
 
     def _reset(self) -> None:
@@ -75,13 +76,13 @@ class NI6259Card:
         if msg.arbitration_id != self.base + frames.CONFIG or msg.is_error_frame:
             return
         data = bytes(msg.data)
-        with self.lock:
+        with self.lock:  # every send happens under the card's lock (one template per id)
             try:
                 reply = self._configure(data)
             except Exception:  # a malformed frame must never stop the card
                 log.exception("bad configuration frame %s", data.hex())
                 reply = frames.status(data[0] if data else 0, frames.BAD_FRAME)
-        self._send(frames.STATUS, reply)
+            self._send(frames.STATUS, reply)
 
     def _configure(self, data: bytes) -> bytes:
         if not data:
@@ -199,8 +200,16 @@ class NI6259Card:
         self._send(frames.STATUS, frames.status(frames.OVERFLOW, frames.OK, float(drop)))
 
     def _send(self, kind: int, data: bytes, timeout: float | None = 0.5) -> bool:
-        msg = can.Message(arbitration_id=self.base + kind, is_extended_id=False, is_fd=True,
-                          bitrate_switch=True, data=data)
+        # One Message per identifier, refilled for each frame: every python-can bus copies
+        # or serialises a message inside send(), so reusing it is safe and saves building a
+        # Message (with its checks) 1,600 times per stand second.
+        msg = self._templates.get(kind)
+        if msg is None:
+            msg = can.Message(arbitration_id=self.base + kind, is_extended_id=False, is_fd=True,
+                              bitrate_switch=True, data=bytes(frames.FRAME_BYTES))
+            self._templates[kind] = msg
+        msg.data = bytearray(data)
+        msg.dlc = len(data)
         try:
             self.bus.send(msg, timeout=timeout)
         except can.CanError:
@@ -208,8 +217,6 @@ class NI6259Card:
         if kind == frames.DATA:
             self.frames_sent += 1
         return True
-
-
 
 class CardRack:
     """The cards on one CAN bus: routes configuration frames, steps their sample clocks.

@@ -24,6 +24,9 @@ from .parameters import ActuatorParameters
 TWO_PI = 2.0 * math.pi
 #: Below this speed Coulomb friction fades linearly (keeps the explicit step from chattering).
 STICTION_SPEED = 2.0  # rad/s
+#: The thermal nodes are integrated every this many mechanical steps, from the energy the
+#: steps deposited: their time constants are tens of seconds, the servo's step a millisecond.
+THERMAL_EVERY = 8
 
 
 class Actuator:
@@ -48,6 +51,11 @@ class Actuator:
         self.jam_force = 0.0  # N of friction at the nut (set by the stand from its faults)
         self.friction_power = 0.0
         self.jam_power = 0.0
+        self._copper_j = 0.0  # energy deposited since the last thermal step, J
+        self._friction_j = 0.0
+        self._jam_j = 0.0
+        self._heat_dt = 0.0
+        self._heat_n = 0
 
     @property
     def position(self) -> float:
@@ -87,20 +95,32 @@ class Actuator:
         w = (w + dt * (tau_m - tau_f - tau_c) / p.inertia) / (1.0 + dt * p.viscous / p.inertia)
         self.speed = w
         self.angle += w * dt
-        self.friction_power = abs(p.coulomb * fade * w) + p.viscous * w * w
-        self.jam_power = abs(self.jam_force * self.metres_per_rad * fade * w)
-        self._heat(i, r_hot, dt)
+        friction = abs(p.coulomb * fade * w) + p.viscous * w * w
+        jam = abs(self.jam_force * self.metres_per_rad * fade * w)
+        self.friction_power = friction
+        self.jam_power = jam
+        if not self.motor_failed:
+            self._copper_j += i * i * r_hot * dt
+        self._friction_j += friction * dt
+        self._jam_j += jam * dt
+        self._heat_dt += dt
+        self._heat_n += 1
+        if self._heat_n >= THERMAL_EVERY:
+            self._heat()
 
-    def _heat(self, i: float, r_hot: float, dt: float) -> None:
+    def _heat(self) -> None:
         p = self.p
-        copper = 0.0 if self.motor_failed else i * i * r_hot
+        dt = self._heat_dt
+        copper = self._copper_j / dt
+        friction = self._friction_j / dt
+        jam = self._jam_j / dt
+        self._copper_j = self._friction_j = self._jam_j = self._heat_dt = 0.0
+        self._heat_n = 0
         to_housing = (self.t_winding - self.t_housing) / p.winding_to_housing
         self.t_winding += dt * (copper - to_housing) / p.winding_capacity
         to_ambient = (self.t_housing - self.ambient) / p.housing_to_ambient
-        self.t_housing += dt * (to_housing + self.friction_power - to_ambient) / p.housing_capacity
-        self.t_nut += dt * (self.jam_power - (self.t_nut - self.ambient) / p.nut_to_ambient) / (
-            p.nut_capacity
-        )
+        self.t_housing += dt * (to_housing + friction - to_ambient) / p.housing_capacity
+        self.t_nut += dt * (jam - (self.t_nut - self.ambient) / p.nut_to_ambient) / p.nut_capacity
         over = self.t_winding - p.insulation_temperature
         if over > 0 and not self.winding_shorted:
             self.insulation_used += dt / p.insulation_time * 2.0 ** (over / p.insulation_doubling)
