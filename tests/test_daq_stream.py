@@ -224,3 +224,42 @@ def test_remote_bus_from_another_process() -> None:
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_card_fifo_overflow_is_reported() -> None:
+    """A bus that takes no more frames fills the card's FIFO: the loss is reported, not hidden."""
+    import can
+
+    from drivers.ni6259 import DaqSystem
+    from drivers.ni6259.system import CanDevices
+
+    rig = Rig()
+    try:
+        small = can.Bus(interface="virtual", channel=rig.channel, rx_queue_size=40,
+                        ignore_config=True)
+        daq = DaqSystem("can", CanDevices(small))
+        task = daq.task("overflow")
+        task.ai_channels.add_ai_voltage_chan("Dev2/ai0:1", min_val=-5, max_val=5)
+        task.timing.cfg_samp_clk_timing(20000.0, sample_mode=AcquisitionType.CONTINUOUS)
+        task.start()
+        rig.clock.sleep_until(0.5)  # 10 000 scans; the host's queue holds 40 frames
+        card = rig.rack.card("Dev2")
+        assert card.overflows >= 1 and card.lost_samples > 0
+        with pytest.raises(DaqReadError) as err:
+            while True:  # drain what got through, until the card's report arrives
+                task.read_block(timeout=0.0)
+                rig.clock.sleep_until(rig.clock.now() + 0.01)
+        assert err.value.error_code == -200361
+        assert task.in_stream.card_overflows >= 1
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            block = task.read_block(timeout=0.0)
+            rig.clock.sleep_until(rig.clock.now() + 0.01)
+            block = task.read_block(timeout=0.0)
+        assert block.n_samples > 0
+        assert task.in_stream.gaps > 0  # the lost scans read as NaN, with a warning
+        assert any(issubclass(w.category, DaqGapWarning) for w in caught)
+        task.close()
+        daq.close()
+    finally:
+        rig.close()

@@ -41,6 +41,8 @@ class NidaqmxTask:
         self._t_start: float | None = None
 
     def __getattr__(self, name: str):
+        # ai_channels, timing, start, read, in_stream... are nidaqmx's own. Our enums carry
+        # nidaqmx's numbers, and nidaqmx accepts its enum's members built from them.
         return getattr(self._task, name)
 
     def __enter__(self) -> NidaqmxTask:

@@ -232,7 +232,8 @@ class InStream:
         self.gaps = 0  # samples read as NaN because their frame never arrived
         self.late_frames = 0  # frames that arrived after their samples were read
         self.reordered_frames = 0
-        self.card_overflows = 0
+        self.card_overflows = 0  # FIFO overflow reports from the card
+        self.card_lost_samples = 0
 
     @property
     def avail_samp_per_chan(self) -> int:
@@ -257,6 +258,7 @@ class Task:
         self._highest = 0
         self._expected_seq: int | None = None
         self._overwritten = False
+        self._card_overflow = False
         self.t_start = 0.0
         self.actual_rate = 0.0
         self._closed = False
@@ -361,6 +363,13 @@ class Task:
         if self._ring is None:
             return
         self._devices.pump(0.0)
+        status = self._devices.status[self.device]
+        while status:
+            op, _code, value = frames.parse_status(status.popleft())
+            if op == frames.OVERFLOW:
+                self.in_stream.card_overflows += 1
+                self.in_stream.card_lost_samples += int(value)
+                self._card_overflow = True
         queue = self._devices.data[self.device]
         size, n_ch = self._ring.shape
         pos = self.in_stream.curr_read_pos
@@ -445,6 +454,12 @@ class Task:
         total = self.timing.samp_quant_samp_per_chan if finite else None
         while True:
             self._collect()
+            if self._card_overflow:
+                self._card_overflow = False
+                raise DaqReadError(
+                    "Onboard device memory overflow: the card's FIFO filled because its "
+                    "samples could not leave on the bus; the lost samples read as NaN.",
+                    DAQmxErrors.INPUT_FIFO_OVERFLOW_2, 0, self.name)
             if self._overwritten:
                 self._overwritten = False
                 size = self._ring.shape[0]

@@ -53,6 +53,7 @@ class NI6259Card:
         self.rng = np.random.default_rng(seed + wiring.can_id)
         self.lock = threading.RLock()
         self.overflows = 0  # FIFO overflow events
+        self._unreported = 0  # samples lost in the FIFO whose report has not got through
         self.lost_samples = 0
         self.frames_sent = 0
         self._templates: dict[int, can.Message] = {}
@@ -167,6 +168,11 @@ class NI6259Card:
 
     def _drain(self) -> None:
         n_ch = len(self.channels)
+        if self._unreported and self._send(
+            frames.STATUS, frames.status(frames.OVERFLOW, frames.OK, float(self._unreported)),
+            timeout=0.0,
+        ):
+            self._unreported = 0
         while self.fifo:
             block = self.fifo[0]
             per = frames.scans_per_frame(n_ch)
@@ -197,7 +203,7 @@ class NI6259Card:
         self.fifo_first += drop
         self.overflows += 1
         self.lost_samples += drop
-        self._send(frames.STATUS, frames.status(frames.OVERFLOW, frames.OK, float(drop)))
+        self._unreported += drop  # reported as soon as the bus takes a frame again
 
     def _send(self, kind: int, data: bytes, timeout: float | None = 0.5) -> bool:
         # One Message per identifier, refilled for each frame: every python-can bus copies
