@@ -500,5 +500,9 @@ class Task:
             self.name, self.t_start + first / self.actual_rate, self.actual_rate,
             tuple(self.channel_names), tuple(c.unit for c in self.ai_channels),
             np.ascontiguousarray(data.T),
-            meta={"device": self.device, "first_sample": first},
+            meta={"device": self.device, "first_sample": first,
+                  # volts per raw code of each voltage channel (None: not linear), so a
+                  # recorder can keep the 16-bit codes and give back the same floats
+                  "raw_scale": tuple(c.span / 32768.0 if c.kind == "voltage" else None
+                                     for c in self.ai_channels)},
         )

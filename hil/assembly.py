@@ -1,0 +1,107 @@
+"""Putting a stand together: real links where the configuration gives addresses, emulators
+where it says ``emulated``. The only module of the bridge that imports ``emulators``.
+
+An emulated Galil is a DMC-4030 emulator serving TCP/UDP on 127.0.0.1 with the stand's
+physics behind its axes; emulated DAQ cards sit on a virtual CAN bus (or behind a remote-bus
+server). The bridge then talks to both through the same drivers it uses on real hardware.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from drivers.clock import Clock, LockstepClock, RealTimeClock
+from drivers.galil import Galil
+from drivers.ni6259 import DaqSystem
+
+from .config import ConfigError, Scenario
+
+_channels = itertools.count()
+
+
+@dataclass
+class Bench:
+    """The assembled stand: drivers, the clock, and what must be closed afterwards."""
+
+    galil: Galil
+    daq: DaqSystem
+    clock: Clock
+    plant: object | None = None  # the emulated stand's physics, for tests and reports
+    emulated: bool = False
+    closers: list[Callable[[], None]] = field(default_factory=list)
+
+    def close(self) -> None:
+        for close in reversed(self.closers):
+            with contextlib.suppress(Exception):  # closing goes on whatever one part says
+                close()
+        self.closers.clear()
+
+
+def parse_daq_link(link: str) -> dict:
+    """``can:remote:ws://…``, ``can:socketcan:can0``, ``can:virtual:NAME`` or ``nidaqmx``."""
+    if link == "nidaqmx":
+        return {"backend": "nidaqmx"}
+    parts = link.split(":", 2)
+    if parts[0] != "can" or len(parts) < 2:
+        raise ConfigError(f"daq link {link!r}: use emulated, nidaqmx or can:<bus>:<where>")
+    bus = parts[1]
+    where = parts[2] if len(parts) > 2 else ""
+    if bus == "remote":
+        return {"backend": "can", "bus": "remote", "url": where}
+    if bus in ("virtual", "socketcan"):
+        return {"backend": "can", "bus": bus, "channel": where or "can0"}
+    raise ConfigError(f"daq link {link!r}: unknown bus {bus!r}")
+
+
+def assemble(scenario: Scenario, speed: float | None = None) -> Bench:
+    """Build the stand for ``scenario``; ``speed`` None = lockstep, else real time × speed."""
+    links = scenario.stand["links"]
+    galil_link, daq_link = links["galil"], links["daq"]
+    clock: Clock = LockstepClock() if speed is None else RealTimeClock(speed)
+    closers: list[Callable[[], None]] = []
+    plant = None
+    emulated = galil_link == "emulated" or daq_link == "emulated"
+    if emulated:
+        from emulators.galil import DMC4030, GalilServer
+        from emulators.plant import FaultSchedule, Stand, load_parameters
+
+        try:
+            faults = FaultSchedule.from_table(scenario.faults)
+        except ValueError as exc:
+            raise ConfigError(f"{scenario.source}: {exc}") from None
+        plant = Stand(load_parameters(seed=scenario.seed), faults, seed=scenario.seed)
+        controller = DMC4030(plant=plant)
+        clock.attach(controller)
+        if galil_link != "emulated" or daq_link != "emulated":
+            raise ConfigError("emulate both the Galil and the DAQ or neither: the emulated "
+                              "plant is what both of them measure")
+        server = GalilServer(controller, host="127.0.0.1", port=0)
+        closers.append(server.close)
+        galil_link = server.url
+        from drivers.ni6259.system import open_bus
+        from emulators.ni6259 import flea_rack
+
+        channel = f"hil-{next(_channels)}"
+        card_bus = open_bus("virtual", channel)
+        rack = flea_rack(plant, card_bus, seed=scenario.seed)
+        clock.attach(rack)
+        closers += [card_bus.shutdown, rack.shutdown]
+        if speed is not None:
+            controller.start_realtime(clock)
+            rack.start_realtime()
+            closers.append(controller.stop_realtime)
+        daq = DaqSystem.open("can", bus="virtual", channel=channel)
+    else:
+        daq = DaqSystem.open(**parse_daq_link(daq_link))
+    closers.append(daq.close)
+    try:
+        galil = Galil.open(galil_link, timeout=2.0)
+    except Exception:
+        for close in reversed(closers):
+            close()
+        raise
+    closers.append(galil.close)
+    return Bench(galil, daq, clock, plant, emulated, closers)

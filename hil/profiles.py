@@ -1,0 +1,68 @@
+"""Motion and load profiles for the test actuator: the paper's diagnostic and run-to-failure
+shapes, as functions of stand time.
+
+A profile gives the test actuator's position (m from mid-stroke) and whether it is in its
+motion or its cooldown phase; the load follows the duty cycle (applied while moving, released
+in cooldown), as in the paper's run-to-failure experiments.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+SHAPES = ("sine", "trapezoid", "triangle", "sweep", "hold")
+
+
+@dataclass(frozen=True)
+class Profile:
+    shape: str = "sine"
+    amplitude: float = 0.040  # m (80 mm peak to peak)
+    frequency: float = 0.25  # Hz (the sweep's start)
+    frequency_end: float = 0.5  # Hz, the sweep's end
+    sweep_period: float = 20.0  # s
+    motion: float = 30.0  # s of motion per cycle (0 = always moving)
+    cooldown: float = 15.0  # s of rest per cycle
+    load: float = 0.0  # N, compressive (push) positive, applied while moving
+    duration: float = 60.0  # s
+
+    def __post_init__(self) -> None:
+        if self.shape not in SHAPES:
+            raise ValueError(f"profile shape {self.shape!r} is not one of {SHAPES}")
+        if not 0 <= self.amplitude <= 0.05:
+            raise ValueError("amplitude must be within the 100 mm stroke (0 … 0.05 m)")
+        if self.frequency <= 0 or self.duration <= 0 or self.motion < 0 or self.cooldown < 0:
+            raise ValueError("frequency and duration must be positive, phases not negative")
+
+    def moving(self, t: float) -> bool:
+        if self.motion == 0:
+            return True
+        return (t % (self.motion + self.cooldown)) < self.motion
+
+    def position(self, t: float) -> float:
+        """Setpoint at ``t`` (m); at rest (mid-stroke) during cooldown."""
+        if not self.moving(t):
+            return 0.0
+        local = t if self.motion == 0 else t % (self.motion + self.cooldown)
+        phase = (self.frequency * local) % 1.0
+        a = self.amplitude
+        if self.shape == "sine":
+            return a * math.sin(2 * math.pi * phase)
+        if self.shape == "triangle":
+            return a * _triangle(phase)
+        if self.shape == "trapezoid":
+            return a * max(-1.0, min(1.0, 2.0 * _triangle(phase)))
+        if self.shape == "sweep":
+            tau = local % self.sweep_period
+            k = (self.frequency_end - self.frequency) / self.sweep_period
+            return a * math.sin(2 * math.pi * (self.frequency * tau + 0.5 * k * tau * tau))
+        return 0.0
+
+    def force(self, t: float) -> float:
+        return self.load if self.moving(t) else 0.0
+
+
+def _triangle(phase: float) -> float:
+    """−1…1 triangle starting at 0 going up (same zero crossings as the sine)."""
+    x = (phase + 0.25) % 1.0
+    return 4 * x - 1 if x < 0.5 else 3 - 4 * x

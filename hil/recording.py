@@ -1,0 +1,208 @@
+"""Recording every stream to TDMS (npTDMS), and reading it back as the same SampleBlocks.
+
+Layout: one group per stream, one channel per stream channel, with NI's waveform properties
+(``wf_start_time``, ``wf_increment``, ``wf_start_offset``, ``wf_samples``, ``unit_string``,
+``NI_ChannelName``) so LabVIEW and DIAdem read it as waveforms; irregular streams add a
+``time`` channel. Two bookkeeping channels per group, ``block_t0`` and ``block_n``, keep the
+live block boundaries, so :func:`read_blocks` returns exactly the blocks the live run saw
+(bit for bit). Events (safety trips, scenario milestones, diagnoses) go to the ``events``
+group. The scenario and configuration are file properties.
+
+Data is written in segments, one per second of stand time, so a killed run keeps all but
+its last second.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
+
+from drivers.streams import SampleBlock
+
+EVENTS = "events"
+#: Units whose values are whole numbers by construction: stored as int32, read back exactly.
+INTEGER_UNITS = {"counts", "bits", "code", "samples"}
+
+
+class Recorder:
+    """Buffers blocks and events, writes a TDMS segment every ``segment_seconds``."""
+
+    def __init__(self, path: str | Path, properties: dict[str, object],
+                 segment_seconds: float = 1.0) -> None:
+        self.path = Path(path)
+        self.segment_seconds = segment_seconds
+        self._writer = TdmsWriter(str(self.path))
+        self._writer.__enter__()
+        self._pending: dict[str, list[SampleBlock]] = defaultdict(list)
+        self._events: list[tuple[float, str, str]] = []
+        self._described: set[str] = set()
+        self._kinds: dict[tuple[str, str], tuple[str, float | None]] = {}
+        self._written: dict[str, int] = {}
+        self._last_flush = 0.0
+        self.start_time = datetime.now(timezone.utc)
+        root = {k: (json.dumps(v) if isinstance(v, dict | list) else v)
+                for k, v in properties.items()}
+        root["datetime"] = np.datetime64(self.start_time.replace(tzinfo=None), "us")
+        self._writer.write_segment([RootObject(root)])
+        self.closed = False
+
+    def add(self, block: SampleBlock) -> None:
+        if block.n_samples:
+            self._pending[block.stream].append(block)
+
+    def event(self, t: float, kind: str, text: str) -> None:
+        self._events.append((t, kind, text))
+
+    def tick(self, t: float) -> None:
+        """Call with stand time; writes a segment once a second has gathered."""
+        if t - self._last_flush >= self.segment_seconds:
+            self.flush()
+            self._last_flush = t
+
+    def flush(self) -> None:
+        objects: list = []
+        for stream, blocks in self._pending.items():
+            if not blocks:
+                continue
+            first = blocks[0]
+            group_props = {}
+            if stream not in self._described:
+                group_props = {"rate": first.rate or 0.0, "regular": first.rate is not None}
+                self._described.add(stream)
+            objects.append(GroupObject(stream, group_props))
+            data = np.concatenate([b.data for b in blocks], axis=0)
+            for j, (name, unit) in enumerate(zip(first.channels, first.units, strict=True)):
+                kind, scale = self._kind(stream, name, unit, first, j)
+                column = data[:, j]
+                props = {
+                    "unit_string": unit,
+                    "NI_ChannelName": name,
+                    "wf_start_offset": 0.0,
+                    "wf_start_time": np.datetime64(self.start_time.replace(tzinfo=None), "us"),
+                }
+                if first.rate:
+                    props["wf_increment"] = 1.0 / first.rate
+                if kind == "raw16":
+                    # the card's own 16-bit codes with NI's linear scaling: a quarter of the
+                    # float size, and LabVIEW, DIAdem and npTDMS read volts from it
+                    gaps = np.isnan(column)
+                    codes = np.rint(np.where(gaps, 0.0, column) / scale).astype(np.int16)
+                    props.update({"NI_Scaling_Status": "unscaled", "NI_Number_Of_Scales": 1,
+                                  "NI_Scale[0]_Scale_Type": "Linear",
+                                  "NI_Scale[0]_Linear_Slope": scale,
+                                  "NI_Scale[0]_Linear_Y_Intercept": 0.0})
+                    objects.append(ChannelObject(stream, name, codes, props))
+                    if gaps.any():
+                        offset = self._written.get(stream, 0)
+                        objects.append(ChannelObject(stream, f"{name}.gaps",
+                                                     np.flatnonzero(gaps) + offset))
+                elif kind == "int32":
+                    objects.append(ChannelObject(stream, name, column.astype(np.int32), props))
+                else:
+                    objects.append(ChannelObject(stream, name, np.ascontiguousarray(column),
+                                                 props))
+            self._written[stream] = self._written.get(stream, 0) + data.shape[0]
+            if first.rate is None:
+                times = np.concatenate([b.times() for b in blocks])
+                objects.append(ChannelObject(stream, "time", times, {"unit_string": "s"}))
+            objects.append(ChannelObject(stream, "block_t0",
+                                         np.array([b.t0 for b in blocks], dtype=float)))
+            objects.append(ChannelObject(stream, "block_n",
+                                         np.array([b.n_samples for b in blocks], dtype=np.int64)))
+            blocks.clear()
+        if self._events:
+            t, kind, text = zip(*self._events, strict=True)
+            objects += [GroupObject(EVENTS, {}),
+                        ChannelObject(EVENTS, "time", np.array(t, dtype=float),
+                                      {"unit_string": "s"}),
+                        ChannelObject(EVENTS, "kind", np.array(kind)),
+                        ChannelObject(EVENTS, "text", np.array(text))]
+            self._events.clear()
+        if objects:
+            self._writer.write_segment(objects)
+
+    def _kind(self, stream: str, name: str, unit: str, block: SampleBlock,
+              j: int) -> tuple[str, float | None]:
+        """How a channel is stored, decided once (TDMS keeps one type per channel)."""
+        key = (stream, name)
+        if key not in self._kinds:
+            scales = block.meta.get("raw_scale")
+            if scales and scales[j]:
+                self._kinds[key] = ("raw16", float(scales[j]))
+            elif unit in INTEGER_UNITS:
+                self._kinds[key] = ("int32", None)
+            else:
+                self._kinds[key] = ("float64", None)
+        return self._kinds[key]
+
+    def close(self, properties: dict[str, object] | None = None) -> None:
+        if self.closed:
+            return
+        self.flush()
+        if properties:
+            self._writer.write_segment([RootObject(
+                {k: (json.dumps(v) if isinstance(v, dict | list) else v)
+                 for k, v in properties.items()})])
+        self._writer.__exit__(None, None, None)
+        self.closed = True
+
+
+_BOOKKEEPING = {"block_t0", "block_n", "time"}
+
+
+def _column(channel) -> np.ndarray:
+    """A channel's values as the live run had them (raw codes scaled as the driver does)."""
+    props = channel.properties
+    if props.get("NI_Scaling_Status") == "unscaled":
+        raw = channel.read_data(scaled=False).astype(np.float64)
+        return raw * float(props["NI_Scale[0]_Linear_Slope"])
+    return np.asarray(channel[:], dtype=np.float64)
+
+
+def read_blocks(path: str | Path) -> dict[str, list[SampleBlock]]:
+    """Every recorded stream as the list of blocks the live run produced."""
+    tdms = TdmsFile.read(str(path))
+    out: dict[str, list[SampleBlock]] = {}
+    for group in tdms.groups():
+        if group.name == EVENTS:
+            continue
+        names = [c.name for c in group.channels()
+                 if c.name not in _BOOKKEEPING and not c.name.endswith(".gaps")]
+        if not names or "block_n" not in group:
+            continue
+        regular = bool(group.properties.get("regular", True))
+        rate = float(group.properties.get("rate", 0.0)) if regular else None
+        data = np.column_stack([_column(group[n]) for n in names])
+        for j, n in enumerate(names):
+            if f"{n}.gaps" in group:
+                data[group[f"{n}.gaps"][:].astype(np.int64), j] = np.nan
+        units = tuple(str(group[n].properties.get("unit_string", "")) for n in names)
+        times = group["time"][:] if not regular else None
+        blocks = []
+        start = 0
+        for t0, n in zip(group["block_t0"][:], group["block_n"][:], strict=True):
+            n = int(n)
+            blocks.append(SampleBlock(
+                group.name, float(t0), rate, tuple(names), units, data[start : start + n],
+                None if times is None else times[start : start + n]))
+            start += n
+        out[group.name] = blocks
+    return out
+
+
+def read_events(path: str | Path) -> list[tuple[float, str, str]]:
+    tdms = TdmsFile.read(str(path))
+    if EVENTS not in [g.name for g in tdms.groups()]:
+        return []
+    g = tdms[EVENTS]
+    return list(zip(g["time"][:].tolist(), g["kind"][:].tolist(), g["text"][:].tolist(),
+                    strict=True))
+
+
+def read_properties(path: str | Path) -> dict[str, object]:
+    return dict(TdmsFile.read_metadata(str(path)).properties)

@@ -1,0 +1,272 @@
+"""The bridge's control loop: profiles to the Galil, force loop on the load cell, safety,
+recording — one scenario from start to its end or its trip.
+
+Why position tracking (PT) at 100 Hz: in PT mode the host sends absolute targets whenever it
+likes and the controller's profiler moves to each within AC/DC/SP while its own 1 kHz servo
+closes the loop in between, so a late or lost setpoint costs smoothness, never a runaway;
+contour mode would need an unbroken stream of fixed-interval segments (an underrun stops the
+axis) for coordination this stand does not need. 100 Hz is 400 times the 0.25 Hz motion —
+the commanded sine is smooth to 0.01 % of stroke — while one command line per cycle
+(``PAB=…;OFC=…``, two replies) keeps the link below 2 % busy and leaves the loop time to read
+both DAQ cards and the data record every cycle, which the force loop and the supervisor need.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.galil import GalilError
+from drivers.ni6259 import AcquisitionType, ThermocoupleType
+from drivers.streams import SampleBlock
+
+from .assembly import Bench
+from .config import Scenario
+from .recording import Recorder
+from .safety import Supervisor, Trip
+
+SETPOINT_CHANNELS = ("position_setpoint", "force_setpoint", "load_command")
+#: The load is applied and released at this rate (N/s), never as a step: a step into the
+#: stiff coupling is a shock for the load cell and a current spike the supervisor would trip on.
+LOAD_SLEW = 500.0
+SETPOINT_UNITS = ("m", "N", "V")
+
+
+@dataclass
+class RunResult:
+    scenario: str
+    end: str  # "complete", or the trip kind
+    reason: str
+    exit_code: int
+    t_end: float
+    recording: str | None
+    samples: dict[str, int] = field(default_factory=dict)
+    tracking_rms_m: float = float("nan")
+    tracking_max_m: float = float("nan")
+    force_rms_n: float = float("nan")
+    peak_current: float = 0.0
+    peak_housing: float = float("nan")
+    loop_jitter_ms: dict[str, float] = field(default_factory=dict)
+    wall_seconds: float = 0.0
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class StandRun:
+    """Runs ``scenario`` on ``bench``; ``status`` gets a dict of figures about once a second."""
+
+    def __init__(self, scenario: Scenario, bench: Bench, recorder: Recorder | None = None,
+                 status: Callable[[dict], None] | None = None) -> None:
+        self.sc = scenario
+        self.bench = bench
+        self.recorder = recorder
+        self.status = status
+        stand = scenario.stand
+        self.axes = stand["axes"]
+        self.scales = stand["scales"]
+        self.test_axis = self.axes[scenario.actuator]
+        self.load_axis = self.axes["load"]
+        self.supervisor = Supervisor(scenario.safety)
+        self.blocks: dict[str, list[SampleBlock]] = {}
+        self.keep_blocks = False  # tests keep the live blocks to compare with the recording
+
+    # -- setup ------------------------------------------------------------------------------
+
+    def _setup(self) -> None:
+        g = self.bench.galil
+        cfg = self.sc.stand["galil"]
+        test, load = self.test_axis, self.load_axis
+        g.command("AB1")  # any motion from before stops now
+        g.command("MO")
+        g.command(cfg["gains"])
+        g.command(cfg["profiler"])
+        # the load axis holds force, not position: no servo gains, its command is OF
+        g.command(f"KP{load}=0;KD{load}=0;KI{load}=0;OF{load}=0")
+        g.command("SH")
+        g.command(f"PT{test}=1")
+        for output in self.sc.stand["coupling_outputs"].values():
+            g.command(f"CB {output}")
+        g.command(f"SB {self.sc.stand['coupling_outputs'][self.sc.actuator]}")
+        daq = self.sc.stand["daq"]
+        low = self.bench.daq.task("daq_low")
+        d = daq["low"]
+        low.ai_channels.add_ai_voltage_chan(f"{d['device']}/{d['load_cell']}", "load_cell",
+                                            min_val=-10.0, max_val=10.0)
+        for name, ai in d["thermocouples"].items():
+            low.ai_channels.add_ai_thrmcpl_chan(f"{d['device']}/{ai}", name, 0.0, 200.0,
+                                                thermocouple_type=ThermocoupleType.T,
+                                                cjc_val=float(d["cold_junction"]))
+        low.timing.cfg_samp_clk_timing(float(d["rate"]),
+                                       sample_mode=AcquisitionType.CONTINUOUS)
+        high = self.bench.daq.task("daq_high")
+        h = daq["high"]
+        span = float(h["accelerometer_range"])
+        for name, ai in h["accelerometers"].items():
+            high.ai_channels.add_ai_voltage_chan(f"{h['device']}/{ai}", name, min_val=-span,
+                                                 max_val=span)
+        high.timing.cfg_samp_clk_timing(float(h["rate"]),
+                                        sample_mode=AcquisitionType.CONTINUOUS)
+        self.tasks = [low, high]
+        self.dr = g.data_record_stream(samples=int(cfg["data_record_samples"]))
+        low.start()
+        high.start()
+
+    def _teardown(self) -> None:
+        g = self.bench.galil
+        for action in (f"ST{self.test_axis}", f"OF{self.load_axis}=0", "MO"):
+            try:
+                g.command(action)
+            except GalilError:
+                break
+        for task in getattr(self, "tasks", []):
+            with contextlib.suppress(Exception):
+                task.close()
+        if getattr(self, "dr", None) is not None:
+            self.dr.close()
+
+    # -- the loop -----------------------------------------------------------------------------
+
+    def _keep(self, block: SampleBlock | None) -> SampleBlock | None:
+        if block is None or block.n_samples == 0:
+            return None
+        if self.recorder is not None:
+            self.recorder.add(block)
+        if self.keep_blocks:
+            self.blocks.setdefault(block.stream, []).append(block)
+        return block
+
+    def run(self) -> RunResult:
+        sc, clock, g = self.sc, self.bench.clock, self.bench.galil
+        prof = sc.profile
+        counts_per_m = float(self.scales["counts_per_metre"])
+        vpn = float(self.scales["load_volts_per_newton"])
+        cell = float(self.scales["load_cell_volts_per_newton"])
+        amps_per_volt = 1.0 / float(self.scales["current_monitor_volts_per_amp"])
+        dt = 1.0 / sc.control_rate
+        n_cycles = round(prof.duration * sc.control_rate)
+        trip: Trip | None = None
+        samples: dict[str, int] = {}
+        force_err: list[float] = []
+        lateness: list[float] = []
+        integral = 0.0
+        force = 0.0
+        f_set = 0.0
+        housings: dict[str, float] = {}
+        t0_wall = time.perf_counter()
+        start = clock.now()
+        try:
+            self._setup()
+        except GalilError as exc:
+            return self._finish(Trip("link", f"Galil link failed during setup: {exc}"),
+                                start, samples, force_err, lateness, t0_wall)
+        last_status = -1.0
+        t = start
+        for k in range(1, n_cycles + 1):
+            t_cmd = start + (k - 1) * dt
+            x = prof.position(t_cmd - start)
+            target = prof.force(t_cmd - start)
+            step = LOAD_SLEW * dt
+            f_set = f_set + max(-step, min(step, target - f_set))
+            error = f_set - force
+            integral = max(-2.0, min(2.0, integral + 4.0 * error * vpn * dt))
+            volts = max(-9.99, min(9.99, f_set * vpn + integral)) if f_set or force else 0.0
+            try:
+                g.command(f"PA{self.test_axis}={round(x * counts_per_m)};"
+                          f"OF{self.load_axis}={volts:.4f}")
+            except GalilError as exc:
+                trip = Trip("link", f"Galil link lost: {exc}")
+                break
+            self._keep(SampleBlock("setpoints", t_cmd, None, SETPOINT_CHANNELS, SETPOINT_UNITS,
+                                   np.array([[x, f_set, volts]]), np.array([t_cmd])))
+            t = start + k * dt
+            clock.sleep_until(t)
+            if clock.realtime:
+                lateness.append(clock.now() - t)
+            low, high = (self._keep(task.read_block(timeout=0.0)) for task in self.tasks)
+            record = self._keep(self.dr.read_block())
+            for name, block in (("daq_low", low), ("daq_high", high), ("galil.dr", record)):
+                if block is not None:
+                    samples[name] = samples.get(name, 0) + block.n_samples
+                    self.supervisor.fed(name, t)
+                elif k == 1:
+                    self.supervisor.fed(name, t)
+            currents, positions = None, {}
+            if record is not None:
+                last = record.data[-1]
+                currents = [last[record.channels.index(f"{a}.analog_in")] * amps_per_volt
+                            for a in (self.axes["nominal"], self.axes["faulty"], self.load_axis)]
+                for role in ("nominal", "faulty"):
+                    c = record.channels.index(f"{self.axes[role]}.motor_position")
+                    positions[role] = last[c] / counts_per_m
+            if low is not None:
+                force = float(np.nanmean(low.column("load_cell"))) / cell
+                if f_set:
+                    force_err.append(force - f_set)
+                for name in ("tc_housing_nominal", "tc_housing_faulty"):
+                    housings[name] = float(np.nanmean(low.column(name)))
+            trip = self.supervisor.check(t, currents, housings, positions)
+            if self.recorder is not None:
+                self.recorder.tick(t)
+            if self.status is not None and t - last_status >= 1.0:
+                last_status = t
+                self.status({"t": t - start, "duration": prof.duration, "force": force,
+                             "housings": dict(housings), "currents": currents,
+                             "positions": positions})
+            if trip is not None:
+                break
+        return self._finish(trip, start, samples, force_err, lateness, t0_wall)
+
+    def _finish(self, trip: Trip | None, start: float, samples: dict[str, int],
+                force_err: list[float], lateness: list[float], t0_wall: float) -> RunResult:
+        g = self.bench.galil
+        now = self.bench.clock.now()
+        if trip is not None:
+            for action in ("AB", "MO"):  # the supervisor's answer to any trip
+                try:
+                    g.command(action)
+                except GalilError:
+                    break
+        if trip is not None and self.recorder is not None:
+            self.recorder.event(now, f"safety.{trip.kind}", trip.reason)
+        self._teardown()
+        if trip is None:
+            end, reason, code = "complete", "profile complete", 0
+        else:
+            end, reason = trip.kind, trip.reason
+            code = 0 if trip.planned else 1
+        if self.recorder is not None:
+            self.recorder.event(now, "run.end", reason)
+        result = RunResult(self.sc.name, end, reason, code, now - start,
+                           str(self.recorder.path) if self.recorder else None, samples,
+                           peak_current=self.supervisor.peak_current,
+                           peak_housing=self.supervisor.peak_temperature,
+                           wall_seconds=time.perf_counter() - t0_wall)
+        if force_err:
+            result.force_rms_n = float(np.sqrt(np.mean(np.square(force_err))))
+        if lateness:
+            ms = np.array(lateness) * 1e3
+            result.loop_jitter_ms = {p: float(np.percentile(ms, q))
+                                     for p, q in (("p50", 50), ("p99", 99), ("max", 100))}
+        return result
+
+
+def tracking_error(blocks: dict[str, list[SampleBlock]], axis: str, counts_per_m: float,
+                   start: float = 1.0) -> tuple[float, float]:
+    """RMS and max of (measured − commanded) test-axis position, from recorded streams."""
+    from drivers.streams import concatenate
+
+    rec = concatenate(blocks["galil.dr"])
+    sp = concatenate(blocks["setpoints"])
+    t = rec.times()
+    x = rec.column(f"{axis}.motor_position") / counts_per_m
+    cmd = np.interp(t, sp.times(), sp.column("position_setpoint"))
+    keep = t > start
+    err = x[keep] - cmd[keep]
+    return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
+
+
