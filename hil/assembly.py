@@ -32,6 +32,8 @@ class Bench:
     plant: object | None = None  # the emulated stand's physics, for tests and reports
     emulated: bool = False
     closers: list[Callable[[], None]] = field(default_factory=list)
+    #: the emulator objects of an emulated stand (controller, galil_server, rack), by name
+    emulators: dict[str, object] = field(default_factory=dict)
 
     def close(self) -> None:
         for close in reversed(self.closers):
@@ -63,6 +65,7 @@ def assemble(scenario: Scenario, speed: float | None = None) -> Bench:
     clock: Clock = LockstepClock() if speed is None else RealTimeClock(speed)
     closers: list[Callable[[], None]] = []
     plant = None
+    parts: dict[str, object] = {}
     emulated = galil_link == "emulated" or daq_link == "emulated"
     if emulated:
         from emulators.galil import DMC4030, GalilServer
@@ -80,6 +83,7 @@ def assemble(scenario: Scenario, speed: float | None = None) -> Bench:
                               "plant is what both of them measure")
         server = GalilServer(controller, host="127.0.0.1", port=0)
         closers.append(server.close)
+        parts.update(controller=controller, galil_server=server)
         galil_link = server.url
         from drivers.ni6259.system import open_bus
         from emulators.ni6259 import flea_rack
@@ -89,6 +93,7 @@ def assemble(scenario: Scenario, speed: float | None = None) -> Bench:
         rack = flea_rack(plant, card_bus, seed=scenario.seed)
         clock.attach(rack)
         closers += [card_bus.shutdown, rack.shutdown]
+        parts["rack"] = rack
         if speed is not None:
             controller.start_realtime(clock)
             rack.start_realtime()
@@ -104,4 +109,4 @@ def assemble(scenario: Scenario, speed: float | None = None) -> Bench:
             close()
         raise
     closers.append(galil.close)
-    return Bench(galil, daq, clock, plant, emulated, closers)
+    return Bench(galil, daq, clock, plant, emulated, closers, parts)

@@ -1,7 +1,8 @@
 """``hil``: the project's front door.
 
-This first cut carries the Galil commands and a demo of the emulated controller; ``run``,
-``report`` and the full stand demo arrive with the bridge issue.
+``hil demo`` runs the emulated FLEA stand with no arguments; ``hil run`` a scenario;
+``hil report`` a recording; ``hil emulate`` serves emulators to outside clients; ``hil galil``
+is a terminal for a Galil controller.
 """
 
 from __future__ import annotations
@@ -111,18 +112,114 @@ def _galil_terminal(args: argparse.Namespace) -> int:
     return status
 
 
-def _demo(args: argparse.Namespace) -> int:
-    from .demo import main as demo_main
+def _run_scenario(args: argparse.Namespace, name: str) -> int:
+    from pathlib import Path
 
-    return demo_main()
+    from .config import ConfigError, load_scenario
+    from .session import execute, parse_speed
+
+    try:
+        scenario = load_scenario(name)
+        speed = parse_speed(args.speed)
+    except (ConfigError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    return _run_scenario(args, "demo")
+
+
+def _run(args: argparse.Namespace) -> int:
+    return _run_scenario(args, args.scenario)
+
+
+def _report(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from .report import format_summary, write_report
+
+    path = Path(args.recording)
+    if not path.exists():
+        print(f"error: no recording {path}", file=sys.stderr)
+        return 2
+    try:
+        summary = write_report(path, args.out or None)
+    except Exception as exc:  # a damaged file gets a sentence, not a traceback
+        print(f"error: cannot read {path}: {exc}", file=sys.stderr)
+        return 2
+    print(format_summary(summary), end="")
+    print(f"report: {summary['png']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2, default=float))
+    return 0
+
+
+def _emulate_stand(args: argparse.Namespace) -> int:
+    """The whole stand for outside clients: Galil on TCP/UDP, both cards on a remote CAN bus."""
+    from drivers.ni6259.system import open_bus
+    from emulators.galil import DMC4030, GalilServer
+    from emulators.ni6259 import flea_rack
+    from emulators.ni6259.remote import RemoteBusServer
+    from emulators.plant import FaultSchedule, Stand, load_parameters
+    from emulators.plant.scenarios import load_faults
+
+    faults = load_faults(args.faults) if args.faults else FaultSchedule.empty()
+    stand = Stand(load_parameters(seed=args.seed), faults, seed=args.seed)
+    controller = DMC4030(plant=stand)
+    host, _, port = args.listen.rpartition(":")
+    server = GalilServer(controller, host=host or "127.0.0.1", port=int(port or 0))
+    can_host, _, can_port = args.can_listen.rpartition(":")
+    bus_server = RemoteBusServer("hil-stand", can_host or "127.0.0.1", int(can_port or 0))
+    bus = open_bus("virtual", "hil-stand")
+    rack = flea_rack(stand, bus, seed=args.seed)
+    clock = RealTimeClock()
+    controller.start_realtime(clock)
+    rack.start_realtime()
+    print(f"Galil DMC-4030 on {server.url} (UDP on the same port)", flush=True)
+    print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {bus_server.url}", flush=True)
+    try:
+        with contextlib.suppress(KeyboardInterrupt):
+            while True:
+                time.sleep(1.0)
+    finally:
+        rack.shutdown()
+        controller.stop_realtime()
+        server.close()
+        bus.shutdown()
+        bus_server.close()
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
 
-    demo = sub.add_parser("demo", help="the emulated stand in lockstep (what exists so far)")
+    def run_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--speed", default="max",
+                       help="max: lockstep, as fast as possible (default); 1: real time; "
+                            "N: real time paced N times faster")
+        p.add_argument("--out", default=".", help="folder for the recording and its report")
+        p.add_argument("--json", default="", help="also write the results to this JSON file")
+
+    demo = sub.add_parser("demo", help="the emulated FLEA stand: a jammed actuator run to its "
+                                       "temperature limit, recorded and reported")
+    run_options(demo)
     demo.set_defaults(func=_demo)
+
+    run = sub.add_parser("run", help="run a scenario (a .toml file or a shipped name)")
+    run.add_argument("scenario", help="SCENARIO.toml, or one of: demo, sine_60s, rtf_p40lb, "
+                                      "rtf_p50lb, rtf_m50lb")
+    run_options(run)
+    run.set_defaults(func=_run)
+
+    report = sub.add_parser("report", help="plots (PNG) and a summary of a recording")
+    report.add_argument("recording", help="a .tdms file written by hil")
+    report.add_argument("--out", default="", help="folder for the report (default: beside it)")
+    report.add_argument("--json", default="", help="also write the summary to this JSON file")
+    report.set_defaults(func=_report)
 
     emulate = sub.add_parser("emulate", help="run an emulator for outside clients")
     what = emulate.add_subparsers(dest="device", required=True)
@@ -131,6 +228,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="HOST:PORT to bind (default 127.0.0.1 and a free port)")
     g.add_argument("--pty", action="store_true", help="also serve the RS-232 port on a pty")
     g.set_defaults(func=_emulate_galil)
+
+    st = what.add_parser("stand", help="the whole stand in real time: Galil on TCP, the DAQ on "
+                                       "a remote CAN bus")
+    st.add_argument("--listen", default="127.0.0.1:0", help="HOST:PORT for the Galil")
+    st.add_argument("--can-listen", default="127.0.0.1:0", help="HOST:PORT for the CAN bus")
+    st.add_argument("--faults", default="", help="a fault scenario (.toml or shipped name)")
+    st.add_argument("--seed", type=int, default=0)
+    st.set_defaults(func=_emulate_stand)
 
     d = what.add_parser("daq", help="both NI-6259 cards on a CAN bus, sampling the stand")
     d.add_argument("--bus", choices=("remote", "virtual", "socketcan"), default="remote",

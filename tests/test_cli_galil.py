@@ -35,10 +35,3 @@ def test_terminal_reports_unreachable_controller(capsys) -> None:
     assert main(["galil", "socket://127.0.0.1:1", "TP", "--timeout", "1"]) == 2
     assert "cannot open" in capsys.readouterr().err
 
-
-def test_demo_tracks_the_sine() -> None:
-    from hil.demo import run
-
-    figures = run(duration=3.0)
-    assert figures["setpoints"] == 300
-    assert figures["max_error_counts"] < 500  # PT lag at 31 400 counts/s peak speed

@@ -1,0 +1,156 @@
+"""Reports of a recording: PNG plots and a text summary (``hil report RECORDING.tdms``).
+
+Panels: test-actuator position against its setpoint, motor currents, housing and nut
+temperatures with the abort threshold, load force against its setpoint, vibration energy of
+both nuts (RMS over 0.1 s windows of the 20 kHz accelerometers), and the events.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: no display on a test stand's control PC or in CI
+import matplotlib.pyplot as plt
+import numpy as np
+
+from drivers.streams import SampleBlock, concatenate
+
+from .recording import read_blocks, read_events, read_properties
+
+
+def _joined(blocks: dict[str, list[SampleBlock]], name: str) -> SampleBlock | None:
+    return concatenate(blocks[name]) if blocks.get(name) else None
+
+
+def vibration_rms(block: SampleBlock, window: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """RMS per window of every channel: (window centre times, (windows, channels))."""
+    n = max(1, round(window * block.rate)) if block.rate else 100
+    k = block.n_samples // n
+    if k == 0:
+        return np.zeros(0), np.zeros((0, block.data.shape[1]))
+    data = block.data[: k * n].reshape(k, n, -1)
+    times = block.times()[: k * n].reshape(k, n).mean(axis=1)
+    return times, np.sqrt(np.nanmean(data ** 2, axis=1))
+
+
+def summarize(path: str | Path) -> dict:
+    """The figures of a recording, for the text summary and ``--json``."""
+    blocks = read_blocks(path)
+    props = read_properties(path)
+    events = read_events(path)
+    out: dict = {"recording": str(path), "scenario": props.get("scenario"),
+                 "streams": {s: sum(b.n_samples for b in bl) for s, bl in blocks.items()},
+                 "events": [{"t": t, "kind": k, "text": x} for t, k, x in events]}
+    low = _joined(blocks, "daq_low")
+    if low is not None:
+        for name in low.channels:
+            if name.startswith("tc_"):
+                peak = float(np.nanmax(low.column(name)))
+                out.setdefault("temperature_max_degC", {})[name] = peak
+        out["duration_s"] = float(low.times()[-1] - low.times()[0])
+    rec = _joined(blocks, "galil.dr")
+    if rec is not None:
+        for a in "ABC":
+            col = f"{a}.analog_in"
+            if col in rec.channels:
+                out.setdefault("current_rms_A", {})[a] = float(
+                    np.sqrt(np.mean(rec.column(col) ** 2)))
+    for key in ("end", "reason", "exit_code"):
+        if key in props:
+            out[key] = props[key]
+    return out
+
+
+def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
+    """Write ``<name>.png`` and ``<name>.txt`` beside the recording (or in ``out_dir``)."""
+    path = Path(path)
+    out_dir = Path(out_dir) if out_dir else path.parent
+    out_dir.mkdir(parents=True, exist_ok=True)
+    blocks = read_blocks(path)
+    props = read_properties(path)
+    summary = summarize(path)
+    config = json.loads(props["config"]) if isinstance(props.get("config"), str) else {}
+    fig, axes = plt.subplots(6, 1, figsize=(11, 16), sharex=True)
+    rec = _joined(blocks, "galil.dr")
+    sp = _joined(blocks, "setpoints")
+    low = _joined(blocks, "daq_low")
+    high = _joined(blocks, "daq_high")
+    counts_per_m = float(config.get("counts_per_metre", 2.0e6))
+    ax = axes[0]
+    if sp is not None:
+        ax.plot(sp.times(), sp.column("position_setpoint") * 1e3, "k--", lw=0.8,
+                label="setpoint")
+    if rec is not None:
+        for a, label in (("A", "nominal"), ("B", "faulty")):
+            ax.plot(rec.times(), rec.column(f"{a}.motor_position") / counts_per_m * 1e3,
+                    lw=0.8, label=f"{label} ({a})")
+    ax.set_ylabel("position, mm")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[1]
+    if rec is not None:
+        for a in "ABC":
+            ax.plot(rec.times(), rec.column(f"{a}.analog_in"), lw=0.6, label=f"axis {a}")
+    ax.set_ylabel("motor current, A")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[2]
+    if low is not None:
+        for name in low.channels:
+            if name.startswith("tc_"):
+                ax.plot(low.times(), low.column(name), lw=0.8, label=name[3:])
+    limit = config.get("temperature_abort")
+    if limit:
+        ax.axhline(float(limit), color="r", ls=":", label=f"abort {limit} °C")
+    ax.set_ylabel("temperature, °C")
+    ax.legend(loc="upper left", fontsize=8)
+    ax = axes[3]
+    if low is not None:
+        cell = float(config.get("load_cell_volts_per_newton", 0.02))
+        ax.plot(low.times(), low.column("load_cell") / cell, lw=0.5, label="load cell")
+    if sp is not None:
+        ax.plot(sp.times(), sp.column("force_setpoint"), "k--", lw=0.8, label="setpoint")
+    ax.set_ylabel("load force, N")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[4]
+    if high is not None:
+        t, rms = vibration_rms(high)
+        for j, name in enumerate(high.channels):
+            ax.plot(t, rms[:, j], lw=0.8, label=name)
+    ax.set_ylabel("vibration RMS, V")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[5]
+    for i, e in enumerate(summary["events"]):
+        ax.axvline(e["t"], color="r" if e["kind"].startswith("safety") else "g", lw=1)
+        ax.text(e["t"], 0.9 - 0.15 * (i % 6), f"{e['kind']}: {e['text']}", fontsize=7,
+                transform=ax.get_xaxis_transform())
+    ax.set_yticks([])
+    ax.set_ylabel("events")
+    ax.set_xlabel("stand time, s")
+    fig.suptitle(f"{path.name} — {summary.get('scenario')}: {summary.get('reason', '')}")
+    fig.tight_layout()
+    png = out_dir / f"{path.stem}.png"
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
+    txt = out_dir / f"{path.stem}.txt"
+    txt.write_text(format_summary(summary))
+    summary["png"] = str(png)
+    summary["text"] = str(txt)
+    return summary
+
+
+def format_summary(summary: dict) -> str:
+    lines = [f"recording  {summary['recording']}",
+             f"scenario   {summary.get('scenario')}",
+             f"end        {summary.get('end', '?')}: {summary.get('reason', '')}"]
+    if "duration_s" in summary:
+        lines.append(f"duration   {summary['duration_s']:.1f} s of stand time")
+    lines.append("samples    " + ", ".join(f"{k} {v}" for k, v in summary["streams"].items()))
+    for name, value in summary.get("temperature_max_degC", {}).items():
+        lines.append(f"max {name:22s} {value:6.1f} °C")
+    for axis, value in summary.get("current_rms_A", {}).items():
+        lines.append(f"current RMS axis {axis}       {value:6.2f} A")
+    for e in summary["events"]:
+        lines.append(f"event {e['t']:9.2f} s  {e['kind']}: {e['text']}")
+    return "\n".join(lines) + "\n"

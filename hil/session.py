@@ -1,0 +1,101 @@
+"""One run of a scenario as a user starts it: assemble, run, record, report, and answer.
+
+Shared by ``hil demo`` and ``hil run``: a progress bar with a status line, a TDMS recording
+and its PNG/text report in the working folder, an optional JSON file of the results, and the
+exit status (non-zero when a safety trip ended the run, unless that trip is its planned end).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from .assembly import assemble
+from .config import Scenario
+from .recording import Recorder
+from .report import write_report
+from .runner import StandRun, tracking_error
+
+
+def parse_speed(text: str) -> float | None:
+    """``max`` → None (lockstep, as fast as the CPU allows); ``1`` real time; ``N`` paced."""
+    if text == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"--speed takes 1, a factor N, or max (not {text!r})") from None
+    if value <= 0:
+        raise ValueError("--speed must be positive")
+    return value
+
+
+def _properties(sc: Scenario) -> dict[str, object]:
+    scales = sc.stand["scales"]
+    return {
+        "scenario": sc.name,
+        "scenario_source": sc.source,
+        "seed": sc.seed,
+        "profile": asdict(sc.profile),
+        "safety": asdict(sc.safety),
+        "faults": sc.faults,
+        "stand": sc.stand,
+        "config": {"counts_per_metre": scales["counts_per_metre"],
+                   "load_cell_volts_per_newton": scales["load_cell_volts_per_newton"],
+                   "temperature_abort": sc.safety.temperature_abort,
+                   "test_axis": sc.stand["axes"][sc.actuator]},
+    }
+
+
+def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None = None,
+            console: Console | None = None) -> int:
+    console = console or Console()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tdms = out_dir / f"hil-{sc.name}.tdms"
+    clock = "lockstep (as fast as the CPU allows)" if speed is None else f"real time ×{speed:g}"
+    console.print(f"[bold]{sc.name}[/]: {sc.profile.shape} profile, {sc.profile.duration:g} s, "
+                  f"{sc.actuator} actuator, {clock}; recording {tdms}")
+    bench = assemble(sc, speed)
+    recorder = Recorder(tdms, _properties(sc))
+    progress = Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+                        TextColumn("{task.fields[line]}"), console=console, transient=False)
+    with progress:
+        task = progress.add_task("stand time", total=sc.profile.duration, line="")
+
+        def status(s: dict) -> None:
+            temps = " ".join(f"{k[11:]} {v:.1f}°C" for k, v in s["housings"].items())
+            amps = "" if s["currents"] is None else " ".join(f"{i:.2f}" for i in s["currents"])
+            progress.update(task, completed=s["t"],
+                            line=f"t {s['t']:7.1f} s  F {s['force']:7.1f} N  {temps}  I {amps} A")
+
+        run = StandRun(sc, bench, recorder, status)
+        run.keep_blocks = True
+        try:
+            result = run.run()
+        finally:
+            bench.close()
+    recorder.close({"end": result.end, "reason": result.reason,
+                    "exit_code": result.exit_code})
+    counts_per_m = float(sc.stand["scales"]["counts_per_metre"])
+    if run.blocks.get("galil.dr") and run.blocks.get("setpoints"):
+        result.tracking_rms_m, result.tracking_max_m = tracking_error(
+            run.blocks, sc.stand["axes"][sc.actuator], counts_per_m)
+    report = write_report(tdms, out_dir)
+    style = "green" if result.exit_code == 0 else "red"
+    console.print(f"[{style}]{result.end}[/]: {result.reason} at t = {result.t_end:.1f} s "
+                  f"({result.wall_seconds:.1f} s wall)")
+    console.print(f"tracking error RMS {result.tracking_rms_m * 1e3:.2f} mm, "
+                  f"max {result.tracking_max_m * 1e3:.2f} mm; force error RMS "
+                  f"{result.force_rms_n:.1f} N; peak current {result.peak_current:.2f} A")
+    if result.loop_jitter_ms:
+        console.print("loop lateness " + ", ".join(f"{k} {v:.2f} ms"
+                                                   for k, v in result.loop_jitter_ms.items()))
+    console.print(f"report: {report['png']} and {report['text']}")
+    if json_path is not None:
+        payload = {"result": result.as_dict(), "report": report}
+        json_path.write_text(json.dumps(payload, indent=2, default=float))
+    return result.exit_code
