@@ -14,6 +14,7 @@ both DAQ cards and the data record every cycle, which the force loop and the sup
 from __future__ import annotations
 
 import contextlib
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -226,11 +227,20 @@ class StandRun:
         g = self.bench.galil
         now = self.bench.clock.now()
         if trip is not None:
+            if trip.kind == "link":
+                with contextlib.suppress(GalilError):  # a dropped connection to a live
+                    g.reconnect()  # controller: get back in to stop it
+            stopped = True
             for action in ("AB", "MO"):  # the supervisor's answer to any trip
                 try:
                     g.command(action)
                 except GalilError:
+                    stopped = False
                     break
+            if not stopped:
+                trip = Trip(trip.kind, trip.reason + "; AB/MO could not be sent (link down): "
+                            "the controller's own off-on-error is what holds it now",
+                            trip.planned)
         if trip is not None and self.recorder is not None:
             self.recorder.event(now, f"safety.{trip.kind}", trip.reason)
         self._teardown()

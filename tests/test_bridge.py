@@ -1,0 +1,146 @@
+"""The bridge end to end: lockstep runs, the recording and its replay, safety trips, real time."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hil.assembly import assemble
+from hil.config import SafetyLimits, load_scenario, scenario_from_dict
+from hil.recording import Recorder, read_blocks, read_events
+from hil.runner import StandRun, tracking_error
+
+
+def run_scenario(sc, tmp_path, speed=None, status=None):
+    bench = assemble(sc, speed)
+    recorder = Recorder(tmp_path / f"{sc.name}.tdms", {"scenario": sc.name})
+    run = StandRun(sc, bench, recorder, status)
+    run.keep_blocks = True
+    try:
+        result = run.run()
+    finally:
+        bench.close()
+        recorder.close()
+    return run, result, bench
+
+
+def test_sixty_seconds_of_sine_under_load(tmp_path) -> None:
+    sc = load_scenario("sine_60s")
+    run, result, _ = run_scenario(sc, tmp_path)
+    assert result.end == "complete" and result.exit_code == 0
+    # every stream, exactly: 60 s at 1 kHz, 20 kHz, 512 records/s, 100 setpoints/s
+    assert result.samples == {"daq_low": 60_000, "daq_high": 1_200_000, "galil.dr": 30_720}
+    assert sum(b.n_samples for b in run.blocks["setpoints"]) == 6_000
+    rms, worst = tracking_error(run.blocks, "B", 2.0e6)
+    assert rms < 1.5e-3 and worst < 2.5e-3  # PT lag at the sine's 63 mm/s peak speed
+    assert result.force_rms_n < 30.0  # the force loop holds 133 N within this
+    # the recording replayed through the stream interface equals the live blocks
+    replay = read_blocks(tmp_path / "sine_60s.tdms")
+    assert replay.keys() == run.blocks.keys()
+    for stream, live in run.blocks.items():
+        assert len(replay[stream]) == len(live)
+        assert all(a.same_as(b) for a, b in zip(live, replay[stream], strict=True))
+
+
+def short(name: str, duration: float, **safety) -> object:
+    sc = load_scenario(name)
+    sc.profile = replace(sc.profile, duration=duration)
+    sc.safety = replace(sc.safety, **safety)
+    return sc
+
+
+def test_over_temperature_trips(tmp_path) -> None:
+    sc = short("demo", 120.0, temperature_abort=27.0, temperature_is_end=False)
+    _, result, bench = run_scenario(sc, tmp_path)
+    assert result.end == "temperature" and result.exit_code == 1
+    assert "housing_faulty" in result.reason
+    assert bench.emulators["controller"].axes[1].motor_off  # MO after AB
+    events = read_events(tmp_path / "demo.tdms")
+    assert any(kind == "safety.temperature" for _, kind, _ in events)
+
+
+def test_planned_end_of_a_run_to_failure(tmp_path) -> None:
+    sc = short("demo", 120.0, temperature_abort=27.0)  # temperature_is_end stays true
+    _, result, _ = run_scenario(sc, tmp_path)
+    assert result.end == "temperature" and result.exit_code == 0
+
+
+def test_over_current_trips(tmp_path) -> None:
+    sc = short("sine_60s", 20.0, current_limit=1.0)
+    _, result, bench = run_scenario(sc, tmp_path)
+    assert result.end == "current" and result.exit_code == 1
+    controller = bench.emulators["controller"]
+    assert all(a.motor_off for a in controller.axes)
+    assert any(k == "safety.current" for _, k, _ in read_events(tmp_path / "sine_60s.tdms"))
+
+
+@pytest.mark.parametrize("how", ["connection", "controller"])
+def test_killed_galil_link_trips(tmp_path, how: str) -> None:
+    """The TCP connection dies (the bridge reconnects to stop the axes) or the whole
+    controller goes away (the bridge can only record why it stopped)."""
+    import socket
+
+    sc = short("sine_60s", 20.0)
+    killed = {}
+
+    def status(s: dict) -> None:
+        if s["t"] >= 2.0 and not killed:
+            killed["t"] = s["t"]
+            server = bench_holder["bench"].emulators["galil_server"]
+            if how == "controller":
+                server.close()
+            else:
+                for handle in list(server._connections.values()):
+                    handle.sock.shutdown(socket.SHUT_RDWR)
+
+    bench_holder: dict = {}
+    bench = assemble(sc)
+    bench_holder["bench"] = bench
+    recorder = Recorder(tmp_path / "killed.tdms", {"scenario": sc.name})
+    try:
+        result = StandRun(sc, bench, recorder, status).run()
+    finally:
+        bench.close()
+        recorder.close()
+    assert result.end == "link" and result.exit_code == 1
+    assert "lost" in result.reason
+    events = read_events(tmp_path / "killed.tdms")
+    assert any(k == "safety.link" for _, k, _ in events)
+    controller = bench.emulators["controller"]
+    if how == "connection":
+        assert all(a.motor_off for a in controller.axes)  # AB and MO got through
+        assert controller.axes[1].stop_code == 7  # the moving test axis was aborted
+    else:
+        assert "could not be sent" in result.reason
+
+
+def test_travel_limit_trips(tmp_path) -> None:
+    sc = short("sine_60s", 10.0, travel_limit=0.03)
+    _, result, _ = run_scenario(sc, tmp_path)
+    assert result.end == "travel" and result.exit_code == 1
+
+
+def test_real_time_twenty_seconds(tmp_path) -> None:
+    sc = short("sine_60s", 20.0)
+    run, result, _ = run_scenario(sc, tmp_path, speed=1.0)
+    assert result.end == "complete", result.reason
+    for task in run.tasks:
+        assert task.in_stream.gaps == 0 and task.in_stream.card_overflows == 0
+    low = sum(b.n_samples for b in run.blocks["daq_low"])
+    assert low >= 19_000  # what the cards delivered up to the last read
+    assert set(result.loop_jitter_ms) == {"p50", "p99", "max"}
+    assert np.isfinite(result.loop_jitter_ms["p99"])
+
+
+def test_bad_scenarios_are_named() -> None:
+    from hil.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"\[profile\].*unknown key"):
+        scenario_from_dict({"profile": {"shape": "sine", "speed": 3}}, "x.toml")
+    with pytest.raises(ConfigError, match="shape"):
+        scenario_from_dict({"profile": {"shape": "zigzag"}}, "x.toml")
+    with pytest.raises(ConfigError, match="no scenario"):
+        load_scenario("nope")
+    assert SafetyLimits().current_limit == 6.0
