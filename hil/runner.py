@@ -14,7 +14,6 @@ both DAQ cards and the data record every cycle, which the force loop and the sup
 from __future__ import annotations
 
 import contextlib
-import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
