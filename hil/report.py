@@ -121,10 +121,12 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     ax.set_ylabel("vibration RMS, V")
     ax.legend(loc="upper right", fontsize=8)
     ax = axes[5]
+    t_end = low.times()[-1] if low is not None else 0.0
     for i, e in enumerate(summary["events"]):
         ax.axvline(e["t"], color="r" if e["kind"].startswith("safety") else "g", lw=1)
-        ax.text(e["t"], 0.9 - 0.15 * (i % 6), f"{e['kind']}: {e['text']}", fontsize=7,
-                transform=ax.get_xaxis_transform())
+        late = e["t"] > 0.6 * t_end  # write late events to the left of their line
+        ax.text(e["t"], 0.9 - 0.15 * (i % 6), f" {e['kind']}: {e['text']} ", fontsize=7,
+                ha="right" if late else "left", transform=ax.get_xaxis_transform())
     ax.set_yticks([])
     ax.set_ylabel("events")
     ax.set_xlabel("stand time, s")
