@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import re
+import struct
 import sys
 import threading
 import time
@@ -21,7 +22,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 
 from drivers.galil.protocol import MAX_LINE, REVISION_REQUEST, split_commands
-from drivers.galil.record import AxisRecord, DataRecord
+from drivers.galil.record import AXIS, GENERAL, HEADER, S_BLOCK, T_BLOCK, AxisRecord, DataRecord
 
 from . import numfmt
 from .axis import Axis
@@ -39,6 +40,11 @@ MODEL = "DMC4030"
 FIRMWARE = "Rev 1.2h"
 N_AXES = 3
 AXES = "ABC"
+FULL_RECORD = struct.Struct("<" + "".join(
+    x.format.lstrip("<") for x in (HEADER, GENERAL, S_BLOCK, T_BLOCK, AXIS, AXIS, AXIS)))
+_NINE_ZEROS = (0,) * 9
+_EIGHT_ZEROS = (0,) * 8
+_S_T_ZEROS = [0] * 10
 #: A handler's way of saying "answer nothing now" (DL waits for its terminator).
 NO_REPLY = object()
 
@@ -166,7 +172,7 @@ class DMC4030:
         if n and self.sample % n == 0 and self.dr_handle is not None:
             port = self.handles.get(self.dr_handle)
             if port is not None:
-                port.push(self.data_record().pack())
+                port.push(self.full_record())
 
     def start_realtime(self, clock) -> None:
         """Run the servo on its own thread against a real-time clock (``hil emulate``)."""
@@ -326,6 +332,24 @@ class DMC4030:
             port.push(data)
 
     # -- the data record ------------------------------------------------------------------
+
+    def full_record(self) -> bytes:
+        """The whole 190-byte record in one struct call (DR sends 512 of these a second)."""
+        plant = self.plant
+        values: list = [0x87, 0x07, FULL_RECORD.size, self.sample & 0xFFFF,
+                        plant.digital_inputs() & 0xFF, *_NINE_ZEROS,
+                        self.outputs & 0xFF, *_NINE_ZEROS, *_EIGHT_ZEROS]
+        values += [(2 if p.kind == "tcp" else 1) if (p := self.handles.get(h)) else 0
+                   for h in range(8)]
+        values += [self.tc & 0xFF, self.threads.mask() & 0xFF, 0, 0, 0, 0]
+        values += _S_T_ZEROS
+        for k, a in enumerate(self.axes):
+            values += [a.status_word(), a.record_switches(), a.stop_code & 0xFF, round(a.rp),
+                       a.tp, a.te, a.td, int(a.tv * 64),
+                       max(-32768, min(32767, round(a.tt * 3276.8))),
+                       max(-32768, min(32767, round(plant.analog_input(k + 1) * 3276.8))),
+                       0, 0, int(self.variables.get(f"ZA{a.letter}", 0))]
+        return FULL_RECORD.pack(*values)
 
     def data_record(self, blocks: str = "") -> DataRecord:
         """The record as ``QR`` returns it now (``blocks`` like ``"ABCI"``; empty = all)."""

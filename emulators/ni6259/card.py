@@ -62,6 +62,7 @@ class NI6259Card:
     def _reset(self) -> None:
         self.channels: list[tuple[int, int, int]] = []  # (ai, range index, terminal)
         self.rate = 0.0
+        self._transfer_scans = 1
         self.samples_per_channel = 0
         self.running = False
         self.t_start = 0.0
@@ -118,6 +119,7 @@ class NI6259Card:
                 return frames.status(op, frames.RATE_TOO_HIGH, limit)
             divisor = max(1, round(TIMEBASE / rate))  # the sample clock is a timebase divisor
             self.rate = TIMEBASE / divisor
+            self._transfer_scans = max(1, round(self.wiring.transfer_period * self.rate))
             self.samples_per_channel = samples
             return frames.status(op, frames.OK, self.rate)
         if op == frames.START:
@@ -145,6 +147,10 @@ class NI6259Card:
             last = int(np.ceil((horizon - self.t_start) * self.rate - 1e-9))  # scans < horizon
             if self.samples_per_channel:
                 last = min(last, self.samples_per_channel)
+            finished = bool(self.samples_per_channel) and last >= self.samples_per_channel
+            if last - self.next_scan < self._transfer_scans and not finished:
+                self._drain()  # wait for a whole transfer's worth, as the card's DMA does
+                return
             if last > self.next_scan:
                 self.fifo.append(self._scan(self.next_scan, last))
                 self.next_scan = last

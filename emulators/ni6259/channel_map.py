@@ -40,6 +40,7 @@ class CardWiring:
     can_id: int
     wires: dict[int, Wire]
     unwired_noise: float
+    transfer_period: float = 0.01  # s of samples the card gathers before it sends them
 
 
 def load_channel_map(path: str | Path | None = None) -> dict[str, CardWiring]:
@@ -64,5 +65,6 @@ def load_channel_map(path: str | Path | None = None) -> dict[str, CardWiring]:
                                 float(entry.get("gain", 1.0)), float(entry.get("offset", 0.0)),
                                 float(entry.get("cold_junction", 25.0)))
         cards[device] = CardWiring(device, int(table["can_id"]), wires,
-                                   float(table.get("unwired_noise", 0.001)))
+                                   float(table.get("unwired_noise", 0.001)),
+                                   float(table.get("transfer_period", 0.01)))
     return cards
