@@ -12,6 +12,7 @@ import contextlib
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from drivers.clock import Clock, LockstepClock, RealTimeClock
 from drivers.galil import Galil
@@ -58,12 +59,66 @@ def parse_daq_link(link: str) -> dict:
     raise ConfigError(f"daq link {link!r}: unknown bus {bus!r}")
 
 
+def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Callable[[], None]]:
+    """Run ``hil emulate stand`` in its own process for a real-time run.
+
+    In real time the emulators must keep their own pace: in a process of their own they
+    neither share the interpreter lock with the control loop (whose wake-ups are what the
+    jitter figure measures) nor compete with it for one core. Returns the Galil URL, the CAN
+    bus URL and a function that stops the process.
+    """
+    import json
+    import re
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as faults:
+        for entry in scenario.faults:
+            faults.write("[[fault]]\n")
+            for key, value in entry.items():
+                faults.write(f"{key} = {json.dumps(value)}\n")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil.cli", "emulate", "stand", "--listen", "127.0.0.1:0",
+         "--can-listen", "127.0.0.1:0", "--seed", str(scenario.seed), "--speed", str(speed),
+         "--faults", faults.name], stdout=subprocess.PIPE, text=True)
+    lines = [proc.stdout.readline() for _ in range(2)]
+    galil = re.search(r"(socket://\S+)", lines[0])
+    bus = re.search(r"(ws://\S+)", lines[1])
+    if not galil or not bus:
+        proc.kill()
+        raise RuntimeError(f"the emulated stand did not start: {lines!r}")
+
+    def stop() -> None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        Path(faults.name).unlink(missing_ok=True)
+
+    return galil.group(1), bus.group(1), stop
+
+
 def assemble(scenario: Scenario, speed: float | None = None) -> Bench:
-    """Build the stand for ``scenario``; ``speed`` None = lockstep, else real time × speed."""
+    """Build the stand for ``scenario``; ``speed`` None = lockstep, else real time × speed.
+
+    An emulated stand runs in this process in lockstep, and in a process of its own (see
+    :func:`spawn_emulated_stand`) in real time.
+    """
     links = scenario.stand["links"]
     galil_link, daq_link = links["galil"], links["daq"]
+    if speed is not None and galil_link == "emulated" and daq_link == "emulated":
+        galil_url, bus_url, stop = spawn_emulated_stand(scenario, speed)
+        clock = RealTimeClock(speed)
+        closers: list[Callable[[], None]] = [stop]
+        daq = DaqSystem.open("can", bus="remote", url=bus_url)
+        closers.append(daq.close)
+        galil = Galil.open(galil_url, timeout=2.0)
+        closers.append(galil.close)
+        return Bench(galil, daq, clock, None, True, closers, {"process": stop})
     clock: Clock = LockstepClock() if speed is None else RealTimeClock(speed)
-    closers: list[Callable[[], None]] = []
+    closers = []
     plant = None
     parts: dict[str, object] = {}
     emulated = galil_link == "emulated" or daq_link == "emulated"

@@ -175,7 +175,7 @@ def _emulate_stand(args: argparse.Namespace) -> int:
     bus_server = RemoteBusServer("hil-stand", can_host or "127.0.0.1", int(can_port or 0))
     bus = open_bus("virtual", "hil-stand")
     rack = flea_rack(stand, bus, seed=args.seed)
-    clock = RealTimeClock()
+    clock = RealTimeClock(args.speed)
     controller.start_realtime(clock)
     rack.start_realtime()
     print(f"Galil DMC-4030 on {server.url} (UDP on the same port)", flush=True)
@@ -235,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--can-listen", default="127.0.0.1:0", help="HOST:PORT for the CAN bus")
     st.add_argument("--faults", default="", help="a fault scenario (.toml or shipped name)")
     st.add_argument("--seed", type=int, default=0)
+    st.add_argument("--speed", type=float, default=1.0, help="stand time per wall second")
     st.set_defaults(func=_emulate_stand)
 
     d = what.add_parser("daq", help="both NI-6259 cards on a CAN bus, sampling the stand")

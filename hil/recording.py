@@ -14,7 +14,9 @@ its last second.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 from collections import defaultdict
 from datetime import datetime, timezone
 from pathlib import Path
@@ -25,31 +27,44 @@ from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
 from drivers.streams import SampleBlock
 
 EVENTS = "events"
+log = logging.getLogger(__name__)
+
+
 #: Units whose values are whole numbers by construction: stored as int32, read back exactly.
 INTEGER_UNITS = {"counts", "bits", "code", "samples"}
 
 
 class Recorder:
-    """Buffers blocks and events, writes a TDMS segment every ``segment_seconds``."""
+    """Buffers blocks and events; a writer process writes a TDMS segment every second.
+
+    The writer is a process of its own (not a thread): building a TDMS segment is a few tens
+    of milliseconds of Python, which in a thread would hold the interpreter lock and delay the
+    control loop by as much. The loop only hands over its buffers once a second through a
+    pipe. If the run is killed, the writer sees the pipe close and finishes the file.
+    """
 
     def __init__(self, path: str | Path, properties: dict[str, object],
                  segment_seconds: float = 1.0) -> None:
+        import multiprocessing
+
         self.path = Path(path)
         self.segment_seconds = segment_seconds
-        self._writer = TdmsWriter(str(self.path))
-        self._writer.__enter__()
         self._pending: dict[str, list[SampleBlock]] = defaultdict(list)
         self._events: list[tuple[float, str, str]] = []
-        self._described: set[str] = set()
-        self._kinds: dict[tuple[str, str], tuple[str, float | None]] = {}
-        self._written: dict[str, int] = {}
         self._last_flush = 0.0
-        self.start_time = datetime.now(timezone.utc)
-        root = {k: (json.dumps(v) if isinstance(v, dict | list) else v)
-                for k, v in properties.items()}
-        root["datetime"] = np.datetime64(self.start_time.replace(tzinfo=None), "us")
-        self._writer.write_segment([RootObject(root)])
         self.closed = False
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._process = ctx.Process(target=_writer_main, args=(str(self.path), properties, child),
+                                    name="tdms-writer", daemon=True)
+        self._process.start()
+        child.close()
+        self._expect("ready")
+
+    def _expect(self, what: str) -> None:
+        reply = self._conn.recv()
+        if reply != what:
+            raise RuntimeError(f"TDMS writer for {self.path}: {reply}")
 
     def add(self, block: SampleBlock) -> None:
         if block.n_samples:
@@ -59,14 +74,84 @@ class Recorder:
         self._events.append((t, kind, text))
 
     def tick(self, t: float) -> None:
-        """Call with stand time; writes a segment once a second has gathered."""
+        """Call with stand time; hands a segment to the writer once a second has gathered."""
         if t - self._last_flush >= self.segment_seconds:
-            self.flush()
+            self._hand_over()
             self._last_flush = t
 
+    def _hand_over(self) -> None:
+        if self._pending or self._events:
+            self._conn.send(("segment", dict(self._pending), self._events))
+            self._pending, self._events = defaultdict(list), []
+
     def flush(self) -> None:
+        """Write everything gathered so far, and wait until it is on disk."""
+        self._hand_over()
+        self._conn.send(("flush",))
+        self._expect("flushed")
+
+    def close(self, properties: dict[str, object] | None = None) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        self._hand_over()
+        self._conn.send(("close", properties or {}))
+        try:
+            self._expect("closed")
+        finally:
+            self._conn.close()
+            self._process.join(timeout=30)
+
+
+def _writer_main(path: str, properties: dict[str, object], conn) -> None:
+    """The writer process: segments arrive on ``conn``; EOF (a killed parent) closes the file."""
+    try:
+        writer = SegmentWriter(path, properties)
+    except Exception as exc:
+        conn.send(f"cannot create the file: {exc}")
+        return
+    conn.send("ready")
+    try:
+        while True:
+            try:
+                message = conn.recv()
+            except (EOFError, OSError):
+                break
+            if message[0] == "segment":
+                writer.write(message[1], message[2])
+            elif message[0] == "flush":
+                conn.send("flushed")
+            elif message[0] == "close":
+                writer.close(message[1])
+                conn.send("closed")
+                return
+    except Exception as exc:
+        with contextlib.suppress(OSError):
+            conn.send(f"write failed: {exc}")
+    writer.close({})
+
+
+class SegmentWriter:
+    """Turns batches of blocks into TDMS segments (the writer process's side)."""
+
+    def __init__(self, path: str, properties: dict[str, object]) -> None:
+        self.path = Path(path)
+        self._writer = TdmsWriter(str(self.path))
+        self._writer.__enter__()
+        self._described: set[str] = set()
+        self._kinds: dict[tuple[str, str], tuple[str, float | None]] = {}
+        self._written: dict[str, int] = {}
+        self.start_time = datetime.now(timezone.utc)
+        root = {k: (json.dumps(v) if isinstance(v, dict | list) else v)
+                for k, v in properties.items()}
+        root["datetime"] = np.datetime64(self.start_time.replace(tzinfo=None), "us")
+        self._writer.write_segment([RootObject(root)])
+        self.closed = False
+
+    def write(self, pending: dict[str, list[SampleBlock]],
+               events: list[tuple[float, str, str]]) -> None:
         objects: list = []
-        for stream, blocks in self._pending.items():
+        for stream, blocks in pending.items():
             if not blocks:
                 continue
             first = blocks[0]
@@ -114,15 +199,13 @@ class Recorder:
                                          np.array([b.t0 for b in blocks], dtype=float)))
             objects.append(ChannelObject(stream, "block_n",
                                          np.array([b.n_samples for b in blocks], dtype=np.int64)))
-            blocks.clear()
-        if self._events:
-            t, kind, text = zip(*self._events, strict=True)
+        if events:
+            t, kind, text = zip(*events, strict=True)
             objects += [GroupObject(EVENTS, {}),
                         ChannelObject(EVENTS, "time", np.array(t, dtype=float),
                                       {"unit_string": "s"}),
                         ChannelObject(EVENTS, "kind", np.array(kind)),
                         ChannelObject(EVENTS, "text", np.array(text))]
-            self._events.clear()
         if objects:
             self._writer.write_segment(objects)
 
@@ -140,10 +223,9 @@ class Recorder:
                 self._kinds[key] = ("float64", None)
         return self._kinds[key]
 
-    def close(self, properties: dict[str, object] | None = None) -> None:
+    def close(self, properties: dict[str, object]) -> None:
         if self.closed:
             return
-        self.flush()
         if properties:
             self._writer.write_segment([RootObject(
                 {k: (json.dumps(v) if isinstance(v, dict | list) else v)
