@@ -135,6 +135,27 @@ def _run(args: argparse.Namespace) -> int:
     return _run_scenario(args, args.scenario)
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from drivers.mavlink import MavlinkSourceError
+
+    from .replay import replay_scenario
+    from .session import execute, parse_speed
+
+    try:
+        speed = parse_speed(args.speed)
+        scenario, extra, report = replay_scenario(args.flight)
+    except (MavlinkSourceError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{args.flight}: {report['messages']} messages, {report['bad_data']} BAD_DATA, "
+          f"{report['recovered_messages']} recovered"
+          + "".join(f"\n  note: {n}" for n in report["notes"]))
+    return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None,
+                   extra_blocks=extra, extra_properties={"flight_log": report})
+
+
 def _report(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
@@ -214,6 +235,11 @@ def build_parser() -> argparse.ArgumentParser:
                                       "rtf_p50lb, rtf_m50lb")
     run_options(run)
     run.set_defaults(func=_run)
+
+    replay = sub.add_parser("replay", help="drive the stand with a logged flight (.tlog or .bin)")
+    replay.add_argument("flight", help="a MAVLink telemetry log (.tlog) or DataFlash log (.bin)")
+    run_options(replay)
+    replay.set_defaults(func=_replay)
 
     report = sub.add_parser("report", help="plots (PNG) and a summary of a recording")
     report.add_argument("recording", help="a .tdms file written by hil")

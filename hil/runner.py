@@ -274,7 +274,9 @@ def tracking_error(blocks: dict[str, list[SampleBlock]], axis: str, counts_per_m
     t = rec.times()
     x = rec.column(f"{axis}.motor_position") / counts_per_m
     cmd = np.interp(t, sp.times(), sp.column("position_setpoint"))
-    keep = t > start
+    keep = t > t[0] + start
+    if not keep.any():  # a run shorter than the settling time: nothing to judge
+        return float("nan"), float("nan")
     err = x[keep] - cmd[keep]
     return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
 

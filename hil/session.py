@@ -8,7 +8,7 @@ exit status (non-zero when a safety trip ended the run, unless that trip is its 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
+from dataclasses import asdict, is_dataclass
 from pathlib import Path
 
 from rich.console import Console
@@ -36,11 +36,13 @@ def parse_speed(text: str) -> float | None:
 
 def _properties(sc: Scenario) -> dict[str, object]:
     scales = sc.stand["scales"]
+    profile = asdict(sc.profile) if is_dataclass(sc.profile) else {
+        "shape": sc.profile.shape, "duration": sc.profile.duration}
     return {
         "scenario": sc.name,
         "scenario_source": sc.source,
         "seed": sc.seed,
-        "profile": asdict(sc.profile),
+        "profile": profile,
         "safety": asdict(sc.safety),
         "faults": sc.faults,
         "stand": sc.stand,
@@ -52,7 +54,8 @@ def _properties(sc: Scenario) -> dict[str, object]:
 
 
 def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None = None,
-            console: Console | None = None) -> int:
+            console: Console | None = None, extra_blocks: list | None = None,
+            extra_properties: dict | None = None) -> int:
     console = console or Console()
     out_dir.mkdir(parents=True, exist_ok=True)
     tdms = out_dir / f"hil-{sc.name}.tdms"
@@ -60,7 +63,9 @@ def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | 
     console.print(f"[bold]{sc.name}[/]: {sc.profile.shape} profile, {sc.profile.duration:g} s, "
                   f"{sc.actuator} actuator, {clock}; recording {tdms}")
     bench = assemble(sc, speed)
-    recorder = Recorder(tdms, _properties(sc))
+    recorder = Recorder(tdms, {**_properties(sc), **(extra_properties or {})})
+    for block in extra_blocks or []:  # the flight's own streams, beside the stand's
+        recorder.add(block)
     progress = Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
                         TextColumn("{task.fields[line]}"), console=console, transient=False)
     with progress:

@@ -1,0 +1,198 @@
+"""Reading a flight: tlog, DataFlash ``.bin``, or live UDP, into an aircraft-state stream.
+
+What pymavlink does on damaged logs (shared/reference/mavlink-erits.md §1.5) is handled here:
+BAD_DATA messages are counted and reported; the tlog reader's silent early stop after a
+corrupt timestamp is detected (bytes consumed against the file size) and the rest of the file
+is recovered with a bare MAVLink parser — vehicle time does not need the tlog's timestamps;
+DataFlash values are range-checked (it has no checksum); a truncated log ends cleanly with a
+note; a file pymavlink cannot open gives a :class:`MavlinkSourceError` naming it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..streams import SampleBlock
+from .state import STATE_CHANNELS, STATE_UNITS, StateBuilder, apply_dataflash, apply_mavlink
+
+TLOG_TYPES = ["SERVO_OUTPUT_RAW", "VFR_HUD", "SCALED_PRESSURE", "RAW_IMU", "SCALED_IMU",
+              "ATTITUDE", "RPM", "HEARTBEAT", "PARAM_VALUE", "BAD_DATA"]
+DATAFLASH_TYPES = ["RCOU", "ARSP", "BARO", "IMU", "ATT", "RPM", "HELI", "MODE", "PARM"]
+
+
+class MavlinkSourceError(Exception):
+    """A log or link that cannot be read at all; the message names it and says why."""
+
+
+@dataclass
+class LogReport:
+    source: str
+    messages: int = 0
+    bad_data: int = 0
+    bytes_read: int = 0
+    size: int = 0
+    recovered_messages: int = 0
+    notes: list[str] = field(default_factory=list)
+    range_failures: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class AircraftLog:
+    state: SampleBlock | None
+    params: dict[str, float]
+    report: LogReport
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """DFReader prints 'bad header' floods straight to fd 2: keep them out of the console."""
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _state_block(sb: StateBuilder, stream: str) -> SampleBlock | None:
+    if not sb.rows:
+        return None
+    rows = sorted(sb.rows, key=lambda r: r[0])  # vehicle time, not arrival order
+    t = np.array([r[0] for r in rows])
+    data = np.array([r[1] for r in rows], dtype=float)
+    return SampleBlock(stream, float(t[0]), None, STATE_CHANNELS, STATE_UNITS, data, t)
+
+
+def read_log(path: str | Path, stream: str = "aircraft") -> AircraftLog:
+    """Read a whole ``.tlog`` or ``.bin`` log into an aircraft-state block and a report."""
+    path = Path(path)
+    if not path.is_file():
+        raise MavlinkSourceError(f"{path}: no such log file")
+    if path.suffix.lower() in (".bin", ".px4log"):
+        return _read_dataflash(path, stream)
+    return _read_tlog(path, stream)
+
+
+def _read_tlog(path: Path, stream: str) -> AircraftLog:
+    from pymavlink import mavutil
+
+    report = LogReport(str(path), size=path.stat().st_size)
+    sb = StateBuilder()
+    try:
+        log = mavutil.mavlogfile(str(path))
+    except Exception as exc:
+        raise MavlinkSourceError(f"{path}: pymavlink cannot open it as a tlog ({exc})") from None
+    after_bad = False
+    last_offset = 0  # where the last message pymavlink gave us ended
+    wanted = set(TLOG_TYPES)
+    try:
+        while True:
+            # every message (not only the wanted ones): where the last one ended is the test
+            # for the reader's silent early stop
+            msg = log.recv_match(blocking=False)
+            if msg is None:
+                break
+            last_offset = log.f.tell()
+            report.messages += 1
+            if msg.get_type() not in wanted:
+                continue
+            if msg.get_type() == "BAD_DATA":
+                report.bad_data += 1
+                after_bad = True
+                continue
+            if after_bad:
+                from .state import FLAG_AFTER_BAD_DATA
+
+                sb.pending_flags |= FLAG_AFTER_BAD_DATA
+                after_bad = False
+            apply_mavlink(sb, msg)
+    except Exception as exc:  # a reader crash is a report, not a traceback
+        report.notes.append(f"pymavlink stopped with {type(exc).__name__}: {exc}")
+    # After a corrupt timestamp the reader scans to EOF byte by byte and yields nothing, so
+    # the file position says "all read"; where the last message ended says what was read.
+    report.bytes_read = last_offset
+    log.close()
+    if report.bytes_read < report.size - 64:
+        report.notes.append(
+            f"pymavlink's tlog reader stopped at byte {report.bytes_read} of {report.size} "
+            "(a corrupt timestamp before a bad packet); the rest was parsed without the "
+            "tlog timestamps, on vehicle time")
+        _recover_tail(path, report, sb)
+    report.range_failures = dict(sb.range_failures)
+    return AircraftLog(_state_block(sb, stream), sb.params, report)
+
+
+def _recover_tail(path: Path, report: LogReport, sb: StateBuilder) -> None:
+    """Parse the bytes pymavlink's tlog reader gave up on with a bare MAVLink parser."""
+    from pymavlink.dialects.v20 import ardupilotmega as dialect
+
+    with path.open("rb") as f:
+        f.seek(report.bytes_read)
+        tail = f.read()
+    parser = dialect.MAVLink(None)
+    parser.robust_parsing = True
+    wanted = set(TLOG_TYPES) - {"BAD_DATA"}
+    with contextlib.suppress(Exception):
+        for msg in parser.parse_buffer(tail) or []:
+            if msg.get_type() == "BAD_DATA":
+                # the 8-byte timestamps between packets read as garbage to a bare parser
+                continue
+            if msg.get_type() in wanted:
+                report.recovered_messages += 1
+                apply_mavlink(sb, msg)
+
+
+def _read_dataflash(path: Path, stream: str) -> AircraftLog:
+    from pymavlink import mavutil
+
+    report = LogReport(str(path), size=path.stat().st_size)
+    sb = StateBuilder()
+    try:
+        with _quiet_stderr():
+            log = mavutil.mavlink_connection(str(path), zero_time_base=True)
+    except Exception as exc:
+        raise MavlinkSourceError(
+            f"{path}: pymavlink cannot open it as a DataFlash log "
+            f"({type(exc).__name__}: {exc})") from None
+    wanted = set(DATAFLASH_TYPES)
+    end_of_last = 0
+    try:
+        with _quiet_stderr():
+            while True:
+                # every message, not only the wanted ones: the reader's offset after the last
+                # whole message is what tells a truncated file from a complete one
+                msg = log.recv_match(blocking=False)
+                if msg is None:
+                    break
+                end_of_last = int(getattr(log, "offset", 0))
+                report.messages += 1
+                if msg.get_type() in wanted:
+                    apply_dataflash(sb, msg)
+    except Exception as exc:
+        report.notes.append(f"pymavlink stopped with {type(exc).__name__}: {exc}")
+    report.bytes_read = end_of_last
+    if report.bytes_read < report.size:
+        report.notes.append(f"the log ends mid-record: {report.size - report.bytes_read} "
+                            f"bytes after the last whole message (a truncated file)")
+    report.range_failures = dict(sb.range_failures)
+    return AircraftLog(_state_block(sb, stream), sb.params, report)
+
+
+def write_tlog_record(f, msg, timestamp: float) -> None:
+    """Append one message to a tlog as pymavlink writes them: '>Q' µs, then the packet."""
+    f.write(struct.pack(">Q", int(timestamp * 1e6)) + msg.get_msgbuf())

@@ -1,0 +1,36 @@
+"""Flight replay: a logged (or live) flight drives the stand through the aircraft adapter.
+
+``hil replay FLIGHT.tlog|.bin`` reads the log on vehicle time, maps every state sample to a
+test-actuator position and an ERITS-based load, holds them at the stand's control rate and
+runs them like any scenario — recorded and reported like ``hil run``, with the aircraft state
+and the adapter's output (ERITS, regime) beside the stand's streams. The temperature abort
+defaults to 60 °C, as in the paper's flight experiments.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from drivers.mavlink import AircraftLog, read_log
+
+from .aircraft import AircraftAdapter, FlightProfile, load_config
+from .config import SafetyLimits, Scenario, embedded_stand
+
+
+def flight_scenario(log: AircraftLog, name: str, control_rate: float = 100.0,
+                    seed: int = 0) -> tuple[Scenario, list]:
+    """A scenario playing ``log``; also returns the blocks to record beside the stand's."""
+    if log.state is None:
+        raise ValueError(f"{log.report.source}: no servo outputs in the log, nothing to replay")
+    adapter = AircraftAdapter(load_config(), log.params)
+    setpoints = adapter.setpoints(log.state, control_rate)
+    sc = Scenario(name=name, seed=seed, actuator="faulty", profile=FlightProfile(setpoints),
+                  safety=SafetyLimits(temperature_abort=60.0), control_rate=control_rate,
+                  stand=embedded_stand(), source=log.report.source)
+    return sc, [log.state, setpoints]
+
+
+def replay_scenario(path: str | Path, control_rate: float = 100.0) -> tuple[Scenario, list, dict]:
+    log = read_log(path)
+    sc, extra = flight_scenario(log, f"replay-{Path(path).stem}", control_rate)
+    return sc, extra, log.report.as_dict()

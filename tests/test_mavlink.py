@@ -1,0 +1,172 @@
+"""The aircraft-bus adapter on logs made here with pymavlink, damaged copies, and the shared
+public flight logs (skipped when that folder is absent)."""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from drivers.mavlink import MavlinkSourceError, read_log
+from hil.aircraft import AircraftAdapter, RegimeClassifier, erits, isa_density, load_config
+
+FLIGHTLOGS = Path(__file__).resolve().parents[2] / "shared" / "data" / "flightlogs"
+
+
+class _Sink:
+    def write(self, data: bytes) -> None:
+        pass
+
+
+def make_tlog(path: Path, seconds: float = 10.0, airspeed: float = 25.0, nz: float = 1.0,
+              press: float = 1013.25, pwm: int = 1700, pull_up: tuple[float, float] | None = None,
+              rate: float = 20.0) -> Path:
+    """A tlog of a steady flight: known airspeed, load factor, pressure and servo output."""
+    mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
+    wall0 = 1.7e9
+    records = []
+
+    def put(t: float, msg) -> None:
+        records.append(struct.pack(">Q", int((wall0 + t) * 1e6)) + msg.pack(mav))
+
+    put(0.0, mav.heartbeat_encode(1, 3, 0, 0, 0))
+    for name, value in (("SERVO1_MIN", 1100.0), ("SERVO1_TRIM", 1500.0),
+                        ("SERVO1_MAX", 1900.0), ("SERVO1_REVERSED", 0.0)):
+        put(0.0, mav.param_value_encode(name.encode(), value, 9, 4, 0))
+    for k in range(int(seconds * rate)):
+        t = k / rate
+        boot_ms = int(1000 + t * 1000)
+        z = nz
+        if pull_up and pull_up[0] <= t < pull_up[1]:
+            z = 2.0
+        put(t, mav.vfr_hud_encode(airspeed, airspeed, 0, 50, 100.0, 0.0))
+        put(t, mav.scaled_pressure_encode(boot_ms, press, 0.0, 3500))
+        put(t, mav.raw_imu_encode(boot_ms * 1000, 0, 0, int(-1000 * z), 0, 0, 0, 0, 0, 0))
+        put(t, mav.servo_output_raw_encode(boot_ms * 1000, 0, pwm, 1500, 1500, 1500,
+                                           1500, 1500, 1500, 1500))
+    path.write_bytes(b"".join(records))
+    return path
+
+
+def test_erits_and_load_against_hand_computed_values(tmp_path) -> None:
+    log = read_log(make_tlog(tmp_path / "steady.tlog"))
+    assert log.report.bad_data == 0 and not log.report.notes
+    adapter = AircraftAdapter(load_config(), log.params)
+    sp = adapter.setpoints(log.state, 100.0)
+    last = dict(zip(sp.channels, sp.data[-1], strict=True))
+    # 25 m/s = the UAV reference → 150 KIAS; 1 g; sea-level ISA density 1.225
+    v_fts = 150 * 0.514444 / 0.3048
+    expected_erits = (27.0 * 26.83 * 1.0 - v_fts) * 1.0  # = 471.24 ft/s
+    assert last["erits"] == pytest.approx(expected_erits, rel=1e-3)
+    # level-flight table: 800 lb at 450 ft/s, 720 lb at 500 → 766.0 lb → 76.60 N on the stand
+    expected_load = 800 - (expected_erits - 450) / 50 * 80
+    assert last["force_setpoint"] == pytest.approx(expected_load * 0.1, rel=1e-3)
+    # PWM 1700 with MIN/TRIM/MAX 1100/1500/1900 → +0.5 → 20 mm
+    assert last["position_setpoint"] == pytest.approx(0.020, abs=1e-6)
+    assert last["regime"] == 0 and last["flags"] == 0
+
+
+def test_pull_up_regime_with_hysteresis(tmp_path) -> None:
+    log = read_log(make_tlog(tmp_path / "pull.tlog", seconds=12, pull_up=(4.0, 7.0)))
+    sp = AircraftAdapter(load_config(), log.params).setpoints(log.state, 100.0)
+    regime = sp.column("regime")
+    t = sp.times() - sp.t0
+    assert regime[t < 3.9].max() == 0  # level before
+    assert regime[(t > 5.5) & (t < 6.9)].min() == 1  # pull-up once Nz has held high
+    assert regime[t > 9.0].max() == 0  # back to level after
+    # the pull-up table lies above the level one
+    level = sp.column("force_setpoint")[t < 3.0].mean()
+    assert sp.column("force_setpoint")[(t > 5.5) & (t < 6.9)].mean() > level
+
+
+def test_lookups_clamp_never_extrapolate() -> None:
+    cfg = load_config()
+    from hil.aircraft import table_load
+
+    assert table_load(cfg, "level", 100.0) == cfg["loads"]["level"]["load"][0]
+    assert table_load(cfg, "level", 2000.0) == cfg["loads"]["level"]["load"][-1]
+    assert isa_density(1013.25) == pytest.approx(1.225, rel=1e-4)
+    assert erits(27, 26.83, 1.225, 0, 1, 1, 1) == pytest.approx(724.4, rel=1e-3)
+    classifier = RegimeClassifier(cfg)
+    assert classifier.update(0.0, 1.3) == "level"  # not held long enough yet
+
+
+def damaged(path: Path, how: str) -> Path:
+    data = bytearray(path.read_bytes())
+    out = path.with_name(f"{path.stem}-{how}.tlog")
+    if how == "flipped":  # one payload byte of a packet in the middle
+        data[data.find(b"\xfd", len(data) // 2) + 12] ^= 0xFF
+    elif how == "garbage":
+        middle = len(data) // 2
+        data[middle:middle] = bytes(range(256)) * 3
+    elif how == "truncated":
+        data = data[: len(data) * 2 // 3 + 5]
+    elif how == "bogus_timestamp":
+        # a corrupt timestamp on one record, then a bad packet right after it
+        step = len(data) // 40
+        at = step * 20
+        start = data.find(b"\xfd", at) - 8
+        data[start : start + 8] = b"\xff" * 8
+        nxt = data.find(b"\xfd", start + 9)
+        data[nxt + 12] ^= 0x55
+    out.write_bytes(bytes(data))
+    return out
+
+
+@pytest.mark.parametrize("how", ["flipped", "garbage", "truncated", "bogus_timestamp"])
+def test_damaged_logs_give_complete_or_reported_results(tmp_path, how: str) -> None:
+    good = make_tlog(tmp_path / "good.tlog")
+    clean = read_log(good)
+    log = read_log(damaged(good, how))
+    n_clean = clean.state.n_samples
+    n = 0 if log.state is None else log.state.n_samples
+    if how == "flipped":
+        assert log.report.bad_data >= 1 and n >= n_clean - 2
+    elif how == "garbage":
+        assert log.report.bad_data >= 1 and n == n_clean
+    elif how == "truncated":
+        assert 0 < n < n_clean
+    else:
+        # pymavlink alone stops here silently; the reader notices and recovers the rest
+        assert log.report.notes and "stopped at byte" in log.report.notes[0]
+        assert log.report.recovered_messages > 0
+        assert n >= n_clean - 3
+    assert np.all(np.diff(log.state.times()) >= 0)  # on vehicle time, in order
+
+
+def test_unreadable_log_is_a_clear_error(tmp_path) -> None:
+    with pytest.raises(MavlinkSourceError, match="no such log"):
+        read_log(tmp_path / "missing.tlog")
+    bad = tmp_path / "not-a-log.bin"
+    bad.write_bytes(b"\x00" * 100)
+    log = read_log(bad)  # DataFlash with no messages: no crash, an empty result
+    assert log.state is None
+
+
+@pytest.mark.skipif(not FLIGHTLOGS.is_dir(), reason="shared/data/flightlogs is not here")
+@pytest.mark.parametrize("name", ["vtol.tlog", "pymavlink_test.BIN"])
+def test_shared_flight_logs_replay_to_the_end(tmp_path, name: str) -> None:
+    from hil.cli import main
+
+    code = main(["replay", str(FLIGHTLOGS / name), "--out", str(tmp_path)])
+    assert code == 0
+    stem = f"hil-replay-{Path(name).stem}"
+    assert (tmp_path / f"{stem}.png").stat().st_size > 10_000
+    assert (tmp_path / f"{stem}.tdms").exists()
+
+
+@pytest.mark.skipif(not FLIGHTLOGS.is_dir(), reason="shared/data/flightlogs is not here")
+def test_shared_logs_read_on_vehicle_time() -> None:
+    tlog = read_log(FLIGHTLOGS / "vtol.tlog")
+    assert tlog.report.bad_data == 0 and tlog.report.bytes_read == tlog.report.size
+    assert not tlog.report.notes and tlog.report.messages == 23_894
+    assert tlog.state.n_samples == 797
+    assert math.isclose(tlog.state.times()[-1] - tlog.state.times()[0], 208.6, abs_tol=0.5)
+    assert "SERVO1_MIN" in tlog.params
+    dataflash = read_log(FLIGHTLOGS / "pymavlink_test.BIN")
+    assert any("truncated" in note for note in dataflash.report.notes)
+    assert "FORMAT_VERSION" in dataflash.params
