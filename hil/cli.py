@@ -156,6 +156,33 @@ def _replay(args: argparse.Namespace) -> int:
                    extra_blocks=extra, extra_properties={"flight_log": report})
 
 
+def _fly(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from drivers.mavlink import MavlinkSourceError
+
+    from .replay import live_scenario
+    from .session import execute
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        scenario, source = live_scenario(args.mavlink, out / "hil-fly.tlog", args.duration)
+    except MavlinkSourceError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+    def flight_blocks() -> list:
+        log = source.result()
+        return [log.state] if log.state is not None else []
+
+    try:
+        return execute(scenario, 1.0, out, Path(args.json) if args.json else None,
+                       after_run=flight_blocks)
+    finally:
+        source.close()
+
+
 def _report(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
@@ -240,6 +267,14 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("flight", help="a MAVLink telemetry log (.tlog) or DataFlash log (.bin)")
     run_options(replay)
     replay.set_defaults(func=_replay)
+
+    fly = sub.add_parser("fly", help="drive the stand live from a MAVLink link (real time)")
+    fly.add_argument("--mavlink", default="udpin:127.0.0.1:14550",
+                     help="pymavlink connection string (default udpin:127.0.0.1:14550)")
+    fly.add_argument("--duration", type=float, default=600.0, help="seconds to fly")
+    fly.add_argument("--out", default=".", help="folder for the recording, tlog and report")
+    fly.add_argument("--json", default="", help="also write the results to this JSON file")
+    fly.set_defaults(func=_fly)
 
     report = sub.add_parser("report", help="plots (PNG) and a summary of a recording")
     report.add_argument("recording", help="a .tdms file written by hil")

@@ -34,3 +34,45 @@ def replay_scenario(path: str | Path, control_rate: float = 100.0) -> tuple[Scen
     log = read_log(path)
     sc, extra = flight_scenario(log, f"replay-{Path(path).stem}", control_rate)
     return sc, extra, log.report.as_dict()
+
+
+class LiveFlightProfile:
+    """Stand setpoints from a live link: the newest state sample, mapped when asked."""
+
+    shape = "live flight"
+
+    def __init__(self, source, adapter: AircraftAdapter, duration: float) -> None:
+        self.source = source
+        self.adapter = adapter
+        self.duration = duration
+        self._last = (0.0, 0.0)
+
+    def _now(self) -> tuple[float, float]:
+        state = self.source.latest()
+        if state is not None:
+            mapped = self.adapter.map_sample(state["t"], state)
+            self._last = (mapped[0], mapped[1])
+        return self._last  # the last good setpoint is held while nothing new arrives
+
+    def position(self, t: float) -> float:
+        return self._now()[0]
+
+    def force(self, t: float) -> float:
+        return self._now()[1]
+
+    def moving(self, t: float) -> bool:
+        return True
+
+
+def live_scenario(connection: str, tlog: Path, duration: float,
+                  control_rate: float = 100.0):
+    """A real-time scenario flying a live link; returns it and the live source."""
+    from drivers.mavlink.live import LiveSource
+
+    source = LiveSource(connection, tlog=tlog)
+    adapter = AircraftAdapter(load_config(), {})
+    sc = Scenario(name="fly", actuator="faulty",
+                  profile=LiveFlightProfile(source, adapter, duration),
+                  safety=SafetyLimits(temperature_abort=60.0), control_rate=control_rate,
+                  stand=embedded_stand(), source=connection)
+    return sc, source

@@ -55,7 +55,7 @@ def _properties(sc: Scenario) -> dict[str, object]:
 
 def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None = None,
             console: Console | None = None, extra_blocks: list | None = None,
-            extra_properties: dict | None = None) -> int:
+            extra_properties: dict | None = None, after_run=None) -> int:
     console = console or Console()
     out_dir.mkdir(parents=True, exist_ok=True)
     tdms = out_dir / f"hil-{sc.name}.tdms"
@@ -83,6 +83,8 @@ def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | 
             result = run.run()
         finally:
             bench.close()
+    for block in (after_run() if after_run else []):  # streams known only at the end
+        recorder.add(block)
     recorder.close({"end": result.end, "reason": result.reason,
                     "exit_code": result.exit_code})
     counts_per_m = float(sc.stand["scales"]["counts_per_metre"])

@@ -4,52 +4,16 @@ public flight logs (skipped when that folder is absent)."""
 from __future__ import annotations
 
 import math
-import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from drivers.mavlink import MavlinkSourceError, read_log
+from drivers.mavlink.synthetic import make_tlog
 from hil.aircraft import AircraftAdapter, RegimeClassifier, erits, isa_density, load_config
 
 FLIGHTLOGS = Path(__file__).resolve().parents[2] / "shared" / "data" / "flightlogs"
-
-
-class _Sink:
-    def write(self, data: bytes) -> None:
-        pass
-
-
-def make_tlog(path: Path, seconds: float = 10.0, airspeed: float = 25.0, nz: float = 1.0,
-              press: float = 1013.25, pwm: int = 1700, pull_up: tuple[float, float] | None = None,
-              rate: float = 20.0) -> Path:
-    """A tlog of a steady flight: known airspeed, load factor, pressure and servo output."""
-    mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
-    wall0 = 1.7e9
-    records = []
-
-    def put(t: float, msg) -> None:
-        records.append(struct.pack(">Q", int((wall0 + t) * 1e6)) + msg.pack(mav))
-
-    put(0.0, mav.heartbeat_encode(1, 3, 0, 0, 0))
-    for name, value in (("SERVO1_MIN", 1100.0), ("SERVO1_TRIM", 1500.0),
-                        ("SERVO1_MAX", 1900.0), ("SERVO1_REVERSED", 0.0)):
-        put(0.0, mav.param_value_encode(name.encode(), value, 9, 4, 0))
-    for k in range(int(seconds * rate)):
-        t = k / rate
-        boot_ms = int(1000 + t * 1000)
-        z = nz
-        if pull_up and pull_up[0] <= t < pull_up[1]:
-            z = 2.0
-        put(t, mav.vfr_hud_encode(airspeed, airspeed, 0, 50, 100.0, 0.0))
-        put(t, mav.scaled_pressure_encode(boot_ms, press, 0.0, 3500))
-        put(t, mav.raw_imu_encode(boot_ms * 1000, 0, 0, int(-1000 * z), 0, 0, 0, 0, 0, 0))
-        put(t, mav.servo_output_raw_encode(boot_ms * 1000, 0, pwm, 1500, 1500, 1500,
-                                           1500, 1500, 1500, 1500))
-    path.write_bytes(b"".join(records))
-    return path
 
 
 def test_erits_and_load_against_hand_computed_values(tmp_path) -> None:
@@ -170,3 +134,43 @@ def test_shared_logs_read_on_vehicle_time() -> None:
     dataflash = read_log(FLIGHTLOGS / "pymavlink_test.BIN")
     assert any("truncated" in note for note in dataflash.report.notes)
     assert "FORMAT_VERSION" in dataflash.params
+
+
+def test_live_udp_equals_the_replayed_file(tmp_path) -> None:
+    """A pymavlink sender on 127.0.0.1 streams a generated flight; the adapter's output from
+    the live link equals the output from the file, and the live tlog replays the same."""
+    import socket
+    import threading
+
+    from pymavlink import mavutil
+
+    from drivers.mavlink.live import LiveSource
+
+    flight = make_tlog(tmp_path / "flight.tlog", seconds=5.0, pull_up=(1.0, 3.0))
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    live = LiveSource(f"udpin:127.0.0.1:{port}", tlog=tmp_path / "live.tlog")
+    try:
+        def send() -> None:
+            tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")
+            log = mavutil.mavlogfile(str(flight))
+            while (msg := log.recv_match(blocking=False)) is not None:
+                tx.write(msg.get_msgbuf())
+                time.sleep(0.0005)
+            tx.close()
+
+        import time
+
+        sender = threading.Thread(target=send)
+        sender.start()
+        sender.join(timeout=30)
+        live.wait_idle(idle=0.5, timeout=10)
+    finally:
+        live.close()
+    from_live = live.result()
+    from_file = read_log(flight)
+    adapter = lambda log: AircraftAdapter(load_config(), log.params).setpoints(log.state, 100.0)  # noqa: E731
+    assert adapter(from_live).same_as(adapter(from_file))
+    assert adapter(read_log(tmp_path / "live.tlog")).same_as(adapter(from_file))

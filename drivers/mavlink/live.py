@@ -1,0 +1,94 @@
+"""Live MAVLink over UDP (pymavlink connection strings such as ``udpin:127.0.0.1:14550``).
+
+pymavlink does not write a tlog for UDP links (its ``mavudp.recv_msg`` skips the log), so
+this source writes one itself, record for record as pymavlink's own tlogs are written, and
+the state it builds is on vehicle time exactly as a replay of that tlog would give.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+from .reader import AircraftLog, LogReport, MavlinkSourceError, _state_block, write_tlog_record
+from .state import StateBuilder, apply_mavlink
+
+
+class LiveSource:
+    """Receive a live link on a thread; fold it into the state; keep a tlog of it."""
+
+    def __init__(self, connection: str, tlog: str | Path | None = None,
+                 stream: str = "aircraft") -> None:
+        from pymavlink import mavutil
+
+        if not connection.startswith(("udpin:", "udpout:", "udp:")):
+            raise MavlinkSourceError(f"{connection}: a live source is a pymavlink UDP string")
+        host = connection.split(":")[1] if connection.count(":") >= 2 else ""
+        if connection.startswith("udpin:") and host not in ("127.0.0.1", "localhost"):
+            raise MavlinkSourceError(f"{connection}: bind 127.0.0.1 (loopback) unless the lab "
+                                     "network is meant, then say so in the connection string")
+        try:
+            self.link = mavutil.mavlink_connection(connection)
+        except Exception as exc:
+            raise MavlinkSourceError(f"{connection}: cannot open ({exc})") from None
+        self.stream = stream
+        self.report = LogReport(connection)
+        self.builder = StateBuilder()
+        self.lock = threading.Lock()
+        self.last_receive = time.monotonic()
+        self._tlog = open(tlog, "wb") if tlog else None  # noqa: SIM115 - closed in close()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="mavlink-live", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self.link.recv_match(blocking=True, timeout=0.1)
+            except Exception as exc:  # a dropped link ends the stream with a note
+                self.report.notes.append(f"link error: {exc}")
+                return
+            if msg is None:
+                continue
+            self.last_receive = time.monotonic()
+            with self.lock:
+                self.report.messages += 1
+                if msg.get_type() == "BAD_DATA":
+                    self.report.bad_data += 1
+                    continue
+                if self._tlog is not None:
+                    write_tlog_record(self._tlog, msg, msg._timestamp)
+                apply_mavlink(self.builder, msg)
+
+    def latest(self) -> dict[str, float] | None:
+        """The newest state sample (for live control), or None before the first one."""
+        with self.lock:
+            if not self.builder.rows:
+                return None
+            t, values = self.builder.rows[-1]
+        from .state import STATE_CHANNELS
+
+        return {"t": t, **dict(zip(STATE_CHANNELS, values, strict=True))}
+
+    def wait_idle(self, idle: float, timeout: float) -> None:
+        """Return once nothing has arrived for ``idle`` seconds (or after ``timeout``)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if time.monotonic() - self.last_receive > idle and self.report.messages:
+                return
+            time.sleep(0.05)
+
+    def result(self) -> AircraftLog:
+        with self.lock:
+            self.report.range_failures = dict(self.builder.range_failures)
+            return AircraftLog(_state_block(self.builder, self.stream),
+                               dict(self.builder.params), self.report)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.link.close()
+        if self._tlog is not None:
+            self._tlog.close()
+            self._tlog = None
