@@ -15,6 +15,18 @@ import time
 from drivers.clock import RealTimeClock
 
 
+def _serve_until_interrupted(*cleanups) -> int:
+    """Keep emulators serving until Ctrl-C, then run each cleanup (in the order given)."""
+    try:
+        with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is the way to stop them
+            while True:
+                time.sleep(1.0)
+    finally:
+        for cleanup in cleanups:
+            cleanup()
+    return 0
+
+
 def _emulate_galil(args: argparse.Namespace) -> int:
     from emulators.galil import DMC4030, GalilServer, PtyServer
 
@@ -28,16 +40,8 @@ def _emulate_galil(args: argparse.Namespace) -> int:
         pty = PtyServer(ctl)
         print(f"RS-232 port on {pty.path}", flush=True)
     ctl.start_realtime(RealTimeClock())
-    try:
-        with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is the way to stop it
-            while True:
-                time.sleep(1.0)
-    finally:
-        ctl.stop_realtime()
-        server.close()
-        if pty is not None:
-            pty.close()
-    return 0
+    return _serve_until_interrupted(ctl.stop_realtime, server.close,
+                                    *([pty.close] if pty is not None else []))
 
 
 def _emulate_daq(args: argparse.Namespace) -> int:
@@ -64,17 +68,8 @@ def _emulate_daq(args: argparse.Namespace) -> int:
               flush=True)
     controller.start_realtime(RealTimeClock())
     rack.start_realtime()
-    try:
-        with contextlib.suppress(KeyboardInterrupt):
-            while True:
-                time.sleep(1.0)
-    finally:
-        rack.shutdown()
-        controller.stop_realtime()
-        bus.shutdown()
-        if server is not None:
-            server.close()
-    return 0
+    return _serve_until_interrupted(rack.shutdown, controller.stop_realtime, bus.shutdown,
+                                    *([server.close] if server is not None else []))
 
 
 def _galil_terminal(args: argparse.Namespace) -> int:
@@ -228,17 +223,8 @@ def _emulate_stand(args: argparse.Namespace) -> int:
     rack.start_realtime()
     print(f"Galil DMC-4030 on {server.url} (UDP on the same port)", flush=True)
     print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {bus_server.url}", flush=True)
-    try:
-        with contextlib.suppress(KeyboardInterrupt):
-            while True:
-                time.sleep(1.0)
-    finally:
-        rack.shutdown()
-        controller.stop_realtime()
-        server.close()
-        bus.shutdown()
-        bus_server.close()
-    return 0
+    return _serve_until_interrupted(rack.shutdown, controller.stop_realtime, server.close,
+                                    bus.shutdown, bus_server.close)
 
 
 def build_parser() -> argparse.ArgumentParser:
