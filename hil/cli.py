@@ -188,6 +188,9 @@ def _report(args: argparse.Namespace) -> int:
     if not path.exists():
         print(f"error: no recording {path}", file=sys.stderr)
         return 2
+    import logging
+
+    logging.getLogger("nptdms").setLevel(logging.ERROR)  # damage is reported below, once
     try:
         summary = write_report(path, args.out or None)
     except Exception as exc:  # a damaged file gets a sentence, not a traceback

@@ -21,6 +21,11 @@ from drivers.streams import SampleBlock, concatenate
 from .recording import read_blocks, read_events, read_properties
 
 
+def _legend(ax, where: str) -> None:
+    if ax.get_legend_handles_labels()[0]:  # a panel with no data gets no empty legend
+        ax.legend(loc=where, fontsize=8)
+
+
 def _joined(blocks: dict[str, list[SampleBlock]], name: str) -> SampleBlock | None:
     return concatenate(blocks[name]) if blocks.get(name) else None
 
@@ -70,6 +75,8 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     out_dir = Path(out_dir) if out_dir else path.parent
     out_dir.mkdir(parents=True, exist_ok=True)
     blocks = read_blocks(path)
+    if not any(blocks.values()):
+        raise ValueError("it holds no stream data (an empty or damaged recording)")
     props = read_properties(path)
     summary = summarize(path)
     config = json.loads(props["config"]) if isinstance(props.get("config"), str) else {}
@@ -88,13 +95,13 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
             ax.plot(rec.times(), rec.column(f"{a}.motor_position") / counts_per_m * 1e3,
                     lw=0.8, label=f"{label} ({a})")
     ax.set_ylabel("position, mm")
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, "upper right")
     ax = axes[1]
     if rec is not None:
         for a in "ABC":
             ax.plot(rec.times(), rec.column(f"{a}.analog_in"), lw=0.6, label=f"axis {a}")
     ax.set_ylabel("motor current, A")
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, "upper right")
     ax = axes[2]
     if low is not None:
         for name in low.channels:
@@ -104,7 +111,7 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     if limit:
         ax.axhline(float(limit), color="r", ls=":", label=f"abort {limit} °C")
     ax.set_ylabel("temperature, °C")
-    ax.legend(loc="upper left", fontsize=8)
+    _legend(ax, "upper left")
     ax = axes[3]
     if low is not None:
         cell = float(config.get("load_cell_volts_per_newton", 0.02))
@@ -112,14 +119,14 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     if sp is not None:
         ax.plot(sp.times(), sp.column("force_setpoint"), "k--", lw=0.8, label="setpoint")
     ax.set_ylabel("load force, N")
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, "upper right")
     ax = axes[4]
     if high is not None:
         t, rms = vibration_rms(high)
         for j, name in enumerate(high.channels):
             ax.plot(t, rms[:, j], lw=0.8, label=name)
     ax.set_ylabel("vibration RMS, V")
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, "upper right")
     ax = axes[5]
     t_end = low.times()[-1] if low is not None else 0.0
     for i, e in enumerate(summary["events"]):

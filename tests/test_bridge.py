@@ -144,3 +144,12 @@ def test_bad_scenarios_are_named() -> None:
     with pytest.raises(ConfigError, match="no scenario"):
         load_scenario("nope")
     assert SafetyLimits().current_limit == 6.0
+
+
+def test_report_of_a_damaged_recording_is_a_clear_error(tmp_path, capsys) -> None:
+    from hil.cli import main
+
+    broken = tmp_path / "broken.tdms"
+    broken.write_bytes(b"TDSm" + bytes(200))
+    assert main(["report", str(broken)]) == 2
+    assert "cannot read" in capsys.readouterr().err
