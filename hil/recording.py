@@ -259,16 +259,26 @@ def read_blocks(path: str | Path) -> dict[str, list[SampleBlock]]:
             continue
         regular = bool(group.properties.get("regular", True))
         rate = float(group.properties.get("rate", 0.0)) if regular else None
-        data = np.column_stack([_column(group[n]) for n in names])
+        columns = [_column(group[n]) for n in names]
+        # a killed run's last segment may be cut short: keep only the blocks whose every
+        # sample made it to disk (all but the last second, by the one-second segments)
+        available = min(len(c) for c in columns)
+        data = np.column_stack([c[:available] for c in columns])
         for j, n in enumerate(names):
             if f"{n}.gaps" in group:
-                data[group[f"{n}.gaps"][:].astype(np.int64), j] = np.nan
+                gaps = group[f"{n}.gaps"][:].astype(np.int64)
+                data[gaps[gaps < available], j] = np.nan
         units = tuple(str(group[n].properties.get("unit_string", "")) for n in names)
         times = group["time"][:] if not regular else None
+        if times is not None:
+            available = min(available, len(times))
+        t0s, ns = group["block_t0"][:], group["block_n"][:]
         blocks = []
         start = 0
-        for t0, n in zip(group["block_t0"][:], group["block_n"][:], strict=True):
+        for t0, n in zip(t0s[: len(ns)], ns[: len(t0s)], strict=True):
             n = int(n)
+            if start + n > available:
+                break
             blocks.append(SampleBlock(
                 group.name, float(t0), rate, tuple(names), units, data[start : start + n],
                 None if times is None else times[start : start + n]))

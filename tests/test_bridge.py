@@ -153,3 +153,20 @@ def test_report_of_a_damaged_recording_is_a_clear_error(tmp_path, capsys) -> Non
     broken.write_bytes(b"TDSm" + bytes(200))
     assert main(["report", str(broken)]) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+def test_a_killed_run_keeps_its_recording_up_to_the_cut(tmp_path) -> None:
+    import logging
+
+    logging.getLogger("nptdms").setLevel(logging.ERROR)
+    sc = short("sine_60s", 8.0)
+    run, _, _ = run_scenario(sc, tmp_path)
+    path = tmp_path / "sine_60s.tdms"
+    data = path.read_bytes()
+    cut = tmp_path / "cut.tdms"
+    cut.write_bytes(data[: int(len(data) * 0.6)])  # what a kill mid-write leaves
+    kept = read_blocks(cut)
+    for stream, blocks in kept.items():
+        live = run.blocks[stream]
+        assert 0 < len(blocks) < len(live)
+        assert all(a.same_as(b) for a, b in zip(blocks, live, strict=False))
