@@ -97,21 +97,41 @@ class GPBatch:
         return -self.nll()
 
     def _gradient_and_fisher(self, theta: np.ndarray):
-        K, k_rbf, k_lin, ell, noise = self._parts(theta)
+        # With A_i = K⁻¹∂K_i: the linear term is rank two (c₂·U·Uᵀ, U = [1, x]) and the
+        # noise term is σₙ²·K⁻¹ itself, so only the two RBF derivatives need full products.
+        K, k_rbf, _, ell, noise = self._parts(theta)
         inv, _, _ = _cho_inverse(K)
+        c2 = np.exp(theta[:, 2])
         alpha = np.einsum("bij,bj->bi", inv, self.y)
-        dK = [k_rbf, k_rbf * (self.d2 / (ell[:, None, None] ** 2)), k_lin,
-              noise[:, None, None] * self.eye]
-        A = [inv @ d for d in dK]
+        d1 = k_rbf
+        d2 = k_rbf * (self.d2 / (ell[:, None, None] ** 2))
+        A1 = inv @ d1
+        A2 = inv @ d2
+        U = np.stack([np.ones_like(self.x), self.x], axis=2)  # (b, k, 2)
+        V = inv @ U
+        W = np.transpose(U, (0, 2, 1)) @ V  # Uᵀ K⁻¹ U, (b, 2, 2)
+        ua = np.einsum("bki,bk->bi", U, alpha)  # Uᵀα
         grad = np.empty(theta.shape)
-        fisher = np.empty((theta.shape[0], 4, 4))
-        for i in range(4):
-            a_d = np.einsum("bi,bij,bj->b", alpha, dK[i], alpha)
-            grad[:, i] = 0.5 * (np.einsum("bii->b", A[i]) - a_d)
-            for j in range(i, 4):
-                f = 0.5 * np.einsum("bij,bji->b", A[i], A[j])
-                fisher[:, i, j] = fisher[:, j, i] = f
-        return grad, fisher
+        grad[:, 0] = 0.5 * (np.einsum("bii->b", A1) - np.einsum("bi,bij,bj->b", alpha, d1, alpha))
+        grad[:, 1] = 0.5 * (np.einsum("bii->b", A2) - np.einsum("bi,bij,bj->b", alpha, d2, alpha))
+        grad[:, 2] = 0.5 * c2 * (np.einsum("bii->b", W) - np.einsum("bi,bi->b", ua, ua))
+        grad[:, 3] = 0.5 * noise * (np.einsum("bii->b", inv) - np.einsum("bi,bi->b", alpha, alpha))
+        A1V = A1 @ V
+        A2V = A2 @ V
+        f = np.empty((theta.shape[0], 4, 4))
+        f[:, 0, 0] = np.einsum("bij,bji->b", A1, A1)
+        f[:, 0, 1] = np.einsum("bij,bji->b", A1, A2)
+        f[:, 1, 1] = np.einsum("bij,bji->b", A2, A2)
+        f[:, 0, 2] = c2 * np.einsum("bki,bki->b", U, A1V)
+        f[:, 1, 2] = c2 * np.einsum("bki,bki->b", U, A2V)
+        f[:, 2, 2] = c2 ** 2 * np.einsum("bij,bji->b", W, W)
+        f[:, 0, 3] = noise * np.einsum("bij,bji->b", A1, inv)
+        f[:, 1, 3] = noise * np.einsum("bij,bji->b", A2, inv)
+        f[:, 2, 3] = noise * c2 * np.einsum("bki,bki->b", V, V)
+        f[:, 3, 3] = noise ** 2 * np.einsum("bij,bji->b", inv, inv)
+        for i, j in ((1, 0), (2, 0), (2, 1), (3, 0), (3, 1), (3, 2)):
+            f[:, i, j] = f[:, j, i]
+        return grad, 0.5 * f
 
     def fit(self, start: np.ndarray | None = None, iterations: int = 30,
             tol: float = 1e-5) -> np.ndarray:
