@@ -17,6 +17,9 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import pickle
+import struct
+import sys
 from collections import defaultdict
 from datetime import datetime, timezone
 from pathlib import Path
@@ -45,7 +48,8 @@ class Recorder:
 
     def __init__(self, path: str | Path, properties: dict[str, object],
                  segment_seconds: float = 1.0) -> None:
-        import multiprocessing
+        import subprocess
+        import sys
 
         self.path = Path(path)
         self.segment_seconds = segment_seconds
@@ -53,16 +57,20 @@ class Recorder:
         self._events: list[tuple[float, str, str]] = []
         self._last_flush = 0.0
         self.closed = False
-        ctx = multiprocessing.get_context("spawn")
-        self._conn, child = ctx.Pipe()
-        self._process = ctx.Process(target=_writer_main, args=(str(self.path), properties, child),
-                                    name="tdms-writer", daemon=True)
-        self._process.start()
-        child.close()
+        # A plain child process, not multiprocessing: that would re-import the caller's
+        # main module (a script without a __main__ guard, or stdin) in the child.
+        self._process = subprocess.Popen(
+            [sys.executable, "-m", "hil.recording", str(self.path)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self._conn = _Pipe(self._process.stdout, self._process.stdin)
+        self._conn.send(properties)
         self._expect("ready")
 
     def _expect(self, what: str) -> None:
-        reply = self._conn.recv()
+        try:
+            reply = self._conn.recv()
+        except EOFError:
+            reply = "the writer process ended"
         if reply != what:
             raise RuntimeError(f"TDMS writer for {self.path}: {reply}")
 
@@ -100,7 +108,33 @@ class Recorder:
             self._expect("closed")
         finally:
             self._conn.close()
-            self._process.join(timeout=30)
+            self._process.wait(timeout=30)
+
+
+class _Pipe:
+    """Length-prefixed pickles over a pair of byte streams (the child's stdin and stdout)."""
+
+    def __init__(self, reader, writer) -> None:
+        self.reader, self.writer = reader, writer
+
+    def send(self, obj: object) -> None:
+        data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+        self.writer.write(struct.pack("<Q", len(data)) + data)
+        self.writer.flush()
+
+    def recv(self) -> object:
+        head = self.reader.read(8)
+        if len(head) < 8:
+            raise EOFError
+        (n,) = struct.unpack("<Q", head)
+        data = self.reader.read(n)
+        if len(data) < n:
+            raise EOFError
+        return pickle.loads(data)
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.writer.close()
 
 
 def _writer_main(path: str, properties: dict[str, object], conn) -> None:
@@ -298,3 +332,8 @@ def read_events(path: str | Path) -> list[tuple[float, str, str]]:
 
 def read_properties(path: str | Path) -> dict[str, object]:
     return dict(TdmsFile.read_metadata(str(path)).properties)
+
+
+if __name__ == "__main__":  # the writer process (started by Recorder)
+    _conn = _Pipe(sys.stdin.buffer, sys.stdout.buffer)
+    _writer_main(sys.argv[1], _conn.recv(), _conn)
