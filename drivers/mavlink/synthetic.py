@@ -13,8 +13,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 
 class _Sink:
+    """The encoder's output file: packets are taken with ``pack()``, not written here."""
+
     def write(self, data: bytes) -> None:
-        pass
+        return None
 
 
 def make_tlog(path: Path, seconds: float = 10.0, airspeed: float = 25.0, nz: float = 1.0,

@@ -35,7 +35,7 @@ class DaqNotFoundError(Error):
 
 
 class DaqWarning(Warning):
-    pass
+    """Something the caller should know that did not stop the read (nidaqmx's warnings)."""
 
 
 class DaqGapWarning(DaqWarning):
