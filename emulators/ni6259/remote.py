@@ -15,8 +15,8 @@ class RemoteBusServer:
         try:
             from can_remote.server import RemoteServer
         except ImportError as exc:  # pragma: no cover - the extra is part of [test]
-            raise RuntimeError("the remote bus needs python-can-remote: "
-                               "pip install 'flea-hil-bridge[remote]'") from exc
+            raise RuntimeError("the remote bus needs python-can-remote "
+                               "(pip install python-can-remote)") from exc
         self._server = RemoteServer(host, port, interface="virtual", channel=channel,
                                     ignore_config=True)
         self.host, self.port = self._server.server_address[:2]
