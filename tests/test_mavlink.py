@@ -94,6 +94,7 @@ def test_damaged_logs_give_complete_or_reported_results(tmp_path, how: str) -> N
         assert log.report.bad_data >= 1 and n == n_clean
     elif how == "truncated":
         assert 0 < n < n_clean
+        assert any("truncated" in note for note in log.report.notes)
     else:
         # pymavlink alone stops here silently; the reader notices and recovers the rest
         assert log.report.notes and "stopped at byte" in log.report.notes[0]

@@ -133,6 +133,9 @@ def _read_tlog(path: Path, stream: str) -> AircraftLog:
             "(a corrupt timestamp before a bad packet); the rest was parsed without the "
             "tlog timestamps, on vehicle time")
         _recover_tail(path, report, sb)
+    elif report.bytes_read < report.size:
+        report.notes.append(f"the log ends mid-record: {report.size - report.bytes_read} bytes "
+                            "after the last whole message (a truncated file)")
     report.range_failures = dict(sb.range_failures)
     return AircraftLog(_state_block(sb, stream), sb.params, report)
 
