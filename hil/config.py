@@ -46,6 +46,8 @@ class Scenario:
     control_rate: float = 100.0
     stand: dict = field(default_factory=dict)
     source: str = "<embedded>"
+    #: (time, actuator) pairs: the coupling moves the load to that test actuator then
+    coupling: list[tuple[float, str]] = field(default_factory=list)
 
     @property
     def duration(self) -> float:
@@ -76,7 +78,8 @@ def _build(cls, table: dict, where: str):
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
-    known = {"name", "seed", "actuator", "profile", "safety", "fault", "control_rate", "stand"}
+    known = {"name", "seed", "actuator", "profile", "safety", "fault", "control_rate", "stand",
+             "coupling"}
     unknown = set(data) - known
     if unknown:
         raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)}")
@@ -87,6 +90,12 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if not 10.0 <= rate <= 1000.0:
         raise ConfigError(f"{source}: control_rate must be 10 … 1000 Hz")
     stand = _merge(embedded_stand(), data.get("stand", {}))
+    coupling = []
+    for n, entry in enumerate(data.get("coupling", []), 1):
+        if entry.get("actuator") not in ("nominal", "faulty") or "at" not in entry:
+            raise ConfigError(f"{source} [[coupling]] {n}: give at = <s> and actuator = "
+                              "'nominal' or 'faulty'")
+        coupling.append((float(entry["at"]), entry["actuator"]))
     return Scenario(
         name=str(data.get("name", Path(source).stem)),
         seed=int(data.get("seed", 0)),
@@ -97,6 +106,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         control_rate=rate,
         stand=stand,
         source=source,
+        coupling=sorted(coupling),
     )
 
 

@@ -69,6 +69,7 @@ class StandRun:
         stand = scenario.stand
         self.axes = stand["axes"]
         self.scales = stand["scales"]
+        self.actuator = scenario.actuator
         self.test_axis = self.axes[scenario.actuator]
         self.load_axis = self.axes["load"]
         self.supervisor = Supervisor(scenario.safety)
@@ -80,7 +81,7 @@ class StandRun:
     def _setup(self) -> None:
         g = self.bench.galil
         cfg = self.sc.stand["galil"]
-        test, load = self.test_axis, self.load_axis
+        load = self.load_axis
         g.command("AB1")  # any motion from before stops now
         g.command("MO")
         g.command(cfg["gains"])
@@ -88,10 +89,8 @@ class StandRun:
         # the load axis holds force, not position: no servo gains, its command is OF
         g.command(f"KP{load}=0;KD{load}=0;KI{load}=0;OF{load}=0")
         g.command("SH")
-        g.command(f"PT{test}=1")
-        for output in self.sc.stand["coupling_outputs"].values():
-            g.command(f"CB {output}")
-        g.command(f"SB {self.sc.stand['coupling_outputs'][self.sc.actuator]}")
+        g.command(f"PT{self.axes['nominal']}=1;PT{self.axes['faulty']}=1")
+        self._couple(self.sc.actuator)
         daq = self.sc.stand["daq"]
         low = self.bench.daq.task("daq_low")
         d = daq["low"]
@@ -116,9 +115,19 @@ class StandRun:
         low.start()
         high.start()
 
+    def _couple(self, actuator: str) -> None:
+        """Move the load to ``actuator``: electromagnet off, then on at the other one."""
+        g = self.bench.galil
+        outputs = self.sc.stand["coupling_outputs"]
+        g.command(";".join(f"CB {o}" for o in outputs.values()))
+        g.command(f"SB {outputs[actuator]}")
+        self.actuator = actuator
+        self.test_axis = self.axes[actuator]
+
     def _teardown(self) -> None:
         g = self.bench.galil
-        for action in (f"ST{self.test_axis}", f"OF{self.load_axis}=0", "MO"):
+        for action in (f"ST{self.axes['nominal']}{self.axes['faulty']}", f"OF{self.load_axis}=0",
+                       "MO"):
             try:
                 g.command(action)
             except GalilError:
@@ -166,8 +175,21 @@ class StandRun:
                                 start, samples, force_err, lateness, t0_wall)
         last_status = -1.0
         t = start
+        switches = list(sc.coupling)
         for k in range(1, n_cycles + 1):
             t_cmd = start + (k - 1) * dt
+            if switches and t_cmd - start >= switches[0][0]:
+                _, actuator = switches.pop(0)
+                try:
+                    self.bench.galil.command(f"PA{self.test_axis}=0")  # the old one to rest
+                    self._couple(actuator)
+                except GalilError as exc:
+                    trip = Trip("link", f"Galil link lost: {exc}")
+                    break
+                f_set = integral = 0.0  # the new coupling engages at zero force
+                if self.recorder is not None:
+                    self.recorder.event(t_cmd, "coupling", f"load coupled to the {actuator} "
+                                        f"actuator (axis {self.test_axis})")
             x = prof.position(t_cmd - start)
             target = prof.force(t_cmd - start)
             step = LOAD_SLEW * dt

@@ -170,3 +170,21 @@ def test_a_killed_run_keeps_its_recording_up_to_the_cut(tmp_path) -> None:
         live = run.blocks[stream]
         assert 0 < len(blocks) < len(live)
         assert all(a.same_as(b) for a, b in zip(blocks, live, strict=False))
+
+
+def test_coupling_switches_between_test_actuators(tmp_path) -> None:
+    from drivers.streams import concatenate
+
+    sc = short("sine_60s", 8.0)
+    sc.coupling = [(4.0, "nominal")]
+    run, result, bench = run_scenario(sc, tmp_path)
+    assert result.end == "complete"
+    rec = concatenate(run.blocks["galil.dr"])
+    t = rec.times()
+    a = rec.column("A.motor_position") / 2.0e6
+    b = rec.column("B.motor_position") / 2.0e6
+    assert np.ptp(b[t < 4.0]) > 0.06 and np.ptp(a[t < 4.0]) < 0.002  # the faulty one first
+    assert np.ptp(a[t > 5.0]) > 0.05 and np.ptp(b[t > 5.0]) < 0.002  # then the nominal one
+    assert bench.plant.coupled == 0  # the load now pushes on the nominal actuator
+    events = read_events(tmp_path / "sine_60s.tdms")
+    assert any(kind == "coupling" and "nominal" in text for _, kind, text in events)
