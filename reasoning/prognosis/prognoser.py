@@ -1,0 +1,139 @@
+"""The GP-ensemble prognoser: end of life of a progressing fault from its health feature.
+
+Triggered by a confirmed progressing fault (a jam by default) once the health feature —
+the faulty actuator's housing temperature — has crossed its onset (40 °C). At each
+prediction time it draws q subsets of up to k points uniformly from the history since onset,
+fits one GP per subset by marginal likelihood (:class:`~reasoning.prognosis.gp.GPBatch`,
+warm-started from the previous prediction), samples trajectories from every GP's posterior
+and takes their first crossings of the failure threshold (85 °C) as samples of the end of
+life; RUL = EOL − t. Trajectories that never cross within the horizon count as "beyond it".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .gp import GPBatch
+
+
+@dataclass(frozen=True)
+class PrognosisConfig:
+    onset: float = 40.0  # °C, health-feature value that starts prognosis
+    threshold: float = 85.0  # °C, failure
+    fault_kinds: tuple[str, ...] = ("jam",)  # confirmed faults that trigger it
+    q: int = 50  # GPs per prediction
+    k: int = 100  # points per GP
+    samples_per_gp: int = 10  # posterior trajectories per GP
+    horizon: float = 3.0  # predict up to this many times the span since onset
+    grid: int = 80  # points per trajectory
+    iterations: int = 6  # Fisher-scoring steps per prediction (warm-started)
+    seed: int = 0
+
+
+@dataclass
+class Prediction:
+    t_p: float
+    eol_samples: np.ndarray  # seconds; inf = no crossing within the horizon
+    grid: np.ndarray  # trajectory times
+    mean: np.ndarray  # ensemble mean trajectory
+    band: np.ndarray  # (2, n) 2σ band (2.5 % and 97.5 % of the sampled trajectories)
+
+    @property
+    def finite(self) -> np.ndarray:
+        return self.eol_samples[np.isfinite(self.eol_samples)]
+
+    @property
+    def crossing_fraction(self) -> float:
+        return float(np.isfinite(self.eol_samples).mean())
+
+    @property
+    def eol_mean(self) -> float:
+        f = self.finite
+        return float(f.mean()) if f.size else float("inf")
+
+    @property
+    def eol_bounds(self) -> tuple[float, float]:
+        f = self.finite
+        if not f.size:
+            return float("inf"), float("inf")
+        return float(np.percentile(f, 5)), float(np.percentile(f, 95))
+
+    @property
+    def rul_mean(self) -> float:
+        return self.eol_mean - self.t_p
+
+
+class GPPrognoser:
+    def __init__(self, config: PrognosisConfig | None = None) -> None:
+        self.config = config or PrognosisConfig()
+        self.rng = np.random.default_rng(self.config.seed)
+        self._t: list[np.ndarray] = []
+        self._y: list[np.ndarray] = []
+        self.onset_time: float | None = None
+        self.fault: str | None = None
+        self._theta: np.ndarray | None = None
+
+    def confirm_fault(self, kind: str) -> None:
+        """Diagnosis confirmed a fault; only progressing kinds arm the prognoser."""
+        if kind in self.config.fault_kinds:
+            self.fault = kind
+
+    def add(self, t: np.ndarray, y: np.ndarray) -> None:
+        """Health-feature samples (times in s, values in the feature's unit)."""
+        t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+        keep = np.isfinite(y)
+        t, y = t[keep], y[keep]
+        if self.onset_time is None:
+            above = np.flatnonzero(y >= self.config.onset)
+            if above.size:
+                self.onset_time = float(t[above[0]])
+        if self.onset_time is not None:
+            after = t >= self.onset_time
+            self._t.append(t[after])
+            self._y.append(y[after])
+
+    @property
+    def triggered(self) -> bool:
+        return self.fault is not None and self.onset_time is not None
+
+    def predict(self, t_p: float) -> Prediction | None:
+        """A prediction at ``t_p`` from the history up to it (None until triggered)."""
+        if not self.triggered or not self._t:
+            return None
+        t = np.concatenate(self._t)
+        y = np.concatenate(self._y)
+        keep = t <= t_p
+        t, y = t[keep], y[keep]
+        cfg = self.config
+        if t.size < 10:
+            return None
+        span = max(t_p - self.onset_time, 1e-6)
+        k = min(cfg.k, t.size)
+        idx = np.sort(np.array([self.rng.choice(t.size, k, replace=False)
+                                for _ in range(cfg.q)]), axis=1)
+        x = (t[idx] - self.onset_time) / span
+        batch = GPBatch(x, y[idx])
+        if self._theta is None:
+            first = GPBatch(x[:1], y[idx][:1])
+            start = first.fit(iterations=40)[0]
+        else:
+            start = self._theta
+        self._theta = np.median(batch.fit(start=start, iterations=cfg.iterations), axis=0)
+        xs = np.linspace(x[:, -1].min(), cfg.horizon, cfg.grid)
+        draws = batch.sample(xs, cfg.samples_per_gp, self.rng)  # (q, n, m)
+        trajectories = draws.reshape(-1, xs.size)
+        times = self.onset_time + xs * span
+        crossed = trajectories >= cfg.threshold
+        first = np.argmax(crossed, axis=1)
+        eol = np.where(crossed.any(axis=1), times[first], np.inf)
+        # the crossing between grid points, by linear interpolation
+        i = np.clip(first, 1, xs.size - 1)
+        rows = np.arange(trajectories.shape[0])
+        y0, y1 = trajectories[rows, i - 1], trajectories[rows, i]
+        frac = np.clip((cfg.threshold - y0) / np.where(y1 != y0, y1 - y0, 1.0), 0.0, 1.0)
+        refined = times[i - 1] + frac * (times[i] - times[i - 1])
+        eol = np.where(np.isfinite(eol) & (first > 0), refined, eol)
+        band = np.percentile(trajectories, [2.5, 97.5], axis=0)
+        return Prediction(t_p, eol, times, trajectories.mean(axis=0), band)
