@@ -1,0 +1,83 @@
+"""One prognosis update against a loop of scikit-learn fits on the same data and kernel.
+
+q = 50 subsets of k = 100 points from a synthetic heating housing (the run-to-failure
+feature); both sides fit the same covariance (C·RBF + C·DotProduct(σ₀ = 1, fixed) + White,
+normalize_y) by marginal likelihood. Reported: the time of one GPBatch update (cold, and
+warm-started as the online prognoser runs), the sklearn loop's time, the ratio, and the
+agreement — how far each GP's log marginal likelihood is from sklearn's, and the largest
+difference of predictive means over the data and 50 % beyond. One core (BLAS 1 thread).
+Prints a table and, last, one JSON line.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np
+
+
+def data(seed: int = 0, q: int = 50, k: int = 100):
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 600, 3000)
+    y = 40 + 0.04 * t + 3e-5 * t ** 2 + rng.normal(0, 0.4, t.size)
+    idx = np.sort(np.array([rng.choice(t.size, k, replace=False) for _ in range(q)]), axis=1)
+    return (t[idx] - t[0]) / (t[-1] - t[0]), y[idx]
+
+
+def main() -> None:
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, DotProduct, WhiteKernel
+    from sklearn.gaussian_process.kernels import ConstantKernel as C
+
+    from reasoning.prognosis.gp import GPBatch
+
+    x, y = data()
+    xs = np.linspace(0.0, 1.5, 60)
+    t0 = time.perf_counter()
+    first = GPBatch(x[:1], y[:1])
+    start = first.fit(iterations=40)[0]
+    batch = GPBatch(x, y)
+    batch.fit(start=start, iterations=12, tol=1e-4)
+    mean, _ = batch.predict(xs)
+    cold = time.perf_counter() - t0
+    x2, y2 = data(seed=1)  # the next update: new subsets, warm start from the last optimum
+    t0 = time.perf_counter()
+    nxt = GPBatch(x2, y2)
+    nxt.fit(start=np.median(batch.theta, axis=0), iterations=6, tol=1e-3)
+    nxt.predict(xs)
+    warm = time.perf_counter() - t0
+    kernel = (C(1.0, (np.exp(-6), np.exp(6))) * RBF(0.5, (0.02, 20.0))
+              + C(1.0, (np.exp(-8), np.exp(6))) * DotProduct(1.0, sigma_0_bounds="fixed")
+              + WhiteKernel(0.05, (1e-6, 2.0)))
+    t0 = time.perf_counter()
+    lml, means = [], []
+    for b in range(x.shape[0]):
+        gp = GaussianProcessRegressor(kernel, normalize_y=True).fit(x[b][:, None], y[b])
+        lml.append(gp.log_marginal_likelihood_value_)
+        means.append(gp.predict(xs[:, None]))
+    loop = time.perf_counter() - t0
+    gap = batch.log_marginal_likelihood() - np.array(lml)  # > 0: ours found a better optimum
+    figures = {
+        "q": int(x.shape[0]), "k": int(x.shape[1]),
+        "gpbatch_cold_update_ms": round(cold * 1e3, 1),
+        "gpbatch_warm_update_ms": round(warm * 1e3, 1),
+        "sklearn_loop_ms": round(loop * 1e3, 1),
+        "ratio_cold": round(loop / cold, 2),
+        "ratio_warm": round(loop / warm, 2),
+        "lml_diff_min": round(float(gap.min()), 3),
+        "lml_diff_median": round(float(np.median(gap)), 4),
+        "mean_diff_max_degC": round(float(np.max(np.abs(mean - np.array(means)))), 3),
+        "agree": bool(gap.min() > -0.5),
+    }
+    for k, v in figures.items():
+        print(f"{k:28s} {v}")
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()
