@@ -76,21 +76,25 @@ class GPBatch:
         K = k_rbf + k_lin + noise[:, None, None] * self.eye
         return K, k_rbf, k_lin, ell, noise
 
+    def _factor(self, theta: np.ndarray):
+        """K's parts and inverse at ``theta``; the last one is kept, since scoring asks for
+        the same point twice (the trial's likelihood, then its gradient once accepted)."""
+        cached = getattr(self, "_cache", None)
+        if cached is not None and np.array_equal(cached[0], theta):
+            return cached[1]
+        parts = self._parts(theta)
+        inv, logdet, ok = _cho_inverse(parts[0])
+        value = (parts, inv, logdet, ok)
+        self._cache = (theta.copy(), value)
+        return value
+
     def nll(self, theta: np.ndarray | None = None) -> np.ndarray:
         """Negative log marginal likelihood of every GP (standardised outputs)."""
         theta = self.theta if theta is None else theta
-        K = self._parts(theta)[0]
-        out = np.empty(K.shape[0])
-        n = K.shape[1]
-        for b in range(K.shape[0]):
-            c, info = lapack.dpotrf(K[b], lower=1, clean=1)
-            if info != 0:
-                out[b] = np.inf
-                continue
-            a, _ = lapack.dpotrs(c, self.y[b], lower=1)
-            out[b] = 0.5 * self.y[b] @ a + np.log(np.diag(c)).sum() + 0.5 * n * math.log(
-                2 * math.pi)
-        return out
+        _, inv, logdet, _ = self._factor(theta)
+        n = self.y.shape[1]
+        quad = np.einsum("bi,bij,bj->b", self.y, inv, self.y)
+        return 0.5 * quad + 0.5 * logdet + 0.5 * n * math.log(2 * math.pi)
 
     def log_marginal_likelihood(self) -> np.ndarray:
         """Per GP, in sklearn's convention (``normalize_y``: of the standardised outputs)."""
@@ -99,8 +103,7 @@ class GPBatch:
     def _gradient_and_fisher(self, theta: np.ndarray):
         # With A_i = K⁻¹∂K_i: the linear term is rank two (c₂·U·Uᵀ, U = [1, x]) and the
         # noise term is σₙ²·K⁻¹ itself, so only the two RBF derivatives need full products.
-        K, k_rbf, _, ell, noise = self._parts(theta)
-        inv, _, _ = _cho_inverse(K)
+        (_, k_rbf, _, ell, noise), inv, _, _ = self._factor(theta)
         c2 = np.exp(theta[:, 2])
         alpha = np.einsum("bij,bj->bi", inv, self.y)
         d1 = k_rbf
@@ -173,8 +176,7 @@ class GPBatch:
 
     def predict(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean and standard deviation of the latent function at ``xs``, (q, m)."""
-        K = self._parts(self.theta)[0]
-        inv, _, _ = _cho_inverse(K)
+        _, inv, _, _ = self._factor(self.theta)
         ks = self._cross(xs, self.theta)
         mean = np.einsum("bmi,bi->bm", ks, np.einsum("bij,bj->bi", inv, self.y))
         c1, _, c2, _ = np.exp(self.theta).T
@@ -185,8 +187,7 @@ class GPBatch:
 
     def sample(self, xs: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` posterior trajectories of every GP at ``xs``: (q, n, m)."""
-        K = self._parts(self.theta)[0]
-        inv, _, _ = _cho_inverse(K)
+        _, inv, _, _ = self._factor(self.theta)
         ks = self._cross(xs, self.theta)
         mean = np.einsum("bmi,bi->bm", ks, np.einsum("bij,bj->bi", inv, self.y))
         c1, ell, c2, _ = np.exp(self.theta).T
@@ -196,6 +197,6 @@ class GPBatch:
         cov = kss - ks @ inv @ np.transpose(ks, (0, 2, 1))
         m = xs.size
         L = np.linalg.cholesky(cov + 1e-8 * np.eye(m)[None])
-        z = rng.standard_normal((K.shape[0], m, n))
+        z = rng.standard_normal((self.x.shape[0], m, n))
         draws = mean[:, :, None] + L @ z  # (q, m, n)
         return np.transpose(draws, (0, 2, 1)) * self.y_std[:, :, None] + self.y_mean[:, :, None]
