@@ -115,6 +115,8 @@ def _run_scenario(args: argparse.Namespace, name: str) -> int:
 
     try:
         scenario = load_scenario(name)
+        if getattr(args, "seed", None) is not None:
+            scenario.seed = args.seed
         speed = parse_speed(args.speed)
     except (ConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -127,7 +129,14 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    return _run_scenario(args, args.scenario)
+    name = args.scenario
+    if name == "rtf":  # hil run rtf --load +50lb: the paper's three run-to-failure cases
+        loads = {"+40lb": "rtf_p40lb", "+50lb": "rtf_p50lb", "-50lb": "rtf_m50lb"}
+        if args.load not in loads:
+            print(f"error: --load must be one of {sorted(loads)}", file=sys.stderr)
+            return 2
+        name = loads[args.load]
+    return _run_scenario(args, name)
 
 
 def _replay(args: argparse.Namespace) -> int:
@@ -248,7 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run a scenario (a .toml file or a shipped name)")
     run.add_argument("scenario", help="SCENARIO.toml, or one of: demo, sine_60s, rtf_p40lb, "
-                                      "rtf_p50lb, rtf_m50lb")
+                                      "rtf_p50lb, rtf_m50lb; or rtf with --load")
+    run.add_argument("--load", default="", help="with rtf: +40lb, +50lb or -50lb")
+    run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     run_options(run)
     run.set_defaults(func=_run)
 

@@ -35,3 +35,8 @@ def test_terminal_reports_unreachable_controller(capsys) -> None:
     assert main(["galil", "socket://127.0.0.1:1", "TP", "--timeout", "1"]) == 2
     assert "cannot open" in capsys.readouterr().err
 
+
+
+def test_run_rtf_needs_a_known_load(capsys) -> None:
+    assert main(["run", "rtf", "--load", "+45lb"]) == 2
+    assert "--load must be one of" in capsys.readouterr().err
