@@ -1,8 +1,9 @@
 """``hil``: the project's front door.
 
 ``hil demo`` runs the emulated FLEA stand with no arguments; ``hil run`` a scenario;
-``hil report`` a recording; ``hil emulate`` serves emulators to outside clients; ``hil galil``
-is a terminal for a Galil controller.
+``hil report`` a recording; ``hil diagnose`` and ``hil prognose`` reason over a recording;
+``hil campaign`` runs the diagnosis campaigns; ``hil emulate`` serves emulators to outside
+clients; ``hil galil`` is a terminal for a Galil controller.
 """
 
 from __future__ import annotations
@@ -212,6 +213,118 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _diagnose(args: argparse.Namespace) -> int:
+    import json
+    import logging
+    from pathlib import Path
+
+    from .offline import diagnose_recording, fit_recordings
+
+    logging.getLogger("nptdms").setLevel(logging.ERROR)
+    paths = [Path(p) for p in args.recording]
+    missing = [str(p) for p in paths if not p.exists()]
+    if missing:
+        print(f"error: no recording {', '.join(missing)}", file=sys.stderr)
+        return 2
+    try:
+        if args.fit:
+            out = fit_recordings(paths, Path(args.fit))
+            print(f"nominal model fitted on {len(paths)} recording(s): {out}")
+            return 0
+        results = [diagnose_recording(p, args.model, args.nominal_model or None) for p in paths]
+    except (ValueError, KeyError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for r in results:
+        print(f"{r['recording']} (Model {r['model']}, {r['actuator']} actuator)")
+        for e in r["events"]:
+            if e["kind"] != "symbol":
+                print(f"  t {e['t']:8.2f} s  {e['kind']:10s} {e['text']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results if len(results) > 1 else results[0],
+                                              indent=2, default=float))
+    return 0
+
+
+def _prognose(args: argparse.Namespace) -> int:
+    import json
+    import logging
+    from pathlib import Path
+
+    from .offline import prognose_recording
+    from .prognosis_report import table_text, write_rtf_outputs
+
+    logging.getLogger("nptdms").setLevel(logging.ERROR)
+    path = Path(args.recording)
+    if not path.exists():
+        print(f"error: no recording {path}", file=sys.stderr)
+        return 2
+    try:
+        preds, blocks, channel, threshold = prognose_recording(
+            path, args.fault, args.onset, args.threshold, args.interval)
+    except (ValueError, KeyError, OSError) as exc:
+        print(f"error: cannot read {path}: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else path.parent
+    out.mkdir(parents=True, exist_ok=True)
+    table = write_rtf_outputs(preds, blocks, channel, threshold, out, path.stem)
+    if table is None:
+        print(f"{path}: {len(preds)} predictions; the housing never reached {threshold:g} °C, "
+              "so there is no end of life to score them against")
+        payload = {"predictions": len(preds)}
+    else:
+        print(table_text(table, f"{path.stem} (Table 8)"))
+        payload = table
+    if args.json:
+        Path(args.json).write_text(json.dumps(payload, indent=2, default=float))
+    return 0
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from . import campaign
+
+    counts = None
+    if args.count:
+        counts = {}
+        for item in args.count:
+            kind, _, n = item.partition("=")
+            if kind not in campaign.MIX[args.model] or not n.isdigit():
+                print(f"error: --count takes KIND=N with KIND one of "
+                      f"{sorted(campaign.MIX[args.model])}", file=sys.stderr)
+                return 2
+            counts[kind] = int(n)
+        counts = {k: counts.get(k, 0) for k in campaign.MIX[args.model]}
+    specs = campaign.make_mix(args.model, args.seed, counts, args.scale)
+    try:
+        executor = campaign.executor_for(args.scheduler or None, args.workers)
+    except (RuntimeError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    with Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn()) as progress:
+        task = progress.add_task(f"Model {args.model} campaign", total=len(specs))
+        with executor:
+            results = campaign.run_campaign(specs, executor, args.nominal_model or None,
+                                            lambda k, n: progress.update(task, completed=k))
+    wall = time.perf_counter() - start
+    s = campaign.score(results, args.model)
+    s["wall_seconds"] = wall
+    s["seed"] = args.seed
+    paths = campaign.write_outputs(s, Path(args.out), f"campaign-model{args.model}-seed{args.seed}")
+    print(campaign.table_text(s))
+    print(f"{len(specs)} scenarios in {wall:.0f} s; table {paths['csv']}, confusion {paths['png']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({**s, "files": paths, "results": results},
+                                              indent=2, default=float))
+    return 0
+
+
 def _emulate_stand(args: argparse.Namespace) -> int:
     """The whole stand for outside clients: Galil on TCP/UDP, both cards on a remote CAN bus."""
     from drivers.ni6259.system import open_bus
@@ -281,6 +394,48 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--out", default="", help="folder for the report (default: beside it)")
     report.add_argument("--json", default="", help="also write the summary to this JSON file")
     report.set_defaults(func=_report)
+
+    diag = sub.add_parser("diagnose", help="diagnose recordings offline (the online diagnoser "
+                                           "fed from disk), or fit a nominal model with --fit")
+    diag.add_argument("recording", nargs="+", help="one or more .tdms files written by hil")
+    diag.add_argument("--model", type=int, choices=(1, 2), default=1,
+                      help="1: position, load → current, temperature; 2: current, load → "
+                           "position, temperature")
+    diag.add_argument("--nominal-model", default="",
+                      help="a nominal model (.json) from --fit; default: the shipped FLEA one")
+    diag.add_argument("--fit", default="", metavar="OUT.json",
+                      help="fit a nominal model on these (nominal) recordings and save it")
+    diag.add_argument("--json", default="", help="also write the results to this JSON file")
+    diag.set_defaults(func=_diagnose)
+
+    prog = sub.add_parser("prognose", help="GP prognosis of a run-to-failure recording: the "
+                                           "Table 8 metrics and the Fig. 11/12 plots")
+    prog.add_argument("recording", help="a .tdms file written by hil")
+    prog.add_argument("--fault", default="jam", help="the progressing fault (default jam)")
+    prog.add_argument("--onset", type=float, default=40.0, help="onset temperature, °C")
+    prog.add_argument("--threshold", type=float, default=None,
+                      help="failure threshold, °C (default: the run's temperature abort)")
+    prog.add_argument("--interval", type=float, default=30.0, help="s between predictions")
+    prog.add_argument("--out", default="", help="folder for the outputs (default: beside it)")
+    prog.add_argument("--json", default="", help="also write the results to this JSON file")
+    prog.set_defaults(func=_prognose)
+
+    camp = sub.add_parser("campaign", help="diagnosis campaigns (the paper's Tables 5 and 7)")
+    camp.add_argument("what", choices=("diagnosis",))
+    camp.add_argument("--model", type=int, choices=(1, 2), default=1,
+                      help="1: the Table 5 mix (320 scenarios); 2: the Table 7 mix (200)")
+    camp.add_argument("--seed", type=int, default=1, help="draws profiles, loads, magnitudes")
+    camp.add_argument("--scale", type=float, default=1.0,
+                      help="shrink every scenario count by this factor (at least one each)")
+    camp.add_argument("--count", action="append", default=[], metavar="KIND=N",
+                      help="run this mix instead (repeat; kinds not named get 0)")
+    camp.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs)")
+    camp.add_argument("--scheduler", default="",
+                      help="tcp://HOST:PORT of a Dask scheduler (needs 'distributed')")
+    camp.add_argument("--nominal-model", default="", help="nominal model (.json)")
+    camp.add_argument("--out", default=".", help="folder for the table, CSV and PNG")
+    camp.add_argument("--json", default="", help="also write every result to this JSON file")
+    camp.set_defaults(func=_campaign)
 
     emulate = sub.add_parser("emulate", help="run an emulator for outside clients")
     what = emulate.add_subparsers(dest="device", required=True)

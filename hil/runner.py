@@ -75,6 +75,8 @@ class StandRun:
         self.supervisor = Supervisor(scenario.safety)
         self.blocks: dict[str, list[SampleBlock]] = {}
         self.keep_blocks = False  # tests keep the live blocks to compare with the recording
+        #: every measured block also goes here (the online diagnoser); it must be quick
+        self.on_block: Callable[[SampleBlock], None] | None = None
 
     # -- setup ------------------------------------------------------------------------------
 
@@ -147,6 +149,8 @@ class StandRun:
             self.recorder.add(block)
         if self.keep_blocks:
             self.blocks.setdefault(block.stream, []).append(block)
+        if self.on_block is not None:
+            self.on_block(block)
         return block
 
     def run(self) -> RunResult:

@@ -16,6 +16,8 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from .assembly import assemble
 from .config import Scenario
+from .prognosis_report import table_text, write_rtf_outputs
+from .reasoning import Reasoning
 from .recording import Recorder
 from .report import write_report
 from .runner import StandRun, tracking_error
@@ -42,6 +44,7 @@ def _properties(sc: Scenario) -> dict[str, object]:
         "scenario": sc.name,
         "scenario_source": sc.source,
         "seed": sc.seed,
+        "actuator": sc.actuator,
         "profile": profile,
         "safety": asdict(sc.safety),
         "faults": sc.faults,
@@ -75,14 +78,18 @@ def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | 
             temps = " ".join(f"{k[11:]} {v:.1f}°C" for k, v in s["housings"].items())
             amps = "" if s["currents"] is None else " ".join(f"{i:.2f}" for i in s["currents"])
             progress.update(task, completed=s["t"],
-                            line=f"t {s['t']:7.1f} s  F {s['force']:7.1f} N  {temps}  I {amps} A")
+                            line=f"t {s['t']:7.1f} s  F {s['force']:7.1f} N  {temps}  I {amps} A"
+                                 f"  {reasoning.status()}")
 
+        reasoning = Reasoning(sc, recorder, progress.console.print, speed is None)
         run = StandRun(sc, bench, recorder, status)
         run.keep_blocks = True
+        run.on_block = reasoning
         try:
             result = run.run()
         finally:
             bench.close()
+        reasoning.finish()
     for block in (after_run() if after_run else []):  # streams known only at the end
         recorder.add(block)
     recorder.close({"end": result.end, "reason": result.reason,
@@ -102,7 +109,18 @@ def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | 
         console.print("loop lateness " + ", ".join(f"{k} {v:.2f} ms"
                                                    for k, v in result.loop_jitter_ms.items()))
     console.print(f"report: {report['png']} and {report['text']}")
+    for line in reasoning.summary():
+        console.print(line)
+    prognosis = reasoning.prognosis_dict()
+    if sc.safety.temperature_is_end and reasoning.prognosis.predictions:
+        table = write_rtf_outputs(reasoning.prognosis.predictions, run.blocks.get("daq_low", []),
+                                  f"tc_housing_{sc.actuator}", sc.safety.temperature_abort,
+                                  out_dir, f"hil-{sc.name}")
+        if table is not None:
+            console.print(table_text(table, f"prognosis of {sc.name} (Table 8)"))
+            prognosis["table8"] = table
     if json_path is not None:
-        payload = {"result": result.as_dict(), "report": report}
+        payload = {"result": result.as_dict(), "report": report,
+                   "diagnosis": reasoning.diagnosis_dict(), "prognosis": prognosis}
         json_path.write_text(json.dumps(payload, indent=2, default=float))
     return result.exit_code

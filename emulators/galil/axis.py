@@ -40,7 +40,8 @@ class Axis:
         "forward_active", "hm_dir", "hm_phase", "hm_state", "home_active", "index", "integral",
         "jg", "letter", "mode", "motor_off", "next_mode", "offset", "pa", "peak_count",
         "pending_code", "pr", "profile_done", "profiling", "ref", "reverse_active", "rp",
-        "stop_code", "stop_decel", "stopping", "target", "td", "te", "tp", "tt", "tv", "vel",
+        "sensor_error", "stop_code", "stop_decel", "stopping", "target", "td", "te", "tp", "tt",
+        "tv", "vel",
         # parameters (parameters.toml)
         "kp", "ki", "kd", "tl", "tk", "il", "of", "er", "oe", "mt", "ld", "fl", "bl", "sd",
         "ac", "dc", "sp", "hv", "it", "ag", "pt", "lc",
@@ -71,6 +72,10 @@ class Axis:
         self.aux_offset = 0
         self.tp = 0
         self.td = 0
+        #: counts between the position the servo closes on and the one the host reads: a
+        #: position-sensor fault injected in software, as the FLEA stand injects its sensor
+        #: faults, leaves the servo on the true encoder
+        self.sensor_error = 0
         self.te = 0
         self.tt = 0.0
         self.e_prev = 0
@@ -251,6 +256,11 @@ class Axis:
                 self.hm_dir = 0
                 self.profile_done = True
                 self.pending_code = SC_HOMED
+
+    @property
+    def reported_tp(self) -> int:
+        """TP as the host reads it (commands, operands, data record)."""
+        return self.tp + self.sensor_error
 
     def tick(self, dt: float, encoder: int, aux: int, forward: bool, reverse: bool,
              home: bool) -> float:

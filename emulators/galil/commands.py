@@ -337,7 +337,7 @@ def after_motion(ctl: DMC4030, rest: str, port: Port) -> None:
 # -- tell commands ------------------------------------------------------------------------------
 
 _TELL: dict[str, Callable[[DMC4030, Axis], str]] = {
-    "TP": lambda c, a: c.format_position(a.tp),
+    "TP": lambda c, a: c.format_position(a.reported_tp),
     "TE": lambda c, a: c.format_position(a.te),
     "TD": lambda c, a: c.format_position(a.td),
     "RP": lambda c, a: c.format_position(round(a.rp)),

@@ -109,6 +109,9 @@ class DMC4030:
         self._stop_realtime = threading.Event()
         #: Python exceptions the interpreter turned into "?" (each one is a bug to fix).
         self.internal_errors = 0
+        #: a plant with position-sensor faults says, per axis, how far the reading is off
+        self._sensor_error = (plant.position_sensor_error
+                              if getattr(plant, "position_sensor_faults", False) else None)
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
@@ -163,6 +166,9 @@ class DMC4030:
         plant = self.plant
         sense = plant.sense
         volts = [axis.tick(dt, *sense(k)) for k, axis in enumerate(self.axes)]
+        if self._sensor_error is not None:
+            for k, axis in enumerate(self.axes):
+                axis.sensor_error = self._sensor_error(k)
         plant.step(volts, dt)
         self.t += dt
         self.sample += 1
@@ -345,7 +351,7 @@ class DMC4030:
         values += _S_T_ZEROS
         for k, a in enumerate(self.axes):
             values += [a.status_word(), a.record_switches(), a.stop_code & 0xFF, round(a.rp),
-                       a.tp, a.te, a.td, int(a.tv * 64),
+                       a.reported_tp, a.te, a.td, int(a.tv * 64),
                        max(-32768, min(32767, round(a.tt * 3276.8))),
                        max(-32768, min(32767, round(plant.analog_input(k + 1) * 3276.8))),
                        0, 0, int(self.variables.get(f"ZA{a.letter}", 0))]
@@ -376,7 +382,7 @@ class DMC4030:
                 switches=axis.record_switches(),
                 stop_code=axis.stop_code,
                 reference_position=round(axis.rp),
-                motor_position=axis.tp,
+                motor_position=axis.reported_tp,
                 position_error=axis.te,
                 aux_position=axis.td,
                 velocity_x64=int(axis.tv * 64),

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
 
 #: Per-axis operands that read an Axis attribute directly.
 _AXIS_ATTRS = {
-    "TP": "tp", "TE": "te", "TD": "td", "TV": "tv", "TT": "tt", "SC": "stop_code",
+    "TP": "reported_tp", "TE": "te", "TD": "td", "TV": "tv", "TT": "tt", "SC": "stop_code",
     "SP": "sp", "AC": "ac", "DC": "dc", "ER": "er", "OE": "oe", "TL": "tl", "TK": "tk",
     "KP": "kp", "KI": "ki", "KD": "kd", "MT": "mt", "LD": "ld", "FL": "fl", "BL": "bl",
     "SD": "sd", "HV": "hv", "IT": "it", "PA": "pa", "PR": "pr", "PT": "pt", "IL": "il",

@@ -61,6 +61,8 @@ class VibrationParameters:
     spall_impulse: float
     spall_decay: float
     resonance: float
+    #: N of friction at the nut per unit spall magnitude: the balls rolling over the pit
+    spall_friction: float = 0.0
 
 
 @dataclass(frozen=True)

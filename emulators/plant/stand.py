@@ -105,6 +105,10 @@ class Stand:
                 level = sum(f.level(t) for f in self._jams[n])
                 press = abs(on) * (1.0 + jam["asymmetry"] * (1 if on > 0 else -1 if on < 0 else 0))
                 act.jam_force = level * jam["friction"] * (jam["preload"] + press)
+            if self._spalls[n]:
+                level = sum(f.level(t) for f in self._spalls[n])
+                drag = self.params.vibration.spall_friction * level
+                act.jam_force = (act.jam_force if self._jams[n] else 0.0) + drag
             act.step(volts[n], on, dt)
         per_turn = self.params.vibration.balls_per_turn / TWO_PI
         self._phase[0] += per_turn * abs(self.nominal.speed) * dt
@@ -137,17 +141,30 @@ class Stand:
         return value
 
     def encoder(self, axis: int) -> int:
+        """The encoder reading the host sees (with any position-sensor fault)."""
         raw = self.actuators[axis].encoder()
         name = f"encoder_{ROLES[axis]}"
         return round(self._faulted(name, raw)) if name in self._sensor_faults else raw
 
+    @property
+    def position_sensor_faults(self) -> bool:
+        return self._encoder_faults
+
+    def position_sensor_error(self, axis: int) -> int:
+        """Counts between the reading the host sees and the true encoder.
+
+        Sensor faults are injected in software between the sensor and the acquisition, as
+        on the FLEA stand: the Galil's servo keeps closing on the true encoder, so a stuck
+        position reading is a wrong number in the data, not a runaway axis.
+        """
+        return self.encoder(axis) - self.actuators[axis].encoder()
+
     def sense(self, axis: int) -> tuple[int, int, bool, bool, bool]:
         act = self.actuators[axis]
         raw = act.encoder()
-        enc = self.encoder(axis) if self._encoder_faults else raw
         x = act.position
         half = act.p.stroke / 2
-        return enc, raw, x >= half, x <= -half, x < 0.0
+        return raw, raw, x >= half, x <= -half, x < 0.0
 
     def aux_encoder(self, axis: int) -> int:
         return self.actuators[axis].encoder()

@@ -98,12 +98,24 @@ class GPPrognoser:
     def triggered(self) -> bool:
         return self.fault is not None and self.onset_time is not None
 
-    def predict(self, t_p: float) -> Prediction | None:
-        """A prediction at ``t_p`` from the history up to it (None until triggered)."""
-        if not self.triggered or not self._t:
+    def history(self) -> tuple[np.ndarray, np.ndarray]:
+        """The health feature since onset (times, values): a copy a worker can own."""
+        if not self._t:
+            return np.zeros(0), np.zeros(0)
+        return np.concatenate(self._t), np.concatenate(self._y)
+
+    def predict(self, t_p: float,
+                history: tuple[np.ndarray, np.ndarray] | None = None) -> Prediction | None:
+        """A prediction at ``t_p`` from the history up to it (None until triggered).
+
+        ``history`` is a snapshot from :meth:`history`: a worker thread predicts from it
+        while the caller goes on adding samples.
+        """
+        if not self.triggered:
             return None
-        t = np.concatenate(self._t)
-        y = np.concatenate(self._y)
+        t, y = history if history is not None else self.history()
+        if t.size == 0:
+            return None
         keep = t <= t_p
         t, y = t[keep], y[keep]
         cfg = self.config

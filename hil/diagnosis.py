@@ -1,0 +1,65 @@
+"""The diagnoser inside the bridge: wiring from the stand's configuration, the shipped
+nominal model, and an online hook that shows and records every diagnosis event."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from drivers.streams import SampleBlock
+from reasoning.diagnosis.diagnoser import Diagnoser, DiagnosisEvent
+from reasoning.diagnosis.frames import Wiring, wiring_for
+from reasoning.diagnosis.models import NominalModel
+
+#: The FLEA stand's nominal model, fitted by ``python -m hil.campaign fit`` on nominal runs
+#: of the emulated stand (seeds the campaigns do not use).
+NOMINAL_MODEL = "flea_nominal_model.json"
+
+
+def nominal_model(path: str | Path | None = None) -> NominalModel:
+    if path is None:
+        return NominalModel.load(resources.files("hil").joinpath(f"data/{NOMINAL_MODEL}"))
+    return NominalModel.load(path)
+
+
+def stand_wiring(stand: dict, actuator: str) -> Wiring:
+    """The diagnoser's view of ``actuator`` on the stand a scenario describes."""
+    scales = stand["scales"]
+    daq = stand["daq"]
+    return wiring_for(stand["axes"][actuator], actuator, float(scales["counts_per_metre"]),
+                      1.0 / float(scales["current_monitor_volts_per_amp"]),
+                      1.0 / float(scales["load_cell_volts_per_newton"]),
+                      1.0 / float(daq["high"]["accelerometer_volts_per_g"]))
+
+
+class OnlineDiagnosis:
+    """Feeds a run's blocks to one diagnoser per model; events go to the recorder and a
+    callback (the status line)."""
+
+    def __init__(self, stand: dict, actuator: str, models: tuple[int, ...] = (1,),
+                 model: NominalModel | None = None, recorder=None, show=None) -> None:
+        nominal = model or nominal_model()
+        wiring = stand_wiring(stand, actuator)
+        self.diagnosers = {m: Diagnoser(nominal, m, wiring) for m in models}
+        self.recorder = recorder
+        self.show = show
+        self.events: list[tuple[int, DiagnosisEvent]] = []
+
+    def __call__(self, block: SampleBlock) -> None:
+        for m, d in self.diagnosers.items():
+            self._emit(m, d.add(block))
+
+    def finish(self) -> None:
+        for m, d in self.diagnosers.items():
+            self._emit(m, d.finish())
+
+    def _emit(self, m: int, events: list[DiagnosisEvent]) -> None:
+        for e in events:
+            self.events.append((m, e))
+            if self.recorder is not None:
+                self.recorder.event(e.t, f"diagnosis.model{m}.{e.kind}", e.text)
+            if self.show is not None:
+                self.show(m, e)
+
+    def result(self, m: int = 1):
+        return self.diagnosers[m].result

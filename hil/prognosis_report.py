@@ -1,0 +1,171 @@
+"""The paper's Table 8 and Figs. 11–12 for one run to failure, from its predictions.
+
+Per prediction: ``t_p``, its λ (the fraction of the span from the first prediction to the
+true end of life), whether the RUL distribution is inside the α = 0.1 cone around the true
+RUL (α-λ accuracy, β = 0.5), and the relative accuracy of the mean RUL. Per run: the true
+EOL, the prognostic horizon on the ±α band, CRA and convergence, the share of predictions
+inside the cone and whether RA ≥ 90 % holds from λ = 0.5 on.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from reasoning.prognosis import (
+    Prediction,
+    PredictionSet,
+    convergence,
+    cumulative_relative_accuracy,
+    prognostic_horizon,
+    relative_accuracy,
+)
+from reasoning.prognosis.metrics import _mass_inside
+
+ALPHA = 0.1
+BETA = 0.5
+
+
+def table8(predictions: list[Prediction], true_eol: float) -> dict:
+    preds = [p for p in predictions if p.t_p < true_eol]
+    if not preds:
+        return {"true_eol": true_eol, "rows": [], "note": "no prediction before the end of life"}
+    ps = PredictionSet(np.array([p.t_p for p in preds]), [p.eol_samples for p in preds],
+                       true_eol)
+    rows = []
+    for i, p in enumerate(preds):
+        r = ps.true_rul(i)
+        lam = (p.t_p - ps.t_p) / (true_eol - ps.t_p)
+        inside = _mass_inside(ps.rul(i), (1 - ALPHA) * r, (1 + ALPHA) * r) >= BETA
+        rows.append({"t_p": p.t_p, "lambda": lam, "alpha_lambda": bool(inside),
+                     "ra": relative_accuracy(ps, i=i), "eol_mean": p.eol_mean,
+                     "rul_mean": p.rul_mean, "true_rul": r,
+                     "crossing_fraction": p.crossing_fraction})
+    late = [row for row in rows if row["lambda"] >= 0.5]
+    return {
+        "true_eol": true_eol,
+        "first_prediction": ps.t_p,
+        "rows": rows,
+        "prognostic_horizon": prognostic_horizon(ps, ALPHA, BETA),
+        "alpha_lambda_share": float(np.mean([row["alpha_lambda"] for row in rows])),
+        "ra_ge_90_from_half": bool(late) and all(row["ra"] >= 0.9 for row in late),
+        "cra": cumulative_relative_accuracy(ps),
+        "convergence": convergence(ps) if len(rows) > 1 else float("nan"),
+    }
+
+
+def table_text(t: dict, title: str = "") -> str:
+    lines = [title] if title else []
+    lines.append(f"true EOL {t['true_eol'] / 60:.2f} min")
+    if not t["rows"]:
+        return "\n".join([*lines, t.get("note", "no predictions")])
+    lines.append(f"{'t_p (min)':>9s} {'lambda':>6s} {'alpha-lambda':>12s} {'RA (%)':>7s} "
+                 f"{'EOL (min)':>9s} {'RUL (min)':>9s}")
+    for r in t["rows"]:
+        lines.append(f"{r['t_p'] / 60:9.2f} {r['lambda']:6.2f} "
+                     f"{'inside' if r['alpha_lambda'] else 'outside':>12s} {100 * r['ra']:7.1f} "
+                     f"{r['eol_mean'] / 60:9.2f} {r['rul_mean'] / 60:9.2f}")
+    lines.append(f"PH {t['prognostic_horizon'] / 60:.2f} min; inside the α cone at "
+                 f"{100 * t['alpha_lambda_share']:.0f} % of predictions; RA ≥ 90 % from λ 0.5: "
+                 f"{'yes' if t['ra_ge_90_from_half'] else 'no'}; CRA {100 * t['cra']:.1f} %; "
+                 f"convergence {t['convergence'] / 60:.2f} min")
+    return "\n".join(lines)
+
+
+def write_csv(t: dict, path: Path) -> None:
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t_p_min", "lambda", "alpha_lambda_inside", "ra_percent", "eol_min",
+                    "rul_min", "true_rul_min"])
+        for r in t["rows"]:
+            w.writerow([f"{r['t_p'] / 60:.3f}", f"{r['lambda']:.3f}", int(r["alpha_lambda"]),
+                        f"{100 * r['ra']:.2f}", f"{r['eol_mean'] / 60:.3f}",
+                        f"{r['rul_mean'] / 60:.3f}", f"{r['true_rul'] / 60:.3f}"])
+
+
+def plot(predictions: list[Prediction], t: dict, housing: tuple[np.ndarray, np.ndarray],
+         threshold: float, path_rul: Path, path_traj: Path) -> None:
+    """Fig. 11 (RUL against time in the α cone) and Fig. 12 (trajectories at four t_p)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    eol = t["true_eol"]
+    preds = [p for p in predictions if p.t_p < eol]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if preds:
+        tp = np.array([p.t_p for p in preds]) / 60
+        true = (eol / 60) - tp
+        ax.plot(tp, true, "k-", label="true RUL")
+        ax.fill_between(tp, (1 - ALPHA) * true, (1 + ALPHA) * true, color="0.85",
+                        label=f"α = {ALPHA} cone")
+        means = np.array([p.rul_mean for p in preds]) / 60
+        bounds = np.array([p.eol_bounds for p in preds]) / 60 - tp[:, None]
+        ax.errorbar(tp, means, yerr=[np.clip(means - bounds[:, 0], 0, None),
+                                     np.clip(bounds[:, 1] - means, 0, None)],
+                    fmt="o", ms=3, capsize=2, label="predicted RUL (mean, 5–95 %)")
+    ax.set_xlabel("time (min)")
+    ax.set_ylabel("RUL (min)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path_rul, dpi=110)
+    plt.close(fig)
+
+    picks = preds if len(preds) <= 4 else [preds[round(k * (len(preds) - 1) / 3)]
+                                           for k in range(4)]
+    fig, axes = plt.subplots(1, max(1, len(picks)), figsize=(3.2 * max(1, len(picks)), 3.2),
+                             sharey=True, squeeze=False)
+    th, yh = housing
+    for ax, p in zip(axes[0], picks, strict=False):
+        ax.plot(th / 60, yh, color="0.6", lw=0.8, label="housing")
+        ax.plot(p.grid / 60, p.mean, "b-", lw=1, label="predicted mean")
+        ax.fill_between(p.grid / 60, p.band[0], p.band[1], color="b", alpha=0.15,
+                        label="2σ band")
+        ax.axhline(threshold, color="r", lw=0.8)
+        ax.axvline(p.t_p / 60, color="k", lw=0.6, ls=":")
+        ax.axvline(eol / 60, color="r", lw=0.6, ls="--")
+        ax.set_title(f"t_p = {p.t_p / 60:.1f} min", fontsize=9)
+        ax.set_xlabel("time (min)")
+    axes[0][0].set_ylabel("°C")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path_traj, dpi=110)
+    plt.close(fig)
+
+
+def housing_series(blocks, channel: str) -> tuple[np.ndarray, np.ndarray]:
+    """One point per block of the 1 kHz card: the health feature as the prognoser saw it."""
+    t, y = [], []
+    for b in blocks:
+        if channel in b.channels and b.n_samples:
+            t.append(float(b.times().mean()))
+            y.append(float(np.nanmean(b.column(channel))))
+    return np.array(t), np.array(y)
+
+
+def true_end_of_life(t: np.ndarray, y: np.ndarray, threshold: float) -> float | None:
+    above = np.flatnonzero(y >= threshold)
+    return float(t[above[0]]) if above.size else None
+
+
+def write_rtf_outputs(predictions: list[Prediction], blocks, channel: str, threshold: float,
+                      out_dir: Path, stem: str) -> dict | None:
+    """Table 8 (text, CSV) and Figs. 11–12 (PNG) of one run to failure; None without an EOL."""
+    th, yh = housing_series(blocks, channel)
+    eol = true_end_of_life(th, yh, threshold)
+    if eol is None or not predictions:
+        return None
+    t = table8(predictions, eol)
+    paths = {"text": out_dir / f"{stem}-table8.txt", "csv": out_dir / f"{stem}-table8.csv",
+             "fig11": out_dir / f"{stem}-fig11-rul.png",
+             "fig12": out_dir / f"{stem}-fig12-trajectories.png"}
+    paths["text"].write_text(table_text(t, stem) + "\n")
+    write_csv(t, paths["csv"])
+    plot(predictions, t, (th, yh), threshold, paths["fig11"], paths["fig12"])
+    t["files"] = {k: str(v) for k, v in paths.items()}
+    return t

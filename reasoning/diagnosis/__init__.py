@@ -1,0 +1,1 @@
+"""Hybrid diagnosis of the test actuator from its driver streams."""

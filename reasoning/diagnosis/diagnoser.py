@@ -1,0 +1,232 @@
+"""The hybrid diagnoser: model-based detection and isolation, then the data-driven split.
+
+Blocks go in as they arrive (live or from a recording); events come out: one ``detection``,
+an ``ambiguity`` event each time the set of candidate faults shrinks, ``feature`` events for
+what the data-driven stage measured, and one ``diagnosis`` at the end — the minimal
+ambiguity set that explains everything seen. The prognoser takes a diagnosis naming a
+progressing fault as its trigger.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.streams import SampleBlock
+
+from .frames import FrameBuilder, Wiring
+from .models import NominalModel, kinematics
+from .residuals import CHANNELS, ResidualGenerator
+from .signatures import SignatureTable
+from .tree import FeatureTable, lazy_isolate
+from .ztest import DetectionSettings, SymbolGenerator
+
+#: After detection the model stage has this long to narrow the set before the features are
+#: asked (most current symbols and slopes are in by then; thermal ones never are in a 30 s run).
+ISOLATION_TIME = 10.0  # s
+FEATURE_WINDOW = 4.0  # s of 20 kHz data after detection the features are computed on
+
+
+@dataclass(frozen=True)
+class DiagnosisEvent:
+    t: float
+    kind: str  # "detection", "ambiguity", "feature", "diagnosis"
+    text: str
+    candidates: tuple[str, ...] = ()
+
+
+@dataclass
+class Diagnosis:
+    detected_at: float | None = None
+    candidates: list[str] = field(default_factory=list)
+    final: bool = False
+    features: list[tuple[str, str]] = field(default_factory=list)
+    magnitudes: dict[str, str] = field(default_factory=dict)
+    slopes: dict[str, str] = field(default_factory=dict)
+    stuck: list[str] = field(default_factory=list)
+    isolated_at: float | None = None  # when the set last shrank
+
+    @property
+    def nominal(self) -> bool:
+        return self.detected_at is None
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class Diagnoser:
+    """Online diagnosis of one test actuator from its driver streams."""
+
+    def __init__(self, model: NominalModel, which: int = 1, wiring: Wiring | None = None,
+                 table: SignatureTable | None = None, features: FeatureTable | None = None,
+                 settings: DetectionSettings | None = None, lazy: bool = True) -> None:
+        self.model = model
+        self.which = which
+        self.table = table or SignatureTable.shipped(which)
+        if tuple(self.table.channels) != CHANNELS[which]:
+            raise ValueError(f"signature table channels {self.table.channels} are not "
+                             f"Model {which}'s {CHANNELS[which]}")
+        self.features = features or FeatureTable.shipped()
+        self.frames = FrameBuilder(wiring)
+        self.residuals = ResidualGenerator(model, which, self.frames.dt)
+        chans = CHANNELS[which]
+        key = {c: f"m{which}.{c}" for c in chans}
+        self.symbols = SymbolGenerator(
+            chans, {c: model.sigma.get(key[c], 0.0) for c in chans},
+            {c: model.slope_sigma.get(key[c], 0.0) for c in chans}, settings,
+            {c: model.sigma.get(f"{key[c]}.centre", 0.0) for c in chans})
+        self.lazy = lazy
+        self.result = Diagnosis()
+        self.events: list[DiagnosisEvent] = []
+        self.t = 0.0
+        self._history: list = []  # frames since a little before detection (feature input)
+        self._split = False
+
+    # -- input ---------------------------------------------------------------------------------
+
+    def add(self, block: SampleBlock) -> list[DiagnosisEvent]:
+        """Feed one block; return the events it caused."""
+        self.frames.add(block)
+        frames = self.frames.take()
+        if len(frames) == 0:
+            return []
+        self._history.append(frames)
+        if len(self._history) > 200 and self.result.detected_at is None:
+            self._history = self._history[-100:]
+        new: list[DiagnosisEvent] = []
+        for w in self.residuals.add(frames):
+            self.t = w.t1
+            for kind, fact in self.symbols.feed(w):
+                new += self._fact(kind, fact)
+            new += self._prune()
+            r = self.result
+            if (not self._split and r.detected_at is not None
+                    and self.t - r.detected_at >= ISOLATION_TIME):
+                new += self._data_driven()
+        self.events += new
+        return new
+
+    def finish(self) -> list[DiagnosisEvent]:
+        """End of data: settle the set and say the diagnosis."""
+        new: list[DiagnosisEvent] = []
+        r = self.result
+        for kind, fact in self.symbols.flush():
+            new += self._fact(kind, fact)
+        new += self._prune()
+        if r.detected_at is not None and not self._split:
+            new += self._data_driven()
+        r.final = True
+        if r.detected_at is None:
+            text = "no fault detected"
+        else:
+            text = "diagnosis: " + " | ".join(self._label(f) for f in r.candidates)
+        new.append(DiagnosisEvent(self.t, "diagnosis", text, tuple(r.candidates)))
+        self.events += new
+        return new
+
+    # -- model stage ---------------------------------------------------------------------------
+
+    def _fact(self, kind: str, fact) -> list[DiagnosisEvent]:
+        r = self.result
+        if kind == "detection":
+            channel, mark = fact
+            text = f"{channel} {mark}"
+        elif kind == "symbol":
+            r.magnitudes[fact.channel] = fact.magnitude
+            text = f"{fact.channel} {fact.magnitude}"
+        elif kind == "slope":
+            r.slopes[fact.channel] = fact.slope
+            text = f"{fact.channel} slope {fact.slope}"
+        else:
+            r.stuck.append(fact)
+            text = f"{fact} reading frozen (Z)"
+        if r.detected_at is None:
+            r.detected_at = self.t
+            r.candidates = list(self.table.faults)
+            return [DiagnosisEvent(self.t, "detection", f"fault detected: {text}",
+                                   tuple(r.candidates))]
+        return [DiagnosisEvent(self.t, "symbol", text, tuple(r.candidates))]
+
+    def _prune(self) -> list[DiagnosisEvent]:
+        r = self.result
+        if r.detected_at is None:
+            return []
+        kept = self.table.prune(r.candidates, self.t, r.detected_at, r.magnitudes, r.slopes,
+                                set(r.stuck))
+        if not kept:
+            # nothing in the table explains it all: keep the set from before this fact
+            # rather than say "no fault" about a detected fault
+            return []
+        if kept == r.candidates:
+            return []
+        r.candidates = kept
+        r.isolated_at = self.t
+        return [DiagnosisEvent(self.t, "ambiguity", "candidates: " + ", ".join(kept),
+                               tuple(kept))]
+
+    # -- data-driven stage -----------------------------------------------------------------------
+
+    def _data_driven(self) -> list[DiagnosisEvent]:
+        self._split = True
+        r = self.result
+        if len(r.candidates) <= 1:
+            return []
+        out: list[DiagnosisEvent] = []
+
+        def evaluate(feature: str) -> str | None:
+            value = self.feature_value(feature)
+            if value is None or not np.isfinite(value):
+                return None
+            level = self.features.features[feature].level(value)
+            r.features.append((feature, level))
+            out.append(DiagnosisEvent(self.t, "feature", f"{feature} = {value:.3g} ({level})",
+                                      tuple(r.candidates)))
+            return level
+
+        group, _ = lazy_isolate(list(r.candidates), self.features, evaluate)
+        if group != r.candidates:
+            r.candidates = group
+            r.isolated_at = self.t
+            out.append(DiagnosisEvent(self.t, "ambiguity", "candidates: " + ", ".join(group),
+                                      tuple(group)))
+        return out
+
+    def feature_value(self, feature: str) -> float | None:
+        if feature != "vibration_energy":
+            raise KeyError(f"no extractor for feature {feature!r}")
+        return self.vibration_ratio()
+
+    def vibration_ratio(self) -> float | None:
+        """Nut vibration energy after detection over a healthy nut's at the same motion."""
+        r = self.result
+        t0 = (r.detected_at or self.t) + 0.5
+        t1 = min(t0 + FEATURE_WINDOW, self.t)
+        ta, va = self.frames.accel.window(t0, t1)
+        from .frames import Frames
+
+        fr = Frames.join(self._history)
+        m = (fr.t >= t0) & (fr.t < t1)
+        if ta.size < 1000 or m.sum() < 50:
+            return None
+        # the healthy nut moves as commanded: a frozen position reading or a stalled nut
+        # must not change what "nominal" means
+        v, _ = kinematics(fr["command"], self.frames.dt)
+        v2 = float(np.nanmean(v[m] ** 2))
+        c0, c1, c2 = self.model.vibration
+        expected = c0 + c1 * v2 + c2 * v2 * float(np.nanmean(np.abs(fr["load"][m])))
+        return float(np.mean(va ** 2) / max(expected, 1e-12))
+
+    def _label(self, fault: str) -> str:
+        sig = self.table.faults.get(fault)
+        return sig.label if sig else fault
+
+
+def diagnose(blocks: list[SampleBlock], model: NominalModel, which: int = 1,
+             wiring: Wiring | None = None) -> tuple[Diagnosis, list[DiagnosisEvent]]:
+    """Offline: every block of a recording in time order through one diagnoser."""
+    d = Diagnoser(model, which, wiring)
+    for block in sorted(blocks, key=lambda b: float(b.times()[-1])):
+        d.add(block)
+    d.finish()
+    return d.result, d.events

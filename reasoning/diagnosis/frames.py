@@ -1,0 +1,191 @@
+"""From driver streams to the diagnoser's frames: one row per 10 ms of the watched actuator.
+
+The streams arrive at their own rates (Galil data records at 64–512 Hz, the 1 kHz card, the
+20 kHz card, the 100 Hz setpoints) and in blocks of their own sizes. The observers want one
+time base, so the builder bins every signal onto a 100 Hz grid — a bin mean where the signal
+is denser than the grid (it averages the noise away), interpolation where it is sparser — and
+emits a frame only once every signal has reached it, so a late stream delays frames rather
+than leaving holes. The accelerometer is kept raw in a ring: its features need the 20 kHz
+waveform, and only when an ambiguity group asks for them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.streams import SampleBlock
+
+FRAME_RATE = 100.0  # Hz
+#: The frame's columns, in the units the models use.
+COLUMNS = ("position", "current", "load", "temperature", "command")
+
+
+@dataclass(frozen=True)
+class Signal:
+    """Where one frame column comes from: a stream, a channel and the scale to SI units."""
+
+    stream: str
+    channel: str
+    scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class Wiring:
+    """The watched actuator's signals, by stream and channel name.
+
+    The defaults are the FLEA stand's faulty actuator (Galil axis B, Dev1 and Dev2 channels);
+    :func:`wiring_for` builds the same for any axis and thermocouple.
+    """
+
+    position: Signal = Signal("galil.dr", "B.motor_position", 1 / 2.0e6)  # counts → m
+    current: Signal = Signal("galil.dr", "B.analog_in", 1.0)  # V → A (1 V/A)
+    load: Signal = Signal("daq_low", "load_cell", 1 / 0.02)  # V → N
+    temperature: Signal = Signal("daq_low", "tc_housing_faulty")
+    command: Signal = Signal("setpoints", "position_setpoint")
+    accel: Signal = Signal("daq_high", "accel_faulty", 1 / 0.1)  # V → g
+
+    def signals(self) -> dict[str, Signal]:
+        return {name: getattr(self, name) for name in COLUMNS}
+
+
+def wiring_for(axis: str, role: str, counts_per_metre: float, amps_per_volt: float,
+               newtons_per_volt: float, g_per_volt: float) -> Wiring:
+    return Wiring(Signal("galil.dr", f"{axis}.motor_position", 1 / counts_per_metre),
+                  Signal("galil.dr", f"{axis}.analog_in", amps_per_volt),
+                  Signal("daq_low", "load_cell", newtons_per_volt),
+                  Signal("daq_low", f"tc_housing_{role}"),
+                  Signal("setpoints", "position_setpoint"),
+                  Signal("daq_high", f"accel_{role}", g_per_volt))
+
+
+@dataclass
+class Frames:
+    """A run of frames: ``t`` and one array per column (NaN where a stream had a gap)."""
+
+    t: np.ndarray
+    columns: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @staticmethod
+    def join(parts: Sequence[Frames]) -> Frames:
+        if not parts:
+            return Frames(np.zeros(0), {c: np.zeros(0) for c in COLUMNS})
+        return Frames(np.concatenate([p.t for p in parts]),
+                      {c: np.concatenate([p.columns[c] for p in parts]) for c in COLUMNS})
+
+
+class _Pending:
+    """Samples of one signal not yet turned into frames."""
+
+    def __init__(self) -> None:
+        self.t = np.zeros(0)
+        self.v = np.zeros(0)
+
+    def add(self, t: np.ndarray, v: np.ndarray) -> None:
+        self.t = np.concatenate([self.t, t])
+        self.v = np.concatenate([self.v, v])
+
+    @property
+    def last(self) -> float:
+        return float(self.t[-1]) if self.t.size else -np.inf
+
+
+class AccelRing:
+    """The last ``seconds`` of the 20 kHz accelerometer, for the lazy features."""
+
+    def __init__(self, seconds: float = 60.0, rate: float = 20000.0) -> None:
+        self.size = int(seconds * rate)
+        self.t = np.full(self.size, np.nan)
+        self.v = np.zeros(self.size)
+        self.n = 0
+
+    def add(self, t: np.ndarray, v: np.ndarray) -> None:
+        if t.size > self.size:
+            t, v = t[-self.size:], v[-self.size:]
+        k = (self.n + np.arange(t.size)) % self.size
+        self.t[k] = t
+        self.v[k] = v
+        self.n += t.size
+
+    def window(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+        keep = (self.t >= t0) & (self.t < t1)
+        order = np.argsort(self.t[keep])
+        return self.t[keep][order], self.v[keep][order]
+
+
+class FrameBuilder:
+    """Feed it blocks in any order of streams; take frames as soon as all signals have them."""
+
+    def __init__(self, wiring: Wiring | None = None, rate: float = FRAME_RATE,
+                 accel_seconds: float = 60.0) -> None:
+        self.wiring = wiring or Wiring()
+        self.dt = 1.0 / rate
+        self._signals = self.wiring.signals()
+        self._pending = {name: _Pending() for name in self._signals}
+        self._next: float | None = None  # start of the next frame's bin
+        self.accel = AccelRing(accel_seconds)
+        self._index: dict[tuple[str, tuple[str, ...]], dict[str, int]] = {}
+
+    def add(self, block: SampleBlock) -> None:
+        columns = self._index.get((block.stream, block.channels))
+        if columns is None:
+            columns = {name: block.channels.index(s.channel)
+                       for name, s in self._signals.items()
+                       if s.stream == block.stream and s.channel in block.channels}
+            self._index[(block.stream, block.channels)] = columns
+        times = None
+        for name, c in columns.items():
+            times = block.times() if times is None else times
+            self._pending[name].add(times, block.data[:, c] * self._signals[name].scale)
+        a = self.wiring.accel
+        if block.stream == a.stream and a.channel in block.channels:
+            times = block.times() if times is None else times
+            self.accel.add(times, block.data[:, block.channels.index(a.channel)] * a.scale)
+
+    def take(self) -> Frames:
+        """All frames every signal has reached since the last call (possibly none)."""
+        pend = self._pending
+        if any(p.t.size == 0 for p in pend.values()):
+            return Frames.join([])
+        if self._next is None:
+            first = max(p.t[0] for p in pend.values())
+            self._next = np.ceil(first / self.dt) * self.dt
+        reach = min(p.last for p in pend.values())
+        n = int(np.floor((reach - self._next) / self.dt + 1e-9))
+        if n <= 0:
+            return Frames.join([])
+        edges = self._next + self.dt * np.arange(n + 1)
+        centres = edges[:-1] + self.dt / 2
+        columns: dict[str, np.ndarray] = {}
+        for name, p in pend.items():
+            columns[name] = _bin(p.t, p.v, edges, centres)
+            keep = p.t >= edges[-1] - 2 * self.dt  # a little overlap for the interpolation
+            p.t, p.v = p.t[keep], p.v[keep]
+        self._next = float(edges[-1])
+        return Frames(centres, columns)
+
+
+def _bin(t: np.ndarray, v: np.ndarray, edges: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Bin means where every bin has samples; linear interpolation at the centres otherwise."""
+    lo = np.searchsorted(t, edges[:-1], side="left")
+    hi = np.searchsorted(t, edges[1:], side="left")
+    counts = hi - lo
+    good = np.isfinite(v)
+    if counts.min() >= 2:
+        cs = np.concatenate([[0.0], np.cumsum(np.where(good, v, 0.0))])
+        cn = np.concatenate([[0], np.cumsum(good)])
+        sums = cs[hi] - cs[lo]
+        n = cn[hi] - cn[lo]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(n > 0, sums / np.maximum(n, 1), np.nan)
+    if good.sum() < 2:
+        return np.full(len(centres), np.nan)
+    return np.interp(centres, t[good], v[good])

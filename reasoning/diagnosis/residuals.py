@@ -1,0 +1,200 @@
+"""Residual channels: what each model's observer says is off, one value per test window.
+
+Model 1's current residual ``r_i = i − î`` is split, window by window, into the part that is
+constant (``current_offset``, what a biased or drifting current sensor adds), the part that
+follows the direction of motion (``current_friction``, what a jam or a spall adds: friction
+always opposes the motion), and what neither explains (``current_shape``, an energy: a
+failed motor or a lost position reading leaves a residual of no fixed sign). The temperature
+residual is its window mean. Model 2's position innovation gives ``position`` and
+``position_shape`` the same way, and its temperature residual ``temperature``.
+
+Signed channels give ``+``/``−`` symbols; energy channels give ``X``. Both are compared with
+their nominal spread (fitted from nominal runs) by the Z-tests in :mod:`.ztest`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .frames import Frames
+from .models import SIGN_SPEED, NominalModel, ThermalObserver, kinematics
+
+WINDOW = 4.0  # s of residuals kept for each test
+HOP = 0.5  # s between tests
+#: Test window of each channel, ending at the test time. The current channels need one full
+#: reversal of the motion inside the window to tell an offset from a friction (a 0.25 Hz
+#: profile reverses every 2 s); the others judge the last second.
+LENGTH = {"current_offset": 4.0, "current_friction": 4.0, "current_shape": 4.0,
+          "temperature": 1.0, "position": 1.0, "position_shape": 1.0}
+W_FLAT = 1.0  # s of readings judged for a frozen sensor
+#: Channels whose test statistic is an energy (one-sided, symbol X) rather than a signed mean.
+ENERGY = ("current_shape", "position_shape")
+CHANNELS = {1: ("current_offset", "current_friction", "current_shape", "temperature"),
+            2: ("position", "position_shape", "temperature")}
+
+
+@dataclass
+class Window:
+    """The test statistics of the windows ending at ``t1`` (each channel's own length)."""
+
+    t1: float
+    values: dict[str, float]
+    flat: dict[str, bool]  # sensor readings that did not change at all (stuck candidates)
+    moving: bool  # the position command moved during the window
+
+
+class ResidualGenerator:
+    """Streams frames through Model 1 or 2 and yields one :class:`Window` per hop."""
+
+    def __init__(self, model: NominalModel, which: int = 1, dt: float = 0.01) -> None:
+        if which not in CHANNELS:
+            raise ValueError(f"model must be 1 or 2, not {which!r}")
+        self.model = model
+        self.which = which
+        self.channels = CHANNELS[which]
+        self.dt = dt
+        self.thermal = ThermalObserver(model.thermal if which == 1 else model.thermal_measured)
+        self._tail: Frames | None = None  # frames kept for differences and the window
+        self._tail_done = False
+        self._buffer: dict[str, list[np.ndarray]] = {}
+        self._next_t1: float | None = None
+        self._x_hat: tuple[float, float] | None = None  # Model 2 observer state (x, v)
+
+    # -- per-frame residuals ------------------------------------------------------------------
+
+    def _residuals(self, fr: Frames, skip: int) -> dict[str, np.ndarray]:
+        """Residuals of frames ``skip`` … last-but-one of ``fr`` (the last one's speed needs
+        the next frame); the stateful observers see each frame once."""
+        v, a = kinematics(fr["position"], self.dt)
+        part = slice(skip, len(fr) - 1)
+        v, a = v[part], a[part]
+        F = fr["load"][part]
+        i_meas = fr["current"][part]
+        T = fr["temperature"][part]
+        first = float(np.nanmean(fr["temperature"][:10]))
+        out = {"t": fr.t[part], "sgn": np.tanh(v / SIGN_SPEED), "position": fr["position"][part],
+               "current": i_meas, "temperature": T, "command": fr["command"][part]}
+        if self.which == 1:
+            i_hat = self.model.predict_current(v, a, F)
+            out["r_current"] = i_meas - i_hat
+            heat_current = i_hat
+        else:
+            out["r_position"] = self._position_innovation(fr["position"][part], i_meas, F)
+            heat_current = i_meas
+        T_hat = self.thermal.run(heat_current, np.abs(F * v), self.dt, first)
+        out["r_temperature"] = T - T_hat
+        return out
+
+    def _position_innovation(self, x: np.ndarray, i: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """Model 2's mechanics driven by the measured current, corrected by the measured
+        position (a Luenberger observer with poles near 6 rad/s, so a sensor that stops
+        following the motion shows as a growing innovation, not a drifting estimate)."""
+        c_a, c_v, c_c, c_d, c_b, c_0 = self.model.current
+        dt = self.dt
+        l1, l2 = 12.0, 36.0
+        if self._x_hat is None:
+            start = x[np.isfinite(x)]
+            self._x_hat = (float(start[0]) if start.size else 0.0, 0.0)
+        xh, vh = self._x_hat
+        out = np.empty(x.size)
+        for k in range(x.size):
+            e = x[k] - xh if np.isfinite(x[k]) else 0.0
+            out[k] = e
+            drive = F[k] * vh >= 0
+            load = c_d * F[k] if drive else c_b * F[k]
+            # current not explained by friction and load accelerates the nut (c_a = A per m/s²);
+            # the viscous term is implicit so the step is stable for any fitted c_v
+            amps = i[k] if np.isfinite(i[k]) else 0.0
+            push = amps - c_c * np.tanh(vh / SIGN_SPEED) - load - c_0
+            vh = (vh + dt * (push / max(c_a, 1e-3) + l2 * e)) / (1.0 + dt * c_v / max(c_a, 1e-3))
+            xh += dt * (vh + l1 * e)
+        self._x_hat = (xh, vh)
+        return out
+
+    # -- windows --------------------------------------------------------------------------------
+
+    def add(self, frames: Frames) -> list[Window]:
+        if len(frames) == 0:
+            return []
+        fr = frames if self._tail is None else Frames.join([self._tail, frames])
+        if len(fr) < 3:
+            self._tail, self._tail_done = fr, False
+            return []
+        # a processed tail's frames were already turned into residuals except its last one
+        skip = len(self._tail) - 1 if self._tail is not None and self._tail_done else 0
+        res = self._residuals(fr, skip)
+        self._tail = Frames(fr.t[-2:], {c: fr[c][-2:] for c in fr.columns})
+        self._tail_done = True
+        for name, arr in res.items():
+            self._buffer.setdefault(name, []).append(arr)
+        return self._windows()
+
+    def _joined(self) -> dict[str, np.ndarray]:
+        joined = {k: np.concatenate(v) for k, v in self._buffer.items()}
+        self._buffer = {k: [v] for k, v in joined.items()}
+        return joined
+
+    def _windows(self) -> list[Window]:
+        data = self._joined()
+        t = data["t"]
+        if t.size == 0:
+            return []
+        if self._next_t1 is None:
+            self._next_t1 = float(t[0]) + WINDOW
+        out = []
+        while self._next_t1 <= t[-1] + 1e-9:
+            t1 = self._next_t1
+            m = (t >= t1 - WINDOW - 1e-9) & (t < t1 - 1e-9)
+            out.append(self._window(t1, {k: v[m] for k, v in data.items()}))
+            self._next_t1 = t1 + HOP
+        keep = t >= self._next_t1 - WINDOW - 1e-9
+        self._buffer = {k: [v[keep]] for k, v in data.items()}
+        return out
+
+    def _window(self, t1: float, w: dict[str, np.ndarray]) -> Window:
+        t = w["t"]
+
+        def last(seconds: float) -> np.ndarray:
+            return t >= t1 - seconds - 1e-9
+
+        values: dict[str, float] = {}
+        if self.which == 1:
+            r, sgn = w["r_current"], w["sgn"]
+            good = np.isfinite(r) & np.isfinite(sgn)
+            # an offset and a friction can be told apart only if the motion went both ways
+            both = good.sum() >= 50 and (sgn[good] > 0.5).mean() > 0.15 and (
+                sgn[good] < -0.5).mean() > 0.15
+            if both:
+                X = np.column_stack([np.ones(good.sum()), sgn[good]])
+                coef, *_ = np.linalg.lstsq(X, r[good], rcond=None)
+                values["current_offset"] = float(coef[0])
+                values["current_friction"] = float(coef[1])
+                values["current_shape"] = float(np.sqrt(np.mean((r[good] - X @ coef) ** 2)))
+            else:
+                values.update(current_offset=np.nan, current_friction=np.nan,
+                              current_shape=np.nan)
+        else:
+            e = w["r_position"][last(LENGTH["position"])]
+            fine = np.isfinite(e)
+            values["position"] = float(np.mean(e[fine])) if fine.any() else np.nan
+            values["position_shape"] = (float(np.std(e[fine])) if fine.any() else np.nan)
+        rt = w["r_temperature"][last(LENGTH["temperature"])]
+        values["temperature"] = float(np.nanmean(rt)) if np.isfinite(rt).any() else np.nan
+        flat = {}
+        recent = last(W_FLAT)
+        for sensor in ("position", "current", "temperature"):
+            s = w[sensor][recent]
+            # frozen to the last bit: bin means of one repeated value differ by rounding only
+            flat[sensor] = bool(s.size >= 10 and np.isfinite(s).all()
+                                and np.ptp(s) <= 1e-9 * max(1.0, float(np.abs(s).max())))
+        cmd = w["command"][recent]
+        moving = bool(np.isfinite(cmd).any() and np.nanmax(cmd) - np.nanmin(cmd) > 5e-4)
+        return Window(t1, values, flat, moving)
+
+
+def windows_of(model: NominalModel, which: int, frames: Frames) -> list[Window]:
+    """Every window of one run (offline)."""
+    gen = ResidualGenerator(model, which)
+    return gen.add(frames)

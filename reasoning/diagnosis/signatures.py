@@ -1,0 +1,133 @@
+"""Fault signature tables (the paper's Tables 3 and 6) as data, and hypothesis pruning.
+
+Each fault predicts, per residual channel, a magnitude symbol and a slope symbol, and which
+sensors it leaves stuck. Symbols:
+
+* ``+`` / ``-``: the channel deviates up / down; ``*``: it deviates, sign depending on the
+  operating point or the fault's own sign (a bias may be either); ``X``: an energy channel
+  deviates (a residual of no fixed sign); ``0``: it does not deviate; ``?``: no prediction.
+* slope: ``+``, ``-``, ``0``, ``*``, ``?`` as above, and ``=``: the same sign as the channel's
+  magnitude (a drift moves away from zero whichever way it goes).
+* ``Z``: the fault leaves a sensor's reading frozen (the paper's stuck-sensor marker).
+
+Pruning follows progressive monitoring: a hypothesis goes as soon as an observed symbol
+contradicts it, and also when a deviation it predicts has not shown within that channel's
+``delay`` (thermal effects take minutes, current effects a second or two).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+MAGNITUDES = ("+", "-", "*", "X", "0", "?")
+SLOPES = ("+", "-", "0", "*", "=", "?")
+
+
+@dataclass(frozen=True)
+class Signature:
+    fault: str
+    label: str
+    magnitude: dict[str, str]
+    slope: dict[str, str]
+    stuck: tuple[str, ...] = ()  # sensors it must leave frozen
+    may_stick: tuple[str, ...] = ()  # sensors it may leave frozen
+
+
+@dataclass
+class SignatureTable:
+    model: int
+    channels: tuple[str, ...]
+    delay: dict[str, float]
+    stuck_delay: float
+    faults: dict[str, Signature] = field(default_factory=dict)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SignatureTable:
+        where = str(path)
+        try:
+            data = tomllib.loads(Path(path).read_text())
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ValueError(f"{where}: cannot read the signature table ({exc})") from None
+        return cls.from_dict(data, where)
+
+    @classmethod
+    def shipped(cls, model: int) -> SignatureTable:
+        text = resources.files("reasoning.diagnosis").joinpath(
+            f"data/model{model}_signatures.toml").read_text()
+        return cls.from_dict(tomllib.loads(text), f"model{model}_signatures.toml")
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "<table>") -> SignatureTable:
+        try:
+            channels = tuple(data["channels"])
+            table = cls(int(data["model"]), channels,
+                        {c: float(data["delay"][c]) for c in channels},
+                        float(data.get("stuck_delay", 3.0)))
+            for entry in data["fault"]:
+                name = entry["name"]
+                mag = {c: entry.get(c, "0") for c in channels}
+                slope = {c: entry.get(f"{c}_slope", "?") for c in channels}
+                for c in channels:
+                    if mag[c] not in MAGNITUDES or slope[c] not in SLOPES:
+                        raise ValueError(f"fault {name!r}, channel {c}: unknown symbol")
+                table.faults[name] = Signature(name, entry.get("label", name), mag, slope,
+                                               tuple(entry.get("stuck", ())),
+                                               tuple(entry.get("may_stick", ())))
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"{where}: missing or malformed entry {exc}") from None
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        return table
+
+    # -- consistency ----------------------------------------------------------------------------
+
+    def consistent(self, fault: str, t: float, t_detect: float, magnitudes: dict[str, str],
+                   slopes: dict[str, str], stuck: set[str]) -> bool:
+        """Whether ``fault`` explains everything seen by time ``t``."""
+        sig = self.faults[fault]
+        for c in self.channels:
+            predicted, seen = sig.magnitude[c], magnitudes.get(c)
+            if seen is None:
+                if predicted in ("+", "-", "*", "X") and t - t_detect > self.delay[c]:
+                    return False
+                continue
+            if not _magnitude_ok(predicted, seen):
+                return False
+            s_pred, s_seen = sig.slope[c], slopes.get(c)
+            if s_seen is not None and not _slope_ok(s_pred, s_seen, seen):
+                return False
+        if not stuck <= set(sig.stuck) | set(sig.may_stick):
+            return False
+        return not (set(sig.stuck) - stuck and t - t_detect > self.stuck_delay)
+
+    def prune(self, candidates: list[str], t: float, t_detect: float,
+              magnitudes: dict[str, str], slopes: dict[str, str],
+              stuck: set[str]) -> list[str]:
+        return [f for f in candidates
+                if self.consistent(f, t, t_detect, magnitudes, slopes, stuck)]
+
+
+def _magnitude_ok(predicted: str, seen: str) -> bool:
+    if predicted == "?":
+        return True
+    if predicted == "*":
+        return seen in ("+", "-")
+    return predicted == seen
+
+
+def _slope_ok(predicted: str, seen: str, magnitude: str) -> bool:
+    if predicted == "?":
+        return True
+    if predicted == "*":
+        return seen in ("+", "-")
+    if predicted == "=":
+        return seen == magnitude
+    return predicted == seen

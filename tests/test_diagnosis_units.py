@@ -1,0 +1,144 @@
+"""Diagnosis building blocks on hand-made inputs: the tree, pruning, Z-tests, frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drivers.streams import SampleBlock
+from reasoning.diagnosis.frames import FrameBuilder, Signal, Wiring
+from reasoning.diagnosis.residuals import Window
+from reasoning.diagnosis.signatures import SignatureTable
+from reasoning.diagnosis.tree import FeatureTable, best_feature, build_tree, lazy_isolate
+from reasoning.diagnosis.ztest import DetectionSettings, SymbolGenerator
+
+#: A Table 4-style example: eight faults, two four-level features.
+TABLE4 = {
+    "feature": {
+        "vibration": {"levels": ["zero", "low", "nominal", "high"], "default": "nominal"},
+        "current_ripple": {"levels": ["low", "nominal", "high"], "default": "nominal"},
+    },
+    "fault": {
+        "f1": {"vibration": "zero"}, "f2": {"vibration": "low"},
+        "f3": {"vibration": "high"}, "f4": {"vibration": "high", "current_ripple": "high"},
+        "f5": {"current_ripple": "high"}, "f6": {"current_ripple": "low"},
+        "f7": {}, "f8": {"vibration": "low", "current_ripple": "low"},
+    },
+}
+
+
+def test_tree_splits_the_table4_example_in_balanced_parts():
+    ft = FeatureTable.from_dict(TABLE4)
+    group = [f"f{k}" for k in range(1, 9)]
+    # vibration splits 8 into 1/2/3/2 (largest 3); current ripple into 2/4/2 (largest 4)
+    assert best_feature(group, list(ft.features), ft) == "vibration"
+    tree = build_tree(group, ft)
+    assert tree.feature == "vibration"
+    sizes = {level: len(child.group) for level, child in tree.children.items()}
+    assert sizes == {"zero": 1, "low": 2, "high": 2, "nominal": 3}
+    # every leaf is then split by the remaining feature into singletons
+    assert sorted(len(leaf) for leaf in tree.leaves()) == [1] * 8
+    assert tree.children["nominal"].feature == "current_ripple"
+
+
+def test_lazy_mode_computes_only_the_features_the_group_needs():
+    ft = FeatureTable.from_dict(TABLE4)
+    asked = []
+
+    def evaluate(feature):
+        asked.append(feature)
+        return {"vibration": "high", "current_ripple": "high"}[feature]
+
+    group, path = lazy_isolate(["f3", "f4", "f5"], ft, evaluate)
+    assert group == ["f4"]
+    assert sorted(path) == [("current_ripple", "high"), ("vibration", "high")]  # a 2|1 tie
+    asked.clear()
+    group, _ = lazy_isolate(["f1", "f7"], ft, evaluate)  # only vibration splits them
+    assert asked == ["vibration"] and group == ["f1", "f7"]  # and "high" fits neither
+
+
+def test_lazy_mode_never_empties_the_set():
+    ft = FeatureTable.from_dict(TABLE4)
+    group, _ = lazy_isolate(["f1", "f2"], ft, lambda f: "high")  # a level nobody predicts
+    assert group == ["f1", "f2"]
+
+
+def test_shipped_tables_load_and_name_the_same_channels_as_the_models():
+    for m in (1, 2):
+        table = SignatureTable.shipped(m)
+        assert table.model == m and table.faults
+    t1 = SignatureTable.shipped(1)
+    assert len(t1.faults) == 12  # the Table 5 fault kinds
+    assert "current_sensor_bias" in t1.faults and t1.faults["current_sensor_bias"].label.startswith(
+        "motor current")
+    FeatureTable.shipped()
+
+
+def test_pruning_follows_symbols_delays_and_stuck_markers():
+    t = SignatureTable.shipped(1)
+    all_faults = list(t.faults)
+    # a friction rise only: jam, spall and the current-scaling fault explain it
+    kept = t.prune(all_faults, 11.0, 10.0, {"current_friction": "+"}, {}, set())
+    assert {"jam", "spall", "current_sensor_scaling"} <= set(kept)
+    assert "current_sensor_bias" not in kept and "position_sensor_failure" in kept
+    # the stuck-position requirement prunes the position fault once its delay has passed
+    kept = t.prune(all_faults, 14.0, 10.0, {"current_friction": "+"}, {}, set())
+    assert "position_sensor_failure" not in kept
+    # a frozen position reading leaves only what may freeze it
+    kept = t.prune(all_faults, 11.0, 10.0, {"current_shape": "X"}, {}, {"position"})
+    assert set(kept) == {"position_sensor_failure", "motor_failure"}
+    # bias versus drift by the slope of the offset
+    pairs = (("0", "current_sensor_bias", "current_sensor_drift"),
+             ("-", "current_sensor_drift", "current_sensor_bias"))
+    for slope, fault, other in pairs:
+        kept = t.prune(all_faults, 20.0, 10.0, {"current_offset": "-"},
+                       {"current_offset": slope}, set())
+        assert fault in kept and other not in kept
+
+
+def test_malformed_signature_table_is_refused_with_its_name():
+    with pytest.raises(ValueError, match="unknown symbol"):
+        SignatureTable.from_dict({"model": 1, "channels": ["a"], "delay": {"a": 1},
+                                  "fault": [{"name": "f", "a": "++"}]}, "bad.toml")
+    with pytest.raises(ValueError, match=r"bad\.toml"):
+        SignatureTable.from_dict({"model": 1}, "bad.toml")
+
+
+def _window(t1, value, flat=False):
+    return Window(t1, {"temperature": value}, {"temperature": flat}, True)
+
+
+def test_z_test_needs_persistence_and_gives_sign_and_slope():
+    gen = SymbolGenerator(("temperature",), {"temperature": 0.1}, {"temperature": 0.01},
+                          DetectionSettings(z=5, persist=2, slope_window=3.0))
+    assert gen.feed(_window(1.0, 0.0)) == []
+    assert gen.feed(_window(1.5, 0.8)) == []  # one window over: not yet
+    news = gen.feed(_window(2.0, 0.9))
+    assert news and news[0][0] == "symbol" and news[0][1].magnitude == "+"
+    slope = []
+    for k in range(20):  # a drift: the statistic keeps rising
+        slope += gen.feed(_window(2.5 + 0.5 * k, 1.0 + 0.1 * k))
+    assert slope and slope[0][0] == "slope" and slope[0][1].slope == "+"
+
+
+def test_stuck_marker_from_a_frozen_reading():
+    gen = SymbolGenerator(("temperature",), {"temperature": 0.1}, {})
+    news = gen.feed(_window(1.0, 0.0, flat=True))
+    assert ("stuck", "temperature") in news
+
+
+def test_frame_builder_bins_dense_streams_and_waits_for_slow_ones():
+    w = Wiring(position=Signal("a", "x"), current=Signal("a", "i"), load=Signal("b", "f"),
+               temperature=Signal("b", "T"), command=Signal("a", "x"), accel=Signal("c", "g"))
+    fb = FrameBuilder(w)
+    t_a = np.arange(0, 2.0, 1 / 128)
+    fb.add(SampleBlock("a", 0.0, None, ("x", "i"), ("m", "A"),
+                       np.column_stack([t_a, np.ones_like(t_a)]), t_a))
+    assert len(fb.take()) == 0  # stream b has not arrived
+    fb.add(SampleBlock("b", 0.0, 1000.0, ("f", "T"), ("N", "C"),
+                       np.column_stack([np.full(1500, 3.0), np.arange(1500) / 1000.0])))
+    fr = fb.take()
+    assert 140 <= len(fr) <= 150  # up to 1.5 s, the slower stream's reach
+    assert np.allclose(fr["load"], 3.0)
+    assert np.allclose(fr["temperature"], fr.t, atol=1e-3)  # bin means at the bin centres
+    assert np.allclose(fr["position"], fr.t, atol=1e-3)  # interpolated sparse stream
