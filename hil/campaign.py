@@ -153,7 +153,7 @@ def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = Fals
         blocks = [b for v in run.blocks.values() for b in v]
         out["run"] = frames_of(blocks, stand_wiring(sc.stand, sc.actuator))
         return out
-    online.finish()
+    online.finish(cut_short=result.end != "complete")
     for m in spec.models:
         d = online.result(m)
         out[f"model{m}"] = {"detected_at": d.detected_at, "candidates": list(d.candidates),

@@ -49,9 +49,9 @@ class OnlineDiagnosis:
         for m, d in self.diagnosers.items():
             self._emit(m, d.add(block))
 
-    def finish(self) -> None:
+    def finish(self, cut_short: bool = False) -> None:
         for m, d in self.diagnosers.items():
-            self._emit(m, d.finish())
+            self._emit(m, d.finish(cut_short))
 
     def _emit(self, m: int, events: list[DiagnosisEvent]) -> None:
         for e in events:

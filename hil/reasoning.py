@@ -56,8 +56,8 @@ class Reasoning:
             text += f"  RUL {self.prognosis.predictions[-1].rul_mean / 60:.1f} min"
         return text
 
-    def finish(self) -> None:
-        self.diagnosis.finish()
+    def finish(self, cut_short: bool = False) -> None:
+        self.diagnosis.finish(cut_short)
         self.prognosis.finish()
 
     def summary(self) -> list[str]:

@@ -89,7 +89,7 @@ def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | 
             result = run.run()
         finally:
             bench.close()
-        reasoning.finish()
+        reasoning.finish(cut_short=result.exit_code != 0)
     for block in (after_run() if after_run else []):  # streams known only at the end
         recorder.add(block)
     recorder.close({"end": result.end, "reason": result.reason,

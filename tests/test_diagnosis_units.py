@@ -113,12 +113,20 @@ def test_z_test_needs_persistence_and_gives_sign_and_slope():
                           DetectionSettings(z=5, persist=2, slope_window=3.0))
     assert gen.feed(_window(1.0, 0.0)) == []
     assert gen.feed(_window(1.5, 0.8)) == []  # one window over: not yet
-    news = gen.feed(_window(2.0, 0.9))
-    assert news and news[0][0] == "symbol" and news[0][1].magnitude == "+"
-    slope = []
+    assert gen.feed(_window(2.0, 0.9)) == [("detection", ("temperature", "+"))]
+    news = []
     for k in range(20):  # a drift: the statistic keeps rising
-        slope += gen.feed(_window(2.5 + 0.5 * k, 1.0 + 0.1 * k))
-    assert slope and slope[0][0] == "slope" and slope[0][1].slope == "+"
+        news += gen.feed(_window(2.5 + 0.5 * k, 1.0 + 0.1 * k))
+    kinds = [kind for kind, _ in news]
+    assert kinds == ["symbol", "slope"]
+    sym = news[0][1]
+    # judged only on windows wholly after the detection (a 1 s window: from t = 3 s on)
+    assert sym.magnitude == "+" and sym.t >= 3.0 and sym.slope == "+"
+
+
+def test_a_huge_deviation_is_confirmed_by_one_window():
+    gen = SymbolGenerator(("temperature",), {"temperature": 0.1}, {})
+    assert gen.feed(_window(1.0, 50.0)) == [("detection", ("temperature", "+"))]
 
 
 def test_stuck_marker_from_a_frozen_reading():
@@ -142,3 +150,13 @@ def test_frame_builder_bins_dense_streams_and_waits_for_slow_ones():
     assert np.allclose(fr["load"], 3.0)
     assert np.allclose(fr["temperature"], fr.t, atol=1e-3)  # bin means at the bin centres
     assert np.allclose(fr["position"], fr.t, atol=1e-3)  # interpolated sparse stream
+
+
+def test_a_fault_the_feature_says_nothing_about_stays_in_every_part():
+    ft = FeatureTable.from_dict({
+        "feature": {"vibration": {"levels": ["zero", "nominal", "high"], "default": "nominal"}},
+        "fault": {"spall": {"vibration": "high"}, "motor": {"vibration": "?"}}})
+    group, path = lazy_isolate(["spall", "motor", "bias"], ft, lambda f: "high")
+    assert path == [("vibration", "high")] and group == ["spall", "motor"]
+    group, _ = lazy_isolate(["spall", "motor", "bias"], ft, lambda f: "zero")
+    assert group == ["motor"]  # nobody predicts zero but the unconstrained one

@@ -15,7 +15,7 @@ import numpy as np
 
 from drivers.streams import SampleBlock
 
-from .frames import FrameBuilder, Wiring
+from .frames import FrameBuilder, Frames, Wiring
 from .models import NominalModel, kinematics
 from .residuals import CHANNELS, ResidualGenerator
 from .signatures import SignatureTable
@@ -82,6 +82,7 @@ class Diagnoser:
         self.t = 0.0
         self._history: list = []  # frames since a little before detection (feature input)
         self._split = False
+        self._mode: str | None = None  # "" once fixed with no special mode
 
     # -- input ---------------------------------------------------------------------------------
 
@@ -107,10 +108,17 @@ class Diagnoser:
         self.events += new
         return new
 
-    def finish(self) -> list[DiagnosisEvent]:
-        """End of data: settle the set and say the diagnosis."""
+    def finish(self, cut_short: bool = False) -> list[DiagnosisEvent]:
+        """End of data: settle the set and say the diagnosis. ``cut_short``: the run was
+        stopped by its supervisor, so the last (partial) window is all the evidence there
+        will be and one window confirms."""
         new: list[DiagnosisEvent] = []
         r = self.result
+        for w in self.residuals.flush():  # the data after the last full window
+            self.t = w.t1
+            for kind, fact in self.symbols.feed(w, last=cut_short):
+                new += self._fact(kind, fact)
+            new += self._prune()
         for kind, fact in self.symbols.flush():
             new += self._fact(kind, fact)
         new += self._prune()
@@ -153,7 +161,7 @@ class Diagnoser:
         if r.detected_at is None:
             return []
         kept = self.table.prune(r.candidates, self.t, r.detected_at, r.magnitudes, r.slopes,
-                                set(r.stuck))
+                                set(r.stuck), self.mode())
         if not kept:
             # nothing in the table explains it all: keep the set from before this fact
             # rather than say "no fault" about a detected fault
@@ -164,6 +172,23 @@ class Diagnoser:
         r.isolated_at = self.t
         return [DiagnosisEvent(self.t, "ambiguity", "candidates: " + ", ".join(kept),
                                tuple(kept))]
+
+    def mode(self) -> str | None:
+        """The operating mode since detection (the median load decides), fixed once 2 s of
+        data after the detection are in."""
+        if self._mode is not None:
+            return self._mode or None
+        r = self.result
+        if r.detected_at is None or not self._history:
+            return None
+        fr = Frames.join(self._history)
+        after = fr.t >= r.detected_at
+        if not after.any():
+            return None
+        mode = self.table.mode_of(float(np.nanmedian(np.abs(fr["load"][after]))))
+        if fr.t[-1] - r.detected_at >= 2.0:
+            self._mode = mode or ""
+        return mode
 
     # -- data-driven stage -----------------------------------------------------------------------
 
@@ -193,9 +218,20 @@ class Diagnoser:
         return out
 
     def feature_value(self, feature: str) -> float | None:
-        if feature != "vibration_energy":
-            raise KeyError(f"no extractor for feature {feature!r}")
-        return self.vibration_ratio()
+        if feature == "vibration_energy":
+            return self.vibration_ratio()
+        if feature == "current_peak":
+            return self.current_peak()
+        raise KeyError(f"no extractor for feature {feature!r}")
+
+    def current_peak(self) -> float | None:
+        """Largest |current| from a second before detection on: a motor that makes no
+        torque has its servo drive the amplifier to its limit."""
+        r = self.result
+        fr = Frames.join(self._history)
+        m = fr.t >= (r.detected_at or self.t) - 1.0
+        i = fr["current"][m]
+        return float(np.nanmax(np.abs(i))) if np.isfinite(i).any() else None
 
     def vibration_ratio(self) -> float | None:
         """Nut vibration energy after detection over a healthy nut's at the same motion."""
@@ -203,8 +239,6 @@ class Diagnoser:
         t0 = (r.detected_at or self.t) + 0.5
         t1 = min(t0 + FEATURE_WINDOW, self.t)
         ta, va = self.frames.accel.window(t0, t1)
-        from .frames import Frames
-
         fr = Frames.join(self._history)
         m = (fr.t >= t0) & (fr.t < t1)
         if ta.size < 1000 or m.sum() < 50:

@@ -60,7 +60,6 @@ def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSe
     slopes: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
     for fr in frames:
         windows = ResidualGenerator(model, which, float(np.median(np.diff(fr.t)))).add(fr)
-        windows = windows[2:]  # the observers' own start-up
         t = np.array([w.t1 for w in windows])
         for c in CHANNELS[which]:
             v = np.array([w.values.get(c, np.nan) for w in windows])

@@ -29,6 +29,8 @@ HOP = 0.5  # s between tests
 LENGTH = {"current_offset": 4.0, "current_friction": 4.0, "current_shape": 4.0,
           "temperature": 1.0, "position": 1.0, "position_shape": 1.0}
 W_FLAT = 1.0  # s of readings judged for a frozen sensor
+#: The first windows also hold the observers' start and the load being applied: not tested.
+SETTLE = 1.0  # s
 #: Channels whose test statistic is an energy (one-sided, symbol X) rather than a signed mean.
 ENERGY = ("current_shape", "position_shape")
 CHANNELS = {1: ("current_offset", "current_friction", "current_shape", "temperature"),
@@ -142,7 +144,7 @@ class ResidualGenerator:
         if t.size == 0:
             return []
         if self._next_t1 is None:
-            self._next_t1 = float(t[0]) + WINDOW
+            self._next_t1 = float(t[0]) + WINDOW + SETTLE
         out = []
         while self._next_t1 <= t[-1] + 1e-9:
             t1 = self._next_t1
@@ -152,6 +154,19 @@ class ResidualGenerator:
         keep = t >= self._next_t1 - WINDOW - 1e-9
         self._buffer = {k: [v[keep]] for k, v in data.items()}
         return out
+
+    def flush(self) -> list[Window]:
+        """At the end of the data: one last window up to the last frame, if frames came
+        after the last full one (a run cut short by a trip)."""
+        data = self._joined()
+        t = data.get("t", np.zeros(0))
+        if t.size == 0 or self._next_t1 is None:
+            return []
+        t1 = float(t[-1]) + self.dt
+        if t1 - (self._next_t1 - HOP) < 2 * self.dt or t1 - float(t[0]) < 1.0:
+            return []
+        m = t >= t1 - WINDOW - 1e-9
+        return [self._window(t1, {k: v[m] for k, v in data.items()})]
 
     def _window(self, t1: float, w: dict[str, np.ndarray]) -> Window:
         t = w["t"]

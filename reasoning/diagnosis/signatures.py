@@ -9,6 +9,9 @@ sensors it leaves stuck. Symbols:
 * slope: ``+``, ``-``, ``0``, ``*``, ``?`` as above, and ``=``: the same sign as the channel's
   magnitude (a drift moves away from zero whichever way it goes).
 * ``Z``: the fault leaves a sensor's reading frozen (the paper's stuck-sensor marker).
+* ``<channel>@<mode>``: the prediction in an operating mode (a hybrid system's signatures
+  depend on its mode): ``loaded`` is a load of at least ``[modes.loaded] load_above`` newtons,
+  under which a current-sensor gain error must also show as an offset.
 
 Pruning follows progressive monitoring: a hypothesis goes as soon as an observed symbol
 contradicts it, and also when a deviation it predicts has not shown within that channel's
@@ -39,6 +42,12 @@ class Signature:
     slope: dict[str, str]
     stuck: tuple[str, ...] = ()  # sensors it must leave frozen
     may_stick: tuple[str, ...] = ()  # sensors it may leave frozen
+    modes: dict[str, dict[str, str]] = field(default_factory=dict)  # mode → channel → symbol
+
+    def predicts(self, channel: str, mode: str | None) -> str:
+        if mode is not None and channel in self.modes.get(mode, {}):
+            return self.modes[mode][channel]
+        return self.magnitude[channel]
 
 
 @dataclass
@@ -48,6 +57,14 @@ class SignatureTable:
     delay: dict[str, float]
     stuck_delay: float
     faults: dict[str, Signature] = field(default_factory=dict)
+    #: mode name → its condition (``load_above``: newtons of load, either direction)
+    modes: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def mode_of(self, load: float) -> str | None:
+        for name, cond in self.modes.items():
+            if abs(load) >= cond.get("load_above", float("inf")):
+                return name
+        return None
 
     @classmethod
     def load(cls, path: str | Path) -> SignatureTable:
@@ -70,17 +87,27 @@ class SignatureTable:
             channels = tuple(data["channels"])
             table = cls(int(data["model"]), channels,
                         {c: float(data["delay"][c]) for c in channels},
-                        float(data.get("stuck_delay", 3.0)))
+                        float(data.get("stuck_delay", 3.0)),
+                        modes={m: {k: float(v) for k, v in cond.items()}
+                               for m, cond in data.get("modes", {}).items()})
             for entry in data["fault"]:
                 name = entry["name"]
                 mag = {c: entry.get(c, "0") for c in channels}
                 slope = {c: entry.get(f"{c}_slope", "?") for c in channels}
+                modes: dict[str, dict[str, str]] = {}
+                for key, value in entry.items():
+                    if "@" in key:
+                        c, _, m = key.partition("@")
+                        if c not in channels or m not in table.modes:
+                            raise ValueError(f"fault {name!r}: {key} names no channel/mode")
+                        modes.setdefault(m, {})[c] = value
                 for c in channels:
-                    if mag[c] not in MAGNITUDES or slope[c] not in SLOPES:
+                    symbols = [mag[c]] + [v[c] for v in modes.values() if c in v]
+                    if any(x not in MAGNITUDES for x in symbols) or slope[c] not in SLOPES:
                         raise ValueError(f"fault {name!r}, channel {c}: unknown symbol")
                 table.faults[name] = Signature(name, entry.get("label", name), mag, slope,
                                                tuple(entry.get("stuck", ())),
-                                               tuple(entry.get("may_stick", ())))
+                                               tuple(entry.get("may_stick", ())), modes)
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{where}: missing or malformed entry {exc}") from None
         except ValueError as exc:
@@ -90,11 +117,11 @@ class SignatureTable:
     # -- consistency ----------------------------------------------------------------------------
 
     def consistent(self, fault: str, t: float, t_detect: float, magnitudes: dict[str, str],
-                   slopes: dict[str, str], stuck: set[str]) -> bool:
-        """Whether ``fault`` explains everything seen by time ``t``."""
+                   slopes: dict[str, str], stuck: set[str], mode: str | None = None) -> bool:
+        """Whether ``fault`` explains everything seen by time ``t`` (in ``mode``)."""
         sig = self.faults[fault]
         for c in self.channels:
-            predicted, seen = sig.magnitude[c], magnitudes.get(c)
+            predicted, seen = sig.predicts(c, mode), magnitudes.get(c)
             if seen is None:
                 if predicted in ("+", "-", "*", "X") and t - t_detect > self.delay[c]:
                     return False
@@ -110,9 +137,9 @@ class SignatureTable:
 
     def prune(self, candidates: list[str], t: float, t_detect: float,
               magnitudes: dict[str, str], slopes: dict[str, str],
-              stuck: set[str]) -> list[str]:
+              stuck: set[str], mode: str | None = None) -> list[str]:
         return [f for f in candidates
-                if self.consistent(f, t, t_detect, magnitudes, slopes, stuck)]
+                if self.consistent(f, t, t_detect, magnitudes, slopes, stuck, mode)]
 
 
 def _magnitude_ok(predicted: str, seen: str) -> bool:

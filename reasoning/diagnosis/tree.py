@@ -5,7 +5,7 @@ nominal or high against a healthy nut at the same motion). A tree over an ambigu
 asks first the feature that splits the group most evenly — the smallest largest part, then
 the most parts — and recurses on each part with the features left; that is the intent of
 the paper's Algorithm 1 (its printed loop condition, read literally, stops before the first
-split). In lazy mode only the path the data takes is built, and a feature is computed only
+split). A fault may leave a feature unconstrained (``?``): it then stays in every part. In lazy mode only the path the data takes is built, and a feature is computed only
 when the group in hand needs it: the 20 kHz features cost more than the whole model stage.
 """
 
@@ -68,9 +68,19 @@ class FeatureTable:
 
 
 def partition(group: list[str], feature: str, ft: FeatureTable) -> dict[str, list[str]]:
+    """The group split by the level each fault predicts; a fault whose level is ``?`` (the
+    feature says nothing about it) belongs to every part."""
     parts: dict[str, list[str]] = {}
+    anywhere = [f for f in group if ft.level_of(f, feature) == "?"]
     for fault in group:
-        parts.setdefault(ft.level_of(fault, feature), []).append(fault)
+        level = ft.level_of(fault, feature)
+        if level != "?":
+            parts.setdefault(level, []).append(fault)
+    if not parts:
+        return {"?": list(group)}
+    for part in parts.values():
+        part.extend(anywhere)
+        part.sort(key=group.index)
     return parts
 
 
@@ -129,7 +139,8 @@ def lazy_isolate(group: list[str], ft: FeatureTable,
             continue
         asked.append((f, level))
         parts = partition(group, f, ft)
-        # a level no hypothesis predicts leaves the group as it was: the features judge only
-        # among the model stage's survivors, they never empty the set
-        group = parts.get(level, group)
+        anywhere = [g for g in group if ft.level_of(g, f) == "?"]
+        # a level no hypothesis predicts leaves those that predict nothing, or the group as
+        # it was: the features judge only among the model stage's survivors, never empty it
+        group = parts.get(level, anywhere or group)
     return group, asked

@@ -70,7 +70,7 @@ class SymbolGenerator:
             return "X" if z > self.s.z else ""
         return "+" if z > self.s.z else "-" if z < -self.s.z else ""
 
-    def feed(self, w: Window) -> list[tuple[str, object]]:
+    def feed(self, w: Window, last: bool = False) -> list[tuple[str, object]]:
         """New facts from one window: ``("detection", (channel, mark))``, ``("symbol",
         Symbol)``, ``("slope", Symbol)`` and ``("stuck", sensor)``."""
         news: list[tuple[str, object]] = []
@@ -92,7 +92,8 @@ class SymbolGenerator:
             last, n = self._streak.get(c, ("", 0))
             n = n + 1 if mark and mark == last else (1 if mark else 0)
             self._streak[c] = (mark, n)
-            confirmed = mark and (n >= self.s.persist or abs(z) >= self.s.z_big)
+            # ``last``: the data ended early (a supervisor trip); this is all there will be
+            confirmed = mark and (n >= self.s.persist or abs(z) >= self.s.z_big or last)
             if not confirmed:
                 continue
             if self.detected is None:
@@ -124,15 +125,21 @@ class SymbolGenerator:
                 sym = Symbol(c, self.detected[0], self._last[c])
                 self.symbols[c] = sym
                 news.append(("symbol", sym))
+            sym = self.symbols.get(c)
+            if sym is not None and sym.slope is None and len(sym.values) >= 3:
+                span = sym.values[-1][0] - sym.values[0][0]
+                if span >= 2.0:  # a shorter trend, judged against its larger nominal spread
+                    sym.slope = self._slope(c, sym, (self.s.slope_window / span) ** 1.5)
+                    news.append(("slope", sym))
         return news
 
-    def _slope(self, channel: str, sym: Symbol) -> str:
+    def _slope(self, channel: str, sym: Symbol, widen: float = 1.0) -> str:
         t = np.array([p[0] for p in sym.values])
         v = np.array([p[1] for p in sym.values])
         if t.size < 3:
             return "0"
         slope = np.polyfit(t - t[0], v, 1)[0]
-        sigma = self.slope_sigma.get(channel, 0.0)
+        sigma = self.slope_sigma.get(channel, 0.0) * widen
         if sigma <= 0:
             return "0"
         z = slope / sigma

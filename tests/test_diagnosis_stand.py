@@ -1,0 +1,100 @@
+"""The diagnoser on the emulated stand in lockstep: every fault kind detected and isolated on
+a scenario of its own, nominal runs quiet, and a campaign on Dask equal to the process pool.
+
+The scenarios run in a process pool of two (the machine's cores), through the same
+``hil.campaign.run_scenario`` the campaigns use: the emulated stand, the drivers and the
+online diagnoser(s).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+
+import pytest
+
+from hil.campaign import Spec, make_mix, run_campaign, run_scenario, score
+
+BOTH = (1, 2)
+
+#: (diagnosis fault kind, shape, load lb, plant fault entry or None, models)
+CASES = [
+    ("nominal", "sine", 30.0, None, BOTH),
+    ("nominal", "trapezoid", -50.0, None, BOTH),
+    ("position_sensor_failure", "sine", 20.0,
+     {"kind": "dead", "sensor": "encoder_faulty"}, (1,)),
+    ("jam", "sine", 40.0, {"kind": "jam", "actuator": "faulty", "magnitude": 0.25}, (1,)),
+    ("spall", "triangle", -30.0, {"kind": "spall", "actuator": "faulty", "magnitude": 2.5},
+     (1,)),
+    ("motor_failure", "sine", 0.0, {"kind": "motor_failure", "actuator": "faulty"}, (1,)),
+    ("current_sensor_bias", "sine", -40.0,
+     {"kind": "bias", "sensor": "current_faulty", "magnitude": 0.35}, (1,)),
+    ("current_sensor_drift", "triangle", 30.0,
+     {"kind": "drift", "sensor": "current_faulty", "magnitude": -0.04}, (1,)),
+    ("current_sensor_scaling", "sine", 50.0,
+     {"kind": "scaling", "sensor": "current_faulty", "magnitude": 0.3}, (1,)),
+    ("current_sensor_stuck", "sweep", 20.0, {"kind": "stuck", "sensor": "current_faulty"}, (1,)),
+    ("temperature_sensor_bias", "sine", 30.0,
+     {"kind": "bias", "sensor": "tc_housing_faulty", "magnitude": 2.5}, BOTH),
+    ("temperature_sensor_drift", "trapezoid", -20.0,
+     {"kind": "drift", "sensor": "tc_housing_faulty", "magnitude": 0.12}, BOTH),
+    ("temperature_sensor_scaling", "sine", 0.0,
+     {"kind": "scaling", "sensor": "tc_housing_faulty", "magnitude": 0.1}, (1,)),
+    ("temperature_sensor_stuck", "sine", 40.0, {"kind": "stuck", "sensor": "tc_housing_faulty"},
+     BOTH),
+    ("position_sensor_stuck", "sine", 30.0, {"kind": "stuck", "sensor": "encoder_faulty"}, (2,)),
+]
+ONSET = 10.0
+#: Faults the residuals and the features cannot tell apart on a short run (see the tables):
+#: the true fault must be in the final set, and the set no larger than this.
+AMBIGUOUS = {"temperature_sensor_bias": 2, "temperature_sensor_scaling": 2, "jam": 2,
+             "current_sensor_scaling": 2, "motor_failure": 4}
+
+
+def _spec(k: int, case) -> Spec:
+    kind, shape, load, entry, models = case
+    fault = None if entry is None else {**entry, "onset": ONSET}
+    return Spec(k, kind, shape, load, 0.035, ONSET, 500 + k, fault, models, duration=26.0)
+
+
+@pytest.fixture(scope="module")
+def results():
+    specs = [_spec(k, c) for k, c in enumerate(CASES)]
+    with ProcessPoolExecutor(2) as ex:
+        return list(ex.map(run_scenario, specs))
+
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("k", range(len(CASES)), ids=[f"{c[0]}-{c[1]}" for c in CASES])
+def test_fault_is_detected_and_isolated(results, k):
+    r = results[k]
+    kind, _, _, entry, models = CASES[k]
+    for m in models:
+        d = r[f"model{m}"]
+        if entry is None:
+            assert d["detected_at"] is None, (m, d)
+            continue
+        truth = kind
+        if m == 1 and kind == "position_sensor_stuck":
+            truth = "position_sensor_failure"
+        assert d["detected_at"] is not None and d["detected_at"] >= ONSET, (m, d)
+        assert truth in d["candidates"], (m, d)
+        assert len(d["candidates"]) <= (AMBIGUOUS.get(truth, 1) if m == 1 else 1), (m, d)
+
+
+@pytest.mark.timeout(600)
+def test_dask_local_cluster_gives_the_process_pool_result():
+    distributed = pytest.importorskip("distributed")
+    specs = make_mix(2, seed=3, counts={"position_sensor_stuck": 1, "temperature_sensor_bias": 1,
+                                        "temperature_sensor_drift": 0,
+                                        "temperature_sensor_stuck": 1})
+    specs = [Spec(**{**s.__dict__, "duration": 22.0}) for s in specs]
+    with ProcessPoolExecutor(2) as ex:
+        local = run_campaign(specs, ex)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        remote = run_campaign(specs, client.get_executor())
+    strip = [{k: v for k, v in r.items() if k != "wall"} for r in local]
+    assert strip == [{k: v for k, v in r.items() if k != "wall"} for r in remote]
+    assert score(local, 2) == score(remote, 2)
