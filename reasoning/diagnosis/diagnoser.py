@@ -26,6 +26,7 @@ from .ztest import DetectionSettings, SymbolGenerator
 #: asked (most current symbols and slopes are in by then; thermal ones never are in a 30 s run).
 ISOLATION_TIME = 10.0  # s
 FEATURE_WINDOW = 4.0  # s of 20 kHz data after detection the features are computed on
+SATURATION_CURRENT = 9.0  # A: the stand's amplifiers limit at 10 A
 
 
 @dataclass(frozen=True)
@@ -220,18 +221,20 @@ class Diagnoser:
     def feature_value(self, feature: str) -> float | None:
         if feature == "vibration_energy":
             return self.vibration_ratio()
-        if feature == "current_peak":
-            return self.current_peak()
+        if feature == "current_saturation":
+            return self.current_saturation()
         raise KeyError(f"no extractor for feature {feature!r}")
 
-    def current_peak(self) -> float | None:
-        """Largest |current| from a second before detection on: a motor that makes no
-        torque has its servo drive the amplifier to its limit."""
+    def current_saturation(self, amps: float = SATURATION_CURRENT) -> float | None:
+        """Share of the time from a second before detection on that the motor current sat
+        at the amplifier's limit: a motor that makes no torque has its servo hold it there,
+        where a stiff profile's reversals only touch it."""
         r = self.result
         fr = Frames.join(self._history)
         m = fr.t >= (r.detected_at or self.t) - 1.0
         i = fr["current"][m]
-        return float(np.nanmax(np.abs(i))) if np.isfinite(i).any() else None
+        i = i[np.isfinite(i)]
+        return float(np.mean(np.abs(i) >= amps)) if i.size else None
 
     def vibration_ratio(self) -> float | None:
         """Nut vibration energy after detection over a healthy nut's at the same motion."""
