@@ -5,8 +5,9 @@ nominal or high against a healthy nut at the same motion). A tree over an ambigu
 asks first the feature that splits the group most evenly — the smallest largest part, then
 the most parts — and recurses on each part with the features left; that is the intent of
 the paper's Algorithm 1 (its printed loop condition, read literally, stops before the first
-split). A fault may leave a feature unconstrained (``?``): it then stays in every part. In lazy mode only the path the data takes is built, and a feature is computed only
-when the group in hand needs it: the 20 kHz features cost more than the whole model stage.
+split). A fault may leave a feature unconstrained (``?``): it then stays in every part. In
+lazy mode only the path the data takes is built, and a feature is computed only when the
+group in hand needs it: the 20 kHz features cost more than the whole model stage.
 """
 
 from __future__ import annotations
