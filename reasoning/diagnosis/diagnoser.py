@@ -226,15 +226,21 @@ class Diagnoser:
         raise KeyError(f"no extractor for feature {feature!r}")
 
     def current_saturation(self, amps: float = SATURATION_CURRENT) -> float | None:
-        """Share of the time from a second before detection on that the motor current sat
-        at the amplifier's limit: a motor that makes no torque has its servo hold it there,
-        where a stiff profile's reversals only touch it."""
+        """Longest unbroken time (s) from a second before detection on that the motor
+        current sat at the amplifier's limit: a motor that makes no torque has its servo
+        hold it there, where a stiff profile's reversals touch it for a frame or two."""
         r = self.result
         fr = Frames.join(self._history)
         m = fr.t >= (r.detected_at or self.t) - 1.0
         i = fr["current"][m]
-        i = i[np.isfinite(i)]
-        return float(np.mean(np.abs(i) >= amps)) if i.size else None
+        if not np.isfinite(i).any():
+            return None
+        at = np.abs(np.nan_to_num(i)) >= amps
+        longest = run = 0
+        for flag in at:
+            run = run + 1 if flag else 0
+            longest = max(longest, run)
+        return longest * self.frames.dt
 
     def vibration_ratio(self) -> float | None:
         """Nut vibration energy after detection over a healthy nut's at the same motion."""

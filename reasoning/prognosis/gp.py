@@ -108,10 +108,12 @@ class GPBatch:
         alpha = np.einsum("bij,bj->bi", inv, self.y)
         d1 = k_rbf
         d2 = k_rbf * (self.d2 / (ell[:, None, None] ** 2))
-        A1 = inv @ d1
-        A2 = inv @ d2
         U = np.stack([np.ones_like(self.x), self.x], axis=2)  # (b, k, 2)
         V = inv @ U
+        # K⁻¹·k_rbf without a product: k_rbf = K − c₂UUᵀ − σₙ²I, so it is I − c₂VUᵀ − σₙ²K⁻¹
+        A1 = self.eye - c2[:, None, None] * (V @ np.transpose(U, (0, 2, 1))) - (
+            noise[:, None, None] * inv)
+        A2 = inv @ d2
         W = np.transpose(U, (0, 2, 1)) @ V  # Uᵀ K⁻¹ U, (b, 2, 2)
         ua = np.einsum("bki,bk->bi", U, alpha)  # Uᵀα
         grad = np.empty(theta.shape)
