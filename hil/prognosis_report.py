@@ -51,8 +51,22 @@ def table8(predictions: list[Prediction], true_eol: float) -> dict:
         "alpha_lambda_share": float(np.mean([row["alpha_lambda"] for row in rows])),
         "ra_ge_90_from_half": bool(late) and all(row["ra"] >= 0.9 for row in late),
         "cra": cumulative_relative_accuracy(ps),
-        "convergence": convergence(ps) if len(rows) > 1 else float("nan"),
+        # the same mean over the predictions that crossed (an uncrossed one's RA is −∞)
+        "cra_crossed": float(np.mean([r["ra"] for r in rows if np.isfinite(r["ra"])]))
+        if any(np.isfinite(r["ra"]) for r in rows) else float("nan"),
+        "convergence": _convergence(preds, true_eol),
+        "no_crossing": sum(1 for p in preds if not np.isfinite(p.eol_mean)),
     }
+
+
+def _convergence(preds: list[Prediction], true_eol: float) -> float:
+    """Convergence over the predictions that crossed the threshold (an infinite RUL has no
+    finite error to converge)."""
+    finite = [p for p in preds if np.isfinite(p.eol_mean)]
+    if len(finite) < 2:
+        return float("nan")
+    return convergence(PredictionSet(np.array([p.t_p for p in finite]),
+                                     [p.finite for p in finite], true_eol))
 
 
 def table_text(t: dict, title: str = "") -> str:
@@ -63,12 +77,18 @@ def table_text(t: dict, title: str = "") -> str:
     lines.append(f"{'t_p (min)':>9s} {'lambda':>6s} {'alpha-lambda':>12s} {'RA (%)':>7s} "
                  f"{'EOL (min)':>9s} {'RUL (min)':>9s}")
     for r in t["rows"]:
+        if not np.isfinite(r["eol_mean"]):
+            lines.append(f"{r['t_p'] / 60:9.2f} {r['lambda']:6.2f} {'outside':>12s} "
+                         f"{'-':>7s}   no trajectory crossed within the horizon")
+            continue
         lines.append(f"{r['t_p'] / 60:9.2f} {r['lambda']:6.2f} "
                      f"{'inside' if r['alpha_lambda'] else 'outside':>12s} {100 * r['ra']:7.1f} "
                      f"{r['eol_mean'] / 60:9.2f} {r['rul_mean'] / 60:9.2f}")
     lines.append(f"PH {t['prognostic_horizon'] / 60:.2f} min; inside the α cone at "
                  f"{100 * t['alpha_lambda_share']:.0f} % of predictions; RA ≥ 90 % from λ 0.5: "
-                 f"{'yes' if t['ra_ge_90_from_half'] else 'no'}; CRA {100 * t['cra']:.1f} %; "
+                 f"{'yes' if t['ra_ge_90_from_half'] else 'no'}; CRA {100 * t['cra']:.1f} % "
+                 f"({100 * t['cra_crossed']:.1f} % over the {len(t['rows']) - t['no_crossing']} "
+                 f"predictions that crossed); "
                  f"convergence {t['convergence'] / 60:.2f} min")
     return "\n".join(lines)
 
@@ -95,7 +115,7 @@ def plot(predictions: list[Prediction], t: dict, housing: tuple[np.ndarray, np.n
     import matplotlib.pyplot as plt
 
     eol = t["true_eol"]
-    preds = [p for p in predictions if p.t_p < eol]
+    preds = [p for p in predictions if p.t_p < eol and np.isfinite(p.eol_mean)]
     fig, ax = plt.subplots(figsize=(7, 4))
     if preds:
         tp = np.array([p.t_p for p in preds]) / 60
