@@ -470,8 +470,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _join_load(argv: list[str]) -> list[str]:
+    """``--load -50lb`` as the paper's cases are written: argparse would take ``-50lb`` for
+    an option, so it is joined to ``--load=-50lb`` first."""
+    out: list[str] = []
+    it = iter(argv)
+    for arg in it:
+        if arg == "--load":
+            value = next(it, "")
+            out.append(f"--load={value}")
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser().parse_args(_join_load(list(argv)))
     return int(args.func(args))
 
 

@@ -160,3 +160,10 @@ def test_a_fault_the_feature_says_nothing_about_stays_in_every_part():
     assert path == [("vibration", "high")] and group == ["spall", "motor"]
     group, _ = lazy_isolate(["spall", "motor", "bias"], ft, lambda f: "zero")
     assert group == ["motor"]  # nobody predicts zero but the unconstrained one
+
+
+def test_rtf_load_with_a_minus_sign_parses_as_the_paper_writes_it():
+    from hil.cli import _join_load, build_parser
+
+    args = build_parser().parse_args(_join_load(["run", "rtf", "--load", "-50lb", "--seed", "3"]))
+    assert args.load == "-50lb" and args.seed == 3
