@@ -45,6 +45,7 @@ class OnlinePrognosis:
         self.show = show
         self.predictions: list[Prediction] = []
         self.skipped = 0
+        self.failed = 0
         self._worker = ThreadPoolExecutor(1, thread_name_prefix="prognoser")
         self._pending: list[Future] = []
         self._next: float | None = None
@@ -85,7 +86,14 @@ class OnlinePrognosis:
         done = [f for f in self._pending if f.done()]
         self._pending = [f for f in self._pending if not f.done()]
         for f in done:
-            p = f.result()
+            try:
+                p = f.result()
+            except Exception as exc:  # a failed fit costs one prediction, never the run
+                self.failed += 1
+                if self.recorder is not None:
+                    self.recorder.event(self.t, "prognosis.error",
+                                        f"prediction failed: {type(exc).__name__}: {exc}")
+                continue
             if p is not None:
                 self._publish(p)
 
@@ -114,7 +122,7 @@ class OnlinePrognosis:
     def finish(self) -> list[Prediction]:
         """Wait for the queued predictions (after the run: the loop is no longer waiting)."""
         for f in list(self._pending):
-            f.result()
+            f.exception()  # wait; _collect reports a failure
         self._collect()
         self._worker.shutdown(wait=True)
         self.predictions.sort(key=lambda p: p.t_p)

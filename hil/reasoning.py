@@ -92,4 +92,5 @@ class Reasoning:
             out.append({"t_p": p.t_p, "eol_mean": p.eol_mean, "eol_lower": lo, "eol_upper": hi,
                         "rul_mean": p.rul_mean, "crossing_fraction": p.crossing_fraction})
         return {"predictions": out, "skipped": self.prognosis.skipped,
+                "failed": self.prognosis.failed,
                 "onset_time": self.prognosis.prognoser.onset_time}

@@ -66,3 +66,21 @@ def test_real_time_loop_never_waits_for_a_prediction():
     # in real time a prediction due while one is in progress is skipped, not queued
     assert online.skipped >= 1 and len(preds) >= 1
     assert result.loop_jitter_ms and result.samples.get("daq_low", 0) > 3000
+
+
+def test_a_failed_prediction_costs_that_prediction_not_the_run():
+    import numpy as np
+
+    from drivers.streams import SampleBlock
+
+    online = OnlinePrognosis("tc", PrognosisConfig(onset=20.0), Schedule(interval=1.0))
+    online.confirm("jam", 0.0)
+
+    def broken(t_p, history=None):
+        raise np.linalg.LinAlgError("Matrix is not positive definite")
+
+    online.prognoser.predict = broken
+    for k in range(300):  # 3 s of 10 ms blocks
+        online(SampleBlock("daq_low", k * 0.01, 1000.0, ("tc",), ("degC",),
+                           np.full((10, 1), 30.0 + k * 0.01)))
+    assert online.finish() == [] and online.failed >= 2

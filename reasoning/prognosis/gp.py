@@ -52,6 +52,20 @@ def _cho_inverse(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     return inv, logdet, ok
 
 
+def _psd_factor(cov: np.ndarray) -> np.ndarray:
+    """A square root of every posterior covariance: Cholesky with a jitter scaled to the
+    diagonal, and for the rare one rounding leaves indefinite (a long extrapolation of a
+    near-noiseless fit), the eigen-decomposition with its negative roundings set to zero."""
+    m = cov.shape[-1]
+    scale = np.maximum(np.einsum("bii->b", cov) / m, 1e-12)
+    jittered = cov + (1e-9 * scale)[:, None, None] * np.eye(m)[None]
+    try:
+        return np.linalg.cholesky(jittered)
+    except np.linalg.LinAlgError:
+        w, v = np.linalg.eigh(jittered)
+        return v * np.sqrt(np.clip(w, 0.0, None))[:, None, :]
+
+
 class GPBatch:
     """q independent GPs on (q, k) inputs and outputs; fit, then predict or sample."""
 
@@ -198,7 +212,7 @@ class GPBatch:
             c2[:, None, None] * (1.0 + xs[None, :, None] * xs[None, None, :]))
         cov = kss - ks @ inv @ np.transpose(ks, (0, 2, 1))
         m = xs.size
-        L = np.linalg.cholesky(cov + 1e-8 * np.eye(m)[None])
+        L = _psd_factor(0.5 * (cov + np.transpose(cov, (0, 2, 1))))
         z = rng.standard_normal((self.x.shape[0], m, n))
         draws = mean[:, :, None] + L @ z  # (q, m, n)
         return np.transpose(draws, (0, 2, 1)) * self.y_std[:, :, None] + self.y_mean[:, :, None]
