@@ -26,7 +26,9 @@ class PrognosisConfig:
     q: int = 50  # GPs per prediction
     k: int = 100  # points per GP
     samples_per_gp: int = 10  # posterior trajectories per GP
-    horizon: float = 3.0  # predict up to this many times the span since onset
+    horizon: float = 3.0  # predict up to this many times the span since onset ...
+    min_horizon: float = 1800.0  # ... and at least this far past onset, s (early on the
+    # span is short and three of it ends before any trajectory can reach the threshold)
     grid: int = 80  # points per trajectory
     iterations: int = 6  # Fisher-scoring steps per prediction (warm-started)
     seed: int = 0
@@ -133,7 +135,7 @@ class GPPrognoser:
         else:
             start = self._theta
         self._theta = np.median(batch.fit(start=start, iterations=cfg.iterations), axis=0)
-        xs = np.linspace(x[:, -1].min(), cfg.horizon, cfg.grid)
+        xs = np.linspace(x[:, -1].min(), max(cfg.horizon, cfg.min_horizon / span), cfg.grid)
         draws = batch.sample(xs, cfg.samples_per_gp, self.rng)  # (q, n, m)
         trajectories = draws.reshape(-1, xs.size)
         times = self.onset_time + xs * span
