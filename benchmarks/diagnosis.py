@@ -45,7 +45,7 @@ def throughput(path: Path, duration: float) -> dict:
     from reasoning.diagnosis.diagnoser import Diagnoser
 
     t0 = time.perf_counter()
-    blocks, stand, actuator = recording_context(path)
+    blocks, stand, actuator, _ = recording_context(path)
     read = time.perf_counter() - t0
     out = {"read_seconds": read, "blocks": len(blocks)}
     model = nominal_model()

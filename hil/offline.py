@@ -8,15 +8,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import NamedTuple
 
 from drivers.streams import SampleBlock
-from reasoning.diagnosis.diagnoser import Diagnoser
+from reasoning.diagnosis.diagnoser import diagnose
 from reasoning.diagnosis.fit import fit, frames_of
 from reasoning.prognosis import PrognosisConfig
 
 from .config import embedded_stand
 from .diagnosis import nominal_model, stand_wiring
-from .prognosis import OnlinePrognosis
+from .prognosis import OnlinePrognosis, Schedule
 from .recording import read_blocks, read_properties
 
 
@@ -29,8 +30,15 @@ def _json(value, default):
     return value if value is not None else default
 
 
-def recording_context(path: Path) -> tuple[list[SampleBlock], dict, str]:
-    """Blocks in time order, the stand configuration and the watched actuator."""
+class Recording(NamedTuple):
+    blocks: list[SampleBlock]  # every stream's blocks, in time order
+    stand: dict  # the stand configuration the run used
+    actuator: str  # the watched test actuator
+    properties: dict  # the file's properties as recorded
+
+
+def recording_context(path: Path) -> Recording:
+    """A recording read once: blocks, stand, watched actuator and file properties."""
     props = read_properties(path)
     stand = _json(props.get("stand"), None) or embedded_stand()
     actuator = str(props.get("actuator", ""))
@@ -41,25 +49,23 @@ def recording_context(path: Path) -> tuple[list[SampleBlock], dict, str]:
     streams = read_blocks(path)
     blocks = sorted((b for bs in streams.values() for b in bs),
                     key=lambda b: float(b.times()[-1]))
-    return blocks, stand, actuator
+    return Recording(blocks, stand, actuator, props)
 
 
 def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None) -> dict:
-    blocks, stand, actuator = recording_context(path)
-    d = Diagnoser(nominal_model(nominal), model, stand_wiring(stand, actuator))
-    for b in blocks:
-        d.add(b)
-    d.finish()
+    blocks, stand, actuator, _ = recording_context(path)
+    result, events = diagnose(blocks, nominal_model(nominal), model,
+                              stand_wiring(stand, actuator))
     return {"recording": str(path), "model": model, "actuator": actuator,
-            "diagnosis": d.result.as_dict(),
+            "diagnosis": result.as_dict(),
             "events": [{"t": e.t, "kind": e.kind, "text": e.text,
-                        "candidates": list(e.candidates)} for e in d.events]}
+                        "candidates": list(e.candidates)} for e in events]}
 
 
 def fit_recordings(paths: list[Path], out: Path) -> Path:
     runs = []
     for p in paths:
-        blocks, stand, actuator = recording_context(p)
+        blocks, stand, actuator, _ = recording_context(p)
         runs.append(frames_of(blocks, stand_wiring(stand, actuator)))
     fit(runs, source=[str(p) for p in paths]).save(out)
     return out
@@ -69,13 +75,10 @@ def prognose_recording(path: Path, fault: str = "jam", onset: float = 40.0,
                        threshold: float | None = None, interval: float = 30.0):
     """Predictions every ``interval`` s of the recording, armed from the start by ``fault``
     (the diagnosis of the run, or the user's word for it)."""
-    blocks, _, actuator = recording_context(path)
-    props = read_properties(path)
+    blocks, _, actuator, props = recording_context(path)
     safety = _json(props.get("safety"), {})
     threshold = float(threshold if threshold is not None else safety.get("temperature_abort", 85.0))
     config = PrognosisConfig(onset=onset, threshold=threshold, fault_kinds=(fault,))
-    from .prognosis import Schedule
-
     online = OnlinePrognosis(f"tc_housing_{actuator}", config, Schedule(interval, True))
     online.confirm(fault, 0.0)
     low = [b for b in blocks if b.stream == "daq_low"]

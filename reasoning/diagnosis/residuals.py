@@ -208,8 +208,3 @@ class ResidualGenerator:
         moving = bool(np.isfinite(cmd).any() and np.nanmax(cmd) - np.nanmin(cmd) > 5e-4)
         return Window(t1, values, flat, moving)
 
-
-def windows_of(model: NominalModel, which: int, frames: Frames) -> list[Window]:
-    """Every window of one run (offline)."""
-    gen = ResidualGenerator(model, which)
-    return gen.add(frames)
