@@ -1,12 +1,14 @@
 """One prognosis update against a loop of scikit-learn fits on the same data and kernel.
 
 q = 50 subsets of k = 100 points from a synthetic heating housing (the run-to-failure
-feature); both sides fit the same covariance (C·RBF + C·DotProduct(σ₀ = 1, fixed) + White,
-normalize_y) by marginal likelihood. Reported: the time of one GPBatch update (cold, and
-warm-started as the online prognoser runs), the sklearn loop's time, the ratio, and the
-agreement — how far each GP's log marginal likelihood is from sklearn's, and the largest
-difference of predictive means over the data and 50 % beyond. One core (BLAS 1 thread).
-Prints a table and, last, one JSON line.
+feature); both sides fit the same covariance (C·RBF + C·SaturatingTrend + White,
+normalize_y; reasoning.prognosis.reference) by marginal likelihood.
+
+Reported: the time of one GPBatch update (cold, and warm-started as the online prognoser
+runs), the sklearn loop's time, the ratio, and the agreement: the share of GPs on which
+both find the same optimum of the log marginal likelihood, and the largest difference of
+predictive means there, over the data and 50 % beyond. One core (BLAS 1 thread). Prints a
+table and, last, one JSON line.
 """
 
 from __future__ import annotations
@@ -24,17 +26,16 @@ import numpy as np
 def data(seed: int = 0, q: int = 50, k: int = 100):
     rng = np.random.default_rng(seed)
     t = np.linspace(0, 600, 3000)
-    y = 40 + 0.04 * t + 3e-5 * t ** 2 + rng.normal(0, 0.4, t.size)
+    y = 40 + 60 * (1 - np.exp(-t / 1000)) + rng.normal(0, 0.4, t.size)  # a first-order rise
     idx = np.sort(np.array([rng.choice(t.size, k, replace=False) for _ in range(q)]), axis=1)
     return (t[idx] - t[0]) / (t[-1] - t[0]), y[idx]
 
 
 def main() -> None:
     from sklearn.gaussian_process import GaussianProcessRegressor
-    from sklearn.gaussian_process.kernels import RBF, DotProduct, WhiteKernel
-    from sklearn.gaussian_process.kernels import ConstantKernel as C
 
     from reasoning.prognosis.gp import GPBatch
+    from reasoning.prognosis.reference import reference_kernel
 
     x, y = data()
     xs = np.linspace(0.0, 1.5, 60)
@@ -51,9 +52,7 @@ def main() -> None:
     nxt.fit(start=np.median(batch.theta, axis=0), iterations=6, tol=1e-3)
     nxt.predict(xs)
     warm = time.perf_counter() - t0
-    kernel = (C(1.0, (np.exp(-6), np.exp(6))) * RBF(0.5, (0.02, 20.0))
-              + C(1.0, (np.exp(-8), np.exp(6))) * DotProduct(1.0, sigma_0_bounds="fixed")
-              + WhiteKernel(0.05, (1e-6, 2.0)))
+    kernel = reference_kernel()
     t0 = time.perf_counter()
     lml, means = [], []
     for b in range(x.shape[0]):
@@ -61,7 +60,12 @@ def main() -> None:
         lml.append(gp.log_marginal_likelihood_value_)
         means.append(gp.predict(xs[:, None]))
     loop = time.perf_counter() - t0
-    gap = batch.log_marginal_likelihood() - np.array(lml)  # > 0: ours found a better optimum
+    # > 0: ours found the better optimum. The likelihood has local optima (an RBF that
+    # vanishes, or one that takes the wiggles), and each side is one local search, so
+    # they agree when nearly every GP lands on the same optimum and the rest split.
+    gap = batch.log_marginal_likelihood() - np.array(lml)
+    mean_gap = np.max(np.abs(mean - np.array(means)), axis=1)  # °C, per GP
+    same = np.abs(gap) < 0.05
     figures = {
         "q": int(x.shape[0]), "k": int(x.shape[1]),
         "gpbatch_cold_update_ms": round(cold * 1e3, 1),
@@ -69,10 +73,14 @@ def main() -> None:
         "sklearn_loop_ms": round(loop * 1e3, 1),
         "ratio_cold": round(loop / cold, 2),
         "ratio_warm": round(loop / warm, 2),
-        "lml_diff_min": round(float(gap.min()), 3),
+        "same_optimum_share": round(float(same.mean()), 3),
+        "ours_better": int(np.sum(gap >= 0.05)),
+        "sklearn_better": int(np.sum(gap <= -0.05)),
         "lml_diff_median": round(float(np.median(gap)), 4),
-        "mean_diff_max_degC": round(float(np.max(np.abs(mean - np.array(means)))), 3),
-        "agree": bool(gap.min() > -0.5),
+        "mean_diff_max_same_optimum_degC": round(float(mean_gap[same].max()), 3),
+        # agreement: ≥ 90 % on the same optimum (|Δ log ML| < 0.05), with predictive means
+        # there within 0.1 °C over the data and 50 % beyond
+        "agree": bool(same.mean() >= 0.9 and mean_gap[same].max() < 0.1),
     }
     for k, v in figures.items():
         print(f"{k:28s} {v}")

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, DotProduct, WhiteKernel
-from sklearn.gaussian_process.kernels import ConstantKernel as C
 
 from reasoning.prognosis.gp import GPBatch
+from reasoning.prognosis.reference import reference_kernel
 
 
 def history(seed: int = 0, q: int = 6, k: int = 60):
     rng = np.random.default_rng(seed)
     t = np.linspace(0, 600, 1200)
-    y = 40 + 0.04 * t + 3e-5 * t ** 2 + rng.normal(0, 0.5, t.size)  # a heating housing
+    y = 40 + 60 * (1 - np.exp(-t / 1000)) + rng.normal(0, 0.5, t.size)  # a heating housing
     idx = np.sort(np.array([rng.choice(t.size, k, replace=False) for _ in range(q)]), axis=1)
     return (t[idx] - t[0]) / (t[-1] - t[0]), y[idx]
 
@@ -23,9 +22,7 @@ def test_fit_matches_sklearn_marginal_likelihood_and_mean() -> None:
     batch = GPBatch(x, y)
     single = GPBatch(x[:1], y[:1])
     batch.fit(start=single.fit(iterations=40)[0], iterations=40, tol=1e-9)
-    kernel = (C(1.0, (np.exp(-6), np.exp(6))) * RBF(0.5, (0.02, 20.0))
-              + C(1.0, (np.exp(-8), np.exp(6))) * DotProduct(1.0, sigma_0_bounds="fixed")
-              + WhiteKernel(0.05, (1e-6, 2.0)))
+    kernel = reference_kernel()
     xs = np.linspace(0.0, 1.5, 40)
     mean, std = batch.predict(xs)
     for b in range(x.shape[0]):

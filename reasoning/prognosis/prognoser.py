@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gp import GPBatch
+from .gp import TIME_LIKE, GPBatch
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,8 @@ class PrognosisConfig:
     min_horizon: float = 1800.0  # ... and at least this far past onset, s (early on the
     # span is short and three of it ends before any trajectory can reach the threshold)
     grid: int = 80  # points per trajectory
-    iterations: int = 6  # Fisher-scoring steps per prediction (warm-started)
+    iterations: int = 6  # Newton steps per prediction (warm-started; two or three suffice)
+    tol: float = 1e-3  # nats: a GP whose step gains less has converged
     seed: int = 0
 
 
@@ -75,7 +76,8 @@ class GPPrognoser:
         self._y: list[np.ndarray] = []
         self.onset_time: float | None = None
         self.fault: str | None = None
-        self._theta: np.ndarray | None = None
+        self._theta: np.ndarray | None = None  # last optimum (median over the GPs) ...
+        self._theta_span = 1.0  # ... and the input scale it was found at, s
 
     def confirm_fault(self, kind: str) -> None:
         """Diagnosis confirmed a fault; only progressing kinds arm the prognoser."""
@@ -132,9 +134,11 @@ class GPPrognoser:
         if self._theta is None:
             first = GPBatch(x[:1], y[idx][:1])
             start = first.fit(iterations=40)[0]
-        else:
-            start = self._theta
-        self._theta = np.median(batch.fit(start=start, iterations=cfg.iterations), axis=0)
+        else:  # the times among the hyperparameters rescale with the span
+            start = self._theta + TIME_LIKE * np.log(self._theta_span / span)
+        fitted = batch.fit(start=start, iterations=cfg.iterations, tol=cfg.tol)
+        self._theta = np.median(fitted, axis=0)
+        self._theta_span = span
         xs = np.linspace(x[:, -1].min(), max(cfg.horizon, cfg.min_horizon / span), cfg.grid)
         draws = batch.sample(xs, cfg.samples_per_gp, self.rng)  # (q, n, m)
         trajectories = draws.reshape(-1, xs.size)
