@@ -1,14 +1,16 @@
 """One prognosis update against a loop of scikit-learn fits on the same data and kernel.
 
-q = 50 subsets of k = 100 points from a synthetic heating housing (the run-to-failure
-feature); both sides fit the same covariance (C·RBF + C·SaturatingTrend + White,
-normalize_y; reasoning.prognosis.reference) by marginal likelihood.
+q = 50 subsets of k = 100 points from a synthetic jammed housing under the run-to-failure
+duty cycle; both sides fit the same covariance (C·RBF + C·SaturatingTrend + White, and
++ C·DutyCycle as the run-to-failure runs use it; normalize_y;
+reasoning.prognosis.reference) by marginal likelihood.
 
 Reported: the time of one GPBatch update (cold, and warm-started as the online prognoser
 runs), the sklearn loop's time, the ratio, and the agreement: the share of GPs on which
 both find the same optimum of the log marginal likelihood, and the largest difference of
-predictive means there, over the data and 50 % beyond. One core (BLAS 1 thread). Prints a
-table and, last, one JSON line.
+predictive means there, over the data and 50 % beyond; and a whole prediction of the
+prognoser (fit, band, sampled crossings). One core (BLAS 1 thread). Prints a table and,
+last, one JSON line.
 """
 
 from __future__ import annotations
@@ -22,16 +24,34 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
+PERIOD = 45.0  # s: the run-to-failure duty cycle, 30 s of motion and 15 s of cooldown
+
+
+def housing(seed: int = 0, duration: float = 600.0) -> tuple[np.ndarray, np.ndarray]:
+    """A jammed housing from 40 °C: first-order heating (τ = 1000 s) while it moves,
+    none in cooldown, thermocouple noise 0.1 °C; 5 samples per second."""
+    rng = np.random.default_rng(seed)
+    dt = 0.2
+    t = np.arange(0.0, duration, dt)
+    moving = (t % PERIOD) < 30.0
+    y = np.empty(t.size)
+    temp = 40.0
+    for i, m in enumerate(moving):
+        y[i] = temp
+        temp += dt * ((0.2 if m else 0.0) - (temp - 25.0) / 1000.0)
+    return t, y + rng.normal(0, 0.1, t.size)
+
 
 def data(seed: int = 0, q: int = 50, k: int = 100):
+    t, y = housing()
     rng = np.random.default_rng(seed)
-    t = np.linspace(0, 600, 3000)
-    y = 40 + 60 * (1 - np.exp(-t / 1000)) + rng.normal(0, 0.4, t.size)  # a first-order rise
     idx = np.sort(np.array([rng.choice(t.size, k, replace=False) for _ in range(q)]), axis=1)
     return (t[idx] - t[0]) / (t[-1] - t[0]), y[idx]
 
 
-def main() -> None:
+def measure(period: float | None) -> dict:
+    """One cold and one warm update of GPBatch against the sklearn loop, with or without
+    the duty-cycle term (``period`` in the scaled input)."""
     from sklearn.gaussian_process import GaussianProcessRegressor
 
     from reasoning.prognosis.gp import GPBatch
@@ -40,19 +60,19 @@ def main() -> None:
     x, y = data()
     xs = np.linspace(0.0, 1.5, 60)
     t0 = time.perf_counter()
-    first = GPBatch(x[:1], y[:1])
+    first = GPBatch(x[:1], y[:1], period=period)
     start = first.fit(iterations=40)[0]
-    batch = GPBatch(x, y)
+    batch = GPBatch(x, y, period=period)
     batch.fit(start=start, iterations=12, tol=1e-4)
     mean, _ = batch.predict(xs)
     cold = time.perf_counter() - t0
     x2, y2 = data(seed=1)  # the next update: new subsets, warm start from the last optimum
     t0 = time.perf_counter()
-    nxt = GPBatch(x2, y2)
+    nxt = GPBatch(x2, y2, period=period)
     nxt.fit(start=np.median(batch.theta, axis=0), iterations=6, tol=1e-3)
     nxt.predict(xs)
     warm = time.perf_counter() - t0
-    kernel = reference_kernel()
+    kernel = reference_kernel(period)
     t0 = time.perf_counter()
     lml, means = [], []
     for b in range(x.shape[0]):
@@ -66,8 +86,7 @@ def main() -> None:
     gap = batch.log_marginal_likelihood() - np.array(lml)
     mean_gap = np.max(np.abs(mean - np.array(means)), axis=1)  # °C, per GP
     same = np.abs(gap) < 0.05
-    figures = {
-        "q": int(x.shape[0]), "k": int(x.shape[1]),
+    return {
         "gpbatch_cold_update_ms": round(cold * 1e3, 1),
         "gpbatch_warm_update_ms": round(warm * 1e3, 1),
         "sklearn_loop_ms": round(loop * 1e3, 1),
@@ -82,8 +101,32 @@ def main() -> None:
         # there within 0.1 °C over the data and 50 % beyond
         "agree": bool(same.mean() >= 0.9 and mean_gap[same].max() < 0.1),
     }
+
+
+def prognoser_update_ms() -> float:
+    """A whole warm prediction of the prognoser as the run-to-failure runs use it: subsets,
+    fit, the mean and band, and the sampled trajectories' crossings of 85 °C."""
+    from reasoning.prognosis import GPPrognoser, PrognosisConfig
+
+    t, y = housing(duration=900.0)
+    p = GPPrognoser(PrognosisConfig(period=PERIOD))
+    p.confirm_fault("jam")
+    p.add(t, y)
+    p.predict(570.0)
+    t0 = time.perf_counter()
+    p.predict(600.0)
+    return round((time.perf_counter() - t0) * 1e3, 1)
+
+
+def main() -> None:
+    figures: dict = {"q": 50, "k": 100}
+    for name, period in (("trend", None), ("duty_cycle", PERIOD / 600.0)):
+        for key, value in measure(period).items():
+            figures[f"{name}.{key}"] = value
+    figures["prognoser_update_ms"] = prognoser_update_ms()
+    figures["agree"] = figures["trend.agree"] and figures["duty_cycle.agree"]
     for k, v in figures.items():
-        print(f"{k:28s} {v}")
+        print(f"{k:44s} {v}")
     print(json.dumps(figures))
 
 

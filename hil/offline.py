@@ -74,11 +74,16 @@ def fit_recordings(paths: list[Path], out: Path) -> Path:
 def prognose_recording(path: Path, fault: str = "jam", onset: float = 40.0,
                        threshold: float | None = None, interval: float = 30.0):
     """Predictions every ``interval`` s of the recording, armed from the start by ``fault``
-    (the diagnosis of the run, or the user's word for it)."""
+    (the diagnosis of the run, or the user's word for it); the recorded profile's duty
+    cycle, if it has one, is the covariance's period."""
     blocks, _, actuator, props = recording_context(path)
     safety = _json(props.get("safety"), {})
     threshold = float(threshold if threshold is not None else safety.get("temperature_abort", 85.0))
-    config = PrognosisConfig(onset=onset, threshold=threshold, fault_kinds=(fault,))
+    profile = _json(props.get("profile"), {})
+    motion, cooldown = float(profile.get("motion", 0.0)), float(profile.get("cooldown", 0.0))
+    period = motion + cooldown if motion > 0 and cooldown > 0 else None
+    config = PrognosisConfig(onset=onset, threshold=threshold, fault_kinds=(fault,),
+                             period=period)
     online = OnlinePrognosis(f"tc_housing_{actuator}", config, Schedule(interval, True))
     online.confirm(fault, 0.0)
     low = [b for b in blocks if b.stream == "daq_low"]

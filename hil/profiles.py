@@ -34,6 +34,14 @@ class Profile:
         if self.frequency <= 0 or self.duration <= 0 or self.motion < 0 or self.cooldown < 0:
             raise ValueError("frequency and duration must be positive, phases not negative")
 
+    @property
+    def duty_period(self) -> float | None:
+        """The motion-and-cooldown cycle (s), or None for a profile that never rests: the
+        period the prognoser's covariance repeats."""
+        if self.motion > 0 and self.cooldown > 0:
+            return self.motion + self.cooldown
+        return None
+
     def moving(self, t: float) -> bool:
         if self.motion == 0:
             return True

@@ -22,7 +22,8 @@ class Reasoning:
     def __init__(self, sc: Scenario, recorder=None, say: Callable[[str], None] | None = None,
                  lockstep: bool = True, config: PrognosisConfig | None = None) -> None:
         self.say = say or (lambda text: None)
-        self.config = config or PrognosisConfig(threshold=sc.safety.temperature_abort)
+        self.config = config or PrognosisConfig(threshold=sc.safety.temperature_abort,
+                                                period=sc.profile.duty_period)
         self.diagnosis = OnlineDiagnosis(sc.stand, sc.actuator, (1,), recorder=recorder,
                                          show=self._diagnosis_event)
         self.prognosis = OnlinePrognosis(f"tc_housing_{sc.actuator}", self.config,

@@ -48,3 +48,36 @@ def test_reproducible_for_a_seed() -> None:
     a, b = run(seed=5, t_p=1400.0), run(seed=5, t_p=1400.0)
     assert np.array_equal(a.eol_samples, b.eol_samples)
     assert not np.array_equal(a.eol_samples, run(seed=6, t_p=1400.0).eol_samples)
+
+
+def duty_cycle_housing(t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A jammed housing under the run-to-failure duty cycle: first-order heating (τ 1000 s)
+    for 30 s of every 45, none in cooldown; thermocouple noise 0.1 °C."""
+    dt = t[1] - t[0]
+    y = np.empty(t.size)
+    temp = 25.0
+    for i, moving in enumerate((t % 45.0) < 30.0):
+        y[i] = temp
+        temp += dt * ((0.25 if moving else 0.0) - (temp - 25.0) / 1000.0)
+    return y + rng.normal(0, 0.1, t.size)
+
+
+def test_duty_cycle_puts_the_crossing_inside_the_alpha_band() -> None:
+    """Near the end the staircase decides when 85 °C is crossed: with the profile's period
+    in the covariance the RUL is within the α = 10 % band; the smooth trend alone is not
+    held to it (it may be up to half a cooldown off)."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 3000.0, 0.5)
+    y = duty_cycle_housing(t, rng)
+    true_eol = float(t[np.argmax(y >= 85.0)])
+    onset = float(t[np.argmax(y >= 40.0)])
+    t_p = onset + 0.8 * (true_eol - onset)
+    p = GPPrognoser(PrognosisConfig(q=20, k=100, seed=1, period=45.0))
+    p.confirm_fault("jam")
+    p.add(t[t <= t_p], y[t <= t_p])
+    prediction = p.predict(t_p)
+    rul = prediction.finite - t_p
+    true_rul = true_eol - t_p
+    assert prediction.crossing_fraction > 0.95
+    inside = np.mean(np.abs(rul - true_rul) <= 0.1 * true_rul)
+    assert inside >= 0.5  # the α-λ criterion with β = 0.5

@@ -35,6 +35,53 @@ def test_fit_matches_sklearn_marginal_likelihood_and_mean() -> None:
     assert np.all(std > 0)
 
 
+def test_duty_cycle_term_matches_sklearn() -> None:
+    """With the profile's period the covariance gains the duty-cycle series; the batch and
+    scikit-learn (reasoning.prognosis.reference.DutyCycle) maximise the same likelihood to
+    the same optimum (this likelihood has several, so each side's search starts at the
+    other's answer rather than racing to its own)."""
+    rng = np.random.default_rng(1)
+    t = np.linspace(0, 600, 1200)
+    y = 40 + 60 * (1 - np.exp(-t / 1000)) + 0.8 * np.sin(2 * np.pi * t / 45) + rng.normal(
+        0, 0.3, t.size)
+    idx = np.sort(np.array([rng.choice(t.size, 80, replace=False) for _ in range(3)]), axis=1)
+    x, y = t[idx] / 600, y[idx]
+    period = 45 / 600
+    xs = np.linspace(0.0, 1.5, 40)
+    for b in range(x.shape[0]):
+        gp = GaussianProcessRegressor(reference_kernel(period), normalize_y=True,
+                                      random_state=0).fit(x[b][:, None], y[b])
+        # sklearn's theta is (c₁, ℓ, c₂, τ, σₙ², c₃, r); ours puts σₙ² before τ
+        theta = gp.kernel_.theta[[0, 1, 2, 4, 3, 5, 6]]
+        one = GPBatch(x[b:b + 1], y[b:b + 1], period=period)
+        # the same objective: our likelihood at sklearn's optimum is sklearn's
+        assert abs(-one.nll(theta[None])[0] - gp.log_marginal_likelihood_value_) < 1e-6
+        # and the same optimum: started there, our Newton steps stay
+        one.fit(start=theta, iterations=10, tol=1e-9)
+        assert abs(one.log_marginal_likelihood()[0] - gp.log_marginal_likelihood_value_) < 1e-3
+        mean, _ = one.predict(xs)
+        assert np.max(np.abs(mean[0] - gp.predict(xs[:, None]))) < 0.05
+
+
+def test_derivatives_match_finite_differences() -> None:
+    """The analytic gradient and Hessian (low-rank atoms) against central differences."""
+    x, y = history(q=2, k=40)
+    for period in (None, 0.1):
+        batch = GPBatch(x, y, period=period)
+        theta = batch.theta + 0.3
+        grad, _, hessian = batch._derivatives(batch._evaluate(theta))
+        step = 1e-6
+        for i in range(theta.shape[1]):
+            e = np.zeros(theta.shape[1])
+            e[i] = step
+            up, down = batch._evaluate(theta + e)["nll"], batch._evaluate(theta - e)["nll"]
+            assert np.allclose(grad[:, i], (up - down) / (2 * step), rtol=1e-4, atol=1e-5)
+            g_up = batch._derivatives(batch._evaluate(theta + e))[0]
+            g_down = batch._derivatives(batch._evaluate(theta - e))[0]
+            assert np.allclose(hessian[:, :, i], (g_up - g_down) / (2 * step), rtol=1e-4,
+                               atol=1e-4)
+
+
 def test_samples_are_reproducible_for_a_seed() -> None:
     x, y = history(q=3)
     batch = GPBatch(x, y)

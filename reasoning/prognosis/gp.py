@@ -43,8 +43,26 @@ LOG_BOUNDS = np.array([[-6.0, 6.0],  # log c1
                        [math.log(1e-6), math.log(2.0)],  # log noise variance
                        [math.log(0.05), math.log(100.0)]])  # log τ (scaled input)
 INITIAL = np.array([0.0, math.log(0.5), 0.0, math.log(0.05), math.log(5.0)])
-#: hyperparameters that are times, and so scale with the input (log ℓ, log τ)
-TIME_LIKE = np.array([False, True, False, False, True])
+#: the duty-cycle term's, appended when the profile has a period
+CYCLE_PARAMETERS = ("log c_cycle", "log decay")
+CYCLE_BOUNDS = np.array([[-8.0, 4.0],  # log c3
+                         [math.log(0.05), 0.0]])  # log r, the harmonics' geometric decay
+CYCLE_INITIAL = np.array([-2.0, math.log(0.5)])
+HARMONICS = 4  # enough for the rise-and-hold of motion and cooldown (its series falls ~1/h²)
+
+
+def bounds(cycle: bool) -> np.ndarray:
+    return np.vstack([LOG_BOUNDS, CYCLE_BOUNDS]) if cycle else LOG_BOUNDS
+
+
+def initial(cycle: bool) -> np.ndarray:
+    return np.concatenate([INITIAL, CYCLE_INITIAL]) if cycle else INITIAL
+
+
+def time_like(cycle: bool) -> np.ndarray:
+    """Which hyperparameters are times, and so move with the input scale (log ℓ, log τ)."""
+    mask = np.array([False, True, False, False, True])
+    return np.concatenate([mask, [False, False]]) if cycle else mask
 
 
 def trend_basis(x: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -52,6 +70,20 @@ def trend_basis(x: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     e = np.exp(-x / tau)
     g = tau * (1.0 - e)
     return g, g - x * e
+
+
+def cycle_basis(x: np.ndarray, period: float, harmonics: int = HARMONICS) -> np.ndarray:
+    """[cos ωx, sin ωx, cos 2ωx, sin 2ωx, …] with ω = 2π/period: (…, 2·harmonics)."""
+    w = 2.0 * math.pi / period * np.repeat(np.arange(1, harmonics + 1), 2)
+    phase = x[..., None] * w
+    out = np.cos(phase)
+    out[..., 1::2] = np.sin(phase[..., 1::2])
+    return out
+
+
+def cycle_order(harmonics: int = HARMONICS) -> np.ndarray:
+    """h − 1 of every column of :func:`cycle_basis`: the exponent of the decay r."""
+    return np.repeat(np.arange(harmonics, dtype=float), 2)
 
 
 def _cholesky(K: np.ndarray) -> np.ndarray:
@@ -106,9 +138,19 @@ def _psd_factor(cov: np.ndarray) -> np.ndarray:
 
 
 class GPBatch:
-    """q independent GPs on (q, k) inputs and outputs; fit, then predict or sample."""
+    """q independent GPs on (q, k) inputs and outputs; fit, then predict or sample.
 
-    def __init__(self, x: np.ndarray, y: np.ndarray) -> None:
+    ``period`` (in the scaled input) adds the duty-cycle term
+    c₃·Σₕ r^{h−1}·cos(hω(x − x')), h = 1…4: a periodic covariance as a finite Fourier
+    series with geometrically falling weights. The run-to-failure profile heats the
+    housing for 30 s and lets it rest for 15 s, so between the trend and the data there is
+    a staircase with a known period; without it a trajectory crosses the threshold up to
+    half a cooldown early or late, which is the whole α band near the end. As a series it
+    is of rank 2·4 and its derivatives cost no more than the trend's.
+    """
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, period: float | None = None,
+                 harmonics: int = HARMONICS) -> None:
         self.x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         self.y_mean = y.mean(axis=1, keepdims=True)
@@ -116,26 +158,42 @@ class GPBatch:
         self.y = (y - self.y_mean) / self.y_std
         self.d2 = (self.x[:, :, None] - self.x[:, None, :]) ** 2
         self.eye = np.eye(self.x.shape[1])
-        self.theta = np.tile(INITIAL, (self.x.shape[0], 1))
+        self.period = period
+        self.harmonics = harmonics
+        self.cycle = period is not None
+        self.F = cycle_basis(self.x, period, harmonics) if self.cycle else None
+        self.order = cycle_order(harmonics)
+        self.bounds = bounds(self.cycle)
+        self.theta = np.tile(initial(self.cycle), (self.x.shape[0], 1))
         self._state: dict | None = None
 
     # -- the marginal likelihood ----------------------------------------------------------
 
+    def _weights(self, theta: np.ndarray) -> np.ndarray:
+        """Per GP, the duty-cycle series' weights c₃·r^{h−1}: (q, 2·harmonics)."""
+        c3, r = np.exp(theta[:, 5]), np.exp(theta[:, 6])
+        return c3[:, None] * r[:, None] ** self.order[None, :]
+
     def _evaluate(self, theta: np.ndarray) -> dict:
-        """K's parts, its inverse and every GP's negative log marginal likelihood at theta."""
-        c1, ell, c2, noise, tau = np.exp(theta).T
+        """K's parts, its factor and every GP's negative log marginal likelihood at theta."""
+        c1, ell, c2, noise, tau = np.exp(theta[:, :5]).T
         k_rbf = c1[:, None, None] * np.exp(-0.5 * self.d2 / (ell[:, None, None] ** 2))
         g, h = trend_basis(self.x, tau[:, None])
         K = k_rbf + c2[:, None, None] * (1.0 + g[:, :, None] * g[:, None, :])
         K += noise[:, None, None] * self.eye
+        state = {"theta": theta, "k_rbf": k_rbf, "g": g, "h": h}
+        if self.cycle:
+            w = self._weights(theta)
+            K += (self.F * w[:, None, :]) @ np.transpose(self.F, (0, 2, 1))
+            state["w"] = w
         L = _cholesky(K)
         alpha = _cho_solve(L, self.y)
         logdet = 2.0 * np.log(np.einsum("bii->bi", L)).sum(axis=1)
         n = self.y.shape[1]
-        nll = 0.5 * np.einsum("bi,bi->b", self.y, alpha) + 0.5 * logdet + (
+        state["nll"] = 0.5 * np.einsum("bi,bi->b", self.y, alpha) + 0.5 * logdet + (
             0.5 * n * math.log(2 * math.pi))
-        return {"theta": theta, "k_rbf": k_rbf, "g": g, "h": h, "chol": L,
-                "alpha": alpha, "nll": nll}
+        state["chol"], state["alpha"] = L, alpha
+        return state
 
     @staticmethod
     def _inverse(state: dict) -> np.ndarray:
@@ -157,97 +215,120 @@ class GPBatch:
         """Per GP, in sklearn's convention (``normalize_y``: of the standardised outputs)."""
         return -self.nll()
 
+    def _low_rank(self, state: dict) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """∂K = P·Qᵀ of every hyperparameter whose derivative is of low rank, by index."""
+        g, h = state["g"], state["h"]
+        c2 = np.exp(state["theta"][:, 2])[:, None, None]
+        U = np.stack([np.ones_like(g), g], axis=2)  # ∂K_c₂ = c₂·U·Uᵀ, U = [1, g]
+        out = {2: (c2 * U, U),
+               4: (c2 * np.stack([h, g], axis=2), np.stack([g, h], axis=2))}  # c₂(hgᵀ + ghᵀ)
+        if self.cycle:
+            w = state["w"][:, None, :]
+            out[5] = (self.F * w, self.F)
+            out[6] = (self.F * (w * self.order), self.F)
+        return out
+
     def _derivatives(self, state: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gradient, Fisher information and Hessian of the nll in the log hyperparameters.
 
         With A_i = K⁻¹∂K_i, the gradient is ½(tr A_i − αᵀ∂K_iα) and the Fisher
-        information ½tr(A_iA_j). Every A_i is a combination of five "atoms": I, N = K⁻¹,
-        E = N·∂K_ℓ, and two of rank two, R₂ = c₂·N·U·Uᵀ (the trend's scale, U = [1, g])
-        and R_τ = c₂·N·P·Qᵀ (its time constant, P = [h, g], Q = [g, h]); the RBF scale's is
-        I − R₂ − σₙ²N because the three terms sum to K. The Fisher matrix is then
-        C·T·Cᵀ with T the 5 × 5 traces of atom products, and only E and tr(E·E) cost a
-        full k×k product: everything with a rank-two atom is a k×2 one.
+        information ½tr(A_iA_j). Every A_i is a combination of "atoms": I, N = K⁻¹,
+        E = N·∂K_ℓ, and one of low rank N·P·Qᵀ for each of the trend's and duty cycle's
+        hyperparameters; the RBF scale's is I − σₙ²N − (the trend's and cycle's scale
+        atoms) because the terms sum to K. The Fisher matrix is C·T·Cᵀ with T the traces of
+        atom products, and only E and tr(E·E) cost a full k×k product; everything with a
+        low-rank atom costs a k×r one. The observed Hessian adds bᵢᵀK⁻¹bⱼ (bᵢ = ∂K_iα)
+        and the second derivatives, most of which repeat a first one.
         """
         theta, k_rbf, alpha = state["theta"], state["k_rbf"], state["alpha"]
         inv = self._inverse(state)
         g, h = state["g"], state["h"]
         q, k = g.shape
-        _, ell, c2, noise, _ = np.exp(theta).T
-        U = np.stack([np.ones_like(g), g], axis=2)  # (q, k, 2)
-        P = np.stack([h, g], axis=2)
-        Q = np.stack([g, h], axis=2)
+        n_par = theta.shape[1]
+        _, ell, c2, noise, tau = np.exp(theta[:, :5]).T
         d_ell = k_rbf * (self.d2 / (ell[:, None, None] ** 2))
         E = inv @ d_ell
-        V, W = inv @ U, inv @ P
-        Ut = np.transpose(U, (0, 2, 1))
-        Qt = np.transpose(Q, (0, 2, 1))
-        UV, UW, QV, QW = Ut @ V, Ut @ W, Qt @ V, Qt @ W  # (q, 2, 2)
+        low = self._low_rank(state)
+        NP = {i: inv @ P for i, (P, _) in low.items()}
 
         def flat(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # Σ a∘b, as a batched dot
             return (a.reshape(q, 1, -1) @ b.reshape(q, -1, 1))[:, 0, 0]
 
-        def low(left: np.ndarray, x_right: np.ndarray) -> np.ndarray:  # tr(·) of k×2 pairs
-            return np.einsum("bkc,bkc->b", left, x_right)
+        def pair(left: np.ndarray, right: np.ndarray) -> np.ndarray:  # tr(leftᵀ·right)
+            return np.einsum("bkc,bkc->b", left, right)
 
-        tr_N = np.einsum("bii->b", inv)
-        tr_E = np.einsum("bii->b", E)
-        tr_R2 = c2 * np.einsum("bii->b", UV)
-        tr_R5 = c2 * np.einsum("bii->b", QW)
-        T = np.empty((q, 5, 5))  # atoms: I, N, E, R2, R5
-        pairs = {
-            (0, 0): np.full(q, float(k)), (0, 1): tr_N, (0, 2): tr_E, (0, 3): tr_R2,
-            (0, 4): tr_R5,
-            (1, 1): flat(inv, inv), (1, 2): flat(E, inv),  # N symmetric: tr(EN) = ΣE∘N
-            (1, 3): c2 * low(U, inv @ V), (1, 4): c2 * low(Q, inv @ W),
-            (2, 2): flat(E, np.ascontiguousarray(np.transpose(E, (0, 2, 1)))),
-            (2, 3): c2 * low(U, E @ V), (2, 4): c2 * low(Q, E @ W),
-            (3, 3): c2 ** 2 * np.einsum("bij,bji->b", UV, UV),
-            (3, 4): c2 ** 2 * np.einsum("bij,bji->b", UW, QV),
-            (4, 4): c2 ** 2 * np.einsum("bij,bji->b", QW, QW),
-        }
-        for (a, b), value in pairs.items():
-            T[:, a, b] = T[:, b, a] = value
-        zero, one = np.zeros(q), np.ones(q)
-        C = np.stack([  # each A_i over the atoms
-            np.stack([one, -noise, zero, -one, zero], axis=1),  # c₁ (RBF scale)
-            np.stack([zero, zero, one, zero, zero], axis=1),  # ℓ
-            np.stack([zero, zero, zero, one, zero], axis=1),  # c₂ (trend scale)
-            np.stack([zero, noise, zero, zero, zero], axis=1),  # σₙ²
-            np.stack([zero, zero, zero, zero, one], axis=1),  # τ
-        ], axis=1)  # (q, 5, 5)
+        def quad(P: np.ndarray, Q: np.ndarray) -> np.ndarray:  # αᵀ·P·Qᵀ·α
+            pa = np.einsum("bkc,bk->bc", P, alpha)
+            return (pa * np.einsum("bkc,bk->bc", Q, alpha)).sum(axis=1)
+
+        atoms = [None, None, None, *low]  # I, N, E, then the low-rank ones by index
+        n_at = len(atoms)
+        T = np.empty((q, n_at, n_at))
+        T[:, 0, 0] = k
+        T[:, 0, 1] = np.einsum("bii->b", inv)
+        T[:, 0, 2] = np.einsum("bii->b", E)
+        T[:, 1, 1] = flat(inv, inv)
+        T[:, 1, 2] = flat(E, inv)  # N is symmetric: tr(E·N) = ΣE∘N
+        T[:, 2, 2] = flat(E, np.ascontiguousarray(np.transpose(E, (0, 2, 1))))
+        for a, i in enumerate(atoms[3:], start=3):
+            Q = low[i][1]
+            T[:, 0, a] = pair(Q, NP[i])
+            T[:, 1, a] = pair(Q, inv @ NP[i])
+            T[:, 2, a] = pair(Q, E @ NP[i])
+            for b, j in enumerate(atoms[3:], start=3):
+                if b >= a:
+                    Qj = low[j][1]
+                    T[:, a, b] = np.einsum("bij,bji->b", np.transpose(Q, (0, 2, 1)) @ NP[j],
+                                           np.transpose(Qj, (0, 2, 1)) @ NP[i])
+        iu = np.triu_indices(n_at, 1)
+        T[:, iu[1], iu[0]] = T[:, iu[0], iu[1]]
+        C = np.zeros((q, n_par, n_at))
+        col = {i: a for a, i in enumerate(atoms) if i is not None}
+        C[:, 0, 0] = 1.0  # c₁: I − σₙ²N − (trend scale) − (cycle scale)
+        C[:, 0, 1] = -noise
+        C[:, 0, col[2]] = -1.0
+        if self.cycle:
+            C[:, 0, col[5]] = -1.0
+        C[:, 1, 2] = 1.0  # ℓ
+        C[:, 3, 1] = noise  # σₙ²
+        for i in low:
+            C[:, i, col[i]] = 1.0
         traces = np.einsum("bia,ba->bi", C, T[:, 0, :])  # tr(A_i) = tr(I·A_i)
-        ga, ha = np.einsum("bi,bi->b", g, alpha), np.einsum("bi,bi->b", h, alpha)
-        quad = np.stack([
-            (alpha[:, None, :] @ k_rbf @ alpha[:, :, None])[:, 0, 0],
-            (alpha[:, None, :] @ d_ell @ alpha[:, :, None])[:, 0, 0],
-            c2 * (alpha.sum(axis=1) ** 2 + ga ** 2),
-            noise * np.einsum("bi,bi->b", alpha, alpha),
-            2.0 * c2 * ha * ga], axis=1)
-        grad = 0.5 * (traces - quad)
+        quads = np.empty((q, n_par))
+        quads[:, 0] = (alpha[:, None, :] @ k_rbf @ alpha[:, :, None])[:, 0, 0]
+        quads[:, 1] = (alpha[:, None, :] @ d_ell @ alpha[:, :, None])[:, 0, 0]
+        quads[:, 3] = noise * np.einsum("bi,bi->b", alpha, alpha)
+        for i, (P, Q) in low.items():
+            quads[:, i] = quad(P, Q)
+        grad = 0.5 * (traces - quads)
         fisher = 0.5 * np.einsum("bia,bac,bjc->bij", C, T, C)
-        # the observed Hessian: H = S − F + bᵢᵀK⁻¹bⱼ with bᵢ = ∂K_iα and
-        # S_ij = ½tr(K⁻¹∂²K_ij) − ½αᵀ∂²K_ijα. Most second derivatives repeat a first one
-        # (∂²K/∂c₁² = ∂K_c₁, ∂²K/∂c₁∂ℓ = ∂K_ℓ, ...), so S reuses the gradient's entries;
-        # only ℓ² and τ² are new, and cross terms between covariance parts are zero.
-        tau = np.exp(theta[:, 4])[:, None]
-        h2 = h - self.x ** 2 * (1.0 - g / tau) / tau  # ∂h/∂log τ
-        b = np.stack([
-            (k_rbf @ alpha[:, :, None])[:, :, 0],
-            (d_ell @ alpha[:, :, None])[:, :, 0],
-            c2[:, None] * (alpha.sum(axis=1)[:, None] + g * ga[:, None]),
-            noise[:, None] * alpha,
-            c2[:, None] * (h * ga[:, None] + g * ha[:, None])], axis=2)  # (q, k, 5)
+
+        b = np.empty((q, k, n_par))  # bᵢ = ∂K_i·α
+        b[:, :, 0] = (k_rbf @ alpha[:, :, None])[:, :, 0]
+        b[:, :, 1] = (d_ell @ alpha[:, :, None])[:, :, 0]
+        b[:, :, 3] = noise[:, None] * alpha
+        for i, (P, Q) in low.items():
+            b[:, :, i] = np.einsum("bkc,bc->bk", P, np.einsum("bkc,bk->bc", Q, alpha))
         hessian = np.transpose(b, (0, 2, 1)) @ (inv @ b) - fisher
+
+        def second(P: np.ndarray, Q: np.ndarray) -> np.ndarray:  # ½tr(N·PQᵀ) − ½αᵀPQᵀα
+            return 0.5 * (pair(Q, inv @ P) - quad(P, Q))
+
         m_ell = d_ell * (self.d2 / (ell[:, None, None] ** 2) - 2.0)  # ∂²K/∂(log ℓ)²
         s_ell = 0.5 * (flat(inv, m_ell) - (alpha[:, None, :] @ m_ell @ alpha[:, :, None])[
             :, 0, 0])
-        h2a = np.einsum("bi,bi->b", h2, alpha)
-        s_tau = 0.5 * c2 * (2.0 * (h2[:, None, :] @ (inv @ g[:, :, None]))[:, 0, 0]
-                            + 2.0 * (h[:, None, :] @ (inv @ h[:, :, None]))[:, 0, 0]
-                            - 2.0 * h2a * ga - 2.0 * ha ** 2)
-        for (i, j), value in {(0, 0): grad[:, 0], (0, 1): grad[:, 1], (1, 1): s_ell,
-                              (2, 2): grad[:, 2], (2, 4): grad[:, 4], (3, 3): grad[:, 3],
-                              (4, 4): s_tau}.items():
+        h2 = h - self.x ** 2 * (1.0 - g / tau[:, None]) / tau[:, None]  # ∂h/∂log τ
+        c2_ = c2[:, None, None]
+        s_tau = second(c2_ * np.stack([h2, 2.0 * h, g], axis=2), np.stack([g, h, h2], axis=2))
+        repeats = {(0, 0): 0, (0, 1): 1, (2, 2): 2, (2, 4): 4, (3, 3): 3}
+        news = {(1, 1): s_ell, (4, 4): s_tau}
+        if self.cycle:
+            repeats.update({(5, 5): 5, (5, 6): 6})
+            w = state["w"][:, None, :]
+            news[(6, 6)] = second(self.F * (w * self.order ** 2), self.F)
+        for (i, j), src in repeats.items():
+            news[(i, j)] = grad[:, src]
+        for (i, j), value in news.items():
             hessian[:, i, j] += value
             if i != j:
                 hessian[:, j, i] += value
@@ -256,7 +337,10 @@ class GPBatch:
     def _rows(self, rows: np.ndarray) -> GPBatch:
         """The GPs ``rows`` as a batch of their own (the ones still converging)."""
         part = object.__new__(GPBatch)
-        part.x, part.y, part.d2, part.eye = self.x[rows], self.y[rows], self.d2[rows], self.eye
+        part.__dict__.update(self.__dict__)
+        part.x, part.y, part.d2 = self.x[rows], self.y[rows], self.d2[rows]
+        part.F = self.F[rows] if self.cycle else None
+        part._state = None
         return part
 
     def fit(self, start: np.ndarray | None = None, iterations: int = 30,
@@ -267,9 +351,9 @@ class GPBatch:
         are done after two steps pays for the few that are not.
         """
         q = self.x.shape[0]
-        theta = np.tile(INITIAL if start is None else start, (q, 1)) if (
+        theta = np.tile(initial(self.cycle) if start is None else start, (q, 1)) if (
             start is None or np.ndim(start) == 1) else np.array(start, dtype=float)
-        theta = np.clip(theta, LOG_BOUNDS[:, 0], LOG_BOUNDS[:, 1])
+        theta = np.clip(theta, self.bounds[:, 0], self.bounds[:, 1])
         damping = np.full(q, 1e-3)
         state = self._evaluate(theta)
         active = np.ones(q, dtype=bool)
@@ -284,8 +368,8 @@ class GPBatch:
             grad, fisher, hessian = part._derivatives(here)
             # projected: a hyperparameter on its bound that the gradient pushes further
             # out is held there, and the step is solved for the others
-            held = ((here["theta"] <= LOG_BOUNDS[:, 0] + 1e-9) & (grad > 0)) | (
-                (here["theta"] >= LOG_BOUNDS[:, 1] - 1e-9) & (grad < 0))
+            held = ((here["theta"] <= self.bounds[:, 0] + 1e-9) & (grad > 0)) | (
+                (here["theta"] >= self.bounds[:, 1] - 1e-9) & (grad < 0))
             free = ~held
             both = free[:, :, None] & free[:, None, :]
             # Newton on the observed Hessian where it is positive definite (it converges
@@ -299,7 +383,7 @@ class GPBatch:
             mu = damping[rows]
             step = -np.linalg.solve(curvature + mu[:, None, None] * eye,
                                     grad[:, :, None])[:, :, 0]
-            trial = np.clip(here["theta"] + step, LOG_BOUNDS[:, 0], LOG_BOUNDS[:, 1])
+            trial = np.clip(here["theta"] + step, self.bounds[:, 0], self.bounds[:, 1])
             candidate = part._evaluate(trial)
             better = candidate["nll"] < here["nll"]
             gain = here["nll"] - candidate["nll"]
@@ -317,40 +401,51 @@ class GPBatch:
 
     # -- prediction -----------------------------------------------------------------------
 
-    def _cross(self, xs: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        c1, ell, c2, _, tau = np.exp(theta).T
-        d2 = (xs[None, :, None] - self.x[:, None, :]) ** 2
-        g, _ = trend_basis(self.x, tau[:, None])
-        gs, _ = trend_basis(xs[None, :], tau[:, None])
-        return c1[:, None, None] * np.exp(-0.5 * d2 / ell[:, None, None] ** 2) + (
-            c2[:, None, None] * (1.0 + gs[:, :, None] * g[:, None, :]))
+    def _covariance(self, xa: np.ndarray, xb: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """Prior covariance between inputs xa (q, m) and xb (q, n): (q, m, n)."""
+        c1, ell, c2, _, tau = np.exp(theta[:, :5]).T
+        d2 = (xa[:, :, None] - xb[:, None, :]) ** 2
+        ga, _ = trend_basis(xa, tau[:, None])
+        gb, _ = trend_basis(xb, tau[:, None])
+        out = c1[:, None, None] * np.exp(-0.5 * d2 / ell[:, None, None] ** 2) + (
+            c2[:, None, None] * (1.0 + ga[:, :, None] * gb[:, None, :]))
+        if self.cycle:
+            w = self._weights(theta)[:, None, :]
+            fa = cycle_basis(xa, self.period, self.harmonics)
+            fb = cycle_basis(xb, self.period, self.harmonics)
+            out += (fa * w) @ np.transpose(fb, (0, 2, 1))
+        return out
 
-    def _prior(self, xs: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """Prior covariance at xs, (q, m, m)."""
-        c1, ell, c2, _, tau = np.exp(theta).T
-        dss = (xs[:, None] - xs[None, :]) ** 2
+    def _prior_variance(self, xs: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        c1, _, c2, _, tau = np.exp(theta[:, :5]).T
         gs, _ = trend_basis(xs[None, :], tau[:, None])
-        return c1[:, None, None] * np.exp(-0.5 * dss[None] / ell[:, None, None] ** 2) + (
-            c2[:, None, None] * (1.0 + gs[:, :, None] * gs[:, None, :]))
+        out = c1[:, None] + c2[:, None] * (1.0 + gs ** 2)
+        if self.cycle:
+            out = out + self._weights(theta)[:, ::2].sum(axis=1)[:, None]  # cos² + sin² = 1
+        return out
+
+    def _cross(self, xs: np.ndarray) -> np.ndarray:
+        return self._covariance(np.broadcast_to(xs, (self.x.shape[0], xs.size)), self.x,
+                                self.theta)
 
     def predict(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean and standard deviation of the latent function at ``xs``, (q, m)."""
         state = self._state_at(self.theta)
-        ks = self._cross(xs, self.theta)
+        ks = self._cross(xs)
         mean = np.einsum("bmi,bi->bm", ks, state["alpha"])
-        c1, _, c2, _, tau = np.exp(self.theta).T
-        gs, _ = trend_basis(xs[None, :], tau[:, None])
-        prior = c1[:, None] + c2[:, None] * (1.0 + gs ** 2)
-        var = prior - np.einsum("bmi,bmi->bm", ks @ self._inverse(state), ks)
+        var = self._prior_variance(xs, self.theta) - np.einsum(
+            "bmi,bmi->bm", ks @ self._inverse(state), ks)
         std = np.sqrt(np.maximum(var, 1e-12))
         return mean * self.y_std + self.y_mean, std * self.y_std
 
     def sample(self, xs: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` posterior trajectories of every GP at ``xs``: (q, n, m)."""
         state = self._state_at(self.theta)
-        ks = self._cross(xs, self.theta)
+        ks = self._cross(xs)
         mean = np.einsum("bmi,bi->bm", ks, state["alpha"])
-        cov = self._prior(xs, self.theta) - ks @ self._inverse(state) @ np.transpose(ks, (0, 2, 1))
+        grid = np.broadcast_to(xs, (self.x.shape[0], xs.size))
+        cov = self._covariance(grid, grid, self.theta) - (
+            ks @ self._inverse(state) @ np.transpose(ks, (0, 2, 1)))
         m = xs.size
         L = _psd_factor(0.5 * (cov + np.transpose(cov, (0, 2, 1))))
         z = rng.standard_normal((self.x.shape[0], m, n))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gp import TIME_LIKE, GPBatch
+from .gp import GPBatch, time_like
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,10 @@ class PrognosisConfig:
     horizon: float = 3.0  # predict up to this many times the span since onset ...
     min_horizon: float = 1800.0  # ... and at least this far past onset, s (early on the
     # span is short and three of it ends before any trajectory can reach the threshold)
-    grid: int = 80  # points per trajectory
+    period: float | None = None  # s, the profile's duty cycle (motion + cooldown), which
+    # the covariance then repeats; None for a profile that never rests
+    scan: int = 300  # points of the predictive mean scanned for where crossings can be
+    grid: int = 80  # points per sampled trajectory, over the window crossings can fall in
     iterations: int = 6  # Newton steps per prediction (warm-started; two or three suffice)
     tol: float = 1e-3  # nats: a GP whose step gains less has converged
     seed: int = 0
@@ -39,9 +42,9 @@ class PrognosisConfig:
 class Prediction:
     t_p: float
     eol_samples: np.ndarray  # seconds; inf = no crossing within the horizon
-    grid: np.ndarray  # trajectory times
-    mean: np.ndarray  # ensemble mean trajectory
-    band: np.ndarray  # (2, n) 2σ band (2.5 % and 97.5 % of the sampled trajectories)
+    grid: np.ndarray  # times of the mean trajectory and band, from t_p to the horizon
+    mean: np.ndarray  # ensemble mean trajectory (the GPs' predictive means averaged)
+    band: np.ndarray  # (2, n) mean ± 2σ of the ensemble (the GPs' predictive mixture)
 
     @property
     def finite(self) -> np.ndarray:
@@ -130,28 +133,48 @@ class GPPrognoser:
         idx = np.sort(np.array([self.rng.choice(t.size, k, replace=False)
                                 for _ in range(cfg.q)]), axis=1)
         x = (t[idx] - self.onset_time) / span
-        batch = GPBatch(x, y[idx])
-        if self._theta is None:
-            first = GPBatch(x[:1], y[idx][:1])
+        period = cfg.period / span if cfg.period else None
+        batch = GPBatch(x, y[idx], period=period)
+        if self._theta is None or self._theta.size != batch.theta.shape[1]:
+            first = GPBatch(x[:1], y[idx][:1], period=period)
             start = first.fit(iterations=40)[0]
         else:  # the times among the hyperparameters rescale with the span
-            start = self._theta + TIME_LIKE * np.log(self._theta_span / span)
+            start = self._theta + time_like(batch.cycle) * np.log(self._theta_span / span)
         fitted = batch.fit(start=start, iterations=cfg.iterations, tol=cfg.tol)
         self._theta = np.median(fitted, axis=0)
         self._theta_span = span
-        xs = np.linspace(x[:, -1].min(), max(cfg.horizon, cfg.min_horizon / span), cfg.grid)
+        # the ensemble's mean and 2σ band from now to the horizon, and from their envelope
+        # the window the crossings can fall in (3σ either side): trajectories are sampled
+        # there only, finely enough to resolve the duty cycle's steps
+        now = (t_p - self.onset_time) / span
+        scan = np.linspace(now, max(cfg.horizon, cfg.min_horizon / span), cfg.scan)
+        means, stds = batch.predict(scan)  # (q, scan)
+        mean = means.mean(axis=0)
+        spread = np.sqrt(np.maximum((stds ** 2 + means ** 2).mean(axis=0) - mean ** 2, 0.0))
+        band = np.stack([mean - 2.0 * spread, mean + 2.0 * spread])
+        times = self.onset_time + scan * span
+        above_early = np.flatnonzero((means + 3.0 * stds).max(axis=0) >= cfg.threshold)
+        if not above_early.size:  # no GP gets near the threshold within the horizon
+            return Prediction(t_p, np.full(cfg.q * cfg.samples_per_gp, np.inf), times, mean,
+                              band)
+        above_late = np.flatnonzero((means - 3.0 * stds).min(axis=0) >= cfg.threshold)
+        lo = scan[max(above_early[0] - 1, 0)]
+        hi = scan[min(above_late[0] + 1, scan.size - 1)] if above_late.size else scan[-1]
+        xs = np.linspace(lo, hi, cfg.grid)
         draws = batch.sample(xs, cfg.samples_per_gp, self.rng)  # (q, n, m)
         trajectories = draws.reshape(-1, xs.size)
-        times = self.onset_time + xs * span
+        window = self.onset_time + xs * span
         crossed = trajectories >= cfg.threshold
         first = np.argmax(crossed, axis=1)
-        eol = np.where(crossed.any(axis=1), times[first], np.inf)
+        # beyond the window: beyond the horizon if the window reaches it, else (a
+        # trajectory more than 3σ below every GP's mean) at the window's end
+        beyond = np.inf if not above_late.size else window[-1]
+        eol = np.where(crossed.any(axis=1), window[first], beyond)
         # the crossing between grid points, by linear interpolation
         i = np.clip(first, 1, xs.size - 1)
         rows = np.arange(trajectories.shape[0])
         y0, y1 = trajectories[rows, i - 1], trajectories[rows, i]
         frac = np.clip((cfg.threshold - y0) / np.where(y1 != y0, y1 - y0, 1.0), 0.0, 1.0)
-        refined = times[i - 1] + frac * (times[i] - times[i - 1])
-        eol = np.where(np.isfinite(eol) & (first > 0), refined, eol)
-        band = np.percentile(trajectories, [2.5, 97.5], axis=0)
-        return Prediction(t_p, eol, times, trajectories.mean(axis=0), band)
+        refined = window[i - 1] + frac * (window[i] - window[i - 1])
+        eol = np.where(crossed.any(axis=1) & (first > 0), refined, eol)
+        return Prediction(t_p, eol, times, mean, band)
