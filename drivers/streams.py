@@ -98,3 +98,38 @@ def concatenate(blocks: Sequence[SampleBlock]) -> SampleBlock:
         first.stream, first.t0, rate, first.channels, first.units, data, timestamps,
         dict(first.meta),
     )
+
+
+def coalesce(blocks: Sequence[SampleBlock], span: float) -> list[SampleBlock]:
+    """The blocks of many streams, in time order, joined per stream into blocks of about
+    ``span`` seconds: offline consumers pay their per-block cost once per span instead of
+    once per driver read (a Galil data record block holds 10 ms). A block that does not
+    continue the one before it (another channel set, or a gap in a regular stream) starts a
+    new block. The result is ordered by each block's last sample, as a live run delivers."""
+    open_: dict[str, list[SampleBlock]] = {}
+    out: list[SampleBlock] = []
+
+    def close(stream: str) -> None:
+        group = open_.pop(stream, None)
+        if group:
+            out.append(group[0] if len(group) == 1 else concatenate(group))
+
+    for b in sorted(blocks, key=lambda b: float(b.times()[-1])):
+        if b.n_samples == 0:
+            continue
+        group = open_.get(b.stream)
+        if group:
+            last = group[-1]
+            continuous = last.channels == b.channels and (
+                (last.timestamps is not None or b.timestamps is not None)
+                or (last.rate == b.rate and last.rate is not None
+                    and abs(b.t0 - (last.t0 + last.n_samples / last.rate)) < 0.5 / last.rate))
+            if not continuous:
+                close(b.stream)
+        open_.setdefault(b.stream, []).append(b)
+        group = open_[b.stream]
+        if float(b.times()[-1]) - float(group[0].times()[0]) >= span:
+            close(b.stream)
+    for stream in list(open_):
+        close(stream)
+    return sorted(out, key=lambda b: float(b.times()[-1]))

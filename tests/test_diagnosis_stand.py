@@ -99,3 +99,39 @@ def test_dask_local_cluster_gives_the_process_pool_result():
     strip = [{k: v for k, v in r.items() if k != "wall"} for r in local]
     assert strip == [{k: v for k, v in r.items() if k != "wall"} for r in remote]
     assert score(local, 2) == score(remote, 2)
+
+
+def test_diagnosis_is_the_same_however_the_blocks_are_chunked(tmp_path) -> None:
+    """Live, the diagnoser gets the drivers' blocks (10 ms of Galil data record each);
+    offline, a recording is joined into 0.5 s or 2 s blocks first. Every difference is a
+    central one and every window ends on the 0.5 s hop, so the events are identical."""
+    from hil.assembly import assemble
+    from hil.config import scenario_from_dict
+    from hil.diagnosis import nominal_model, stand_wiring
+    from hil.recording import Recorder
+    from hil.runner import StandRun
+    from reasoning.diagnosis.diagnoser import diagnose
+
+    sc = scenario_from_dict({
+        "name": "chunks", "seed": 41,
+        "profile": {"shape": "sine", "motion": 0.0, "load": 150.0, "duration": 24.0},
+        "safety": {"current_limit": 15.0},
+        "fault": [{"kind": "jam", "actuator": "faulty", "onset": 10.0, "magnitude": 0.25}]})
+    bench = assemble(sc, None)
+    recorder = Recorder(tmp_path / "chunks.tdms", {"scenario": sc.name})
+    run = StandRun(sc, bench, recorder)
+    run.keep_blocks = True
+    try:
+        run.run()
+    finally:
+        bench.close()
+        recorder.close()
+    blocks = [b for bs in run.blocks.values() for b in bs]
+    wiring = stand_wiring(sc.stand, "faulty")
+    seen = {}
+    for chunk in (0.0, 0.5, 2.0):
+        result, events = diagnose(blocks, nominal_model(), 1, wiring, chunk=chunk)
+        seen[chunk] = [(round(e.t, 6), e.kind, e.text) for e in events]
+        assert result.detected_at is not None and result.detected_at >= 9.0
+        assert "jam" in result.candidates
+    assert seen[0.0] == seen[0.5] == seen[2.0]

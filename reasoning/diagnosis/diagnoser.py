@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.streams import SampleBlock
+from drivers.streams import SampleBlock, coalesce
 
 from .frames import FrameBuilder, Frames, Wiring
 from .models import NominalModel, kinematics
@@ -25,6 +25,8 @@ from .ztest import DetectionSettings, SymbolGenerator
 #: After detection the model stage has this long to narrow the set before the features are
 #: asked (most current symbols and slopes are in by then; thermal ones never are in a 30 s run).
 ISOLATION_TIME = 10.0  # s
+HISTORY_BEFORE_DETECTION = 5.0  # s of frames kept while no fault is detected
+MODE_TIME = 2.0  # s after detection whose load decides the operating mode
 FEATURE_WINDOW = 4.0  # s of 20 kHz data after detection the features are computed on
 SATURATION_CURRENT = 9.0  # A: the stand's amplifiers limit at 10 A
 
@@ -95,7 +97,11 @@ class Diagnoser:
             return []
         self._history.append(frames)
         if len(self._history) > 200 and self.result.detected_at is None:
-            self._history = self._history[-100:]
+            # before a detection only the last seconds can matter (the features look from
+            # a second before it on): keep 5 s, by time, whatever the chunks' size
+            fr = Frames.join(self._history)
+            keep = fr.t >= fr.t[-1] - HISTORY_BEFORE_DETECTION
+            self._history = [Frames(fr.t[keep], {c: fr[c][keep] for c in fr.columns})]
         new: list[DiagnosisEvent] = []
         for w in self.residuals.add(frames):
             self.t = w.t1
@@ -175,19 +181,21 @@ class Diagnoser:
                                tuple(kept))]
 
     def mode(self) -> str | None:
-        """The operating mode since detection (the median load decides), fixed once 2 s of
-        data after the detection are in."""
+        """The operating mode since detection (the median load decides), fixed once
+        MODE_TIME of data after the detection are in."""
         if self._mode is not None:
             return self._mode or None
         r = self.result
         if r.detected_at is None or not self._history:
             return None
+        # judged on the frames up to the test time (not on whatever the last block brought),
+        # so the mode is the same however the data were chunked
         fr = Frames.join(self._history)
-        after = fr.t >= r.detected_at
+        after = (fr.t >= r.detected_at) & (fr.t < min(self.t, r.detected_at + MODE_TIME))
         if not after.any():
             return None
         mode = self.table.mode_of(float(np.nanmedian(np.abs(fr["load"][after]))))
-        if fr.t[-1] - r.detected_at >= 2.0:
+        if self.t - r.detected_at >= MODE_TIME:
             self._mode = mode or ""
         return mode
 
@@ -231,7 +239,7 @@ class Diagnoser:
         hold it there, where a stiff profile's reversals touch it for a frame or two."""
         r = self.result
         fr = Frames.join(self._history)
-        m = fr.t >= (r.detected_at or self.t) - 1.0
+        m = (fr.t >= (r.detected_at or self.t) - 1.0) & (fr.t < self.t)
         i = fr["current"][m]
         if not np.isfinite(i).any():
             return None
@@ -266,10 +274,18 @@ class Diagnoser:
 
 
 def diagnose(blocks: list[SampleBlock], model: NominalModel, which: int = 1,
-             wiring: Wiring | None = None) -> tuple[Diagnosis, list[DiagnosisEvent]]:
-    """Offline: every block of a recording in time order through one diagnoser."""
+             wiring: Wiring | None = None, chunk: float = 0.5
+             ) -> tuple[Diagnosis, list[DiagnosisEvent]]:
+    """Offline: every block of a recording in time order through one diagnoser.
+
+    The blocks are first joined per stream into ``chunk``-second blocks: the diagnoser
+    decides on its 0.5 s hops, whatever the blocks' size, and its cost is mostly per block.
+    ``chunk=0`` feeds them as recorded.
+    """
     d = Diagnoser(model, which, wiring)
-    for block in sorted(blocks, key=lambda b: float(b.times()[-1])):
+    feed = coalesce(blocks, chunk) if chunk > 0 else sorted(
+        blocks, key=lambda b: float(b.times()[-1]))
+    for block in feed:
         d.add(block)
     d.finish()
     return d.result, d.events

@@ -31,6 +31,7 @@ LENGTH = {"current_offset": 4.0, "current_friction": 4.0, "current_shape": 4.0,
 W_FLAT = 1.0  # s of readings judged for a frozen sensor
 #: The first windows also hold the observers' start and the load being applied: not tested.
 SETTLE = 1.0  # s
+FIRST_FRAMES = 10  # frames before the first residual (the thermal start is their mean)
 #: Channels whose test statistic is an energy (one-sided, symbol X) rather than a signed mean.
 ENERGY = ("current_shape", "position_shape")
 CHANNELS = {1: ("current_offset", "current_friction", "current_shape", "temperature"),
@@ -67,10 +68,14 @@ class ResidualGenerator:
     # -- per-frame residuals ------------------------------------------------------------------
 
     def _residuals(self, fr: Frames, skip: int) -> dict[str, np.ndarray]:
-        """Residuals of frames ``skip`` … last-but-one of ``fr`` (the last one's speed needs
-        the next frame); the stateful observers see each frame once."""
+        """Residuals of frames ``skip`` … ``len − 3`` of ``fr``: a frame's speed needs the
+        next frame and its acceleration the next speed, so the last two wait for more. Every
+        difference is then a central one, whatever size the chunks arrive in, and a run
+        diagnosed live (blocks of 10 ms) gives the residuals its recording gives offline
+        (blocks of 0.5 s) and the nominal fit assumed (whole runs). The stateful observers
+        see each frame once."""
         v, a = kinematics(fr["position"], self.dt)
-        part = slice(skip, len(fr) - 1)
+        part = slice(skip, len(fr) - 2)
         v, a = v[part], a[part]
         F = fr["load"][part]
         i_meas = fr["current"][part]
@@ -121,13 +126,15 @@ class ResidualGenerator:
         if len(frames) == 0:
             return []
         fr = frames if self._tail is None else Frames.join([self._tail, frames])
-        if len(fr) < 3:
-            self._tail, self._tail_done = fr, False
+        if len(fr) < (5 if self._tail_done else FIRST_FRAMES):
+            # the first residuals wait for FIRST_FRAMES frames: the thermal observer starts
+            # from their mean temperature, the same however the data were chunked
+            self._tail = fr
             return []
-        # a processed tail's frames were already turned into residuals except its last one
-        skip = len(self._tail) - 1 if self._tail is not None and self._tail_done else 0
+        # a processed tail's frames were already turned into residuals except its last two
+        skip = len(self._tail) - 2 if self._tail is not None and self._tail_done else 0
         res = self._residuals(fr, skip)
-        self._tail = Frames(fr.t[-2:], {c: fr[c][-2:] for c in fr.columns})
+        self._tail = Frames(fr.t[-4:], {c: fr[c][-4:] for c in fr.columns})
         self._tail_done = True
         for name, arr in res.items():
             self._buffer.setdefault(name, []).append(arr)
