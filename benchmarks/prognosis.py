@@ -50,8 +50,9 @@ def data(seed: int = 0, q: int = 50, k: int = 100):
 
 
 def measure(period: float | None) -> dict:
-    """One cold and one warm update of GPBatch against the sklearn loop, with or without
-    the duty-cycle term (``period`` in the scaled input)."""
+    """One cold update of GPBatch (converged: up to 30 Newton steps) against the sklearn
+    loop, and one warm update as the prognoser runs it (at most 6 steps from the last
+    optimum), with or without the duty-cycle term (``period`` in the scaled input)."""
     from sklearn.gaussian_process import GaussianProcessRegressor
 
     from reasoning.prognosis.gp import GPBatch
@@ -63,15 +64,19 @@ def measure(period: float | None) -> dict:
     first = GPBatch(x[:1], y[:1], period=period)
     start = first.fit(iterations=40)[0]
     batch = GPBatch(x, y, period=period)
-    batch.fit(start=start, iterations=12, tol=1e-4)
+    batch.fit(start=start, iterations=30, tol=1e-4)
     mean, _ = batch.predict(xs)
     cold = time.perf_counter() - t0
     x2, y2 = data(seed=1)  # the next update: new subsets, warm start from the last optimum
+    warm_start = np.median(batch.theta, axis=0)
     t0 = time.perf_counter()
-    nxt = GPBatch(x2, y2, period=period)
-    nxt.fit(start=np.median(batch.theta, axis=0), iterations=6, tol=1e-3)
+    nxt = GPBatch(x2, y2, period=period)  # as the prognoser runs it: at most 6 steps
+    nxt.fit(start=warm_start, iterations=6, tol=1e-3)
     nxt.predict(xs)
     warm = time.perf_counter() - t0
+    full = GPBatch(x2, y2, period=period)
+    full.fit(start=warm_start, iterations=100, tol=1e-9)
+    warm_gap = full.log_marginal_likelihood() - nxt.log_marginal_likelihood()
     kernel = reference_kernel(period)
     t0 = time.perf_counter()
     lml, means = [], []
@@ -92,6 +97,9 @@ def measure(period: float | None) -> dict:
         "sklearn_loop_ms": round(loop * 1e3, 1),
         "ratio_cold": round(loop / cold, 2),
         "ratio_warm": round(loop / warm, 2),
+        # how far the 6-step warm update is from its own converged optimum
+        "warm_converged_share": round(float(np.mean(warm_gap < 0.05)), 3),
+        "warm_gap_max": round(float(warm_gap.max()), 3),
         "same_optimum_share": round(float(same.mean()), 3),
         "ours_better": int(np.sum(gap >= 0.05)),
         "sklearn_better": int(np.sum(gap <= -0.05)),
