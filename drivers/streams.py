@@ -51,6 +51,19 @@ class SampleBlock:
     def n_samples(self) -> int:
         return int(self.data.shape[0])
 
+    @property
+    def t_first(self) -> float:
+        """Time of the first sample (s), without building every sample's time."""
+        return float(self.timestamps[0]) if self.timestamps is not None else float(self.t0)
+
+    @property
+    def t_last(self) -> float:
+        """Time of the last sample (s), without building every sample's time."""
+        if self.timestamps is not None:
+            return float(self.timestamps[-1])
+        assert self.rate is not None
+        return float(self.t0) + (self.n_samples - 1) / self.rate
+
     def times(self) -> np.ndarray:
         """Time of every sample, seconds."""
         if self.timestamps is not None:
@@ -114,7 +127,7 @@ def coalesce(blocks: Sequence[SampleBlock], span: float) -> list[SampleBlock]:
         if group:
             out.append(group[0] if len(group) == 1 else concatenate(group))
 
-    for b in sorted(blocks, key=lambda b: float(b.times()[-1])):
+    for b in sorted(blocks, key=lambda b: b.t_last):
         if b.n_samples == 0:
             continue
         group = open_.get(b.stream)
@@ -128,8 +141,8 @@ def coalesce(blocks: Sequence[SampleBlock], span: float) -> list[SampleBlock]:
                 close(b.stream)
         open_.setdefault(b.stream, []).append(b)
         group = open_[b.stream]
-        if float(b.times()[-1]) - float(group[0].times()[0]) >= span:
+        if b.t_last - group[0].t_first >= span:
             close(b.stream)
     for stream in list(open_):
         close(stream)
-    return sorted(out, key=lambda b: float(b.times()[-1]))
+    return sorted(out, key=lambda b: b.t_last)

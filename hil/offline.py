@@ -48,7 +48,7 @@ def recording_context(path: Path) -> Recording:
         actuator = "nominal" if axis == stand["axes"]["nominal"] else "faulty"
     streams = read_blocks(path)
     blocks = sorted((b for bs in streams.values() for b in bs),
-                    key=lambda b: float(b.times()[-1]))
+                    key=lambda b: b.t_last)
     return Recording(blocks, stand, actuator, props)
 
 

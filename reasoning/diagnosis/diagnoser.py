@@ -283,8 +283,7 @@ def diagnose(blocks: list[SampleBlock], model: NominalModel, which: int = 1,
     ``chunk=0`` feeds them as recorded.
     """
     d = Diagnoser(model, which, wiring)
-    feed = coalesce(blocks, chunk) if chunk > 0 else sorted(
-        blocks, key=lambda b: float(b.times()[-1]))
+    feed = coalesce(blocks, chunk) if chunk > 0 else sorted(blocks, key=lambda b: b.t_last)
     for block in feed:
         d.add(block)
     d.finish()

@@ -27,7 +27,7 @@ def frames_of(blocks: Iterable[SampleBlock], wiring: Wiring | None = None) -> Ru
     """Frames and the accelerometer of one run, from its blocks (any order of streams)."""
     fb = FrameBuilder(wiring, accel_seconds=3600.0)
     parts = []
-    for block in sorted(blocks, key=lambda b: float(b.times()[-1])):
+    for block in sorted(blocks, key=lambda b: b.t_last):
         fb.add(block)
         parts.append(fb.take())
     return Frames.join(parts), fb.accel.window(-np.inf, np.inf)
