@@ -3,7 +3,7 @@
 Part 1 records 60 s of the emulated stand (every stream: the Galil data record at 512 Hz,
 the 1 kHz and 20 kHz cards, the setpoints; a spall injected at 20 s so the lazy features
 run too) to TDMS, reads it back, and times Model 1 and Model 2 over the blocks in time
-order, once as recorded and once joined into 0.5 s blocks (``hil diagnose``): the
+order, once as recorded and once joined into 2 s blocks (``hil diagnose``): the
 real-time factor is stand seconds per wall second of diagnosis alone (the read is timed
 apart). Part 2 runs a Model 1 campaign on the local process pool (``--scale 1`` is the full
 320 scenarios) and reports its wall time. Prints a table and, last, one JSON line.
@@ -51,9 +51,9 @@ def throughput(path: Path, duration: float) -> dict:
     out = {"read_seconds": read, "blocks": len(blocks)}
     model = nominal_model()
     for m in (1, 2):
-        # as recorded (the live run's blocks) and joined into 0.5 s blocks, as
+        # as recorded (the live run's blocks) and joined into 2 s blocks, as
         # ``hil diagnose`` runs; the events are the same either way
-        for name, chunk in (("as_recorded", 0.0), ("chunked", 0.5)):
+        for name, chunk in (("as_recorded", 0.0), ("chunked", 2.0)):
             t0 = time.perf_counter()
             result, _ = diagnose(blocks, model, m, stand_wiring(stand, actuator), chunk=chunk)
             wall = time.perf_counter() - t0
@@ -85,7 +85,7 @@ def main() -> None:
         duration = record(path)
         result = throughput(path, duration)
     print(f"offline diagnosis of {duration:.0f} s of the full suite ({result['blocks']} blocks, "
-          f"read in {result['read_seconds']:.2f} s), real-time factor as recorded / in 0.5 s "
+          f"read in {result['read_seconds']:.2f} s), real-time factor as recorded / in 2 s "
           f"blocks: Model 1 {result['model1_as_recorded_rtf']:.0f}× / "
           f"{result['model1_chunked_rtf']:.0f}×, Model 2 {result['model2_as_recorded_rtf']:.0f}× / "
           f"{result['model2_chunked_rtf']:.0f}× (target ≥ 200×)")

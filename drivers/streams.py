@@ -113,36 +113,47 @@ def concatenate(blocks: Sequence[SampleBlock]) -> SampleBlock:
     )
 
 
+def _joined(group: list[SampleBlock]) -> tuple[float, SampleBlock]:
+    return group[-1].t_last, group[0] if len(group) == 1 else concatenate(group)
+
+
+def _continues(prev: SampleBlock, b: SampleBlock) -> bool:
+    """Whether ``b`` carries on where ``prev`` ended: the same channels, and for a regular
+    stream the same rate with no gap."""
+    if prev.channels != b.channels:
+        return False
+    if prev.timestamps is not None or b.timestamps is not None:
+        return True
+    return prev.rate == b.rate and prev.rate is not None and abs(
+        b.t0 - (prev.t0 + prev.n_samples / prev.rate)) < 0.5 / prev.rate
+
+
 def coalesce(blocks: Sequence[SampleBlock], span: float) -> list[SampleBlock]:
     """The blocks of many streams, in time order, joined per stream into blocks of about
     ``span`` seconds: offline consumers pay their per-block cost once per span instead of
     once per driver read (a Galil data record block holds 10 ms). A block that does not
     continue the one before it (another channel set, or a gap in a regular stream) starts a
     new block. The result is ordered by each block's last sample, as a live run delivers."""
-    open_: dict[str, list[SampleBlock]] = {}
-    out: list[SampleBlock] = []
-
-    def close(stream: str) -> None:
-        group = open_.pop(stream, None)
+    by_stream: dict[str, list[SampleBlock]] = {}
+    for b in blocks:
+        if b.n_samples:
+            by_stream.setdefault(b.stream, []).append(b)
+    out: list[tuple[float, SampleBlock]] = []
+    for stream_blocks in by_stream.values():
+        stream_blocks.sort(key=lambda b: b.t_last)
+        group: list[SampleBlock] = []
+        start = 0.0
+        for b in stream_blocks:
+            if group and not _continues(group[-1], b):
+                out.append(_joined(group))
+                group = []
+            if not group:
+                start = b.t_first
+            group.append(b)
+            if b.t_last - start >= span:
+                out.append(_joined(group))
+                group = []
         if group:
-            out.append(group[0] if len(group) == 1 else concatenate(group))
-
-    for b in sorted(blocks, key=lambda b: b.t_last):
-        if b.n_samples == 0:
-            continue
-        group = open_.get(b.stream)
-        if group:
-            last = group[-1]
-            continuous = last.channels == b.channels and (
-                (last.timestamps is not None or b.timestamps is not None)
-                or (last.rate == b.rate and last.rate is not None
-                    and abs(b.t0 - (last.t0 + last.n_samples / last.rate)) < 0.5 / last.rate))
-            if not continuous:
-                close(b.stream)
-        open_.setdefault(b.stream, []).append(b)
-        group = open_[b.stream]
-        if b.t_last - group[0].t_first >= span:
-            close(b.stream)
-    for stream in list(open_):
-        close(stream)
-    return sorted(out, key=lambda b: b.t_last)
+            out.append(_joined(group))
+    out.sort(key=lambda pair: pair[0])
+    return [b for _, b in out]

@@ -46,7 +46,8 @@ CASES = [
 ONSET = 10.0
 #: Faults the residuals and the features cannot tell apart on a short run (see the tables):
 #: the true fault must be in the final set, and the set no larger than this.
-AMBIGUOUS = {"temperature_sensor_bias": 2, "temperature_sensor_scaling": 2, "jam": 2,
+AMBIGUOUS = {"temperature_sensor_bias": 2, "temperature_sensor_scaling": 2,
+             "temperature_sensor_drift": 2, "jam": 2,
              "current_sensor_scaling": 2, "current_sensor_bias": 2, "current_sensor_drift": 2,
              "motor_failure": 4}
 

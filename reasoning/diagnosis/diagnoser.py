@@ -274,7 +274,7 @@ class Diagnoser:
 
 
 def diagnose(blocks: list[SampleBlock], model: NominalModel, which: int = 1,
-             wiring: Wiring | None = None, chunk: float = 0.5
+             wiring: Wiring | None = None, chunk: float = 2.0
              ) -> tuple[Diagnosis, list[DiagnosisEvent]]:
     """Offline: every block of a recording in time order through one diagnoser.
 
