@@ -207,5 +207,8 @@ class FlightProfile:
     def force(self, t: float) -> float:
         return float(self._f[self._index(t)])
 
+    #: a flight has no duty cycle for the prognoser's covariance to repeat
+    duty_period: float | None = None
+
     def moving(self, t: float) -> bool:
         return True
