@@ -69,11 +69,14 @@ def measure(period: float | None) -> dict:
     cold = time.perf_counter() - t0
     x2, y2 = data(seed=1)  # the next update: new subsets, warm start from the last optimum
     warm_start = np.median(batch.theta, axis=0)
-    t0 = time.perf_counter()
-    nxt = GPBatch(x2, y2, period=period)  # as the prognoser runs it: at most 6 steps
-    nxt.fit(start=warm_start, iterations=6, tol=1e-3)
-    nxt.predict(xs)
-    warm = time.perf_counter() - t0
+    times = []
+    for _ in range(5):  # the median of five: one update is short enough for noise to show
+        t0 = time.perf_counter()
+        nxt = GPBatch(x2, y2, period=period)  # as the prognoser runs it: at most 6 steps
+        nxt.fit(start=warm_start, iterations=6, tol=1e-3)
+        nxt.predict(xs)
+        times.append(time.perf_counter() - t0)
+    warm = float(np.median(times))
     full = GPBatch(x2, y2, period=period)
     full.fit(start=warm_start, iterations=100, tol=1e-9)
     warm_gap = full.log_marginal_likelihood() - nxt.log_marginal_likelihood()

@@ -83,8 +83,12 @@ class OnlinePrognosis:
                                                      self.prognoser.history()))
 
     def _collect(self) -> None:
-        done = [f for f in self._pending if f.done()]
-        self._pending = [f for f in self._pending if not f.done()]
+        # one look at each future: one that finishes between two looks would otherwise be
+        # in neither list, a prediction lost
+        done, still = [], []
+        for f in self._pending:
+            (done if f.done() else still).append(f)
+        self._pending = still
         for f in done:
             try:
                 p = f.result()

@@ -177,10 +177,15 @@ class GPBatch:
     def _evaluate(self, theta: np.ndarray) -> dict:
         """K's parts, its factor and every GP's negative log marginal likelihood at theta."""
         c1, ell, c2, noise, tau = np.exp(theta[:, :5]).T
-        k_rbf = c1[:, None, None] * np.exp(-0.5 * self.d2 / (ell[:, None, None] ** 2))
+        # in place where it can be: every pass over the (q, k, k) arrays is memory-bound
+        k_rbf = self.d2 * (-0.5 / ell ** 2)[:, None, None]
+        np.exp(k_rbf, out=k_rbf)
+        k_rbf *= c1[:, None, None]
         g, h = trend_basis(self.x, tau[:, None])
-        K = k_rbf + c2[:, None, None] * (1.0 + g[:, :, None] * g[:, None, :])
-        K += noise[:, None, None] * self.eye
+        U = np.stack([np.ones_like(g), g], axis=2)
+        K = (U * c2[:, None, None]) @ np.transpose(U, (0, 2, 1))  # c₂(1 + g gᵀ)
+        K += k_rbf
+        np.einsum("bii->bi", K)[...] += noise[:, None]
         state = {"theta": theta, "k_rbf": k_rbf, "g": g, "h": h}
         if self.cycle:
             w = self._weights(theta)
@@ -246,7 +251,8 @@ class GPBatch:
         q, k = g.shape
         n_par = theta.shape[1]
         _, ell, c2, noise, tau = np.exp(theta[:, :5]).T
-        d_ell = k_rbf * (self.d2 / (ell[:, None, None] ** 2))
+        r2 = self.d2 * (1.0 / ell ** 2)[:, None, None]  # (x − x')²/ℓ², reused below
+        d_ell = k_rbf * r2
         E = inv @ d_ell
         low = self._low_rank(state)
         NP = {i: inv @ P for i, (P, _) in low.items()}
@@ -294,27 +300,23 @@ class GPBatch:
         for i in low:
             C[:, i, col[i]] = 1.0
         traces = np.einsum("bia,ba->bi", C, T[:, 0, :])  # tr(A_i) = tr(I·A_i)
-        quads = np.empty((q, n_par))
-        quads[:, 0] = (alpha[:, None, :] @ k_rbf @ alpha[:, :, None])[:, 0, 0]
-        quads[:, 1] = (alpha[:, None, :] @ d_ell @ alpha[:, :, None])[:, 0, 0]
-        quads[:, 3] = noise * np.einsum("bi,bi->b", alpha, alpha)
-        for i, (P, Q) in low.items():
-            quads[:, i] = quad(P, Q)
-        grad = 0.5 * (traces - quads)
-        fisher = 0.5 * np.einsum("bia,bac,bjc->bij", C, T, C)
-
-        b = np.empty((q, k, n_par))  # bᵢ = ∂K_i·α
+        b = np.empty((q, k, n_par))  # bᵢ = ∂K_i·α, and αᵀ∂K_iα = αᵀbᵢ
         b[:, :, 0] = (k_rbf @ alpha[:, :, None])[:, :, 0]
         b[:, :, 1] = (d_ell @ alpha[:, :, None])[:, :, 0]
         b[:, :, 3] = noise[:, None] * alpha
         for i, (P, Q) in low.items():
             b[:, :, i] = np.einsum("bkc,bc->bk", P, np.einsum("bkc,bk->bc", Q, alpha))
+        quads = np.einsum("bki,bk->bi", b, alpha)
+        grad = 0.5 * (traces - quads)
+        fisher = 0.5 * np.einsum("bia,bac,bjc->bij", C, T, C)
         hessian = np.transpose(b, (0, 2, 1)) @ (inv @ b) - fisher
 
         def second(P: np.ndarray, Q: np.ndarray) -> np.ndarray:  # ½tr(N·PQᵀ) − ½αᵀPQᵀα
             return 0.5 * (pair(Q, inv @ P) - quad(P, Q))
 
-        m_ell = d_ell * (self.d2 / (ell[:, None, None] ** 2) - 2.0)  # ∂²K/∂(log ℓ)²
+        r2 -= 2.0
+        m_ell = r2
+        m_ell *= d_ell  # ∂²K/∂(log ℓ)² = ∂K_ℓ·((x − x')²/ℓ² − 2)
         s_ell = 0.5 * (flat(inv, m_ell) - (alpha[:, None, :] @ m_ell @ alpha[:, :, None])[
             :, 0, 0])
         h2 = h - self.x ** 2 * (1.0 - g / tau[:, None]) / tau[:, None]  # ∂h/∂log τ
@@ -383,6 +385,18 @@ class GPBatch:
             mu = damping[rows]
             step = -np.linalg.solve(curvature + mu[:, None, None] * eye,
                                     grad[:, :, None])[:, :, 0]
+            # a Newton step that promises less than tol (its decrement −½gᵀs) would be
+            # the last one: the GP has converged, and needs no trial
+            settled = convex & (-0.5 * np.einsum("bi,bi->b", grad, step) < tol)
+            settled |= np.abs(grad).max(axis=1) < tol
+            active[rows[settled]] = False
+            go = ~settled
+            if not go.any():
+                continue
+            if not go.all():
+                rows, here, step, mu, part = rows[go], {
+                    key: value[go] for key, value in here.items() if key != "inv"}, (
+                    step[go]), mu[go], self._rows(rows[go])
             trial = np.clip(here["theta"] + step, self.bounds[:, 0], self.bounds[:, 1])
             candidate = part._evaluate(trial)
             better = candidate["nll"] < here["nll"]
@@ -392,8 +406,7 @@ class GPBatch:
             for key, value in candidate.items():
                 state[key][accepted] = value[better]
             damping[rows] = np.where(better, mu / 3.0, mu * 10.0)
-            converged = (better & (gain < tol)) | (damping[rows] > 1e6) | (
-                np.abs(grad).max(axis=1) < tol)
+            converged = (better & (gain < tol)) | (damping[rows] > 1e6)
             active[rows[converged]] = False
         self._state = state
         self.theta = state["theta"]
