@@ -84,3 +84,36 @@ def test_a_failed_prediction_costs_that_prediction_not_the_run():
         online(SampleBlock("daq_low", k * 0.01, 1000.0, ("tc",), ("degC",),
                            np.full((10, 1), 30.0 + k * 0.01)))
     assert online.finish() == [] and online.failed >= 2
+
+
+def test_a_prediction_that_finishes_while_being_collected_is_kept() -> None:
+    """A real future that completes between the collector's look at it and the next: it
+    must end up published or still pending, never in neither."""
+    from concurrent.futures import Future
+
+    import numpy as np
+
+    from reasoning.prognosis.prognoser import Prediction
+
+    class Racing(Future):
+        """Not done when first asked, done from the second time on (the race, made
+        certain)."""
+
+        def __init__(self, value) -> None:
+            super().__init__()
+            self._asked = 0
+            self._value = value
+
+        def done(self) -> bool:
+            self._asked += 1
+            if self._asked == 2:
+                self.set_result(self._value)
+            return super().done()
+
+    online = OnlinePrognosis("tc", PrognosisConfig(onset=20.0), Schedule(interval=1.0))
+    p = Prediction(5.0, np.array([10.0]), np.array([5.0, 6.0]), np.zeros(2), np.zeros((2, 2)))
+    online._pending.append(Racing(p))
+    online._collect()
+    online._collect()
+    assert online.predictions == [p]
+    online._worker.shutdown()
