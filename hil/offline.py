@@ -17,6 +17,7 @@ from reasoning.prognosis import PrognosisConfig
 
 from .config import embedded_stand
 from .diagnosis import nominal_model, stand_wiring
+from .profiles import duty_period
 from .prognosis import OnlinePrognosis, Schedule
 from .recording import read_blocks, read_properties
 
@@ -80,8 +81,7 @@ def prognose_recording(path: Path, fault: str = "jam", onset: float = 40.0,
     safety = _json(props.get("safety"), {})
     threshold = float(threshold if threshold is not None else safety.get("temperature_abort", 85.0))
     profile = _json(props.get("profile"), {})
-    motion, cooldown = float(profile.get("motion", 0.0)), float(profile.get("cooldown", 0.0))
-    period = motion + cooldown if motion > 0 and cooldown > 0 else None
+    period = duty_period(float(profile.get("motion", 0.0)), float(profile.get("cooldown", 0.0)))
     config = PrognosisConfig(onset=onset, threshold=threshold, fault_kinds=(fault,),
                              period=period)
     online = OnlinePrognosis(f"tc_housing_{actuator}", config, Schedule(interval, True))

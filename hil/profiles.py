@@ -14,6 +14,12 @@ from dataclasses import dataclass
 SHAPES = ("sine", "trapezoid", "triangle", "sweep", "hold")
 
 
+def duty_period(motion: float, cooldown: float) -> float | None:
+    """The motion-and-cooldown cycle (s), or None for a profile that never rests: the
+    period the prognoser's covariance repeats."""
+    return motion + cooldown if motion > 0 and cooldown > 0 else None
+
+
 @dataclass(frozen=True)
 class Profile:
     shape: str = "sine"
@@ -36,11 +42,7 @@ class Profile:
 
     @property
     def duty_period(self) -> float | None:
-        """The motion-and-cooldown cycle (s), or None for a profile that never rests: the
-        period the prognoser's covariance repeats."""
-        if self.motion > 0 and self.cooldown > 0:
-            return self.motion + self.cooldown
-        return None
+        return duty_period(self.motion, self.cooldown)
 
     def moving(self, t: float) -> bool:
         if self.motion == 0:

@@ -100,8 +100,7 @@ class Diagnoser:
             # before a detection only the last seconds can matter (the features look from
             # a second before it on): keep 5 s, by time, whatever the chunks' size
             fr = Frames.join(self._history)
-            keep = fr.t >= fr.t[-1] - HISTORY_BEFORE_DETECTION
-            self._history = [Frames(fr.t[keep], {c: fr[c][keep] for c in fr.columns})]
+            self._history = [fr.select(fr.t >= fr.t[-1] - HISTORY_BEFORE_DETECTION)]
         new: list[DiagnosisEvent] = []
         for w in self.residuals.add(frames):
             self.t = w.t1

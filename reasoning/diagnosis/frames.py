@@ -74,6 +74,10 @@ class Frames:
     def __len__(self) -> int:
         return int(self.t.size)
 
+    def select(self, where) -> Frames:
+        """The frames a slice or boolean mask picks, every column alike."""
+        return Frames(self.t[where], {c: v[where] for c, v in self.columns.items()})
+
     @staticmethod
     def join(parts: Sequence[Frames]) -> Frames:
         if not parts:

@@ -72,7 +72,7 @@ class ResidualGenerator:
         next frame and its acceleration the next speed, so the last two wait for more. Every
         difference is then a central one, whatever size the chunks arrive in, and a run
         diagnosed live (blocks of 10 ms) gives the residuals its recording gives offline
-        (blocks of 0.5 s) and the nominal fit assumed (whole runs). The stateful observers
+        (joined into 2 s blocks) and the nominal fit assumed (whole runs). The stateful observers
         see each frame once."""
         v, a = kinematics(fr["position"], self.dt)
         part = slice(skip, len(fr) - 2)
@@ -134,7 +134,7 @@ class ResidualGenerator:
         # a processed tail's frames were already turned into residuals except its last two
         skip = len(self._tail) - 2 if self._tail is not None and self._tail_done else 0
         res = self._residuals(fr, skip)
-        self._tail = Frames(fr.t[-4:], {c: fr[c][-4:] for c in fr.columns})
+        self._tail = fr.select(slice(-4, None))
         self._tail_done = True
         for name, arr in res.items():
             self._buffer.setdefault(name, []).append(arr)

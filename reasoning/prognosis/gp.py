@@ -36,7 +36,7 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
-PARAMETERS = ("log c_rbf", "log length_scale", "log c_trend", "log noise", "log tau")
+#: θ = (log c₁, log ℓ, log c₂, log σₙ², log τ), then (log c₃, log r) with a duty cycle
 LOG_BOUNDS = np.array([[-6.0, 6.0],  # log c1
                        [math.log(0.02), math.log(20.0)],  # log length-scale (scaled input)
                        [-8.0, 6.0],  # log c2
@@ -44,7 +44,6 @@ LOG_BOUNDS = np.array([[-6.0, 6.0],  # log c1
                        [math.log(0.05), math.log(100.0)]])  # log τ (scaled input)
 INITIAL = np.array([0.0, math.log(0.5), 0.0, math.log(0.05), math.log(5.0)])
 #: the duty-cycle term's, appended when the profile has a period
-CYCLE_PARAMETERS = ("log c_cycle", "log decay")
 CYCLE_BOUNDS = np.array([[-8.0, 4.0],  # log c3
                          [math.log(0.05), 0.0]])  # log r, the harmonics' geometric decay
 CYCLE_INITIAL = np.array([-2.0, math.log(0.5)])
@@ -121,6 +120,11 @@ def _cho_inverse(L: np.ndarray) -> np.ndarray:
     inv = lower + np.transpose(lower, (0, 2, 1))
     np.einsum("bii->bi", inv)[...] -= diag
     return inv
+
+
+def _subset(state: dict, index: np.ndarray) -> dict:
+    """A fit state's rows ``index`` (its inverse, if any, is recomputed when asked)."""
+    return {key: value[index] for key, value in state.items() if key != "inv"}
 
 
 def _psd_factor(cov: np.ndarray) -> np.ndarray:
@@ -353,8 +357,8 @@ class GPBatch:
         are done after two steps pays for the few that are not.
         """
         q = self.x.shape[0]
-        theta = np.tile(initial(self.cycle) if start is None else start, (q, 1)) if (
-            start is None or np.ndim(start) == 1) else np.array(start, dtype=float)
+        start = initial(self.cycle) if start is None else np.asarray(start, dtype=float)
+        theta = np.tile(start, (q, 1)) if start.ndim == 1 else start.copy()
         theta = np.clip(theta, self.bounds[:, 0], self.bounds[:, 1])
         damping = np.full(q, 1e-3)
         state = self._evaluate(theta)
@@ -365,8 +369,7 @@ class GPBatch:
             if rows.size == 0:
                 break
             part = self if rows.size == q else self._rows(rows)
-            here = state if rows.size == q else {
-                key: value[rows] for key, value in state.items() if key != "inv"}
+            here = state if rows.size == q else _subset(state, rows)
             grad, fisher, hessian = part._derivatives(here)
             # projected: a hyperparameter on its bound that the gradient pushes further
             # out is held there, and the step is solved for the others
@@ -394,9 +397,9 @@ class GPBatch:
             if not go.any():
                 continue
             if not go.all():
-                rows, here, step, mu, part = rows[go], {
-                    key: value[go] for key, value in here.items() if key != "inv"}, (
-                    step[go]), mu[go], self._rows(rows[go])
+                here, step, mu = _subset(here, go), step[go], mu[go]
+                rows = rows[go]
+                part = self._rows(rows)
             trial = np.clip(here["theta"] + step, self.bounds[:, 0], self.bounds[:, 1])
             candidate = part._evaluate(trial)
             better = candidate["nll"] < here["nll"]

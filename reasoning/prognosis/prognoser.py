@@ -166,15 +166,16 @@ class GPPrognoser:
         window = self.onset_time + xs * span
         crossed = trajectories >= cfg.threshold
         first = np.argmax(crossed, axis=1)
+        any_crossing = crossed.any(axis=1)
         # beyond the window: beyond the horizon if the window reaches it, else (a
         # trajectory more than 3σ below every GP's mean) at the window's end
         beyond = np.inf if not above_late.size else window[-1]
-        eol = np.where(crossed.any(axis=1), window[first], beyond)
+        eol = np.where(any_crossing, window[first], beyond)
         # the crossing between grid points, by linear interpolation
         i = np.clip(first, 1, xs.size - 1)
         rows = np.arange(trajectories.shape[0])
         y0, y1 = trajectories[rows, i - 1], trajectories[rows, i]
         frac = np.clip((cfg.threshold - y0) / np.where(y1 != y0, y1 - y0, 1.0), 0.0, 1.0)
         refined = window[i - 1] + frac * (window[i] - window[i - 1])
-        eol = np.where(crossed.any(axis=1) & (first > 0), refined, eol)
+        eol = np.where(any_crossing & (first > 0), refined, eol)
         return Prediction(t_p, eol, times, mean, band)
