@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -230,11 +231,11 @@ class StandRun:
                     c = record.channels.index(f"{self.axes[role]}.motor_position")
                     positions[role] = last[c] / counts_per_m
             if low is not None:
-                force = float(np.nanmean(low.column("load_cell"))) / cell
+                means = _means(low, ("load_cell", "tc_housing_nominal", "tc_housing_faulty"))
+                force = means[0] / cell
                 if f_set:
                     force_err.append(force - f_set)
-                for name in ("tc_housing_nominal", "tc_housing_faulty"):
-                    housings[name] = float(np.nanmean(low.column(name)))
+                housings["tc_housing_nominal"], housings["tc_housing_faulty"] = means[1:]
             trip = self.supervisor.check(t, currents, housings, positions)
             if self.recorder is not None:
                 self.recorder.tick(t)
@@ -288,6 +289,21 @@ class StandRun:
             result.loop_jitter_ms = {p: float(np.percentile(ms, q))
                                      for p, q in (("p50", 50), ("p99", 99), ("max", 100))}
         return result
+
+
+def _means(block: SampleBlock, channels: tuple[str, ...]) -> list[float]:
+    """Mean of each channel over the block, skipping the NaNs a transfer gap leaves.
+
+    The plain mean first: a block almost never has a gap, and ``nanmean`` costs ten times
+    as much on every one of the loop's hundred cycles a second.
+    """
+    columns = [block.channels.index(c) for c in channels]
+    means = block.data[:, columns].mean(axis=0).tolist()
+    if any(m != m for m in means):
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a column that is all NaN
+            means = np.nanmean(block.data[:, columns], axis=0).tolist()
+    return means
 
 
 def tracking_error(blocks: dict[str, list[SampleBlock]], axis: str, counts_per_m: float,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from drivers.galil import Galil
 from drivers.galil.record import decode_record, record_size
 
@@ -78,3 +80,65 @@ def test_dr_stream_loses_nothing(galil: Galil, clock) -> None:
     assert block.n_samples >= expected - 30
     pos = block.column("A.motor_position")
     assert pos[-1] > pos[0]  # the record follows the moving axis
+
+
+def test_dr_block_columns_match_the_decoded_records() -> None:
+    """The batch decoder of DR blocks gives what decoding each record on its own gives."""
+    import numpy as np
+
+    from drivers.galil.datarecord_stream import records_to_block
+    from drivers.galil.record import AxisRecord, DataRecord
+
+    rng = np.random.default_rng(3)
+    records = []
+    for k in range(7):  # sample numbers across the 16-bit wrap
+        rec = DataRecord(sample_number=(65530 + 2 * k) & 0xFFFF)
+        rec.inputs[0], rec.outputs[0] = int(rng.integers(256)), int(rng.integers(256))
+        for letter in "ABC":
+            v = [int(x) for x in rng.integers(-2**31, 2**31 - 1, 6)]
+            rec.axes[letter] = AxisRecord(
+                status=int(rng.integers(65536)), switches=int(rng.integers(256)),
+                stop_code=int(rng.integers(256)), reference_position=v[0],
+                motor_position=v[1], position_error=v[2], aux_position=v[3],
+                velocity_x64=v[4], torque_code=int(rng.integers(-32768, 32768)),
+                analog_code=int(rng.integers(-32768, 32768)), user_variable=v[5])
+        records.append(rec)
+    block = records_to_block(records, 1 / 1024, first_sample=65528)
+    assert list(block.column("sample")) == [65530 + 2 * k for k in range(7)]
+    for rec, row in zip(records, block.data, strict=True):
+        decoded = decode_record(rec.pack())
+        assert row[1] == decoded.inputs[0] and row[2] == decoded.outputs[0]
+        for letter in "ABC":
+            ax = decoded.axes[letter]
+            got = dict(zip(block.channels, row, strict=True))
+            assert got[f"{letter}.reference_position"] == ax.reference_position
+            assert got[f"{letter}.motor_position"] == ax.motor_position
+            assert got[f"{letter}.position_error"] == ax.position_error
+            assert got[f"{letter}.velocity"] == ax.velocity
+            assert got[f"{letter}.torque"] == ax.torque
+            assert got[f"{letter}.analog_in"] == ax.analog_in
+            assert got[f"{letter}.switches"] == ax.switches
+            assert got[f"{letter}.stop_code"] == ax.stop_code
+
+
+def test_dr_stream_counts_a_bad_datagram_and_keeps_the_rest(galil: Galil, controller,
+                                                             clock) -> None:
+    """Garbage on the DR handle is counted, never decoded, and the records around it stay.
+
+    In lockstep every record the servo has sent is in the block read right after the
+    step: ``read_block`` drains the socket itself, so no waiting is needed.
+    """
+    galil.servo_here("A")
+    with galil.data_record_stream(samples=2) as stream:
+        clock.advance(0.05)
+        port = controller.handles[controller.dr_handle]
+        port.push(b"\x87\x07\x20\x00 not a data record")  # says 32 bytes, and is not one
+        port.push(b"\x01\x02")
+        clock.advance(0.05)
+        block = stream.read_block()
+        assert stream.bad == 2
+        assert stream.lost == 0
+    assert block is not None
+    samples = block.column("sample")
+    assert (np.diff(samples) == 2).all()
+    assert samples[-1] == int(clock.now() * 1024) // 2 * 2

@@ -10,17 +10,29 @@ as lost records, never hidden.
 from __future__ import annotations
 
 import contextlib
+import select
 import socket
 import threading
 import time
 from collections import deque
+from functools import lru_cache
 
 import numpy as np
 
 from ..streams import SampleBlock
 from .errors import GalilCommandError, GalilConnectionError, GalilProtocolError, GalilTimeoutError
 from .protocol import REJECT, ReplyFramer
-from .record import DataRecord, decode_record
+from .record import (
+    ANALOG_COUNTS_PER_VOLT,
+    AXIS_DTYPE,
+    AXIS_LETTERS,
+    TORQUE_COUNTS_PER_VOLT,
+    VELOCITY_SCALE,
+    DataRecord,
+    check_record,
+    decode_record,
+    record_dtype,
+)
 
 #: Per-axis channels of a data-record SampleBlock, with their units.
 AXIS_CHANNELS = (
@@ -40,35 +52,67 @@ def records_to_block(records: list[DataRecord], sample_period: float,
     """Columns per axis (``A.motor_position`` …) plus inputs and outputs, timestamped."""
     if not records:
         raise ValueError("no records")
-    letters = sorted(records[0].axes)
+    raw = [r.pack() for r in records]
+    byte0, mask = check_record(raw[0]) or (0, 0)
+    return array_to_block(raw, byte0, mask, sample_period, stream, first_sample)
+
+
+@lru_cache(maxsize=16)
+def _layout(byte0: int, mask: int) -> tuple[tuple[str, ...], tuple[str, ...], int, int]:
+    """Channels, units, offset of the first axis block and record size for one header."""
+    full = record_dtype(byte0, mask)
+    letters = [a for a in AXIS_LETTERS if a in full.names]
     channels = ["sample", "inputs", "outputs"]
     units = ["samples", "bits", "bits"]
     for a in letters:
         for name, unit in AXIS_CHANNELS:
             channels.append(f"{a}.{name}")
             units.append(unit)
-    data = np.empty((len(records), len(channels)))
-    samples = unwrap_samples([r.sample_number for r in records], first_sample)
-    for i, r in enumerate(records):
-        row = [samples[i], r.inputs[0], r.outputs[0]]
-        for a in letters:
-            x = r.axes[a]
-            row += [x.reference_position, x.motor_position, x.position_error, x.velocity,
-                    x.torque, x.analog_in, x.switches, x.stop_code]
-        data[i] = row
-    times = np.asarray(samples, dtype=float) * sample_period
-    return SampleBlock(stream, float(times[0]), None, tuple(channels), tuple(units), data, times)
+    first_axis = full.fields[letters[0]][1] if letters else full.itemsize
+    return tuple(channels), tuple(units), first_axis, full.itemsize
 
 
-def unwrap_samples(numbers: list[int], start: int | None = None) -> list[int]:
+def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float,
+                   stream: str = "galil.dr", first_sample: int | None = None) -> SampleBlock:
+    """:func:`records_to_block` for raw records that share header ``byte0, mask``.
+
+    The axis blocks follow one another 36 bytes apart, so each kind of field of every
+    axis of every record is one strided view of the joined bytes: a few array copies per
+    block instead of a struct call and an object per record.
+    """
+    channels, units, first_axis, size = _layout(byte0, mask)
+    n, n_axes = len(raw), (len(channels) - 3) // len(AXIS_CHANNELS)
+    buf = b"".join(raw)
+    data = np.zeros((n, len(channels)))
+    if byte0 & 4:  # the general block: sample number, then input and output banks 0-9
+        data[:, 0] = np.ndarray((n,), "<u2", buf, 4, (size,))
+        data[:, 1] = np.ndarray((n,), "u1", buf, 6, (size,))
+        data[:, 2] = np.ndarray((n,), "u1", buf, 16, (size,))
+    if n_axes:
+        step = AXIS_DTYPE.itemsize
+        ints = np.ndarray((n, n_axes, 6), "<i4", buf, first_axis + 4, (size, step, 4))
+        axes = data[:, 3:].reshape(n, n_axes, len(AXIS_CHANNELS))
+        axes[:, :, 0:3] = ints[:, :, 0:3]  # reference, motor position, position error
+        axes[:, :, 3] = ints[:, :, 4] * (1.0 / VELOCITY_SCALE)
+        axes[:, :, 4] = ints[:, :, 5] * (1.0 / TORQUE_COUNTS_PER_VOLT)
+        axes[:, :, 5] = np.ndarray((n, n_axes), "<i2", buf, first_axis + 28, (size, step)) * (
+            1.0 / ANALOG_COUNTS_PER_VOLT)
+        axes[:, :, 6:8] = np.ndarray((n, n_axes, 2), "u1", buf, first_axis + 2, (size, step, 1))
+    samples = unwrap_samples(data[:, 0].astype(np.int64), first_sample)
+    data[:, 0] = samples
+    times = samples * sample_period
+    return SampleBlock(stream, float(times[0]), None, channels, units, data, times)
+
+
+def unwrap_samples(numbers, start: int | None = None) -> np.ndarray:
     """Undo the 16-bit wrap of the record's sample number."""
-    out = []
-    prev = start
-    for n in numbers:
-        full = n if prev is None else prev + (n - prev & 65535)
-        out.append(full)
-        prev = full
-    return out
+    numbers = np.asarray(numbers, dtype=np.int64)
+    if numbers.size == 0:
+        return numbers
+    steps = np.empty_like(numbers)
+    steps[0] = numbers[0] if start is None else (numbers[0] - start) & 0xFFFF
+    steps[1:] = np.diff(numbers) & 0xFFFF
+    return np.cumsum(steps) + (0 if start is None else start)
 
 
 class DataRecordStream:
@@ -85,7 +129,8 @@ class DataRecordStream:
         self.received = 0
         self.lost = 0
         self.bad = 0
-        self._records: deque[DataRecord] = deque()
+        #: well-formed datagrams not yet read, with their (header byte 0, axis mask)
+        self._raw: deque[tuple[bytes, tuple[int, int]]] = deque()
         self._last: int | None = None
         self._first: int | None = None
         self._lock = threading.Lock()
@@ -94,6 +139,7 @@ class DataRecordStream:
         if not self.handle.startswith("IH"):
             raise GalilProtocolError(f"WH over UDP answered {self.handle!r}")
         self._command(f"DR {samples},{'ABCDEFGH'.index(self.handle[2])}")
+        self.sock.settimeout(0.0)  # from here on only drained, never waited on
         self._thread = threading.Thread(target=self._receive, name="galil-dr", daemon=True)
         self._thread.start()
 
@@ -120,43 +166,74 @@ class DataRecordStream:
         return reply.text.strip()
 
     def _receive(self) -> None:
-        self.sock.settimeout(0.2)
+        """Keep the socket drained while the host is busy elsewhere.
+
+        The thread wakes on the first datagram and takes everything that is waiting, so it
+        holds the interpreter once per batch, not once per record; decoding waits for
+        :meth:`read_block`, which does it for the whole batch at once.
+        """
         while not self._stop.is_set():
             try:
-                data = self.sock.recv(65536)
-            except TimeoutError:
-                continue
-            except OSError:
+                ready, _, _ = select.select([self.sock], [], [], 0.2)
+            except (OSError, ValueError):
+                return  # closed under us
+            if ready and self._drain() is None:
                 return
-            if data in (b":", REJECT):
-                continue
-            try:
-                rec = decode_record(data)
-            except GalilProtocolError:
-                self.bad += 1
-                continue
-            with self._lock:
-                if self._last is not None:
-                    step = (rec.sample_number - self._last) & 0xFFFF
-                    if step != self.samples:
-                        self.lost += max(0, step // self.samples - 1)
-                self._last = rec.sample_number
+
+    def _drain(self) -> int | None:
+        """Move every waiting datagram into the queue; how many, or None if the socket died."""
+        n = 0
+        with self._lock:
+            while True:
+                try:
+                    data = self.sock.recv(65536)
+                except (BlockingIOError, InterruptedError):
+                    return n
+                except OSError:
+                    return None
+                if data in (b":", REJECT):
+                    continue
+                layout = check_record(data)
+                if layout is None:
+                    self.bad += 1
+                    continue
+                if layout[0] & 4:  # the general block opens with the sample number
+                    number = data[4] | data[5] << 8
+                    if self._last is not None:
+                        step = (number - self._last) & 0xFFFF
+                        if step != self.samples:
+                            self.lost += max(0, step // self.samples - 1)
+                    self._last = number
                 self.received += 1
-                self._records.append(rec)
+                self._raw.append((data, layout))
+                n += 1
+
+    def _take(self) -> tuple[list[bytes], tuple[int, int]] | None:
+        """The waiting records that share the first one's layout (a block has one layout)."""
+        self._drain()
+        with self._lock:
+            if not self._raw:
+                return None
+            layout = self._raw[0][1]
+            out = []
+            while self._raw and self._raw[0][1] == layout:
+                out.append(self._raw.popleft()[0])
+        return out, layout
 
     def read_records(self) -> list[DataRecord]:
         """Every record received since the last call."""
-        with self._lock:
-            out = list(self._records)
-            self._records.clear()
+        out = []
+        while (taken := self._take()) is not None:
+            out += [decode_record(raw) for raw in taken[0]]
         return out
 
     def read_block(self) -> SampleBlock | None:
         """Records since the last call as one SampleBlock (None if nothing arrived)."""
-        records = self.read_records()
-        if not records:
+        taken = self._take()
+        if taken is None:
             return None
-        block = records_to_block(records, self.sample_period, first_sample=self._first)
+        raw, (byte0, mask) = taken
+        block = array_to_block(raw, byte0, mask, self.sample_period, first_sample=self._first)
         self._first = int(block.data[-1, 0])
         return block
 

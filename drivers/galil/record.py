@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
 
 from .errors import GalilProtocolError
 
@@ -176,3 +179,59 @@ def decode_record(data: bytes) -> DataRecord:
         rec.axes[letter] = AxisRecord(*AXIS.unpack_from(data, off))
         off += AXIS.size
     return rec
+
+
+#: One axis block as a numpy record: the same 36 bytes as :data:`AXIS`.
+AXIS_DTYPE = np.dtype([
+    ("status", "<u2"), ("switches", "u1"), ("stop_code", "u1"),
+    ("reference_position", "<i4"), ("motor_position", "<i4"), ("position_error", "<i4"),
+    ("aux_position", "<i4"), ("velocity_x64", "<i4"), ("torque_code", "<i4"),
+    ("analog_code", "<i2"), ("hall", "u1"), ("reserved", "u1"), ("user_variable", "<i4"),
+])
+assert AXIS_DTYPE.itemsize == AXIS.size
+
+
+@lru_cache(maxsize=64)
+def record_dtype(byte0: int, mask: int) -> np.dtype:
+    """The numpy layout of records with this header (the blocks present, the axes).
+
+    ``DR`` sends hundreds of records a second, all with one header: decoding them as one
+    array costs what decoding a single one field by field does.
+    """
+    fields: list = [("byte0", "u1"), ("mask", "u1"), ("size", "<u2")]
+    if byte0 & 4:
+        fields += [("sample_number", "<u2"), ("inputs", "u1", (10,)), ("outputs", "u1", (10,)),
+                   ("reserved", "<i2", (8,)), ("handle_status", "u1", (8,)),
+                   ("error_code", "u1"), ("thread_status", "u1"),
+                   ("amplifier_status", "u1", (4,))]
+    if byte0 & 1:
+        fields.append(("s_block", f"V{S_BLOCK.size}"))
+    if byte0 & 2:
+        fields.append(("t_block", f"V{T_BLOCK.size}"))
+    fields += [(a, AXIS_DTYPE) for i, a in enumerate(AXIS_LETTERS) if mask & (1 << i)]
+    dtype = np.dtype(fields)
+    letters = [a for i, a in enumerate(AXIS_LETTERS) if mask & (1 << i)]
+    assert dtype.itemsize == record_size(len(letters), bool(byte0 & 4), bool(byte0 & 1),
+                                         bool(byte0 & 2))
+    return dtype
+
+
+def check_record(data: bytes) -> tuple[int, int] | None:
+    """(header byte 0, axis mask) of a well-formed record, or None for anything else.
+
+    The checks :func:`decode_record` makes, without decoding: what a receiver needs to
+    keep a datagram or count it as bad.
+    """
+    if len(data) < HEADER.size:
+        return None
+    byte0, mask, size = HEADER.unpack_from(data)
+    if not byte0 & 0x80 or size != len(data):
+        return None
+    if record_dtype(byte0, mask).itemsize != size:
+        return None
+    return byte0, mask
+
+
+def decode_records(raw: list[bytes], byte0: int, mask: int) -> np.ndarray:
+    """Records that all have header ``byte0, mask`` as one structured array."""
+    return np.frombuffer(b"".join(raw), dtype=record_dtype(byte0, mask))

@@ -119,9 +119,9 @@ def pack_scans(seq: int, first_scan: int, codes: np.ndarray) -> list[bytes]:
     return [raw[i * FRAME_BYTES : (i + 1) * FRAME_BYTES] for i in range(n)]
 
 
-def parse_many(payloads: list[bytes]) -> np.ndarray:
-    """Decode many 64-byte data frames into a FRAME_DTYPE array (short frames are padded)."""
+def join_frames(payloads: list[bytes]) -> bytes:
+    """Many data frames as one buffer of 64-byte slots (short frames padded with zeros)."""
     size = FRAME_BYTES
-    joined = b"".join(p if len(p) == size else bytes(p)[:size].ljust(size, b"\0")
-                      for p in payloads)
-    return np.frombuffer(joined, dtype=FRAME_DTYPE)
+    return b"".join(p if len(p) == size else bytes(p)[:size].ljust(size, b"\0")
+                    for p in payloads)
+

@@ -326,6 +326,9 @@ class Task:
         self.in_stream.input_buf_size = size
         self._ring = np.zeros((size, len(self.ai_channels)), dtype=np.int16)
         self._filled = np.zeros(size, dtype=bool)
+        self._spans = np.array([c.span / 32768.0 for c in self.ai_channels])
+        self._thermocouples = [(j, c) for j, c in enumerate(self.ai_channels)
+                               if c.kind == "thermocouple"]
         self._highest = 0
         self.in_stream.curr_read_pos = 0
         self._expected_seq = None
@@ -377,30 +380,39 @@ class Task:
             return
         payloads = list(queue)
         queue.clear()
-        records = frames.parse_many(payloads)
-        records = records[(records["channels"] == n_ch) & (records["scans"] > 0)
-                          & (records["scans"].astype(int) * n_ch <= frames.CODES_PER_FRAME)]
-        if records.size == 0:
-            return
-        seqs = records["seq"].astype(np.int64)
+        # Plain strided views of the joined frames (no structured dtype): this runs a
+        # hundred times a second per task, and field access on records cost more than
+        # the copying itself.
+        raw = frames.join_frames(payloads)
+        n = len(payloads)
+        per = frames.CODES_PER_FRAME // n_ch
+        header = np.ndarray((n, 2), "u1", raw, 6, (frames.FRAME_BYTES, 1))  # scans, channels
+        scans = header[:, 0].astype(np.int64)
+        ok = (header[:, 1] == n_ch) & (scans > 0) & (scans <= per)
+        seqs = np.ndarray((n,), "<u2", raw, 0, (frames.FRAME_BYTES,)).astype(np.int64)
+        firsts = np.ndarray((n,), "<u4", raw, 2, (frames.FRAME_BYTES,)).astype(np.int64)
+        codes = np.ndarray((n, per, n_ch), "<i2", raw, frames.DATA_HEADER.size,
+                           (frames.FRAME_BYTES, 2 * n_ch, 2))
+        if not ok.all():
+            if not ok.any():
+                return
+            scans, seqs, firsts, codes = scans[ok], seqs[ok], firsts[ok], codes[ok]
         expected = np.empty_like(seqs)
         expected[0] = seqs[0] if self._expected_seq is None else self._expected_seq
         expected[1:] = (seqs[:-1] + 1) & 0xFFFF
         self.in_stream.reordered_frames += int((seqs != expected).sum())
         self._expected_seq = int((seqs[-1] + 1) & 0xFFFF)
-        firsts = records["first"].astype(np.int64)
-        scans = records["scans"].astype(np.int64)
         ends = firsts + scans
         late = ends <= pos
-        self.in_stream.late_frames += int(late.sum())
-        per = frames.CODES_PER_FRAME // n_ch
-        codes = records["codes"][:, : per * n_ch].reshape(-1, per, n_ch)
         if not late.any() and (firsts[1:] == ends[:-1]).all():
             # the usual case: frames in order, back to back: one copy into the ring
-            valid = np.arange(per)[None, :] < scans[:, None]
-            self._store(int(firsts[0]), codes[valid])
+            if (scans == per).all():
+                self._store(int(firsts[0]), codes.reshape(-1, n_ch))
+            else:
+                self._store(int(firsts[0]), codes[np.arange(per)[None, :] < scans[:, None]])
             self._highest = max(self._highest, int(ends[-1]))
         else:
+            self.in_stream.late_frames += int(late.sum())
             for k in np.flatnonzero(~late):
                 self._store(int(firsts[k]), codes[k, : scans[k]])
                 self._highest = max(self._highest, int(ends[k]))
@@ -426,14 +438,18 @@ class Task:
         """Scale and remove ``n`` scans from the ring: (channels × n array, first index)."""
         ring, filled = self._ring, self._filled
         pos = self.in_stream.curr_read_pos
-        idx = np.arange(pos, pos + n) % ring.shape[0]
-        codes = ring[idx]
-        ok = filled[idx]
-        filled[idx] = False
-        out = np.empty((len(self.ai_channels), n))
-        for j, c in enumerate(self.ai_channels):
-            volts = codes[:, j] * (c.span / 32768.0)
-            out[j] = thermocouple.from_measured(volts, c.cjc) if c.kind == "thermocouple" else volts
+        size = ring.shape[0]
+        i = pos % size
+        if i + n <= size:  # the usual case: one stretch of the ring, no index arrays
+            codes, ok = ring[i : i + n], filled[i : i + n].copy()
+            filled[i : i + n] = False
+        else:
+            idx = np.arange(pos, pos + n) % size
+            codes, ok = ring[idx], filled[idx]
+            filled[idx] = False
+        out = codes.T * self._spans[:, None]
+        for j, c in self._thermocouples:
+            out[j] = thermocouple.from_measured(out[j], c.cjc)
         if not ok.all():
             missing = int((~ok).sum())
             self.in_stream.gaps += missing

@@ -155,8 +155,10 @@ class DMC4030:
 
     def advance_to(self, t: float) -> None:
         """Run servo samples up to stand time ``t`` (the lockstep clock calls this)."""
-        while True:
-            with self.lock:
+        # One lock for the whole stretch: a command waits at most one host cycle's worth of
+        # samples, and the servo does not pay for the lock a thousand times a second.
+        with self.lock:
+            while True:
                 dt = self.dt
                 if self.t + dt > t + 1e-12:
                     return

@@ -15,6 +15,7 @@ in real time), so a lockstep run is deterministic.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from typing import Protocol
@@ -40,7 +41,8 @@ class SensorSource(Protocol):
 
     t: float
 
-    def sample(self, sensor: str, times: np.ndarray) -> np.ndarray: ...
+    def sample_many(self, sensors: list[str], times: np.ndarray) -> list[np.ndarray]:
+        """Each sensor's readings at ``times`` (one call per scan: all channels at once)."""
 
 
 class NI6259Card:
@@ -125,6 +127,7 @@ class NI6259Card:
         if op == frames.START:
             if not self.channels or not self.rate:
                 return frames.status(op, frames.NOT_CONFIGURED)
+            self._plan()
             self.running = True
             self.t_start = self.sensors.t
             self.next_scan = 0
@@ -144,7 +147,7 @@ class NI6259Card:
             if not self.running:
                 return
             horizon = min(t, self.sensors.t)
-            last = int(np.ceil((horizon - self.t_start) * self.rate - 1e-9))  # scans < horizon
+            last = math.ceil((horizon - self.t_start) * self.rate - 1e-9)  # scans < horizon
             if self.samples_per_channel:
                 last = min(last, self.samples_per_channel)
             finished = bool(self.samples_per_channel) and last >= self.samples_per_channel
@@ -158,19 +161,25 @@ class NI6259Card:
                     self.running = False
             self._drain()
 
+    def _plan(self) -> None:
+        """What every scan needs from the channel list, worked out once at START."""
+        self._wired = [(j, self.wiring.wires.get(ai)) for j, (ai, _rng, _term) in
+                       enumerate(self.channels)]
+        self._sensors = [w.sensor for _, w in self._wired if w is not None]
+        self._codes_per_volt = 32768.0 / np.array([frames.RANGES[rng]
+                                                   for _ai, rng, _term in self.channels])
+
     def _scan(self, first: int, last: int) -> np.ndarray:
         times = self.t_start + np.arange(first, last) / self.rate
-        codes = np.empty((last - first, len(self.channels)), dtype=np.int16)
-        for j, (ai, rng, _term) in enumerate(self.channels):
-            wire = self.wiring.wires.get(ai)
+        volts = np.empty((last - first, len(self.channels)))
+        readings = iter(self.sensors.sample_many(self._sensors, times))
+        for j, wire in self._wired:
             if wire is None:
-                volts = self.wiring.unwired_noise * self.rng.standard_normal(times.size)
+                volts[:, j] = self.wiring.unwired_noise * self.rng.standard_normal(times.size)
             else:
-                volts = wire.volts(self.sensors.sample(wire.sensor, times))
-            full = frames.RANGES[rng]
-            code = np.rint(volts * (32768.0 / full))
-            codes[:, j] = np.clip(code, -32768, 32767)
-        return codes
+                volts[:, j] = wire.volts(next(readings))
+        codes = np.rint(volts * self._codes_per_volt)
+        return np.clip(codes, -32768, 32767).astype(np.int16)
 
     def _drain(self) -> None:
         n_ch = len(self.channels)
@@ -214,13 +223,15 @@ class NI6259Card:
     def _send(self, kind: int, data: bytes, timeout: float | None = 0.5) -> bool:
         # One Message per identifier, refilled for each frame: every python-can bus copies
         # or serialises a message inside send(), so reusing it is safe and saves building a
-        # Message (with its checks) 1,600 times per stand second.
+        # Message (with its checks) 1,600 times per stand second. The payload stays
+        # immutable ``bytes``: the virtual bus deep-copies each message per receiver, and
+        # copying a bytearray that way costs more than the rest of the send.
         msg = self._templates.get(kind)
         if msg is None:
             msg = can.Message(arbitration_id=self.base + kind, is_extended_id=False, is_fd=True,
                               bitrate_switch=True, data=bytes(frames.FRAME_BYTES))
             self._templates[kind] = msg
-        msg.data = bytearray(data)
+        msg.data = bytes(data)
         msg.dlc = len(data)
         try:
             self.bus.send(msg, timeout=timeout)

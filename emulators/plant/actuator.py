@@ -56,6 +56,12 @@ class Actuator:
         self._jam_j = 0.0
         self._heat_dt = 0.0
         self._heat_n = 0
+        self.r_hot = self._resistance()
+
+    def _resistance(self) -> float:
+        """Winding resistance at its present temperature (changes only with a thermal step)."""
+        p = self.p
+        return p.resistance * (1.0 + p.resistance_tempco * (self.t_winding - 25.0))
 
     @property
     def position(self) -> float:
@@ -73,7 +79,7 @@ class Actuator:
         """Advance the mechanics by ``dt`` with ``force`` (N, compressive +) at the nut."""
         p = self.p
         w = self.speed
-        r_hot = p.resistance * (1.0 + p.resistance_tempco * (self.t_winding - 25.0))
+        r_hot = self.r_hot
         i = p.amplifier_gain * volts
         limit = p.current_limit
         if i * w > 0:  # motoring: the bus must cover the back-EMF
@@ -121,6 +127,7 @@ class Actuator:
         to_ambient = (self.t_housing - self.ambient) / p.housing_to_ambient
         self.t_housing += dt * (to_housing + friction - to_ambient) / p.housing_capacity
         self.t_nut += dt * (jam - (self.t_nut - self.ambient) / p.nut_to_ambient) / p.nut_capacity
+        self.r_hot = self._resistance()
         over = self.t_winding - p.insulation_temperature
         if over > 0 and not self.winding_shorted:
             self.insulation_used += dt / p.insulation_time * 2.0 ** (over / p.insulation_doubling)

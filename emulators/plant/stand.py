@@ -59,6 +59,14 @@ class Stand:
         for f in self.faults.sensor:
             self._sensor_faults[f.sensor].append(f)
         self._phase = [0.0, 0.0]
+        self._per_turn = self.params.vibration.balls_per_turn / TWO_PI
+        self._mechanical = any(self._jams) or any(self._spalls) or any(self._motor)
+        # The current monitors' noise, drawn a few thousand at a time from a generator of
+        # its own: one scalar draw per reading was a tenth of the servo sample's cost.
+        self._current_rng = np.random.default_rng(seed + 2_000_003)
+        self._current_noise: list[float] = []
+        self._current_i = 0
+        self._current_names = tuple(f"current_{r}" for r in ROLES)
         self._any_spall = any(self._spalls)
         self._encoder_faults = any(f.sensor.startswith("encoder_") for f in self.faults.sensor)
         # One tuple per servo sample in a ring of Python objects: cheaper per sample than
@@ -88,14 +96,29 @@ class Stand:
         t = self.t
         force = 0.0
         k = self.coupled
+        nom, fau, load = self.actuators
         if k is not None:
             test = self.actuators[k]
             c = self.params.coupling
             x0, y0 = self._engaged
-            force = c.stiffness * ((test.position - x0) + (self.load.position - y0)) + (
-                c.damping * (test.velocity + self.load.velocity)
+            force = c.stiffness * ((test.position - x0) + (load.position - y0)) + (
+                c.damping * (test.velocity + load.velocity)
             )
         self.force = force
+        if self._mechanical:
+            self._mechanical_faults(t, force, k)
+        nom.step(volts[0], force if k == 0 else 0.0, dt)
+        fau.step(volts[1], force if k == 1 else 0.0, dt)
+        load.step(volts[2], 0.0 if k is None else force, dt)
+        phase = self._phase
+        phase[0] += self._per_turn * abs(nom.speed) * dt
+        phase[1] += self._per_turn * abs(fau.speed) * dt
+        self.t = t + dt
+        self.ticks += 1
+        self._record()
+
+    def _mechanical_faults(self, t: float, force: float, k: int | None) -> None:
+        """Jam friction, spall drag and dead motors at time ``t`` (before the step)."""
         jam = self.jam
         for n, act in enumerate(self.actuators):
             on = force if (n == 2 or n == k) and k is not None else 0.0
@@ -109,13 +132,6 @@ class Stand:
                 level = sum(f.level(t) for f in self._spalls[n])
                 drag = self.params.vibration.spall_friction * level
                 act.jam_force = (act.jam_force if self._jams[n] else 0.0) + drag
-            act.step(volts[n], on, dt)
-        per_turn = self.params.vibration.balls_per_turn / TWO_PI
-        self._phase[0] += per_turn * abs(self.nominal.speed) * dt
-        self._phase[1] += per_turn * abs(self.faulty.speed) * dt
-        self.t = t + dt
-        self.ticks += 1
-        self._record()
 
     def _record(self) -> None:
         nom, fau = self.nominal, self.faulty
@@ -179,10 +195,17 @@ class Stand:
 
     def analog_input(self, channel: int) -> float:
         if 1 <= channel <= 3:
-            name = f"current_{ROLES[channel - 1]}"
-            amps = self.actuators[channel - 1].current
-            amps += self.params.noise.current * self.rng.standard_normal()
-            return max(-10.0, min(10.0, self._faulted(name, amps) * CURRENT_MONITOR))
+            i = self._current_i
+            if i >= len(self._current_noise):
+                self._current_noise = (self.params.noise.current
+                                       * self._current_rng.standard_normal(4096)).tolist()
+                i = 0
+            self._current_i = i + 1
+            amps = self.actuators[channel - 1].current + self._current_noise[i]
+            name = self._current_names[channel - 1]
+            if name in self._sensor_faults:
+                amps = self._faulted(name, amps)
+            return max(-10.0, min(10.0, amps * CURRENT_MONITOR))
         return 0.0
 
     def digital_inputs(self) -> int:
@@ -196,9 +219,18 @@ class Stand:
         Times must lie between the oldest kept servo sample and the stand's present.
         ``noise=False`` gives the noise-free reading (what tests compare the DAQ against).
         """
-        lo = max(0, self.ticks - HISTORY + 1)
+        return self.sample_many((sensor,), times, noise)[0]
+
+    def sample_many(self, sensors: tuple[str, ...] | list[str], times: np.ndarray,
+                    noise: bool = True) -> list[np.ndarray]:
+        """:meth:`sample` for several sensors at the same ``times`` (one card scan).
+
+        The history window is built once for all of them: a card samples all its channels at
+        every scan, and building the window was most of the cost of sampling one sensor.
+        """
         if times.size == 0:
-            return np.zeros(0)
+            return [np.zeros(0) for _ in sensors]
+        lo = max(0, self.ticks - HISTORY + 1)
         t_first = self._history[lo % HISTORY][0]
         dt = (self.t - t_first) / max(self.ticks - lo, 1)
         k_a = max(lo, int((times[0] - t_first) / dt) + lo - 2)
@@ -210,21 +242,24 @@ class Stand:
             return window[:, _COLUMN[track]]
 
         sigma = self.params.noise
-        if sensor == "load_cell":
-            values = np.interp(times, ts, h("force"))
-            if noise:
-                values = values + sigma.load_cell * self.rng.standard_normal(times.size)
-        elif sensor.startswith("tc_"):
-            values = np.interp(times, ts, h(sensor))
-            if noise:
-                values = values + sigma.thermocouple * self.rng.standard_normal(times.size)
-        elif sensor.startswith("accel_"):
-            values = self._vibration(sensor[len("accel_"):], times, ts, h, noise)
-        else:
-            raise KeyError(f"no DAQ sensor {sensor!r}")
-        for f in self._sensor_faults.get(sensor, ()):
-            values = f.apply_block(times, values)
-        return values
+        out = []
+        for sensor in sensors:
+            if sensor == "load_cell":
+                values = np.interp(times, ts, h("force"))
+                if noise:
+                    values += sigma.load_cell * self.rng.standard_normal(times.size)
+            elif sensor.startswith("tc_"):
+                values = np.interp(times, ts, h(sensor))
+                if noise:
+                    values += sigma.thermocouple * self.rng.standard_normal(times.size)
+            elif sensor.startswith("accel_"):
+                values = self._vibration(sensor[len("accel_"):], times, ts, h, noise)
+            else:
+                raise KeyError(f"no DAQ sensor {sensor!r}")
+            for f in self._sensor_faults.get(sensor, ()):
+                values = f.apply_block(times, values)
+            out.append(values)
+        return out
 
     def _vibration(self, role: str, times, ts, h, noise: bool = True) -> np.ndarray:
         v = self.params.vibration
