@@ -86,20 +86,18 @@ def cycle_order(harmonics: int = HARMONICS) -> np.ndarray:
 
 
 def _cholesky(K: np.ndarray) -> np.ndarray:
-    """Every matrix's lower Cholesky factor, batched; one that rounding leaves indefinite
-    gets a small jitter."""
-    try:
-        return np.linalg.cholesky(K)
-    except np.linalg.LinAlgError:
-        n = K.shape[-1]
-        out = np.empty_like(K)
-        for b in range(K.shape[0]):
-            c, info = lapack.dpotrf(K[b], lower=1, clean=1)
-            if info != 0:
-                c, info = lapack.dpotrf(K[b] + 1e-6 * np.trace(K[b]) / n * np.eye(n),
-                                        lower=1, clean=1)
-            out[b] = c
-        return out
+    """Every matrix's lower Cholesky factor, one LAPACK call each (at k = 100 a loop of
+    ``potrf`` beats numpy's batched routine); one that rounding leaves indefinite gets a
+    small jitter."""
+    n = K.shape[-1]
+    out = np.empty_like(K)
+    for b in range(K.shape[0]):
+        c, info = lapack.dpotrf(K[b], lower=1, clean=1)
+        if info != 0:
+            c, info = lapack.dpotrf(K[b] + 1e-6 * np.trace(K[b]) / n * np.eye(n),
+                                    lower=1, clean=1)
+        out[b] = c
+    return out
 
 
 def _cho_solve(L: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -110,21 +108,28 @@ def _cho_solve(L: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def _cho_inverse(L: np.ndarray) -> np.ndarray:
-    """K⁻¹ for every GP from K's (clean, lower) Cholesky factors, with LAPACK: faster than
-    numpy's batched inverse, which factors K again."""
-    lower = np.empty_like(L)
+def _triangular_inverse(L: np.ndarray) -> np.ndarray:
+    """L⁻¹ for every GP's (clean, lower) Cholesky factor.
+
+    LAPACK's triangular inverse, in place on the transposed (Fortran-order) view so that
+    nothing is copied twice. K⁻¹ = L⁻ᵀL⁻¹ is then one batched product, faster than
+    ``potri`` (whose triangular product is slower than a plain one at this size) and than
+    numpy's batched inverse, which factors K again; and the predictive variances need
+    only L⁻¹.
+    """
+    inverse = L.copy()
     for b in range(L.shape[0]):
-        lower[b], _ = lapack.dpotri(L[b], lower=1)  # the upper triangle stays zero
-    diag = np.einsum("bii->bi", lower).copy()
-    inv = lower + np.transpose(lower, (0, 2, 1))
-    np.einsum("bii->bi", inv)[...] -= diag
-    return inv
+        lapack.dtrtri(inverse[b].T, lower=0, overwrite_c=1)  # Lᵀ is upper in that view
+    return inverse
+
+
+#: state entries computed from the factor when first asked for, and dropped with it
+_DERIVED = ("inv", "linv")
 
 
 def _subset(state: dict, index: np.ndarray) -> dict:
     """A fit state's rows ``index`` (its inverse, if any, is recomputed when asked)."""
-    return {key: value[index] for key, value in state.items() if key != "inv"}
+    return {key: value[index] for key, value in state.items() if key not in _DERIVED}
 
 
 def _psd_factor(cov: np.ndarray) -> np.ndarray:
@@ -186,15 +191,18 @@ class GPBatch:
         np.exp(k_rbf, out=k_rbf)
         k_rbf *= c1[:, None, None]
         g, h = trend_basis(self.x, tau[:, None])
-        U = np.stack([np.ones_like(g), g], axis=2)
-        K = (U * c2[:, None, None]) @ np.transpose(U, (0, 2, 1))  # c₂(1 + g gᵀ)
-        K += k_rbf
-        np.einsum("bii->bi", K)[...] += noise[:, None]
         state = {"theta": theta, "k_rbf": k_rbf, "g": g, "h": h}
+        # the low-rank terms in one product: c₂(1 + g gᵀ) + F·diag(w)·Fᵀ = V·diag(s)·Vᵀ
+        V = np.stack([np.ones_like(g), g], axis=2)
+        s = np.repeat(c2[:, None], 2, axis=1)
         if self.cycle:
             w = self._weights(theta)
-            K += (self.F * w[:, None, :]) @ np.transpose(self.F, (0, 2, 1))
+            V = np.concatenate([V, self.F], axis=2)
+            s = np.concatenate([s, w], axis=1)
             state["w"] = w
+        K = (V * s[:, None, :]) @ np.transpose(V, (0, 2, 1))
+        K += k_rbf
+        np.einsum("bii->bi", K)[...] += noise[:, None]
         L = _cholesky(K)
         alpha = _cho_solve(L, self.y)
         logdet = 2.0 * np.log(np.einsum("bii->bi", L)).sum(axis=1)
@@ -205,10 +213,18 @@ class GPBatch:
         return state
 
     @staticmethod
-    def _inverse(state: dict) -> np.ndarray:
-        """K⁻¹ of a state, computed once when first asked (a rejected trial never is)."""
+    def _half_inverse(state: dict) -> np.ndarray:
+        """L⁻¹ of a state, computed once when first asked (a rejected trial never is)."""
+        if "linv" not in state:
+            state["linv"] = _triangular_inverse(state["chol"])
+        return state["linv"]
+
+    @classmethod
+    def _inverse(cls, state: dict) -> np.ndarray:
+        """K⁻¹ = L⁻ᵀL⁻¹ of a state, computed once when first asked."""
         if "inv" not in state:
-            state["inv"] = _cho_inverse(state["chol"])
+            linv = cls._half_inverse(state)
+            state["inv"] = np.transpose(linv, (0, 2, 1)) @ linv
         return state["inv"]
 
     def _state_at(self, theta: np.ndarray) -> dict:
@@ -224,52 +240,80 @@ class GPBatch:
         """Per GP, in sklearn's convention (``normalize_y``: of the standardised outputs)."""
         return -self.nll()
 
-    def _low_rank(self, state: dict) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-        """∂K = P·Qᵀ of every hyperparameter whose derivative is of low rank, by index."""
+    def _basis(self, state: dict) -> tuple[np.ndarray, dict]:
+        """One basis B for every low-rank derivative of K, and each one's weights in it.
+
+        B = [1, g, h, ∂h/∂log τ, the cycle's sines and cosines], and every low-rank ∂K
+        (and the two low-rank second derivatives) is B·M·Bᵀ with a small M: so one
+        product K⁻¹B serves them all, and their traces are sums over (nb × nb) blocks.
+        Keys are the hyperparameter's index, "tau2" and "r2" the second derivatives.
+        """
         g, h = state["g"], state["h"]
-        c2 = np.exp(state["theta"][:, 2])[:, None, None]
-        U = np.stack([np.ones_like(g), g], axis=2)  # ∂K_c₂ = c₂·U·Uᵀ, U = [1, g]
-        out = {2: (c2 * U, U),
-               4: (c2 * np.stack([h, g], axis=2), np.stack([g, h], axis=2))}  # c₂(hgᵀ + ghᵀ)
+        tau = np.exp(state["theta"][:, 4])[:, None]
+        h2 = h - self.x ** 2 * (1.0 - g / tau) / tau  # ∂h/∂log τ
+        columns = [np.ones_like(g), g, h, h2]
+        B = np.stack(columns, axis=2)
         if self.cycle:
-            w = state["w"][:, None, :]
-            out[5] = (self.F * w, self.F)
-            out[6] = (self.F * (w * self.order), self.F)
-        return out
+            B = np.concatenate([B, self.F], axis=2)
+        q, nb = g.shape[0], B.shape[2]
+        c2 = np.exp(state["theta"][:, 2])
+
+        def weights(entries: dict[tuple[int, int], np.ndarray]) -> np.ndarray:
+            M = np.zeros((q, nb, nb))
+            for (i, j), value in entries.items():
+                M[:, i, j] = value
+            return M
+
+        M = {2: weights({(0, 0): c2, (1, 1): c2}),  # c₂(1·1ᵀ + g gᵀ)
+             4: weights({(2, 1): c2, (1, 2): c2}),  # c₂(h gᵀ + g hᵀ)
+             "tau2": weights({(3, 1): c2, (1, 3): c2, (2, 2): 2.0 * c2})}
+        if self.cycle:
+            w = state["w"]
+            cyc = np.arange(4, nb)
+            for key, scale in ((5, 1.0), (6, self.order), ("r2", self.order ** 2)):
+                Mk = np.zeros((q, nb, nb))
+                Mk[:, cyc, cyc] = w * scale
+                M[key] = Mk
+        return B, M
 
     def _derivatives(self, state: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gradient, Fisher information and Hessian of the nll in the log hyperparameters.
 
         With A_i = K⁻¹∂K_i, the gradient is ½(tr A_i − αᵀ∂K_iα) and the Fisher
         information ½tr(A_iA_j). Every A_i is a combination of "atoms": I, N = K⁻¹,
-        E = N·∂K_ℓ, and one of low rank N·P·Qᵀ for each of the trend's and duty cycle's
-        hyperparameters; the RBF scale's is I − σₙ²N − (the trend's and cycle's scale
-        atoms) because the terms sum to K. The Fisher matrix is C·T·Cᵀ with T the traces of
-        atom products, and only E and tr(E·E) cost a full k×k product; everything with a
-        low-rank atom costs a k×r one. The observed Hessian adds bᵢᵀK⁻¹bⱼ (bᵢ = ∂K_iα)
-        and the second derivatives, most of which repeat a first one.
+        E = N·∂K_ℓ, and one of low rank N·B·M_i·Bᵀ for each of the trend's and duty
+        cycle's hyperparameters (:meth:`_basis`); the RBF scale's is I − σₙ²N − (the
+        trend's and cycle's scale atoms) because the terms sum to K. The Fisher matrix is
+        C·T·Cᵀ with T the traces of atom products. Only E costs a full k×k product; the
+        low-rank atoms' traces all come from three (nb × nb) Gram blocks, BᵀNB, BᵀN²B and
+        BᵀNDNB. The observed Hessian adds bᵢᵀK⁻¹bⱼ (bᵢ = ∂K_iα) and the second
+        derivatives, most of which repeat a first one.
         """
         theta, k_rbf, alpha = state["theta"], state["k_rbf"], state["alpha"]
         inv = self._inverse(state)
-        g, h = state["g"], state["h"]
-        q, k = g.shape
+        q, k = alpha.shape
         n_par = theta.shape[1]
-        _, ell, c2, noise, tau = np.exp(theta[:, :5]).T
+        _, ell, _, noise, _ = np.exp(theta[:, :5]).T
         r2 = self.d2 * (1.0 / ell ** 2)[:, None, None]  # (x − x')²/ℓ², reused below
         d_ell = k_rbf * r2
         E = inv @ d_ell
-        low = self._low_rank(state)
-        NP = {i: inv @ P for i, (P, _) in low.items()}
+        B, M = self._basis(state)
+        low = [i for i in (2, 4, 5, 6) if i in M]
+        NB = inv @ B
+        NBt = np.transpose(NB, (0, 2, 1))
+        G0 = np.transpose(B, (0, 2, 1)) @ NB  # BᵀNB
+        G1 = NBt @ NB  # BᵀN²B
+        G2 = NBt @ (d_ell @ NB)  # BᵀN·∂K_ℓ·NB = Bᵀ·E·N·B
+        beta = np.einsum("bkc,bk->bc", B, alpha)  # Bᵀα
 
         def flat(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # Σ a∘b, as a batched dot
             return (a.reshape(q, 1, -1) @ b.reshape(q, -1, 1))[:, 0, 0]
 
-        def pair(left: np.ndarray, right: np.ndarray) -> np.ndarray:  # tr(leftᵀ·right)
-            return np.einsum("bkc,bkc->b", left, right)
+        def trace(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # tr(a·b)
+            return np.einsum("bij,bji->b", a, b)
 
-        def quad(P: np.ndarray, Q: np.ndarray) -> np.ndarray:  # αᵀ·P·Qᵀ·α
-            pa = np.einsum("bkc,bk->bc", P, alpha)
-            return (pa * np.einsum("bkc,bk->bc", Q, alpha)).sum(axis=1)
+        def second(Mx: np.ndarray) -> np.ndarray:  # ½tr(N·BMBᵀ) − ½αᵀBMBᵀα
+            return 0.5 * (trace(G0, Mx) - np.einsum("bi,bij,bj->b", beta, Mx, beta))
 
         atoms = [None, None, None, *low]  # I, N, E, then the low-rank ones by index
         n_at = len(atoms)
@@ -279,17 +323,15 @@ class GPBatch:
         T[:, 0, 2] = np.einsum("bii->b", E)
         T[:, 1, 1] = flat(inv, inv)
         T[:, 1, 2] = flat(E, inv)  # N is symmetric: tr(E·N) = ΣE∘N
-        T[:, 2, 2] = flat(E, np.ascontiguousarray(np.transpose(E, (0, 2, 1))))
+        T[:, 2, 2] = trace(E, E)
+        GM = {i: G0 @ M[i] for i in low}
         for a, i in enumerate(atoms[3:], start=3):
-            Q = low[i][1]
-            T[:, 0, a] = pair(Q, NP[i])
-            T[:, 1, a] = pair(Q, inv @ NP[i])
-            T[:, 2, a] = pair(Q, E @ NP[i])
+            T[:, 0, a] = trace(G0, M[i])
+            T[:, 1, a] = trace(G1, M[i])
+            T[:, 2, a] = trace(G2, M[i])
             for b, j in enumerate(atoms[3:], start=3):
                 if b >= a:
-                    Qj = low[j][1]
-                    T[:, a, b] = np.einsum("bij,bji->b", np.transpose(Q, (0, 2, 1)) @ NP[j],
-                                           np.transpose(Qj, (0, 2, 1)) @ NP[i])
+                    T[:, a, b] = trace(GM[i], GM[j])
         iu = np.triu_indices(n_at, 1)
         T[:, iu[1], iu[0]] = T[:, iu[0], iu[1]]
         C = np.zeros((q, n_par, n_at))
@@ -308,30 +350,22 @@ class GPBatch:
         b[:, :, 0] = (k_rbf @ alpha[:, :, None])[:, :, 0]
         b[:, :, 1] = (d_ell @ alpha[:, :, None])[:, :, 0]
         b[:, :, 3] = noise[:, None] * alpha
-        for i, (P, Q) in low.items():
-            b[:, :, i] = np.einsum("bkc,bc->bk", P, np.einsum("bkc,bk->bc", Q, alpha))
+        for i in low:
+            b[:, :, i] = (B @ (M[i] @ beta[:, :, None]))[:, :, 0]
         quads = np.einsum("bki,bk->bi", b, alpha)
         grad = 0.5 * (traces - quads)
         fisher = 0.5 * np.einsum("bia,bac,bjc->bij", C, T, C)
         hessian = np.transpose(b, (0, 2, 1)) @ (inv @ b) - fisher
-
-        def second(P: np.ndarray, Q: np.ndarray) -> np.ndarray:  # ½tr(N·PQᵀ) − ½αᵀPQᵀα
-            return 0.5 * (pair(Q, inv @ P) - quad(P, Q))
-
         r2 -= 2.0
         m_ell = r2
         m_ell *= d_ell  # ∂²K/∂(log ℓ)² = ∂K_ℓ·((x − x')²/ℓ² − 2)
         s_ell = 0.5 * (flat(inv, m_ell) - (alpha[:, None, :] @ m_ell @ alpha[:, :, None])[
             :, 0, 0])
-        h2 = h - self.x ** 2 * (1.0 - g / tau[:, None]) / tau[:, None]  # ∂h/∂log τ
-        c2_ = c2[:, None, None]
-        s_tau = second(c2_ * np.stack([h2, 2.0 * h, g], axis=2), np.stack([g, h, h2], axis=2))
         repeats = {(0, 0): 0, (0, 1): 1, (2, 2): 2, (2, 4): 4, (3, 3): 3}
-        news = {(1, 1): s_ell, (4, 4): s_tau}
+        news = {(1, 1): s_ell, (4, 4): second(M["tau2"])}
         if self.cycle:
             repeats.update({(5, 5): 5, (5, 6): 6})
-            w = state["w"][:, None, :]
-            news[(6, 6)] = second(self.F * (w * self.order ** 2), self.F)
+            news[(6, 6)] = second(M["r2"])
         for (i, j), src in repeats.items():
             news[(i, j)] = grad[:, src]
         for (i, j), value in news.items():
@@ -353,8 +387,12 @@ class GPBatch:
             tol: float = 1e-5) -> np.ndarray:
         """Maximise every GP's marginal likelihood by damped Newton / Fisher scoring.
 
-        Each step works on the GPs still converging only, so a warm start where most
-        are done after two steps pays for the few that are not.
+        The steps work on a compact batch of the GPs still converging: a GP that has
+        converged is written back into the whole batch's state at once, and the compact
+        batch is cut down to the live GPs only when a quarter of it is done. Copying the
+        k×k arrays of the live GPs at every step cost more than carrying a few finished
+        ones (whose step is zero) until the next cut; a step where every live GP improves
+        takes the trial's state whole, without a copy.
         """
         q = self.x.shape[0]
         start = initial(self.cycle) if start is None else np.asarray(start, dtype=float)
@@ -362,19 +400,35 @@ class GPBatch:
         theta = np.clip(theta, self.bounds[:, 0], self.bounds[:, 1])
         damping = np.full(q, 1e-3)
         state = self._evaluate(theta)
-        active = np.ones(q, dtype=bool)
+        rows = np.arange(q)  # the GPs of the compact batch (`part`, `here`), by index
+        live = np.ones(q, dtype=bool)  # which of them are still converging
+        here, part = dict(state), self
         eye = np.eye(theta.shape[1])
+        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+
+        def finish(done: np.ndarray) -> np.ndarray | None:
+            """Write converged GPs back; the rows kept if the compact batch was cut."""
+            nonlocal here, part, rows, live
+            done = done & live
+            for key, value in here.items():
+                if key not in _DERIVED:
+                    state[key][rows[done]] = value[done]
+            live = live & ~done
+            if live.sum() >= 0.75 * live.size:
+                return None
+            keep = live
+            here, part, rows = _subset(here, keep), part._rows(keep), rows[keep]
+            live = np.ones(rows.size, dtype=bool)
+            return keep
+
         for _ in range(iterations):
-            rows = np.flatnonzero(active)
-            if rows.size == 0:
+            if not live.any():
                 break
-            part = self if rows.size == q else self._rows(rows)
-            here = state if rows.size == q else _subset(state, rows)
             grad, fisher, hessian = part._derivatives(here)
             # projected: a hyperparameter on its bound that the gradient pushes further
             # out is held there, and the step is solved for the others
-            held = ((here["theta"] <= self.bounds[:, 0] + 1e-9) & (grad > 0)) | (
-                (here["theta"] >= self.bounds[:, 1] - 1e-9) & (grad < 0))
+            held = ((here["theta"] <= lo + 1e-9) & (grad > 0)) | (
+                (here["theta"] >= hi - 1e-9) & (grad < 0))
             free = ~held
             both = free[:, :, None] & free[:, None, :]
             # Newton on the observed Hessian where it is positive definite (it converges
@@ -392,43 +446,56 @@ class GPBatch:
             # the last one: the GP has converged, and needs no trial
             settled = convex & (-0.5 * np.einsum("bi,bi->b", grad, step) < tol)
             settled |= np.abs(grad).max(axis=1) < tol
-            active[rows[settled]] = False
-            go = ~settled
-            if not go.any():
-                continue
-            if not go.all():
-                here, step, mu = _subset(here, go), step[go], mu[go]
-                rows = rows[go]
-                part = self._rows(rows)
-            trial = np.clip(here["theta"] + step, self.bounds[:, 0], self.bounds[:, 1])
+            if settled.any():
+                keep = finish(settled)
+                if not live.any():
+                    break
+                if keep is not None:
+                    step, mu = step[keep], mu[keep]
+            step[~live] = 0.0  # a converged GP still in the batch stays where it is
+            trial = np.clip(here["theta"] + step, lo, hi)
             candidate = part._evaluate(trial)
-            better = candidate["nll"] < here["nll"]
+            better = live & (candidate["nll"] < here["nll"])
             gain = here["nll"] - candidate["nll"]
-            state.pop("inv", None)  # the accepted rows change below
-            accepted = rows[better]
-            for key, value in candidate.items():
-                state[key][accepted] = value[better]
-            damping[rows] = np.where(better, mu / 3.0, mu * 10.0)
+            if (better | ~live).all():
+                here = candidate  # a converged GP's trial is its own state again
+            else:
+                for key in _DERIVED:  # the accepted rows change below
+                    here.pop(key, None)
+                for key, value in candidate.items():
+                    here[key][better] = value[better]
+            damping[rows[live]] = np.where(better, mu / 3.0, mu * 10.0)[live]
             converged = (better & (gain < tol)) | (damping[rows] > 1e6)
-            active[rows[converged]] = False
+            if converged.any():
+                finish(converged)
+        if live.any():
+            finish(live.copy())
+        for key in _DERIVED:
+            state.pop(key, None)
         self._state = state
         self.theta = state["theta"]
         return self.theta
 
     # -- prediction -----------------------------------------------------------------------
 
-    def _covariance(self, xa: np.ndarray, xb: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """Prior covariance between inputs xa (q, m) and xb (q, n): (q, m, n)."""
+    def _covariance(self, xa: np.ndarray, xb: np.ndarray, theta: np.ndarray,
+                    fb: np.ndarray | None = None) -> np.ndarray:
+        """Prior covariance between inputs xa (q or 1, m) and xb (q, n): (q, m, n).
+
+        ``fb`` is xb's cycle basis when it is known already (the data's, ``self.F``).
+        """
         c1, ell, c2, _, tau = np.exp(theta[:, :5]).T
-        d2 = (xa[:, :, None] - xb[:, None, :]) ** 2
+        out = (xa[:, :, None] - xb[:, None, :]) ** 2
+        out *= (-0.5 / ell ** 2)[:, None, None]
+        np.exp(out, out=out)
+        out *= c1[:, None, None]
         ga, _ = trend_basis(xa, tau[:, None])
         gb, _ = trend_basis(xb, tau[:, None])
-        out = c1[:, None, None] * np.exp(-0.5 * d2 / ell[:, None, None] ** 2) + (
-            c2[:, None, None] * (1.0 + ga[:, :, None] * gb[:, None, :]))
+        out += c2[:, None, None] * (1.0 + ga[:, :, None] * gb[:, None, :])
         if self.cycle:
             w = self._weights(theta)[:, None, :]
-            fa = cycle_basis(xa, self.period, self.harmonics)
-            fb = cycle_basis(xb, self.period, self.harmonics)
+            fa = cycle_basis(xa, self.period, self.harmonics)  # one row serves every GP
+            fb = cycle_basis(xb, self.period, self.harmonics) if fb is None else fb
             out += (fa * w) @ np.transpose(fb, (0, 2, 1))
         return out
 
@@ -441,16 +508,15 @@ class GPBatch:
         return out
 
     def _cross(self, xs: np.ndarray) -> np.ndarray:
-        return self._covariance(np.broadcast_to(xs, (self.x.shape[0], xs.size)), self.x,
-                                self.theta)
+        return self._covariance(xs[None, :], self.x, self.theta, self.F)
 
     def predict(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean and standard deviation of the latent function at ``xs``, (q, m)."""
         state = self._state_at(self.theta)
         ks = self._cross(xs)
         mean = np.einsum("bmi,bi->bm", ks, state["alpha"])
-        var = self._prior_variance(xs, self.theta) - np.einsum(
-            "bmi,bmi->bm", ks @ self._inverse(state), ks)
+        v = self._half_inverse(state) @ np.transpose(ks, (0, 2, 1))  # L⁻¹k*: (q, k, m)
+        var = self._prior_variance(xs, self.theta) - np.einsum("bim,bim->bm", v, v)
         std = np.sqrt(np.maximum(var, 1e-12))
         return mean * self.y_std + self.y_mean, std * self.y_std
 
@@ -460,8 +526,8 @@ class GPBatch:
         ks = self._cross(xs)
         mean = np.einsum("bmi,bi->bm", ks, state["alpha"])
         grid = np.broadcast_to(xs, (self.x.shape[0], xs.size))
-        cov = self._covariance(grid, grid, self.theta) - (
-            ks @ self._inverse(state) @ np.transpose(ks, (0, 2, 1)))
+        v = self._half_inverse(state) @ np.transpose(ks, (0, 2, 1))  # L⁻¹k*: (q, k, m)
+        cov = self._covariance(grid, grid, self.theta) - np.transpose(v, (0, 2, 1)) @ v
         m = xs.size
         L = _psd_factor(0.5 * (cov + np.transpose(cov, (0, 2, 1))))
         z = rng.standard_normal((self.x.shape[0], m, n))
