@@ -20,13 +20,15 @@ history's span and outputs standardised, as scikit-learn's ``normalize_y=True``;
 :mod:`reasoning.prognosis.reference` is the same covariance as a scikit-learn kernel, so the
 two can be compared one to one.
 
-The hyperparameters (log c₁, log ℓ, log c₂, log σₙ², log τ) of every GP maximise its own
-log marginal likelihood. They are found by damped Fisher scoring on all q problems in
+The hyperparameters (log c₁, log ℓ, log c₂, log σₙ², log τ, and the duty cycle's two) of
+every GP maximise its own log marginal likelihood. They are found by damped Newton steps on
+the exact Hessian (shifted where it is not positive definite) on all q problems in
 lockstep, started from a warm guess (the previous update's optimum, or one GP fitted first).
 Subsets of one history have nearly the same optimum, so a few steps suffice. Every
-derivative of K but one RBF term is of low rank or a multiple of K⁻¹, so a step costs one
-batched k×k product beyond the Cholesky factors; that, and doing the small LAPACK work for
-the batch in one place, is why one update costs a fraction of a loop of library fits.
+derivative of K but the RBF's length-scale is of low rank in one shared basis or a multiple
+of K⁻¹, so a step costs K's factor, K⁻¹ and one batched k×k product; that, and doing the
+small LAPACK work for the batch in one place, is why one update costs a fraction of a loop
+of library fits.
 """
 
 from __future__ import annotations
@@ -385,7 +387,7 @@ class GPBatch:
 
     def fit(self, start: np.ndarray | None = None, iterations: int = 30,
             tol: float = 1e-5) -> np.ndarray:
-        """Maximise every GP's marginal likelihood by damped Newton / Fisher scoring.
+        """Maximise every GP's marginal likelihood by damped (modified) Newton steps.
 
         The steps work on a compact batch of the GPs still converging: a GP that has
         converged is written back into the whole batch's state at once, and the compact
@@ -424,20 +426,23 @@ class GPBatch:
         for _ in range(iterations):
             if not live.any():
                 break
-            grad, fisher, hessian = part._derivatives(here)
+            grad, _, hessian = part._derivatives(here)
             # projected: a hyperparameter on its bound that the gradient pushes further
             # out is held there, and the step is solved for the others
             held = ((here["theta"] <= lo + 1e-9) & (grad > 0)) | (
                 (here["theta"] >= hi - 1e-9) & (grad < 0))
             free = ~held
             both = free[:, :, None] & free[:, None, :]
-            # Newton on the observed Hessian where it is positive definite (it converges
-            # in two or three steps from a warm start, where Fisher scoring creeps);
-            # Fisher scoring, always positive, where it is not (far from an optimum)
+            # Newton on the observed Hessian (it converges in two or three steps from a
+            # warm start); where it is not positive definite (far from an optimum, or
+            # near a saddle between two) it is shifted until it is: a modified Newton
+            # step. Fisher scoring there, as before, left a tenth of the GPs more than
+            # 0.05 nats short after six steps; the shift leaves 0–4 %, in fewer steps.
             hessian = np.where(both, hessian, 0.0) + held[:, :, None] * eye
-            fisher = np.where(both, fisher, 0.0) + held[:, :, None] * eye
-            convex = np.linalg.eigvalsh(hessian)[:, 0] > 0.0
-            curvature = np.where(convex[:, None, None], hessian, fisher)
+            lowest = np.linalg.eigvalsh(hessian)[:, 0]
+            convex = lowest > 0.0
+            shift = np.where(convex, 0.0, 1.5 * -lowest + 1e-2)
+            curvature = hessian + shift[:, None, None] * eye
             grad = np.where(free, grad, 0.0)
             mu = damping[rows]
             step = -np.linalg.solve(curvature + mu[:, None, None] * eye,
