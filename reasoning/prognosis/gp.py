@@ -22,7 +22,7 @@ two can be compared one to one.
 
 The hyperparameters (log c₁, log ℓ, log c₂, log σₙ², log τ, and the duty cycle's two) of
 every GP maximise its own log marginal likelihood. They are found by damped Newton steps on
-the exact Hessian (shifted where it is not positive definite) on all q problems in
+the exact Hessian (Fisher scoring where it is not positive definite) on all q problems in
 lockstep, started from a warm guess (the previous update's optimum, or one GP fitted first).
 Subsets of one history have nearly the same optimum, so a few steps suffice. Every
 derivative of K but the RBF's length-scale is of low rank in one shared basis or a multiple
@@ -202,7 +202,7 @@ class GPBatch:
             V = np.concatenate([V, self.F], axis=2)
             s = np.concatenate([s, w], axis=1)
             state["w"] = w
-        K = (V * s[:, None, :]) @ np.transpose(V, (0, 2, 1))
+        K = (V * s[:, None, :]) @ np.ascontiguousarray(np.transpose(V, (0, 2, 1)))
         K += k_rbf
         np.einsum("bii->bi", K)[...] += noise[:, None]
         L = _cholesky(K)
@@ -216,9 +216,15 @@ class GPBatch:
 
     @staticmethod
     def _half_inverse(state: dict) -> np.ndarray:
-        """L⁻¹ of a state, computed once when first asked (a rejected trial never is)."""
+        """L⁻¹ of a state, computed once when first asked (a rejected trial never is).
+
+        A fit hands over the rows it already has (``linv_missing`` marks the others).
+        """
+        missing = state.pop("linv_missing", None)
         if "linv" not in state:
             state["linv"] = _triangular_inverse(state["chol"])
+        elif missing is not None and missing.any():
+            state["linv"][missing] = _triangular_inverse(state["chol"][missing])
         return state["linv"]
 
     @classmethod
@@ -358,11 +364,12 @@ class GPBatch:
         grad = 0.5 * (traces - quads)
         fisher = 0.5 * np.einsum("bia,bac,bjc->bij", C, T, C)
         hessian = np.transpose(b, (0, 2, 1)) @ (inv @ b) - fisher
-        r2 -= 2.0
-        m_ell = r2
-        m_ell *= d_ell  # ∂²K/∂(log ℓ)² = ∂K_ℓ·((x − x')²/ℓ² − 2)
-        s_ell = 0.5 * (flat(inv, m_ell) - (alpha[:, None, :] @ m_ell @ alpha[:, :, None])[
-            :, 0, 0])
+        # ∂²K/∂(log ℓ)² = ∂K_ℓ·((x − x')²/ℓ² − 2): its −2·∂K_ℓ part gives −2 × the
+        # ℓ gradient, so only W = ∂K_ℓ·(x − x')²/ℓ² needs a pass of its own
+        W = r2
+        W *= d_ell
+        s_ell = 0.5 * (flat(inv, W) - (alpha[:, None, :] @ W @ alpha[:, :, None])[:, 0, 0]) - (
+            2.0 * grad[:, 1])
         repeats = {(0, 0): 0, (0, 1): 1, (2, 2): 2, (2, 4): 4, (3, 3): 3}
         news = {(1, 1): s_ell, (4, 4): second(M["tau2"])}
         if self.cycle:
@@ -387,7 +394,7 @@ class GPBatch:
 
     def fit(self, start: np.ndarray | None = None, iterations: int = 30,
             tol: float = 1e-5) -> np.ndarray:
-        """Maximise every GP's marginal likelihood by damped (modified) Newton steps.
+        """Maximise every GP's marginal likelihood by damped Newton / Fisher scoring.
 
         The steps work on a compact batch of the GPs still converging: a GP that has
         converged is written back into the whole batch's state at once, and the compact
@@ -405,6 +412,7 @@ class GPBatch:
         rows = np.arange(q)  # the GPs of the compact batch (`part`, `here`), by index
         live = np.ones(q, dtype=bool)  # which of them are still converging
         here, part = dict(state), self
+        linv, missing = np.empty_like(state["chol"]), np.ones(q, dtype=bool)
         eye = np.eye(theta.shape[1])
         lo, hi = self.bounds[:, 0], self.bounds[:, 1]
 
@@ -415,6 +423,9 @@ class GPBatch:
             for key, value in here.items():
                 if key not in _DERIVED:
                     state[key][rows[done]] = value[done]
+            if "linv" in here:  # a GP that settled on its last derivatives has its L⁻¹
+                linv[rows[done]] = here["linv"][done]
+                missing[rows[done]] = False
             live = live & ~done
             if live.sum() >= 0.75 * live.size:
                 return None
@@ -426,23 +437,24 @@ class GPBatch:
         for _ in range(iterations):
             if not live.any():
                 break
-            grad, _, hessian = part._derivatives(here)
+            grad, fisher, hessian = part._derivatives(here)
             # projected: a hyperparameter on its bound that the gradient pushes further
             # out is held there, and the step is solved for the others
             held = ((here["theta"] <= lo + 1e-9) & (grad > 0)) | (
                 (here["theta"] >= hi - 1e-9) & (grad < 0))
             free = ~held
             both = free[:, :, None] & free[:, None, :]
-            # Newton on the observed Hessian (it converges in two or three steps from a
-            # warm start); where it is not positive definite (far from an optimum, or
-            # near a saddle between two) it is shifted until it is: a modified Newton
-            # step. Fisher scoring there, as before, left a tenth of the GPs more than
-            # 0.05 nats short after six steps; the shift leaves 0–4 %, in fewer steps.
+            # Newton on the observed Hessian where it is positive definite (it converges
+            # in two or three steps from a warm start); Fisher scoring, always positive,
+            # where it is not. A Hessian shifted until positive (modified Newton) reaches
+            # every GP's own optimum in fewer steps, but then the GPs fitted on the first
+            # minutes after onset scatter: the +40 lb run's first quarter fell out of the
+            # α cone (72 % inside, against 86 % with Fisher steps, which keep a GP far
+            # from an optimum near the warm start, the last update's consensus).
             hessian = np.where(both, hessian, 0.0) + held[:, :, None] * eye
-            lowest = np.linalg.eigvalsh(hessian)[:, 0]
-            convex = lowest > 0.0
-            shift = np.where(convex, 0.0, 1.5 * -lowest + 1e-2)
-            curvature = hessian + shift[:, None, None] * eye
+            fisher = np.where(both, fisher, 0.0) + held[:, :, None] * eye
+            convex = np.linalg.eigvalsh(hessian)[:, 0] > 0.0
+            curvature = np.where(convex[:, None, None], hessian, fisher)
             grad = np.where(free, grad, 0.0)
             mu = damping[rows]
             step = -np.linalg.solve(curvature + mu[:, None, None] * eye,
@@ -477,6 +489,8 @@ class GPBatch:
             finish(live.copy())
         for key in _DERIVED:
             state.pop(key, None)
+        if not missing.all():  # predictions need L⁻¹: keep the rows the last steps made
+            state["linv"], state["linv_missing"] = linv, missing
         self._state = state
         self.theta = state["theta"]
         return self.theta
