@@ -45,6 +45,30 @@ class SensorSource(Protocol):
         """Each sensor's readings at ``times`` (one call per scan: all channels at once)."""
 
 
+#: Every field of a frame; all of them hold immutable values once the payload is bytes.
+_FIELDS = tuple(f for f in can.Message.__slots__ if f != "__weakref__")
+
+
+class _Frame(can.Message):
+    """The card's outgoing frame: a Message whose copy is cheap.
+
+    A virtual bus deep-copies each message for every receiver, and the generic deep copy
+    (a memo, a copy of the channel and of the payload) cost more than the rest of a send.
+    The card's payload is immutable ``bytes`` and every other field a plain value, so the
+    copy is a new Message with the same fields, and what receivers get is a plain Message.
+    """
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict | None) -> can.Message:
+        new = can.Message.__new__(can.Message)
+        for name in _FIELDS:
+            setattr(new, name, getattr(self, name))
+        if not isinstance(new.data, bytes):  # a mutable payload is not shared
+            new.data = bytearray(new.data)
+        return new
+
+
 class NI6259Card:
     def __init__(self, wiring: CardWiring, sensors: SensorSource, bus: can.BusABC,
                  seed: int = 0) -> None:
@@ -224,12 +248,11 @@ class NI6259Card:
         # One Message per identifier, refilled for each frame: every python-can bus copies
         # or serialises a message inside send(), so reusing it is safe and saves building a
         # Message (with its checks) 1,600 times per stand second. The payload stays
-        # immutable ``bytes``: the virtual bus deep-copies each message per receiver, and
-        # copying a bytearray that way costs more than the rest of the send.
+        # immutable ``bytes``, which is what lets :class:`_Frame` copy it cheaply.
         msg = self._templates.get(kind)
         if msg is None:
-            msg = can.Message(arbitration_id=self.base + kind, is_extended_id=False, is_fd=True,
-                              bitrate_switch=True, data=bytes(frames.FRAME_BYTES))
+            msg = _Frame(arbitration_id=self.base + kind, is_extended_id=False, is_fd=True,
+                         bitrate_switch=True, data=bytes(frames.FRAME_BYTES))
             self._templates[kind] = msg
         msg.data = bytes(data)
         msg.dlc = len(data)
