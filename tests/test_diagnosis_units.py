@@ -167,3 +167,20 @@ def test_rtf_load_with_a_minus_sign_parses_as_the_paper_writes_it():
 
     args = build_parser().parse_args(_join_load(["run", "rtf", "--load", "-50lb", "--seed", "3"]))
     assert args.load == "-50lb" and args.seed == 3
+
+
+def test_a_sign_flip_is_not_persistence():
+    """Two windows over the threshold on opposite sides are two different deviations."""
+    gen = SymbolGenerator(("temperature",), {"temperature": 0.1}, {},
+                          DetectionSettings(z=5, persist=2))
+    assert gen.feed(_window(1.0, -0.8)) == []
+    assert gen.feed(_window(1.5, 0.8)) == []
+    assert gen.feed(_window(2.0, 0.9)) == [("detection", ("temperature", "+"))]
+
+
+def test_the_last_window_of_a_run_cut_short_confirms_on_its_own():
+    """A supervisor trip ends the data: the last window is all the evidence there is."""
+    gen = SymbolGenerator(("temperature",), {"temperature": 0.1}, {},
+                          DetectionSettings(z=5, persist=2))
+    assert gen.feed(_window(1.0, 0.0)) == []
+    assert gen.feed(_window(1.5, 0.8), last=True) == [("detection", ("temperature", "+"))]

@@ -90,3 +90,22 @@ def test_samples_are_reproducible_for_a_seed() -> None:
     a = batch.sample(xs, 5, np.random.default_rng(7))
     b = batch.sample(xs, 5, np.random.default_rng(7))
     assert a.shape == (3, 5, 20) and np.array_equal(a, b)
+
+
+def test_each_gp_in_a_batch_is_fitted_as_if_alone() -> None:
+    """The fit shrinks its batch as GPs converge and writes each one back when it does;
+    none of that may change a GP's own steps: the batch gives what one GP alone gives."""
+    x, y = history(seed=3, q=8, k=50)
+    for period in (None, 0.1):
+        start = GPBatch(x[:1], y[:1], period=period).fit(iterations=40)[0] + 0.4
+        batch = GPBatch(x, y, period=period)
+        batch.fit(start=start, iterations=6, tol=1e-3)
+        xs = np.linspace(0.0, 1.3, 25)
+        mean, std = batch.predict(xs)
+        for b in range(x.shape[0]):
+            alone = GPBatch(x[b : b + 1], y[b : b + 1], period=period)
+            alone.fit(start=start, iterations=6, tol=1e-3)
+            m1, s1 = alone.predict(xs)
+            assert np.allclose(batch.theta[b], alone.theta[0], rtol=0, atol=1e-8)
+            assert np.allclose(mean[b], m1[0], atol=1e-8) and np.allclose(std[b], s1[0],
+                                                                          atol=1e-8)

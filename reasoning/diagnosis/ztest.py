@@ -89,8 +89,8 @@ class SymbolGenerator:
             self._last[c] = mark
             if self.detected is not None and w.t1 < self.detected[0] + LENGTH.get(c, 1.0):
                 continue  # this window still holds data from before the detection
-            last, n = self._streak.get(c, ("", 0))
-            n = n + 1 if mark and mark == last else (1 if mark else 0)
+            previous, n = self._streak.get(c, ("", 0))
+            n = n + 1 if mark and mark == previous else (1 if mark else 0)
             self._streak[c] = (mark, n)
             # ``last``: the data ended early (a supervisor trip); this is all there will be
             confirmed = mark and (n >= self.s.persist or abs(z) >= self.s.z_big or last)
