@@ -57,9 +57,17 @@ def records_to_block(records: list[DataRecord], sample_period: float,
     return array_to_block(raw, byte0, mask, sample_period, stream, first_sample)
 
 
+#: Where the fields a block needs sit in an axis block (the i4 run is reference position,
+#: motor position, position error, aux position, velocity, torque; then analog in; and the
+#: switch byte followed by the stop code).
+_AXIS_INTS = AXIS_DTYPE.fields["reference_position"][1]
+_AXIS_ANALOG = AXIS_DTYPE.fields["analog_code"][1]
+_AXIS_SWITCHES = AXIS_DTYPE.fields["switches"][1]
+
+
 @lru_cache(maxsize=16)
-def _layout(byte0: int, mask: int) -> tuple[tuple[str, ...], tuple[str, ...], int, int]:
-    """Channels, units, offset of the first axis block and record size for one header."""
+def _layout(byte0: int, mask: int) -> tuple[tuple[str, ...], tuple[str, ...], np.dtype]:
+    """Channels, units and the record layout for one header."""
     full = record_dtype(byte0, mask)
     letters = [a for a in AXIS_LETTERS if a in full.names]
     channels = ["sample", "inputs", "outputs"]
@@ -68,8 +76,7 @@ def _layout(byte0: int, mask: int) -> tuple[tuple[str, ...], tuple[str, ...], in
         for name, unit in AXIS_CHANNELS:
             channels.append(f"{a}.{name}")
             units.append(unit)
-    first_axis = full.fields[letters[0]][1] if letters else full.itemsize
-    return tuple(channels), tuple(units), first_axis, full.itemsize
+    return tuple(channels), tuple(units), full
 
 
 def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float,
@@ -80,24 +87,27 @@ def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float
     axis of every record is one strided view of the joined bytes: a few array copies per
     block instead of a struct call and an object per record.
     """
-    channels, units, first_axis, size = _layout(byte0, mask)
-    n, n_axes = len(raw), (len(channels) - 3) // len(AXIS_CHANNELS)
+    channels, units, full = _layout(byte0, mask)
+    n, size = len(raw), full.itemsize
+    n_axes = (len(channels) - 3) // len(AXIS_CHANNELS)
     buf = b"".join(raw)
     data = np.zeros((n, len(channels)))
-    if byte0 & 4:  # the general block: sample number, then input and output banks 0-9
-        data[:, 0] = np.ndarray((n,), "<u2", buf, 4, (size,))
-        data[:, 1] = np.ndarray((n,), "u1", buf, 6, (size,))
-        data[:, 2] = np.ndarray((n,), "u1", buf, 16, (size,))
+    if "sample_number" in full.names:  # the general block; inputs and outputs: bank 0
+        for col, field in enumerate(("sample_number", "inputs", "outputs")):
+            dtype, offset = full.fields[field][:2]
+            data[:, col] = np.ndarray((n,), dtype.base, buf, offset, (size,))
     if n_axes:
+        first = full.fields[channels[3].split(".")[0]][1]  # the first axis block
         step = AXIS_DTYPE.itemsize
-        ints = np.ndarray((n, n_axes, 6), "<i4", buf, first_axis + 4, (size, step, 4))
+        ints = np.ndarray((n, n_axes, 6), "<i4", buf, first + _AXIS_INTS, (size, step, 4))
         axes = data[:, 3:].reshape(n, n_axes, len(AXIS_CHANNELS))
         axes[:, :, 0:3] = ints[:, :, 0:3]  # reference, motor position, position error
         axes[:, :, 3] = ints[:, :, 4] * (1.0 / VELOCITY_SCALE)
         axes[:, :, 4] = ints[:, :, 5] * (1.0 / TORQUE_COUNTS_PER_VOLT)
-        axes[:, :, 5] = np.ndarray((n, n_axes), "<i2", buf, first_axis + 28, (size, step)) * (
-            1.0 / ANALOG_COUNTS_PER_VOLT)
-        axes[:, :, 6:8] = np.ndarray((n, n_axes, 2), "u1", buf, first_axis + 2, (size, step, 1))
+        axes[:, :, 5] = np.ndarray((n, n_axes), "<i2", buf, first + _AXIS_ANALOG,
+                                   (size, step)) * (1.0 / ANALOG_COUNTS_PER_VOLT)
+        axes[:, :, 6:8] = np.ndarray((n, n_axes, 2), "u1", buf, first + _AXIS_SWITCHES,
+                                     (size, step, 1))
     samples = unwrap_samples(data[:, 0].astype(np.int64), first_sample)
     data[:, 0] = samples
     times = samples * sample_period

@@ -231,7 +231,3 @@ def check_record(data: bytes) -> tuple[int, int] | None:
         return None
     return byte0, mask
 
-
-def decode_records(raw: list[bytes], byte0: int, mask: int) -> np.ndarray:
-    """Records that all have header ``byte0, mask`` as one structured array."""
-    return np.frombuffer(b"".join(raw), dtype=record_dtype(byte0, mask))

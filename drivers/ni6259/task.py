@@ -384,15 +384,18 @@ class Task:
         # hundred times a second per task, and field access on records cost more than
         # the copying itself.
         raw = frames.join_frames(payloads)
-        n = len(payloads)
+        n, slot = len(payloads), frames.FRAME_BYTES
         per = frames.CODES_PER_FRAME // n_ch
-        header = np.ndarray((n, 2), "u1", raw, 6, (frames.FRAME_BYTES, 1))  # scans, channels
-        scans = header[:, 0].astype(np.int64)
-        ok = (header[:, 1] == n_ch) & (scans > 0) & (scans <= per)
-        seqs = np.ndarray((n,), "<u2", raw, 0, (frames.FRAME_BYTES,)).astype(np.int64)
-        firsts = np.ndarray((n,), "<u4", raw, 2, (frames.FRAME_BYTES,)).astype(np.int64)
-        codes = np.ndarray((n, per, n_ch), "<i2", raw, frames.DATA_HEADER.size,
-                           (frames.FRAME_BYTES, 2 * n_ch, 2))
+
+        def field(name: str) -> np.ndarray:  # one header field of every frame
+            dtype, offset = frames.FRAME_DTYPE.fields[name][:2]
+            return np.ndarray((n,), dtype, raw, offset, (slot,)).astype(np.int64)
+
+        scans = field("scans")
+        ok = (field("channels") == n_ch) & (scans > 0) & (scans <= per)
+        seqs, firsts = field("seq"), field("first")
+        codes = np.ndarray((n, per, n_ch), "<i2", raw, frames.FRAME_DTYPE.fields["codes"][1],
+                           (slot, 2 * n_ch, 2))
         if not ok.all():
             if not ok.any():
                 return

@@ -168,7 +168,6 @@ class GPBatch:
         self.y_std = y.std(axis=1, keepdims=True) + 1e-12
         self.y = (y - self.y_mean) / self.y_std
         self.d2 = (self.x[:, :, None] - self.x[:, None, :]) ** 2
-        self.eye = np.eye(self.x.shape[1])
         self.period = period
         self.harmonics = harmonics
         self.cycle = period is not None
@@ -216,15 +215,9 @@ class GPBatch:
 
     @staticmethod
     def _half_inverse(state: dict) -> np.ndarray:
-        """L⁻¹ of a state, computed once when first asked (a rejected trial never is).
-
-        A fit hands over the rows it already has (``linv_missing`` marks the others).
-        """
-        missing = state.pop("linv_missing", None)
+        """L⁻¹ of a state, computed once when first asked (a rejected trial never is)."""
         if "linv" not in state:
             state["linv"] = _triangular_inverse(state["chol"])
-        elif missing is not None and missing.any():
-            state["linv"][missing] = _triangular_inverse(state["chol"][missing])
         return state["linv"]
 
     @classmethod
@@ -406,15 +399,14 @@ class GPBatch:
         q = self.x.shape[0]
         start = initial(self.cycle) if start is None else np.asarray(start, dtype=float)
         theta = np.tile(start, (q, 1)) if start.ndim == 1 else start.copy()
-        theta = np.clip(theta, self.bounds[:, 0], self.bounds[:, 1])
+        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        theta = np.clip(theta, lo, hi)
         damping = np.full(q, 1e-3)
-        state = self._evaluate(theta)
+        state = self._evaluate(theta)  # the whole batch's; finished GPs are written here
         rows = np.arange(q)  # the GPs of the compact batch (`part`, `here`), by index
         live = np.ones(q, dtype=bool)  # which of them are still converging
         here, part = dict(state), self
-        linv, missing = np.empty_like(state["chol"]), np.ones(q, dtype=bool)
         eye = np.eye(theta.shape[1])
-        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
 
         def finish(done: np.ndarray) -> np.ndarray | None:
             """Write converged GPs back; the rows kept if the compact batch was cut."""
@@ -423,9 +415,6 @@ class GPBatch:
             for key, value in here.items():
                 if key not in _DERIVED:
                     state[key][rows[done]] = value[done]
-            if "linv" in here:  # a GP that settled on its last derivatives has its L⁻¹
-                linv[rows[done]] = here["linv"][done]
-                missing[rows[done]] = False
             live = live & ~done
             if live.sum() >= 0.75 * live.size:
                 return None
@@ -486,11 +475,7 @@ class GPBatch:
             if converged.any():
                 finish(converged)
         if live.any():
-            finish(live.copy())
-        for key in _DERIVED:
-            state.pop(key, None)
-        if not missing.all():  # predictions need L⁻¹: keep the rows the last steps made
-            state["linv"], state["linv_missing"] = linv, missing
+            finish(live)
         self._state = state
         self.theta = state["theta"]
         return self.theta
