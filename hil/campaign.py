@@ -120,7 +120,13 @@ def scenario_of(spec: Spec):
             "safety": {"current_limit": 15.0},
             "fault": [spec.entry] if spec.entry else [],
             "stand": {"galil": {"data_record_samples": 8}}}
-    return scenario_from_dict(data, f"<campaign {spec.index}>")
+    sc = scenario_from_dict(data, f"<campaign {spec.index}>")
+    # the 20 kHz card samples only the watched actuator's nut: the other accelerometer is
+    # read by nothing in a campaign, and it was half of the card's 1 600 CAN frames a second
+    high = sc.stand["daq"]["high"]
+    watched = f"accel_{sc.actuator}"
+    high["accelerometers"] = {watched: high["accelerometers"][watched]}
+    return sc
 
 
 def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = False) -> dict:

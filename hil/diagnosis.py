@@ -6,7 +6,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from drivers.streams import SampleBlock
+from drivers.streams import SampleBlock, coalesce
 from reasoning.diagnosis.diagnoser import Diagnoser, DiagnosisEvent
 from reasoning.diagnosis.frames import Wiring, wiring_for
 from reasoning.diagnosis.models import NominalModel
@@ -32,24 +32,48 @@ def stand_wiring(stand: dict, actuator: str) -> Wiring:
                       1.0 / float(daq["high"]["accelerometer_volts_per_g"]))
 
 
+#: Stand seconds of blocks gathered before the diagnoser sees them. The diagnoser decides on
+#: its 0.5 s window hops whatever the blocks' size (its events carry the stand time of the
+#: window, not of the delivery), but its cost is mostly per block: fed the loop's 10 ms
+#: blocks one by one it took 30 % of a lockstep scenario, joined per hop it takes a fifth
+#: of that. An event reaches the status line at most one hop later.
+FEED_SPAN = 0.5
+
+
 class OnlineDiagnosis:
     """Feeds a run's blocks to one diagnoser per model; events go to the recorder and a
     callback (the status line)."""
 
     def __init__(self, stand: dict, actuator: str, models: tuple[int, ...] = (1,),
-                 model: NominalModel | None = None, recorder=None, show=None) -> None:
+                 model: NominalModel | None = None, recorder=None, show=None,
+                 span: float = FEED_SPAN) -> None:
         nominal = model or nominal_model()
         wiring = stand_wiring(stand, actuator)
         self.diagnosers = {m: Diagnoser(nominal, m, wiring) for m in models}
         self.recorder = recorder
         self.show = show
+        self.span = span
         self.events: list[tuple[int, DiagnosisEvent]] = []
+        self._gathered: list[SampleBlock] = []
+        self._due: float | None = None  # stand time of the next hand-over
 
     def __call__(self, block: SampleBlock) -> None:
-        for m, d in self.diagnosers.items():
-            self._emit(m, d.add(block))
+        self._gathered.append(block)
+        t = block.t_last
+        if self._due is None:
+            self._due = t + self.span
+        if t >= self._due:
+            self._due = t + self.span
+            self._hand_over()
+
+    def _hand_over(self) -> None:
+        gathered, self._gathered = self._gathered, []
+        for block in coalesce(gathered, self.span) if self.span > 0 else gathered:
+            for m, d in self.diagnosers.items():
+                self._emit(m, d.add(block))
 
     def finish(self, cut_short: bool = False) -> None:
+        self._hand_over()
         for m, d in self.diagnosers.items():
             self._emit(m, d.finish(cut_short))
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drivers.streams import SampleBlock
-from reasoning.diagnosis.frames import FrameBuilder, Signal, Wiring
+from reasoning.diagnosis.frames import FrameBuilder, Frames, Signal, Wiring
 from reasoning.diagnosis.residuals import Window
 from reasoning.diagnosis.signatures import SignatureTable
 from reasoning.diagnosis.tree import FeatureTable, best_feature, build_tree, lazy_isolate
@@ -150,6 +150,44 @@ def test_frame_builder_bins_dense_streams_and_waits_for_slow_ones():
     assert np.allclose(fr["load"], 3.0)
     assert np.allclose(fr["temperature"], fr.t, atol=1e-3)  # bin means at the bin centres
     assert np.allclose(fr["position"], fr.t, atol=1e-3)  # interpolated sparse stream
+
+
+def test_frames_do_not_depend_on_how_the_blocks_were_cut():
+    """A 128 Hz data record (one or two records a bin) and a 1 kHz card with a sample on
+    every bin edge, cut as a live loop delivers them (10 ms) and as a recording is read
+    back (joined per stream): the frames must be the same."""
+    from drivers.streams import coalesce
+
+    rng = np.random.default_rng(3)
+    w = Wiring(position=Signal("dr", "x"), current=Signal("dr", "i"), load=Signal("low", "f"),
+               temperature=Signal("low", "T"), command=Signal("sp", "c"),
+               accel=Signal("high", "g"))
+    blocks = []
+    for k in range(300):  # 3 s of 10 ms loop cycles
+        t0 = k * 0.01
+        n_dr = len(range(int(np.ceil(t0 * 128 - 1e-9)), int(np.ceil((t0 + 0.01) * 128 - 1e-9))))
+        first = int(np.ceil(t0 * 128 - 1e-9))
+        blocks.append(SampleBlock("dr", first / 128, 128.0, ("x", "i"), ("m", "A"),
+                                  rng.normal(size=(n_dr, 2))))
+        blocks.append(SampleBlock("low", t0, 1000.0, ("f", "T"), ("N", "C"),
+                                  rng.normal(size=(10, 2))))
+        blocks.append(SampleBlock("sp", t0, None, ("c",), ("m",), rng.normal(size=(1, 1)),
+                                  np.array([t0])))
+    frames = []
+    for feed in (blocks, coalesce(blocks, 0.5), coalesce(blocks, 2.0)):
+        fb = FrameBuilder(w)
+        parts = []
+        for b in feed:
+            if b.n_samples:
+                fb.add(b)
+                parts.append(fb.take())
+        frames.append(Frames.join(parts))
+    n = min(len(f) for f in frames)
+    assert n > 250
+    for f in frames[1:]:
+        assert np.array_equal(f.t[:n], frames[0].t[:n])
+        for c in ("position", "current", "load", "temperature", "command"):
+            assert np.allclose(f[c][:n], frames[0][c][:n], rtol=0, atol=1e-9), c
 
 
 def test_a_fault_the_feature_says_nothing_about_stays_in_every_part():

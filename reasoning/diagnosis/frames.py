@@ -3,7 +3,8 @@
 The streams arrive at their own rates (Galil data records at 64–512 Hz, the 1 kHz card, the
 20 kHz card, the 100 Hz setpoints) and in blocks of their own sizes. The observers want one
 time base, so the builder bins every signal onto a 100 Hz grid — a bin mean where the signal
-is denser than the grid (it averages the noise away), interpolation where it is sparser — and
+has at least two samples per bin (it averages the noise away), interpolation at the bin centre
+where it is sparser or irregular — and
 emits a frame only once every signal has reached it, so a late stream delays frames rather
 than leaving holes. The accelerometer is kept raw in a ring: its features need the 20 kHz
 waveform, and only when an ambiguity group asks for them.
@@ -19,6 +20,9 @@ import numpy as np
 from drivers.streams import SampleBlock
 
 FRAME_RATE = 100.0  # Hz
+#: A sample this close to a bin edge (in bins) counts as on it: 10 ns at 100 Hz, far below
+#: the 50 µs of the fastest card, far above a time's rounding.
+EDGE_TOLERANCE = 1e-6
 #: The frame's columns, in the units the models use.
 COLUMNS = ("position", "current", "load", "temperature", "command")
 
@@ -134,9 +138,14 @@ class FrameBuilder:
         self.dt = 1.0 / rate
         self._signals = self.wiring.signals()
         self._pending = {name: _Pending() for name in self._signals}
-        self._next: float | None = None  # start of the next frame's bin
+        self._next: int | None = None  # index of the next frame's bin (its start / dt)
         self.accel = AccelRing(accel_seconds)
         self._index: dict[tuple[str, tuple[str, ...]], dict[str, int]] = {}
+        #: per signal, bin means (True) or interpolation, fixed by its stream's rate when its
+        #: first block comes: decided per chunk instead, a 128 Hz data record (one or two
+        #: records a bin) was averaged in some chunks and interpolated in others, and the
+        #: frames depended on how the blocks had been cut
+        self._mean: dict[str, bool] = {}
 
     def add(self, block: SampleBlock) -> None:
         columns = self._index.get((block.stream, block.channels))
@@ -147,6 +156,8 @@ class FrameBuilder:
             self._index[(block.stream, block.channels)] = columns
         times = None
         for name, c in columns.items():
+            if name not in self._mean:
+                self._mean[name] = block.rate is not None and block.rate * self.dt >= 2.0
             times = block.times() if times is None else times
             self._pending[name].add(times, block.data[:, c] * self._signals[name].scale)
         a = self.wiring.accel
@@ -161,29 +172,34 @@ class FrameBuilder:
             return Frames.join([])
         if self._next is None:
             first = max(p.t[0] for p in pend.values())
-            self._next = np.ceil(first / self.dt) * self.dt
+            self._next = int(np.ceil(first / self.dt - 1e-6))
         reach = min(p.last for p in pend.values())
-        n = int(np.floor((reach - self._next) / self.dt + 1e-9))
+        n = int(np.floor(reach / self.dt + 1e-6)) - self._next
         if n <= 0:
             return Frames.join([])
-        edges = self._next + self.dt * np.arange(n + 1)
+        # edges from whole bin numbers, and a sample on an edge (the 1 kHz card has one on
+        # every edge) always in the later bin: a sample's time carries a rounding of its
+        # own that depends on where its block began, and which bin it fell in did too
+        edges = (self._next + np.arange(n + 1)) * self.dt
         centres = edges[:-1] + self.dt / 2
         columns: dict[str, np.ndarray] = {}
         for name, p in pend.items():
-            columns[name] = _bin(p.t, p.v, edges, centres)
+            columns[name] = _bin(p.t, p.v, edges, centres, self._mean[name])
             keep = p.t >= edges[-1] - 2 * self.dt  # a little overlap for the interpolation
             p.t, p.v = p.t[keep], p.v[keep]
-        self._next = float(edges[-1])
+        self._next += n
         return Frames(centres, columns)
 
 
-def _bin(t: np.ndarray, v: np.ndarray, edges: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Bin means where every bin has samples; linear interpolation at the centres otherwise."""
-    lo = np.searchsorted(t, edges[:-1], side="left")
-    hi = np.searchsorted(t, edges[1:], side="left")
-    counts = hi - lo
+def _bin(t: np.ndarray, v: np.ndarray, edges: np.ndarray, centres: np.ndarray,
+         mean: bool) -> np.ndarray:
+    """Bin means of the finite samples (NaN for a bin with none: a transfer gap stays a gap),
+    or linear interpolation at the centres."""
     good = np.isfinite(v)
-    if counts.min() >= 2:
+    if mean:
+        cut = edges - EDGE_TOLERANCE * (edges[1] - edges[0])
+        lo = np.searchsorted(t, cut[:-1], side="left")
+        hi = np.searchsorted(t, cut[1:], side="left")
         cs = np.concatenate([[0.0], np.cumsum(np.where(good, v, 0.0))])
         cn = np.concatenate([[0], np.cumsum(good)])
         sums = cs[hi] - cs[lo]
