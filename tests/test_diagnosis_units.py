@@ -222,3 +222,27 @@ def test_the_last_window_of_a_run_cut_short_confirms_on_its_own():
                           DetectionSettings(z=5, persist=2))
     assert gen.feed(_window(1.0, 0.0)) == []
     assert gen.feed(_window(1.5, 0.8), last=True) == [("detection", ("temperature", "+"))]
+
+
+def test_the_current_split_needs_motion_each_way_not_a_share_of_the_window():
+    """A window moving 0.5 s one way and 3.5 s the other gets its offset/friction split
+    (a failed motor back-driven under a trapezoid's dwells looks like this); one that
+    moved only 0.2 s one way does not."""
+    from reasoning.diagnosis.models import NominalModel
+    from reasoning.diagnosis.residuals import ResidualGenerator
+
+    rg = ResidualGenerator(NominalModel(), 1, 0.01)
+    t = np.arange(400) * 0.01
+    for up, split in ((50, True), (20, False)):
+        sgn = np.zeros(400)
+        sgn[:up] = 1.0
+        sgn[100:] = -1.0  # 1 s at rest, then 3 s the other way
+        r = 0.3 + 0.1 * sgn
+        w = {"t": t, "r_current": r, "sgn": sgn, "position": t, "current": r,
+             "temperature": np.full(400, 30.0), "command": t, "r_temperature": np.zeros(400)}
+        values = rg._window(4.0, w).values
+        if split:
+            assert values["current_offset"] == pytest.approx(0.3)
+            assert values["current_friction"] == pytest.approx(0.1)
+        else:
+            assert np.isnan(values["current_offset"]) and np.isnan(values["current_shape"])

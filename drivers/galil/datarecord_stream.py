@@ -150,6 +150,9 @@ class DataRecordStream:
             raise GalilProtocolError(f"WH over UDP answered {self.handle!r}")
         self._command(f"DR {samples},{'ABCDEFGH'.index(self.handle[2])}")
         self.sock.settimeout(0.0)  # from here on only drained, never waited on
+        # close() writes here to wake the receive thread at once instead of after its
+        # select timeout (a fifth of a second off every run's tear-down)
+        self._wake, self._waker = socket.socketpair()
         self._thread = threading.Thread(target=self._receive, name="galil-dr", daemon=True)
         self._thread.start()
 
@@ -184,9 +187,11 @@ class DataRecordStream:
         """
         while not self._stop.is_set():
             try:
-                ready, _, _ = select.select([self.sock], [], [], 0.2)
+                ready, _, _ = select.select([self.sock, self._wake], [], [], 0.2)
             except (OSError, ValueError):
                 return  # closed under us
+            if self._wake in ready:
+                return
             if ready and self._drain() is None:
                 return
 
@@ -251,11 +256,15 @@ class DataRecordStream:
         if self._stop.is_set():
             return
         self._stop.set()
+        with contextlib.suppress(OSError):
+            self._waker.send(b"\0")
         self._thread.join(timeout=1.0)
         with contextlib.suppress(OSError):  # the controller may already be gone
             self.sock.settimeout(0.5)
             self.sock.send(b"DR 0\r")
         self.sock.close()
+        self._wake.close()
+        self._waker.close()
 
     def __enter__(self) -> DataRecordStream:
         return self

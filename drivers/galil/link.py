@@ -16,6 +16,7 @@ import contextlib
 import os
 import re
 import select
+import socket
 import time
 from dataclasses import dataclass
 
@@ -145,5 +146,21 @@ class ByteLink:
             out += chunk
 
     def close(self) -> None:
-        with contextlib.suppress(Exception):  # closing a dead link must not raise
+        """Close the port; closing a dead link must not raise.
+
+        A ``socket://`` port is shut down here rather than by pyserial, whose socket handler
+        then sleeps 0.3 s "for quick reconnects" to servers that take one client at a time.
+        The controller gives every connection its own handle, and the sleep was most of a
+        campaign scenario's tear-down (and a third of a second of every test's).
+        """
+        sock = getattr(self.port, "_socket", None)
+        if sock is not None and self.spec.url.startswith("socket://"):
+            with contextlib.suppress(OSError):
+                sock.shutdown(socket.SHUT_RDWR)
+            with contextlib.suppress(OSError):
+                sock.close()
+            self.port._socket = None
+            self.port.is_open = False
+            return
+        with contextlib.suppress(Exception):
             self.port.close()

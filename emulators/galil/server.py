@@ -208,11 +208,15 @@ class GalilServer:
 
     def close(self) -> None:
         self._closing.set()
-        with contextlib.suppress(OSError):
-            self._tcp.close()
-        if self._udp is not None:
+        # shut down before closing: on Linux that wakes a thread blocked in accept() or
+        # recvfrom() at once, where a close alone leaves it to its 0.1 s timeout
+        for sock in (self._tcp, self._udp):
+            if sock is None:
+                continue
             with contextlib.suppress(OSError):
-                self._udp.close()
+                sock.shutdown(socket.SHUT_RDWR)
+            with contextlib.suppress(OSError):
+                sock.close()
         for handle in list(self._connections.values()):
             with contextlib.suppress(OSError):
                 handle.sock.shutdown(socket.SHUT_RDWR)

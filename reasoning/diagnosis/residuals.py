@@ -29,6 +29,11 @@ HOP = 0.5  # s between tests
 LENGTH = {"current_offset": 4.0, "current_friction": 4.0, "current_shape": 4.0,
           "temperature": 1.0, "position": 1.0, "position_shape": 1.0}
 W_FLAT = 1.0  # s of readings judged for a frozen sensor
+#: s of motion each way a current window needs for its offset/friction split. 0.4 s (about
+#: 40 frames a side) pins both; at 0.6 s (the earlier 15 % of the window), a failed motor
+#: under a trapezoid's dwells, back-driven 0.55 s one way before the travel trip, left no
+#: current residual to confirm the one window that had seen it.
+EACH_WAY = 0.4
 #: The first windows also hold the observers' start and the load being applied: not tested.
 SETTLE = 1.0  # s
 FIRST_FRAMES = 10  # frames before the first residual (the thermal start is their mean)
@@ -186,8 +191,11 @@ class ResidualGenerator:
             r, sgn = w["r_current"], w["sgn"]
             good = np.isfinite(r) & np.isfinite(sgn)
             # an offset and a friction can be told apart only if the motion went both ways
-            both = good.sum() >= 50 and (sgn[good] > 0.5).mean() > 0.15 and (
-                sgn[good] < -0.5).mean() > 0.15
+            # (for at least EACH_WAY seconds; a fraction of the window would also count
+            # the frames at rest)
+            each = EACH_WAY / self.dt
+            both = good.sum() >= 50 and (sgn[good] > 0.5).sum() >= each and (
+                sgn[good] < -0.5).sum() >= each
             if both:
                 X = np.column_stack([np.ones(good.sum()), sgn[good]])
                 coef, *_ = np.linalg.lstsq(X, r[good], rcond=None)
