@@ -165,10 +165,9 @@ def test_frames_do_not_depend_on_how_the_blocks_were_cut():
     blocks = []
     for k in range(300):  # 3 s of 10 ms loop cycles
         t0 = k * 0.01
-        n_dr = len(range(int(np.ceil(t0 * 128 - 1e-9)), int(np.ceil((t0 + 0.01) * 128 - 1e-9))))
-        first = int(np.ceil(t0 * 128 - 1e-9))
+        first, end = (int(np.ceil(t * 128 - 1e-9)) for t in (t0, t0 + 0.01))  # records in it
         blocks.append(SampleBlock("dr", first / 128, 128.0, ("x", "i"), ("m", "A"),
-                                  rng.normal(size=(n_dr, 2))))
+                                  rng.normal(size=(end - first, 2))))
         blocks.append(SampleBlock("low", t0, 1000.0, ("f", "T"), ("N", "C"),
                                   rng.normal(size=(10, 2))))
         blocks.append(SampleBlock("sp", t0, None, ("c",), ("m",), rng.normal(size=(1, 1)),
@@ -225,9 +224,9 @@ def test_the_last_window_of_a_run_cut_short_confirms_on_its_own():
 
 
 def test_the_current_split_needs_motion_each_way_not_a_share_of_the_window():
-    """A window moving 0.5 s one way and 3.5 s the other gets its offset/friction split
-    (a failed motor back-driven under a trapezoid's dwells looks like this); one that
-    moved only 0.2 s one way does not."""
+    """A window moving 0.5 s one way, at rest, then 3 s the other way gets its
+    offset/friction split (a failed motor back-driven under a trapezoid's dwells looks like
+    this); one that moved only 0.2 s one way does not."""
     from reasoning.diagnosis.models import NominalModel
     from reasoning.diagnosis.residuals import ResidualGenerator
 

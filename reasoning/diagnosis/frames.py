@@ -172,9 +172,9 @@ class FrameBuilder:
             return Frames.join([])
         if self._next is None:
             first = max(p.t[0] for p in pend.values())
-            self._next = int(np.ceil(first / self.dt - 1e-6))
+            self._next = int(np.ceil(first / self.dt - EDGE_TOLERANCE))
         reach = min(p.last for p in pend.values())
-        n = int(np.floor(reach / self.dt + 1e-6)) - self._next
+        n = int(np.floor(reach / self.dt + EDGE_TOLERANCE)) - self._next
         if n <= 0:
             return Frames.join([])
         # edges from whole bin numbers, and a sample on an edge (the 1 kHz card has one on
@@ -197,7 +197,7 @@ def _bin(t: np.ndarray, v: np.ndarray, edges: np.ndarray, centres: np.ndarray,
     or linear interpolation at the centres."""
     good = np.isfinite(v)
     if mean:
-        cut = edges - EDGE_TOLERANCE * (edges[1] - edges[0])
+        cut = edges - EDGE_TOLERANCE * (edges[1] - edges[0])  # on an edge: the later bin
         lo = np.searchsorted(t, cut[:-1], side="left")
         hi = np.searchsorted(t, cut[1:], side="left")
         cs = np.concatenate([[0.0], np.cumsum(np.where(good, v, 0.0))])
