@@ -152,6 +152,27 @@ def test_frame_builder_bins_dense_streams_and_waits_for_slow_ones():
     assert np.allclose(fr["position"], fr.t, atol=1e-3)  # interpolated sparse stream
 
 
+def test_a_dense_timestamped_record_is_averaged_not_sampled_at_one_phase():
+    """A 512 Hz data record (timestamped, as the Galil's are) whose current carries a ripple
+    locked to the 100 Hz setpoints: its frames are the bin averages, the mean current, not
+    the ripple's value at the bin centre; a 128 Hz record is still interpolated."""
+    w = Wiring(position=Signal("dr", "x"), current=Signal("dr", "i"), load=Signal("dr", "x"),
+               temperature=Signal("dr", "x"), command=Signal("dr", "x"), accel=Signal("c", "g"))
+    for rate, mean in ((512.0, True), (128.0, False)):
+        t = np.arange(0, 2.0, 1 / rate)
+        ripple = 2.0 + 0.15 * np.cos(2 * np.pi * 100.0 * t)  # at every bin centre: 1.85
+        fb = FrameBuilder(w)
+        fb.add(SampleBlock("dr", 0.0, None, ("x", "i"), ("m", "A"),
+                           np.column_stack([t, ripple]), t))
+        fr = fb.take()
+        assert len(fr) > 150
+        assert fb._mean["current"] is mean
+        if mean:
+            assert np.allclose(fr["current"], 2.0, atol=0.04)
+            centres = np.interp(fr.t, t, ripple)  # what interpolation gave
+            assert np.all(centres < 1.9)  # 0.1 A and more low, on every frame
+
+
 def test_frames_do_not_depend_on_how_the_blocks_were_cut():
     """A 128 Hz data record (one or two records a bin) and a 1 kHz card with a sample on
     every bin edge, cut as a live loop delivers them (10 ms) and as a recording is read
@@ -226,7 +247,8 @@ def test_the_last_window_of_a_run_cut_short_confirms_on_its_own():
 def test_the_current_split_needs_motion_each_way_not_a_share_of_the_window():
     """A window moving 0.5 s one way, at rest, then 3 s the other way gets its
     offset/friction split (a failed motor back-driven under a trapezoid's dwells looks like
-    this); one that moved only 0.2 s one way does not."""
+    this); one that moved only 0.2 s one way does not. The frames at rest, where the motor
+    holds its load anywhere inside the stiction band, take no part in the split."""
     from reasoning.diagnosis.models import NominalModel
     from reasoning.diagnosis.residuals import ResidualGenerator
 
@@ -236,12 +258,54 @@ def test_the_current_split_needs_motion_each_way_not_a_share_of_the_window():
         sgn = np.zeros(400)
         sgn[:up] = 1.0
         sgn[100:] = -1.0  # 1 s at rest, then 3 s the other way
-        r = 0.3 + 0.1 * sgn
-        w = {"t": t, "r_current": r, "sgn": sgn, "position": t, "current": r,
-             "temperature": np.full(400, 30.0), "command": t, "r_temperature": np.zeros(400)}
+        r = np.where(sgn == 0, 1.5, 0.3 + 0.1 * sgn)  # at rest: held in the stiction band
+        w = {"t": t, "r_current": r, "sgn": sgn, "heading": sgn, "load": np.zeros(400),
+             "position": t, "current": r, "temperature": np.full(400, 30.0), "command": t,
+             "r_temperature": np.zeros(400)}
         values = rg._window(4.0, w).values
         if split:
             assert values["current_offset"] == pytest.approx(0.3)
             assert values["current_friction"] == pytest.approx(0.1)
+            assert values["current_shape"] == pytest.approx(0.0, abs=1e-12)
         else:
             assert np.isnan(values["current_offset"]) and np.isnan(values["current_shape"])
+
+
+def test_a_nut_that_stalls_while_commanded_to_move_keeps_its_current_residual():
+    """A failed motor under a light load: the nut does not move, the servo sits at the current
+    limit while the command goes on. The frames count by the command's heading, so the
+    window has an offset (there is no friction to see: the nut never moves)."""
+    from reasoning.diagnosis.models import NominalModel
+    from reasoning.diagnosis.residuals import ResidualGenerator, heading
+
+    v = np.zeros(400)
+    v_cmd = 0.03 * np.sin(2 * np.pi * 0.25 * np.arange(400) * 0.01)
+    way = heading(v, v_cmd)
+    assert (way > 0).sum() > 100 and (way < 0).sum() > 100
+    assert np.array_equal(heading(v_cmd, np.zeros(400)), way)  # else the nut's own heading
+    rg = ResidualGenerator(NominalModel(), 1, 0.01)
+    t = np.arange(400) * 0.01
+    r = np.full(400, 9.8)
+    w = {"t": t, "r_current": r, "sgn": np.zeros(400), "heading": way, "load": np.zeros(400),
+         "position": np.zeros(400), "current": r, "temperature": np.full(400, 30.0),
+         "command": v_cmd, "r_temperature": np.zeros(400)}
+    assert rg._window(4.0, w).values["current_offset"] == pytest.approx(9.8)
+
+
+def test_the_offset_spread_grows_with_the_load_and_the_fit_recovers_it():
+    """The current offset's nominal spread is a part at no load and a part proportional to
+    the load: fitted back from windows drawn that way, and a 0.03 A offset is a deviation
+    at no load but not at 300 N."""
+    from reasoning.diagnosis.fit import load_spread
+    from reasoning.diagnosis.ztest import SymbolGenerator
+
+    rng = np.random.default_rng(3)
+    load = rng.choice([0.0, 150.0, 300.0], 6000)
+    deviation = rng.standard_normal(6000) * np.hypot(0.004, 1e-4 * load)
+    sigma, per_newton = load_spread(deviation, load)
+    assert sigma == pytest.approx(0.004, rel=0.08)
+    assert per_newton == pytest.approx(1e-4, rel=0.08)
+    gen = SymbolGenerator(("current_offset",), {"current_offset": sigma}, {},
+                          per_newton={"current_offset": per_newton})
+    assert gen.z_score("current_offset", 0.03, 0.0) > 5.0
+    assert abs(gen.z_score("current_offset", 0.03, 300.0)) < 1.5

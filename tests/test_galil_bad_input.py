@@ -169,3 +169,43 @@ def test_ih_closes_other_handles_but_answers_the_sender(server) -> None:
     finally:
         other.close()
         me.close()
+
+
+def test_a_free_port_whose_udp_twin_is_taken_is_skipped(controller, monkeypatch) -> None:
+    """The controller serves TCP and UDP on one port number. When the kernel's free TCP port
+    has its UDP number taken by another process, the server picks again instead of failing
+    (two campaign workers met this), and both sockets still share the number."""
+    from emulators.galil import GalilServer
+
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind(("127.0.0.1", 0))
+    busy = taken.getsockname()[1]
+    real = socket.create_server
+    calls = []
+
+    def first_on_the_busy_number(address, **kw):
+        calls.append(address)
+        return real(("127.0.0.1", busy) if len(calls) == 1 else address, **kw)
+
+    monkeypatch.setattr(socket, "create_server", first_on_the_busy_number)
+    try:
+        srv = GalilServer(controller)
+    except OSError:
+        taken.close()
+        pytest.skip("the UDP port's TCP twin was itself taken")
+    try:
+        assert len(calls) == 2 and srv.port != busy
+        assert srv._udp is not None and srv._udp.getsockname()[1] == srv.port
+        g = Galil.open(srv.url, timeout=1.0)
+        assert g.command("TPA") == "0"
+        g.close()
+    finally:
+        srv.close()
+        taken.close()
+    with pytest.raises(OSError):  # a port asked for by number is not silently changed
+        taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        taken.bind(("127.0.0.1", 0))
+        try:
+            GalilServer(controller, port=taken.getsockname()[1])
+        finally:
+            taken.close()

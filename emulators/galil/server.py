@@ -14,6 +14,7 @@ server: bad bytes get ``?`` from the interpreter, a dead client only ends its ow
 from __future__ import annotations
 
 import contextlib
+import errno
 import logging
 import os
 import select
@@ -28,6 +29,7 @@ log = logging.getLogger(__name__)
 
 #: Unsolicited bytes kept for a client that is not reading, before the oldest are dropped.
 MAX_PENDING = 65536
+BIND_ATTEMPTS = 20  # picks of a free port before giving up (see GalilServer._bind)
 
 
 class _TcpHandle:
@@ -92,12 +94,9 @@ class GalilServer:
     def __init__(self, controller: DMC4030, host: str = "127.0.0.1", port: int = 0,
                  udp: bool = True) -> None:
         self.controller = controller
-        self._tcp = socket.create_server((host, port), reuse_port=False)
+        self._tcp, self._udp = self._bind(host, port, udp)
         self.host, self.port = self._tcp.getsockname()[:2]
-        self._udp: socket.socket | None = None
         if udp:
-            self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            self._udp.bind((host, self.port))
             self._udp_ports: dict[tuple[str, int], Port] = {}
         self._connections: dict[Port, _TcpHandle] = {}
         self._threads: list[threading.Thread] = []
@@ -106,6 +105,31 @@ class GalilServer:
         self._spawn(self._accept_loop, "galil-tcp-accept")
         if self._udp is not None:
             self._spawn(self._udp_loop, "galil-udp")
+
+    @staticmethod
+    def _bind(host: str, port: int, udp: bool
+              ) -> tuple[socket.socket, socket.socket | None]:
+        """The TCP listener and the UDP socket on one port number, as the controller has them.
+
+        With ``port=0`` the kernel picks a free TCP port, and the same number may be taken for
+        UDP by another process (a second stand's data-record client, say): then pick again,
+        a bounded number of times. Two campaign workers met this once in 200 scenarios.
+        """
+        for _ in range(BIND_ATTEMPTS if port == 0 else 1):
+            tcp = socket.create_server((host, port), reuse_port=False)
+            if not udp:
+                return tcp, None
+            dgram = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                dgram.bind((host, tcp.getsockname()[1]))
+                return tcp, dgram
+            except OSError as exc:
+                tcp.close()
+                dgram.close()
+                if exc.errno != errno.EADDRINUSE or port != 0:
+                    raise
+        raise OSError(errno.EADDRINUSE, f"no port on {host} free for both TCP and UDP "
+                                        f"after {BIND_ATTEMPTS} tries")
 
     @property
     def url(self) -> str:

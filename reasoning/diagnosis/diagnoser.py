@@ -78,7 +78,8 @@ class Diagnoser:
         self.symbols = SymbolGenerator(
             chans, {c: model.sigma.get(key[c], 0.0) for c in chans},
             {c: model.slope_sigma.get(key[c], 0.0) for c in chans}, settings,
-            {c: model.sigma.get(f"{key[c]}.centre", 0.0) for c in chans})
+            {c: model.sigma.get(f"{key[c]}.centre", 0.0) for c in chans},
+            {c: model.sigma.get(f"{key[c]}.per_newton", 0.0) for c in chans})
         self.lazy = lazy
         self.result = Diagnosis()
         self.events: list[DiagnosisEvent] = []

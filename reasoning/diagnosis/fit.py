@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import numpy as np
+from scipy.optimize import minimize
 
 from drivers.streams import SampleBlock
 
@@ -55,15 +56,27 @@ def fit(runs: list[Run], settings: DetectionSettings | None = None,
     return model
 
 
+#: Channels whose nominal spread is fitted as a part at no load and a part proportional to
+#: the load (``ztest.spread``): the current offset, where the torque constant's spread from
+#: article to article (about 1 %) becomes 1 % of the load's current, 0.03 A at 70 lb, while
+#: at no load the offsets of nominal windows spread by 0.004 A. Against one pooled figure
+#: (0.032 A) a 0.04 A offset at a light load, a 30 % gain error on the 0.14 A that holds
+#: 3 lb, passed unseen.
+LOAD_SCALED = ("current_offset",)
+
+
 def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSettings) -> None:
     values: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
+    loads: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
     slopes: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
     for fr in frames:
         windows = ResidualGenerator(model, which, float(np.median(np.diff(fr.t)))).add(fr)
         t = np.array([w.t1 for w in windows])
+        load = np.array([w.load for w in windows])
         for c in CHANNELS[which]:
             v = np.array([w.values.get(c, np.nan) for w in windows])
             values[c] += list(v[np.isfinite(v)])
+            loads[c] += list(load[np.isfinite(v)])
             n = round(s.slope_window / 0.5) + 1
             for k in range(0, max(0, len(v) - n), 2):
                 seg, ts = v[k:k + n], t[k:k + n]
@@ -74,5 +87,25 @@ def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSe
         if arr.size:
             model.sigma[f"m{which}.{c}.centre"] = float(np.mean(arr))
             model.sigma[f"m{which}.{c}"] = float(np.std(arr))
+            if c in LOAD_SCALED:
+                sigma, per_newton = load_spread(arr - np.mean(arr), np.asarray(loads[c]))
+                model.sigma[f"m{which}.{c}"] = sigma
+                model.sigma[f"m{which}.{c}.per_newton"] = per_newton
         if slopes[c]:
             model.slope_sigma[f"m{which}.{c}"] = float(np.std(slopes[c]))
+
+
+def load_spread(deviation: np.ndarray, load: np.ndarray) -> tuple[float, float]:
+    """σ₀ and κ of a spread σ² = σ₀² + (κ·|F|)² by maximum likelihood on nominal windows'
+    deviations from their centre and their mean loads (N)."""
+    d2, f2 = deviation ** 2, load ** 2
+
+    def nll(theta: np.ndarray) -> float:
+        var = np.exp(2 * theta[0]) + np.exp(2 * theta[1]) * f2
+        return float(np.sum(np.log(var) + d2 / var))
+
+    scale = float(np.sqrt(np.mean(d2))) or 1e-9
+    start = np.log([scale, scale / max(float(np.mean(load)), 1.0)])
+    fit = minimize(nll, start, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6})
+    sigma, per_newton = np.exp(fit.x)
+    return float(sigma), float(per_newton)

@@ -142,9 +142,12 @@ class FrameBuilder:
         self.accel = AccelRing(accel_seconds)
         self._index: dict[tuple[str, tuple[str, ...]], dict[str, int]] = {}
         #: per signal, bin means (True) or interpolation, fixed by its stream's rate when its
-        #: first block comes: decided per chunk instead, a 128 Hz data record (one or two
-        #: records a bin) was averaged in some chunks and interpolated in others, and the
-        #: frames depended on how the blocks had been cut
+        #: first block comes (a timestamped stream's by the spacing of its first three
+        #: samples): decided per chunk instead, a 128 Hz data record (one or two records a
+        #: bin) was averaged in some chunks and interpolated in others, and the frames depended
+        #: on how the blocks had been cut. A 512 Hz record is averaged: interpolated at the bin
+        #: centres, it sampled the current's ripple from the 100 Hz setpoints at one phase,
+        #: 0.13 A high on every stroke one way and low the other, which read as friction.
         self._mean: dict[str, bool] = {}
 
     def add(self, block: SampleBlock) -> None:
@@ -156,10 +159,15 @@ class FrameBuilder:
             self._index[(block.stream, block.channels)] = columns
         times = None
         for name, c in columns.items():
-            if name not in self._mean:
-                self._mean[name] = block.rate is not None and block.rate * self.dt >= 2.0
             times = block.times() if times is None else times
-            self._pending[name].add(times, block.data[:, c] * self._signals[name].scale)
+            pending = self._pending[name]
+            pending.add(times, block.data[:, c] * self._signals[name].scale)
+            if name not in self._mean:
+                rate = block.rate
+                if rate is None and pending.t.size >= 3:  # timestamped: by its spacing
+                    rate = 1.0 / max(float(np.median(np.diff(pending.t))), 1e-12)
+                if rate is not None:
+                    self._mean[name] = rate * self.dt >= 2.0
         a = self.wiring.accel
         if block.stream == a.stream and a.channel in block.channels:
             times = block.times() if times is None else times
@@ -168,7 +176,7 @@ class FrameBuilder:
     def take(self) -> Frames:
         """All frames every signal has reached since the last call (possibly none)."""
         pend = self._pending
-        if any(p.t.size == 0 for p in pend.values()):
+        if any(p.t.size == 0 for p in pend.values()) or len(self._mean) < len(pend):
             return Frames.join([])
         if self._next is None:
             first = max(p.t[0] for p in pend.values())

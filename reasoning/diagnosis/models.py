@@ -33,6 +33,13 @@ from .frames import Frames
 
 #: Below this speed (m/s) the Coulomb term fades: the sign of a near-zero speed is noise.
 SIGN_SPEED = 2.0e-3
+#: Frames at least this fast (m/s; the Coulomb term at 96 % of its full value) are the ones the
+#: current model is fitted and judged on. Slower, at rest and through a reversal, the motor
+#: holds the load anywhere inside the stiction band and the switch between the driving and
+#: the back-driven efficiency falls between two 10 ms frames: fitted with those frames, the
+#: Coulomb current came out 0.05 A high and the efficiencies' split 25 % low, and the friction
+#: residual of a nominal window then followed the load (−0.05 A at no load, +0.03 A at 70 lb).
+MOVING_SPEED = 2.0 * SIGN_SPEED
 
 
 def kinematics(position: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -127,12 +134,14 @@ class NominalModel:
 
 
 def fit_current(runs: list[Frames], dt: float, settle: float = 1.0) -> np.ndarray:
-    """Least squares (soft-L1, so the odd servo transient does not pull it) on nominal runs."""
+    """Least squares (soft-L1, so the odd servo transient does not pull it) on the moving
+    frames (:data:`MOVING_SPEED`) of nominal runs."""
     rows, targets = [], []
     for fr in runs:
         v, a = kinematics(fr["position"], dt)
         X = current_regressors(v, a, fr["load"])
-        keep = np.isfinite(X).all(axis=1) & np.isfinite(fr["current"]) & (fr.t > fr.t[0] + settle)
+        keep = (np.isfinite(X).all(axis=1) & np.isfinite(fr["current"])
+                & (fr.t > fr.t[0] + settle) & (np.abs(v) >= MOVING_SPEED))
         rows.append(X[keep])
         targets.append(fr["current"][keep])
     X, y = np.concatenate(rows), np.concatenate(targets)

@@ -8,8 +8,15 @@ failed motor or a lost position reading leaves a residual of no fixed sign). The
 residual is its window mean. Model 2's position innovation gives ``position`` and
 ``position_shape`` the same way, and its temperature residual ``temperature``.
 
+The current split uses the frames that move, or are commanded to (``models.MOVING_SPEED``,
+:func:`heading`): at rest and through a reversal the motor holds its load anywhere inside the
+stiction band, which no model of friction predicts, and those frames were most of a nominal
+window's unexplained energy (its spread across nominal windows was 0.026 A with them,
+0.007 A without).
+
 Signed channels give ``+``/``−`` symbols; energy channels give ``X``. Both are compared with
-their nominal spread (fitted from nominal runs) by the Z-tests in :mod:`.ztest`.
+their nominal spread (fitted from nominal runs) by the Z-tests in :mod:`.ztest`; a window
+also carries its mean load, since the current offset's spread grows with the load's current.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .frames import Frames
-from .models import SIGN_SPEED, NominalModel, ThermalObserver, kinematics
+from .models import MOVING_SPEED, SIGN_SPEED, NominalModel, ThermalObserver, kinematics
 
 WINDOW = 4.0  # s of residuals kept for each test
 HOP = 0.5  # s between tests
@@ -43,6 +50,17 @@ CHANNELS = {1: ("current_offset", "current_friction", "current_shape", "temperat
             2: ("position", "position_shape", "temperature")}
 
 
+def heading(v: np.ndarray, v_cmd: np.ndarray) -> np.ndarray:
+    """+1/−1 for the frames whose command moves (at ``MOVING_SPEED`` or faster) and its
+    direction, else the nut's own if it moves, else 0: the frames the current split is made on.
+    The command decides first so that a nut which stalls while commanded to move (a failed
+    motor under a light load, its servo at the current limit) keeps its frames in the split:
+    judged on the nut's speed alone, it had no current residual at all."""
+    cmd = np.where(np.abs(np.nan_to_num(v_cmd)) >= MOVING_SPEED, np.sign(v_cmd), 0.0)
+    own = np.where(np.abs(np.nan_to_num(v)) >= MOVING_SPEED, np.sign(v), 0.0)
+    return np.where(cmd != 0, cmd, own)
+
+
 @dataclass
 class Window:
     """The test statistics of the windows ending at ``t1`` (each channel's own length)."""
@@ -51,6 +69,7 @@ class Window:
     values: dict[str, float]
     flat: dict[str, bool]  # sensor readings that did not change at all (stuck candidates)
     moving: bool  # the position command moved during the window
+    load: float = 0.0  # N, mean |load| over the current window (the offset's spread scales)
 
 
 class ResidualGenerator:
@@ -80,13 +99,15 @@ class ResidualGenerator:
         (joined into 2 s blocks) and the nominal fit assumed (whole runs). The stateful observers
         see each frame once."""
         v, a = kinematics(fr["position"], self.dt)
+        v_cmd, _ = kinematics(fr["command"], self.dt)
         part = slice(skip, len(fr) - 2)
-        v, a = v[part], a[part]
+        v, a, v_cmd = v[part], a[part], v_cmd[part]
         F = fr["load"][part]
         i_meas = fr["current"][part]
         T = fr["temperature"][part]
         first = float(np.nanmean(fr["temperature"][:10]))
-        out = {"t": fr.t[part], "sgn": np.tanh(v / SIGN_SPEED), "position": fr["position"][part],
+        out = {"t": fr.t[part], "sgn": np.tanh(v / SIGN_SPEED), "heading": heading(v, v_cmd),
+               "load": F, "position": fr["position"][part],
                "current": i_meas, "temperature": T, "command": fr["command"][part]}
         if self.which == 1:
             i_hat = self.model.predict_current(v, a, F)
@@ -188,14 +209,14 @@ class ResidualGenerator:
 
         values: dict[str, float] = {}
         if self.which == 1:
-            r, sgn = w["r_current"], w["sgn"]
-            good = np.isfinite(r) & np.isfinite(sgn)
+            r, sgn, way = w["r_current"], w["sgn"], w["heading"]
+            good = np.isfinite(r) & np.isfinite(sgn) & (way != 0)
             # an offset and a friction can be told apart only if the motion went both ways
             # (for at least EACH_WAY seconds; a fraction of the window would also count
             # the frames at rest)
             each = EACH_WAY / self.dt
-            both = good.sum() >= 50 and (sgn[good] > 0.5).sum() >= each and (
-                sgn[good] < -0.5).sum() >= each
+            both = good.sum() >= 50 and (way[good] > 0).sum() >= each and (
+                way[good] < 0).sum() >= each
             if both:
                 X = np.column_stack([np.ones(good.sum()), sgn[good]])
                 coef, *_ = np.linalg.lstsq(X, r[good], rcond=None)
@@ -221,5 +242,7 @@ class ResidualGenerator:
                                 and np.ptp(s) <= 1e-9 * max(1.0, float(np.abs(s).max())))
         cmd = w["command"][recent]
         moving = bool(np.isfinite(cmd).any() and np.nanmax(cmd) - np.nanmin(cmd) > 5e-4)
-        return Window(t1, values, flat, moving)
+        F = np.abs(w["load"])
+        load = float(np.nanmean(F)) if np.isfinite(F).any() else 0.0
+        return Window(t1, values, flat, moving, load)
 

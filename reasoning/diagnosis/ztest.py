@@ -18,6 +18,14 @@ import numpy as np
 from .residuals import ENERGY, LENGTH, Window
 
 
+def spread(sigma: float, per_newton: float, load: float) -> float:
+    """A channel's nominal spread at a window's mean load (N): its spread at no load and a
+    part proportional to the load, independent of each other (the current offset's: two
+    articles' torque constants differ by about 1 %, and so do the currents they need to hold
+    the same load)."""
+    return float(np.hypot(sigma, per_newton * load)) if per_newton else sigma
+
+
 @dataclass(frozen=True)
 class DetectionSettings:
     z: float = 5.0  # standard deviations of nominal spread
@@ -47,11 +55,14 @@ class SymbolGenerator:
 
     def __init__(self, channels: tuple[str, ...], sigma: dict[str, float],
                  slope_sigma: dict[str, float], settings: DetectionSettings | None = None,
-                 centre: dict[str, float] | None = None) -> None:
+                 centre: dict[str, float] | None = None,
+                 per_newton: dict[str, float] | None = None) -> None:
         self.channels = channels
         self.sigma = sigma
         self.slope_sigma = slope_sigma
         self.centre = centre or {}
+        #: a channel's spread that grows with the window's load: σ² = σ₀² + (κ·|F|)²
+        self.per_newton = per_newton or {}
         self.s = settings or DetectionSettings()
         self.detected: tuple[float, str, str] | None = None  # (t, channel, mark)
         self.symbols: dict[str, Symbol] = {}
@@ -59,8 +70,8 @@ class SymbolGenerator:
         self._streak: dict[str, tuple[str, int]] = {}
         self._last: dict[str, str] = {}  # each channel's mark in the latest window
 
-    def z_score(self, channel: str, value: float) -> float:
-        sigma = self.sigma.get(channel, 0.0)
+    def z_score(self, channel: str, value: float, load: float = 0.0) -> float:
+        sigma = spread(self.sigma.get(channel, 0.0), self.per_newton.get(channel, 0.0), load)
         if not np.isfinite(value) or sigma <= 0:
             return 0.0
         return (value - self.centre.get(channel, 0.0)) / sigma
@@ -84,7 +95,7 @@ class SymbolGenerator:
                         sym.slope = self._slope(c, sym)
                         news.append(("slope", sym))
                 continue
-            z = self.z_score(c, value)
+            z = self.z_score(c, value, w.load)
             mark = self._mark(c, z)
             self._last[c] = mark
             if self.detected is not None and w.t1 < self.detected[0] + LENGTH.get(c, 1.0):
