@@ -99,17 +99,19 @@ class ResidualGenerator:
         (joined into 2 s blocks) and the nominal fit assumed (whole runs). The stateful observers
         see each frame once."""
         v, a = kinematics(fr["position"], self.dt)
-        v_cmd, _ = kinematics(fr["command"], self.dt)
         part = slice(skip, len(fr) - 2)
-        v, a, v_cmd = v[part], a[part], v_cmd[part]
+        v, a = v[part], a[part]
         F = fr["load"][part]
         i_meas = fr["current"][part]
         T = fr["temperature"][part]
         first = float(np.nanmean(fr["temperature"][:10]))
-        out = {"t": fr.t[part], "sgn": np.tanh(v / SIGN_SPEED), "heading": heading(v, v_cmd),
-               "load": F, "position": fr["position"][part],
+        out = {"t": fr.t[part], "load": F, "position": fr["position"][part],
                "current": i_meas, "temperature": T, "command": fr["command"][part]}
         if self.which == 1:
+            # the current split's inputs (Model 2 has no current residual to split)
+            v_cmd, _ = kinematics(fr["command"], self.dt)
+            out["sgn"] = np.tanh(v / SIGN_SPEED)
+            out["heading"] = heading(v, v_cmd[part])
             i_hat = self.model.predict_current(v, a, F)
             out["r_current"] = i_meas - i_hat
             heat_current = i_hat
