@@ -109,3 +109,40 @@ def test_each_gp_in_a_batch_is_fitted_as_if_alone() -> None:
             assert np.allclose(batch.theta[b], alone.theta[0], rtol=0, atol=1e-8)
             assert np.allclose(mean[b], m1[0], atol=1e-8) and np.allclose(std[b], s1[0],
                                                                           atol=1e-8)
+
+
+def test_a_long_rbf_as_a_series_gives_the_dense_likelihood_and_derivatives(
+        monkeypatch) -> None:
+    """Where the RBF's length-scale is long, K⁻¹ comes by Woodbury's identity from its
+    series; the likelihood and its derivatives are those of the dense factor, and a short
+    RBF is factored whole."""
+    import reasoning.prognosis.gp as gp
+
+    x, y = history(seed=5, q=8, k=60)
+    rng = np.random.default_rng(2)
+    for period in (None, 0.1):
+        batch = GPBatch(x, y, period=period)
+        theta = batch.theta + rng.normal(0.0, 0.3, batch.theta.shape)
+        theta[:, 1] = np.log(np.linspace(0.4, 20.0, x.shape[0]))  # ℓ: 0.4 … 20 spans
+        theta[:, 3] = np.log(np.linspace(1e-4, 1e-1, x.shape[0]))  # σₙ²
+        terms = gp.series_terms(batch.half_range, *np.exp(theta[:, [1, 0, 3]]).T)
+        assert terms.min() > 0 and terms[-1] < terms[0] <= gp.SERIES_TERMS
+        # the series itself: the RBF to SERIES_TOL of the noise variance, or to rounding
+        for b in (0, x.shape[0] - 1):
+            ell, c1 = np.exp(theta[b, 1]), np.exp(theta[b, 0])
+            phi = gp.rbf_series(x[b:b + 1] - batch.centre[b], np.array([ell]), terms[b])[0]
+            dense = c1 * np.exp(-0.5 * batch.d2[b] / ell ** 2)
+            allowed = max(gp.SERIES_TOL * np.exp(theta[b, 3]), 1e-14 * c1)
+            assert np.abs(c1 * phi @ phi.T - dense).max() <= allowed
+        series_state = batch._evaluate(theta)
+        grad_s, _, hess_s = batch._derivatives(series_state)
+        with monkeypatch.context() as m:
+            m.setattr(gp, "series_terms", lambda *a: np.zeros(x.shape[0], dtype=int))
+            dense_state = batch._evaluate(theta)
+            grad_d, _, hess_d = batch._derivatives(dense_state)
+        assert np.allclose(series_state["nll"], dense_state["nll"], rtol=1e-8, atol=1e-8)
+        assert np.allclose(grad_s, grad_d, rtol=1e-5, atol=1e-4)
+        assert np.allclose(hess_s, hess_d, rtol=1e-4, atol=1e-3)
+    short = gp.series_terms(np.array([0.5]), np.array([0.05]), np.array([1.0]),
+                            np.array([1e-3]))
+    assert short[0] == 0  # ten length-scales across: factored whole

@@ -26,17 +26,28 @@ the exact Hessian (Fisher scoring where it is not positive definite) on all q pr
 lockstep, started from a warm guess (the previous update's optimum, or one GP fitted first).
 Subsets of one history have nearly the same optimum, so a few steps suffice. Every
 derivative of K but the RBF's length-scale is of low rank in one shared basis or a multiple
-of K⁻¹, so a step costs K's factor, K⁻¹ and one batched k×k product; that, and doing the
-small LAPACK work for the batch in one place, is why one update costs a fraction of a loop
-of library fits.
+of K⁻¹, so a step costs K⁻¹ and, where ℓ is free to move, one batched k×k product; that,
+and doing the small LAPACK work for the batch in one place, is why one update costs a
+fraction of a loop of library fits.
+
+K⁻¹ itself is where the rest of the time went (a Cholesky factor, a triangular inverse and
+a k×k product per GP per step). On the housing the RBF fades as the fit converges: c₁ goes
+to its lower bound and ℓ to its upper one, 20 times the span, because the trend and the duty
+cycle explain the data. An RBF that long is, to rounding, a series of a few terms
+(:func:`series_terms`), so K is σₙ²I plus a product of a k × m matrix with itself, m a few
+tens, and Woodbury's identity gives K⁻¹ and log|K| from an m × m factor. GPs whose RBF is
+short are factored whole as before; each GP's arithmetic depends on its own θ only, never
+on the rest of its batch. Prediction always factors K whole (once per fit), because the
+predictive variance computed from K⁻¹ loses digits the factor keeps.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 #: θ = (log c₁, log ℓ, log c₂, log σₙ², log τ), then (log c₃, log r) with a duty cycle
 LOG_BOUNDS = np.array([[-6.0, 6.0],  # log c1
@@ -49,6 +60,12 @@ INITIAL = np.array([0.0, math.log(0.5), 0.0, math.log(0.05), math.log(5.0)])
 CYCLE_BOUNDS = np.array([[-8.0, 4.0],  # log c3
                          [math.log(0.05), 0.0]])  # log r, the harmonics' geometric decay
 CYCLE_INITIAL = np.array([-2.0, math.log(0.5)])
+#: the RBF as a series (:func:`series_terms`): at most this many terms, and what they leave
+#: out below this fraction of the noise variance in every entry of K
+SERIES_TERMS = 24
+SERIES_STEP = 4
+SERIES_TOL = 1e-13
+_LOG_FACTORIAL = np.cumsum(np.log(np.maximum(np.arange(SERIES_TERMS + 1), 1)))
 HARMONICS = 4  # enough for the rise-and-hold of motion and cooldown (its series falls ~1/h²)
 
 
@@ -87,19 +104,50 @@ def cycle_order(harmonics: int = HARMONICS) -> np.ndarray:
     return np.repeat(np.arange(harmonics, dtype=float), 2)
 
 
-def _cholesky(K: np.ndarray) -> np.ndarray:
-    """Every matrix's lower Cholesky factor, one LAPACK call each (at k = 100 a loop of
-    ``potrf`` beats numpy's batched routine); one that rounding leaves indefinite gets a
-    small jitter."""
-    n = K.shape[-1]
-    out = np.empty_like(K)
-    for b in range(K.shape[0]):
-        c, info = lapack.dpotrf(K[b], lower=1, clean=1)
-        if info != 0:
-            c, info = lapack.dpotrf(K[b] + 1e-6 * np.trace(K[b]) / n * np.eye(n),
-                                    lower=1, clean=1)
-        out[b] = c
+def series_terms(half_range: np.ndarray, ell: np.ndarray, c1: np.ndarray,
+                 noise: np.ndarray) -> np.ndarray:
+    """Terms of the RBF's series each GP needs (0: too many, so K is factored whole).
+
+    About the centre of its inputs, c₁·exp(−(u − u')²/2ℓ²) = Σₙ c₁·φₙ(u)·φₙ(u') with
+    φₙ(u) = exp(−u²/2ℓ²)·(u/ℓ)ⁿ/√n!. With a = (half range/ℓ)², the terms left out after
+    n are at most c₁·aⁿ/n!·eᵃ in any entry of K; n is the least that puts this below
+    SERIES_TOL of the noise variance, so K differs from the dense one by less than its
+    rounding does to the factor at this conditioning.
+    """
+    a = np.maximum((half_range / ell) ** 2, 1e-300)
+    n = np.arange(1, SERIES_TERMS + 1)
+    log_tail = (n[None, :] * np.log(a)[:, None] - _LOG_FACTORIAL[None, 1:]
+                + a[:, None] + np.log(c1)[:, None])
+    enough = log_tail <= np.log(SERIES_TOL * noise)[:, None]
+    terms = np.argmax(enough, axis=1) + 1
+    # in steps of SERIES_STEP: fewer lengths, so fewer groups in a batch (each a few calls)
+    terms = np.minimum(-(-terms // SERIES_STEP) * SERIES_STEP, SERIES_TERMS)
+    return np.where(enough.any(axis=1), terms, 0)
+
+
+def rbf_series(u: np.ndarray, ell: np.ndarray, terms: int) -> np.ndarray:
+    """φ₀ … φ_{terms−1} of the RBF's series at centred inputs u (q, k): (q, k, terms)."""
+    out = np.empty((*u.shape, terms))
+    z = u / ell[:, None]
+    out[..., 0] = np.exp(-0.5 * z ** 2)
+    for j in range(1, terms):
+        out[..., j] = out[..., j - 1] * z / math.sqrt(j)
     return out
+
+
+def _cholesky(K: np.ndarray, rebuild: Callable[[int], np.ndarray]) -> np.ndarray:
+    """Every matrix's lower Cholesky factor, in place, one LAPACK call each (at k = 100 a
+    loop of ``potrf`` beats numpy's batched routine). One that rounding leaves indefinite
+    is rebuilt (``rebuild(b)`` gives K[b] again) and factored with a small jitter."""
+    n = K.shape[-1]
+    for b in range(K.shape[0]):
+        # K[b] in C order is Kᵀ = K in Fortran order: its upper factor U is L in C order
+        _, info = lapack.dpotrf(K[b].T, lower=0, overwrite_a=1, clean=1)
+        if info != 0:
+            again = rebuild(b)
+            K[b] = again + 1e-6 * np.trace(again) / n * np.eye(n)
+            lapack.dpotrf(K[b].T, lower=0, overwrite_a=1, clean=1)
+    return K
 
 
 def _cho_solve(L: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -110,28 +158,58 @@ def _cho_solve(L: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def _triangular_inverse(L: np.ndarray) -> np.ndarray:
-    """L⁻¹ for every GP's (clean, lower) Cholesky factor.
-
-    LAPACK's triangular inverse, in place on the transposed (Fortran-order) view so that
-    nothing is copied twice. K⁻¹ = L⁻ᵀL⁻¹ is then one batched product, faster than
-    ``potri`` (whose triangular product is slower than a plain one at this size) and than
-    numpy's batched inverse, which factors K again; and the predictive variances need
-    only L⁻¹.
-    """
-    inverse = L.copy()
+def _forward(L: np.ndarray, ks: np.ndarray) -> np.ndarray:
+    """L⁻¹k*ᵀ for every GP, from cross-covariances ks (q, m, k): (q, k, m); one BLAS
+    triangular solve each, on the transposed views, so nothing is copied."""
+    out = np.empty((ks.shape[0], ks.shape[2], ks.shape[1]))
     for b in range(L.shape[0]):
-        lapack.dtrtri(inverse[b].T, lower=0, overwrite_c=1)  # Lᵀ is upper in that view
-    return inverse
+        # ks[b] (m, k) in C order is k*ᵀ (k, m) in Fortran order; L[b]ᵀ is upper there
+        out[b] = blas.dtrsm(1.0, L[b].T, ks[b].T, lower=0, trans_a=1)
+    return out
 
 
-#: state entries computed from the factor when first asked for, and dropped with it
-_DERIVED = ("inv", "linv")
+def _dense_solve(V: np.ndarray, s: np.ndarray, k_rbf: np.ndarray, noise: np.ndarray,
+                 y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """log|K|, K⁻¹y and K⁻¹ from K's Cholesky factor L: K⁻¹ = L⁻ᵀL⁻¹, through LAPACK's
+    triangular inverse in place (faster than ``potri``, whose triangular product is
+    slower than a plain one at this size, and than numpy's batched inverse, which
+    factors K again)."""
+    Vs, Vt = V * s[:, None, :], np.ascontiguousarray(np.transpose(V, (0, 2, 1)))
+    K = Vs @ Vt
+    K += k_rbf
+    np.einsum("bii->bi", K)[...] += noise[:, None]
+    n = K.shape[-1]
+    L = _cholesky(K, lambda b: Vs[b] @ Vt[b] + k_rbf[b] + noise[b] * np.eye(n))
+    alpha = _cho_solve(L, y)
+    logdet = 2.0 * np.log(np.einsum("bii->bi", L)).sum(axis=1)
+    for b in range(L.shape[0]):
+        lapack.dtrtri(L[b].T, lower=0, overwrite_c=1)  # Lᵀ is upper in that view
+    return logdet, alpha, np.transpose(L, (0, 2, 1)) @ L
+
+
+def _woodbury_solve(W: np.ndarray, noise: np.ndarray,
+                    y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """log|K|, K⁻¹y and K⁻¹ for K = σₙ²I + W·Wᵀ (W: q, k, m): with S = W/σₙ and the
+    small C = I + SᵀS, K⁻¹ = (I − S·C⁻¹·Sᵀ)/σₙ² and log|K| = k·log σₙ² + log|C|.
+    One (k × m)(m × k) product is all the k×k work."""
+    n = W.shape[1]
+    S = W / np.sqrt(noise)[:, None, None]
+    St = np.ascontiguousarray(np.transpose(S, (0, 2, 1)))
+    C = St @ S
+    np.einsum("bii->bi", C)[...] += 1.0
+    Lc = np.linalg.cholesky(C)
+    Lci = np.linalg.inv(Lc)
+    P = S @ (np.transpose(Lci, (0, 2, 1)) @ Lci * (-1.0 / noise)[:, None, None])
+    inv = P @ St  # −S·C⁻¹·Sᵀ/σₙ²
+    np.einsum("bii->bi", inv)[...] += (1.0 / noise)[:, None]
+    alpha = y / noise[:, None] + (P @ (St @ y[:, :, None]))[:, :, 0]
+    logdet = n * np.log(noise) + 2.0 * np.log(np.einsum("bii->bi", Lc)).sum(axis=1)
+    return logdet, alpha, inv
 
 
 def _subset(state: dict, index: np.ndarray) -> dict:
-    """A fit state's rows ``index`` (its inverse, if any, is recomputed when asked)."""
-    return {key: value[index] for key, value in state.items() if key not in _DERIVED}
+    """A fit state's rows ``index``."""
+    return {key: value[index] for key, value in state.items()}
 
 
 def _psd_factor(cov: np.ndarray) -> np.ndarray:
@@ -168,6 +246,8 @@ class GPBatch:
         self.y_std = y.std(axis=1, keepdims=True) + 1e-12
         self.y = (y - self.y_mean) / self.y_std
         self.d2 = (self.x[:, :, None] - self.x[:, None, :]) ** 2
+        lo, hi = self.x.min(axis=1), self.x.max(axis=1)
+        self.centre, self.half_range = 0.5 * (lo + hi), 0.5 * (hi - lo)  # of the series
         self.period = period
         self.harmonics = harmonics
         self.cycle = period is not None
@@ -176,6 +256,7 @@ class GPBatch:
         self.bounds = bounds(self.cycle)
         self.theta = np.tile(initial(self.cycle), (self.x.shape[0], 1))
         self._state: dict | None = None
+        self._fact: tuple | None = None  # θ, K's factor, K⁻¹y: see :meth:`_factor`
 
     # -- the marginal likelihood ----------------------------------------------------------
 
@@ -185,7 +266,15 @@ class GPBatch:
         return c3[:, None] * r[:, None] ** self.order[None, :]
 
     def _evaluate(self, theta: np.ndarray) -> dict:
-        """K's parts, its factor and every GP's negative log marginal likelihood at theta."""
+        """K's parts, K⁻¹ and every GP's negative log marginal likelihood at theta.
+
+        K⁻¹ comes from K's Cholesky factor where the RBF is short, and by Woodbury's
+        identity where it is long enough to be a short series (:func:`series_terms`):
+        there K = σₙ²I + W·Wᵀ with W of a few tens of columns, and K⁻¹, its determinant
+        and K⁻¹y cost a product of W with itself instead of a factor, a triangular
+        inverse and a k×k product. The housing's GPs are mostly of that kind: its trend
+        and duty cycle carry the fit, and the RBF's length-scale goes to its upper bound.
+        """
         c1, ell, c2, noise, tau = np.exp(theta[:, :5]).T
         # in place where it can be: every pass over the (q, k, k) arrays is memory-bound
         k_rbf = self.d2 * (-0.5 / ell ** 2)[:, None, None]
@@ -193,7 +282,7 @@ class GPBatch:
         k_rbf *= c1[:, None, None]
         g, h = trend_basis(self.x, tau[:, None])
         state = {"theta": theta, "k_rbf": k_rbf, "g": g, "h": h}
-        # the low-rank terms in one product: c₂(1 + g gᵀ) + F·diag(w)·Fᵀ = V·diag(s)·Vᵀ
+        # the low-rank terms: c₂(1 + g gᵀ) + F·diag(w)·Fᵀ = V·diag(s)·Vᵀ
         V = np.stack([np.ones_like(g), g], axis=2)
         s = np.repeat(c2[:, None], 2, axis=1)
         if self.cycle:
@@ -201,32 +290,33 @@ class GPBatch:
             V = np.concatenate([V, self.F], axis=2)
             s = np.concatenate([s, w], axis=1)
             state["w"] = w
-        K = (V * s[:, None, :]) @ np.ascontiguousarray(np.transpose(V, (0, 2, 1)))
-        K += k_rbf
-        np.einsum("bii->bi", K)[...] += noise[:, None]
-        L = _cholesky(K)
-        alpha = _cho_solve(L, self.y)
-        logdet = 2.0 * np.log(np.einsum("bii->bi", L)).sum(axis=1)
-        n = self.y.shape[1]
-        state["nll"] = 0.5 * np.einsum("bi,bi->b", self.y, alpha) + 0.5 * logdet + (
-            0.5 * n * math.log(2 * math.pi))
-        state["chol"], state["alpha"] = L, alpha
+        state["V"], state["s"] = V, s
+        q, n = self.y.shape
+        terms = series_terms(self.half_range, ell, c1, noise)
+        solved = []
+        # a group per series length, so that a GP's arithmetic is the same in any batch
+        for count in np.unique(terms):
+            rows = np.flatnonzero(terms == count)
+            pick = (lambda a: a) if rows.size == q else (lambda a, rows=rows: a[rows])
+            if count == 0:
+                part = _dense_solve(pick(V), pick(s), pick(k_rbf), pick(noise), pick(self.y))
+            else:
+                series = rbf_series(pick(self.x) - pick(self.centre)[:, None], pick(ell),
+                                    int(count))
+                W = np.concatenate([pick(V) * np.sqrt(pick(s))[:, None, :],
+                                    series * np.sqrt(pick(c1))[:, None, None]], axis=2)
+                part = _woodbury_solve(W, pick(noise), pick(self.y))
+            solved.append((rows, part))
+        if len(solved) == 1:  # the usual case: no copy into a batch of the two kinds
+            logdet, alpha, inv = solved[0][1]
+        else:
+            logdet, alpha, inv = np.empty(q), np.empty((q, n)), np.empty((q, n, n))
+            for rows, part in solved:
+                logdet[rows], alpha[rows], inv[rows] = part
+        state["nll"] = 0.5 * np.einsum("bi,bi->b", self.y, alpha) + (
+            0.5 * logdet + 0.5 * n * math.log(2 * math.pi))
+        state["alpha"], state["inv"] = alpha, inv
         return state
-
-    @staticmethod
-    def _half_inverse(state: dict) -> np.ndarray:
-        """L⁻¹ of a state, computed once when first asked (a rejected trial never is)."""
-        if "linv" not in state:
-            state["linv"] = _triangular_inverse(state["chol"])
-        return state["linv"]
-
-    @classmethod
-    def _inverse(cls, state: dict) -> np.ndarray:
-        """K⁻¹ = L⁻ᵀL⁻¹ of a state, computed once when first asked."""
-        if "inv" not in state:
-            linv = cls._half_inverse(state)
-            state["inv"] = np.transpose(linv, (0, 2, 1)) @ linv
-        return state["inv"]
 
     def _state_at(self, theta: np.ndarray) -> dict:
         if self._state is None or not np.array_equal(self._state["theta"], theta):
@@ -291,20 +381,18 @@ class GPBatch:
         derivatives, most of which repeat a first one.
         """
         theta, k_rbf, alpha = state["theta"], state["k_rbf"], state["alpha"]
-        inv = self._inverse(state)
+        inv = state["inv"]
         q, k = alpha.shape
         n_par = theta.shape[1]
         _, ell, _, noise, _ = np.exp(theta[:, :5]).T
         r2 = self.d2 * (1.0 / ell ** 2)[:, None, None]  # (x − x')²/ℓ², reused below
         d_ell = k_rbf * r2
-        E = inv @ d_ell
         B, M = self._basis(state)
         low = [i for i in (2, 4, 5, 6) if i in M]
         NB = inv @ B
         NBt = np.transpose(NB, (0, 2, 1))
         G0 = np.transpose(B, (0, 2, 1)) @ NB  # BᵀNB
         G1 = NBt @ NB  # BᵀN²B
-        G2 = NBt @ (d_ell @ NB)  # BᵀN·∂K_ℓ·NB = Bᵀ·E·N·B
         beta = np.einsum("bkc,bk->bc", B, alpha)  # Bᵀα
 
         def flat(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # Σ a∘b, as a batched dot
@@ -318,23 +406,18 @@ class GPBatch:
 
         atoms = [None, None, None, *low]  # I, N, E, then the low-rank ones by index
         n_at = len(atoms)
-        T = np.empty((q, n_at, n_at))
+        T = np.zeros((q, n_at, n_at))
         T[:, 0, 0] = k
         T[:, 0, 1] = np.einsum("bii->b", inv)
-        T[:, 0, 2] = np.einsum("bii->b", E)
+        T[:, 0, 2] = flat(inv, d_ell)  # tr E = ΣN∘∂K_ℓ (N, ∂K_ℓ symmetric)
         T[:, 1, 1] = flat(inv, inv)
-        T[:, 1, 2] = flat(E, inv)  # N is symmetric: tr(E·N) = ΣE∘N
-        T[:, 2, 2] = trace(E, E)
         GM = {i: G0 @ M[i] for i in low}
         for a, i in enumerate(atoms[3:], start=3):
             T[:, 0, a] = trace(G0, M[i])
             T[:, 1, a] = trace(G1, M[i])
-            T[:, 2, a] = trace(G2, M[i])
             for b, j in enumerate(atoms[3:], start=3):
                 if b >= a:
                     T[:, a, b] = trace(GM[i], GM[j])
-        iu = np.triu_indices(n_at, 1)
-        T[:, iu[1], iu[0]] = T[:, iu[0], iu[1]]
         C = np.zeros((q, n_par, n_at))
         col = {i: a for a, i in enumerate(atoms) if i is not None}
         C[:, 0, 0] = 1.0  # c₁: I − σₙ²N − (trend scale) − (cycle scale)
@@ -355,14 +438,35 @@ class GPBatch:
             b[:, :, i] = (B @ (M[i] @ beta[:, :, None]))[:, :, 0]
         quads = np.einsum("bki,bk->bi", b, alpha)
         grad = 0.5 * (traces - quads)
+        # The length-scale's curvature is the one full k×k product of the step (E), and
+        # the fit drops it where ℓ is held on its bound (:meth:`held`): there the step
+        # leaves ℓ where it is. That is most GPs most of the time, as the housing is a
+        # trend with steps and the RBF fades (c₁ on its lower bound, ℓ on its upper).
+        s_ell = np.zeros(q)
+        curved = np.flatnonzero(~self.held(theta, grad)[:, 1])
+        if curved.size:
+            whole = curved.size == q
+            pick = (lambda a: a) if whole else (lambda a: a[curved])
+            inv_c, d_c, alpha_c, NB_c = pick(inv), pick(d_ell), pick(alpha), pick(NB)
+            E = inv_c @ d_c
+            G2 = np.transpose(NB_c, (0, 2, 1)) @ (d_c @ NB_c)  # BᵀN·∂K_ℓ·NB
+            n_c = curved.size
+            T[curved, 1, 2] = (E.reshape(n_c, 1, -1) @ inv_c.reshape(n_c, -1, 1))[:, 0, 0]
+            T[curved, 2, 2] = trace(E, E)
+            for a, i in enumerate(atoms[3:], start=3):
+                T[curved, 2, a] = trace(G2, pick(M[i]))
+            # ∂²K/∂(log ℓ)² = ∂K_ℓ·((x − x')²/ℓ² − 2): its −2·∂K_ℓ part gives −2 × the
+            # ℓ gradient, so only W = ∂K_ℓ·(x − x')²/ℓ² needs a pass of its own
+            W = pick(r2)
+            W *= d_c
+            s_ell[curved] = 0.5 * (
+                (inv_c.reshape(n_c, 1, -1) @ W.reshape(n_c, -1, 1))[:, 0, 0]
+                - (alpha_c[:, None, :] @ W @ alpha_c[:, :, None])[:, 0, 0]) - (
+                2.0 * grad[curved, 1])
+        iu = np.triu_indices(n_at, 1)
+        T[:, iu[1], iu[0]] = T[:, iu[0], iu[1]]
         fisher = 0.5 * np.einsum("bia,bac,bjc->bij", C, T, C)
         hessian = np.transpose(b, (0, 2, 1)) @ (inv @ b) - fisher
-        # ∂²K/∂(log ℓ)² = ∂K_ℓ·((x − x')²/ℓ² − 2): its −2·∂K_ℓ part gives −2 × the
-        # ℓ gradient, so only W = ∂K_ℓ·(x − x')²/ℓ² needs a pass of its own
-        W = r2
-        W *= d_ell
-        s_ell = 0.5 * (flat(inv, W) - (alpha[:, None, :] @ W @ alpha[:, :, None])[:, 0, 0]) - (
-            2.0 * grad[:, 1])
         repeats = {(0, 0): 0, (0, 1): 1, (2, 2): 2, (2, 4): 4, (3, 3): 3}
         news = {(1, 1): s_ell, (4, 4): second(M["tau2"])}
         if self.cycle:
@@ -376,13 +480,20 @@ class GPBatch:
                 hessian[:, j, i] += value
         return grad, fisher, hessian
 
+    def held(self, theta: np.ndarray, grad: np.ndarray) -> np.ndarray:
+        """Which hyperparameters sit on a bound that the gradient pushes further out: the
+        projected step holds them there and is solved for the others."""
+        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        return ((theta <= lo + 1e-9) & (grad > 0)) | ((theta >= hi - 1e-9) & (grad < 0))
+
     def _rows(self, rows: np.ndarray) -> GPBatch:
         """The GPs ``rows`` as a batch of their own (the ones still converging)."""
         part = object.__new__(GPBatch)
         part.__dict__.update(self.__dict__)
         part.x, part.y, part.d2 = self.x[rows], self.y[rows], self.d2[rows]
+        part.centre, part.half_range = self.centre[rows], self.half_range[rows]
         part.F = self.F[rows] if self.cycle else None
-        part._state = None
+        part._state, part._fact = None, None
         return part
 
     def fit(self, start: np.ndarray | None = None, iterations: int = 30,
@@ -413,8 +524,7 @@ class GPBatch:
             nonlocal here, part, rows, live
             done = done & live
             for key, value in here.items():
-                if key not in _DERIVED:
-                    state[key][rows[done]] = value[done]
+                state[key][rows[done]] = value[done]
             live = live & ~done
             if live.sum() >= 0.75 * live.size:
                 return None
@@ -429,8 +539,7 @@ class GPBatch:
             grad, fisher, hessian = part._derivatives(here)
             # projected: a hyperparameter on its bound that the gradient pushes further
             # out is held there, and the step is solved for the others
-            held = ((here["theta"] <= lo + 1e-9) & (grad > 0)) | (
-                (here["theta"] >= hi - 1e-9) & (grad < 0))
+            held = self.held(here["theta"], grad)
             free = ~held
             both = free[:, :, None] & free[:, None, :]
             # Newton on the observed Hessian where it is positive definite (it converges
@@ -466,8 +575,6 @@ class GPBatch:
             if (better | ~live).all():
                 here = candidate  # a converged GP's trial is its own state again
             else:
-                for key in _DERIVED:  # the accepted rows change below
-                    here.pop(key, None)
                 for key, value in candidate.items():
                     here[key][better] = value[better]
             damping[rows[live]] = np.where(better, mu / 3.0, mu * 10.0)[live]
@@ -511,26 +618,47 @@ class GPBatch:
             out = out + self._weights(theta)[:, ::2].sum(axis=1)[:, None]  # cos² + sin² = 1
         return out
 
+    def _factor(self) -> tuple[np.ndarray, np.ndarray]:
+        """K's Cholesky factor and K⁻¹y at the fitted θ, for prediction (once per fit).
+
+        The predictive variance is the prior less ‖L⁻¹k*‖², which keeps its digits;
+        as the prior less k*ᵀK⁻¹k* (the fit's K⁻¹, by Woodbury's identity or not) it
+        loses what K's conditioning takes, 10⁻⁵ of the standard deviation on a long
+        extrapolation.
+        """
+        if self._fact is None or not np.array_equal(self._fact[0], self.theta):
+            state = self._state_at(self.theta)
+            k_rbf, V, s = state["k_rbf"], state["V"], state["s"]
+            Vs, Vt = V * s[:, None, :], np.ascontiguousarray(np.transpose(V, (0, 2, 1)))
+            K = Vs @ Vt
+            K += k_rbf
+            noise = np.exp(self.theta[:, 3])
+            np.einsum("bii->bi", K)[...] += noise[:, None]
+            n = K.shape[-1]
+            L = _cholesky(K, lambda b: Vs[b] @ Vt[b] + k_rbf[b] + noise[b] * np.eye(n))
+            self._fact = (self.theta.copy(), L, _cho_solve(L, self.y))
+        return self._fact[1], self._fact[2]
+
     def _cross(self, xs: np.ndarray) -> np.ndarray:
         return self._covariance(xs[None, :], self.x, self.theta, self.F)
 
     def predict(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean and standard deviation of the latent function at ``xs``, (q, m)."""
-        state = self._state_at(self.theta)
+        L, alpha = self._factor()
         ks = self._cross(xs)
-        mean = np.einsum("bmi,bi->bm", ks, state["alpha"])
-        v = self._half_inverse(state) @ np.transpose(ks, (0, 2, 1))  # L⁻¹k*: (q, k, m)
+        mean = np.einsum("bmi,bi->bm", ks, alpha)
+        v = _forward(L, ks)  # L⁻¹k*: (q, k, m)
         var = self._prior_variance(xs, self.theta) - np.einsum("bim,bim->bm", v, v)
         std = np.sqrt(np.maximum(var, 1e-12))
         return mean * self.y_std + self.y_mean, std * self.y_std
 
     def sample(self, xs: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` posterior trajectories of every GP at ``xs``: (q, n, m)."""
-        state = self._state_at(self.theta)
+        L, alpha = self._factor()
         ks = self._cross(xs)
-        mean = np.einsum("bmi,bi->bm", ks, state["alpha"])
+        mean = np.einsum("bmi,bi->bm", ks, alpha)
         grid = np.broadcast_to(xs, (self.x.shape[0], xs.size))
-        v = self._half_inverse(state) @ np.transpose(ks, (0, 2, 1))  # L⁻¹k*: (q, k, m)
+        v = _forward(L, ks)  # L⁻¹k*: (q, k, m)
         cov = self._covariance(grid, grid, self.theta) - np.transpose(v, (0, 2, 1)) @ v
         m = xs.size
         L = _psd_factor(0.5 * (cov + np.transpose(cov, (0, 2, 1))))
