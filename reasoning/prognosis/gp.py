@@ -168,18 +168,24 @@ def _forward(L: np.ndarray, ks: np.ndarray) -> np.ndarray:
     return out
 
 
+def _dense_factor(V: np.ndarray, s: np.ndarray, k_rbf: np.ndarray,
+                  noise: np.ndarray) -> np.ndarray:
+    """K = V·diag(s)·Vᵀ + K_rbf + σₙ²I assembled whole, and its Cholesky factor L."""
+    Vs, Vt = V * s[:, None, :], np.ascontiguousarray(np.transpose(V, (0, 2, 1)))
+    K = Vs @ Vt
+    K += k_rbf
+    np.einsum("bii->bi", K)[...] += noise[:, None]
+    n = K.shape[-1]
+    return _cholesky(K, lambda b: Vs[b] @ Vt[b] + k_rbf[b] + noise[b] * np.eye(n))
+
+
 def _dense_solve(V: np.ndarray, s: np.ndarray, k_rbf: np.ndarray, noise: np.ndarray,
                  y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """log|K|, K⁻¹y and K⁻¹ from K's Cholesky factor L: K⁻¹ = L⁻ᵀL⁻¹, through LAPACK's
     triangular inverse in place (faster than ``potri``, whose triangular product is
     slower than a plain one at this size, and than numpy's batched inverse, which
     factors K again)."""
-    Vs, Vt = V * s[:, None, :], np.ascontiguousarray(np.transpose(V, (0, 2, 1)))
-    K = Vs @ Vt
-    K += k_rbf
-    np.einsum("bii->bi", K)[...] += noise[:, None]
-    n = K.shape[-1]
-    L = _cholesky(K, lambda b: Vs[b] @ Vt[b] + k_rbf[b] + noise[b] * np.eye(n))
+    L = _dense_factor(V, s, k_rbf, noise)
     alpha = _cho_solve(L, y)
     logdet = 2.0 * np.log(np.einsum("bii->bi", L)).sum(axis=1)
     for b in range(L.shape[0]):
@@ -205,6 +211,11 @@ def _woodbury_solve(W: np.ndarray, noise: np.ndarray,
     alpha = y / noise[:, None] + (P @ (St @ y[:, :, None]))[:, :, 0]
     logdet = n * np.log(noise) + 2.0 * np.log(np.einsum("bii->bi", Lc)).sum(axis=1)
     return logdet, alpha, inv
+
+
+def _rows_of(rows: np.ndarray, q: int) -> Callable[[np.ndarray], np.ndarray]:
+    """Take ``rows`` of a batch's arrays: without a copy when they are all q of them."""
+    return (lambda a: a) if rows.size == q else (lambda a: a[rows])
 
 
 def _subset(state: dict, index: np.ndarray) -> dict:
@@ -297,7 +308,7 @@ class GPBatch:
         # a group per series length, so that a GP's arithmetic is the same in any batch
         for count in np.unique(terms):
             rows = np.flatnonzero(terms == count)
-            pick = (lambda a: a) if rows.size == q else (lambda a, rows=rows: a[rows])
+            pick = _rows_of(rows, q)
             if count == 0:
                 part = _dense_solve(pick(V), pick(s), pick(k_rbf), pick(noise), pick(self.y))
             else:
@@ -445,8 +456,7 @@ class GPBatch:
         s_ell = np.zeros(q)
         curved = np.flatnonzero(~self.held(theta, grad)[:, 1])
         if curved.size:
-            whole = curved.size == q
-            pick = (lambda a: a) if whole else (lambda a: a[curved])
+            pick = _rows_of(curved, q)
             inv_c, d_c, alpha_c, NB_c = pick(inv), pick(d_ell), pick(alpha), pick(NB)
             E = inv_c @ d_c
             G2 = np.transpose(NB_c, (0, 2, 1)) @ (d_c @ NB_c)  # BᵀN·∂K_ℓ·NB
@@ -628,14 +638,8 @@ class GPBatch:
         """
         if self._fact is None or not np.array_equal(self._fact[0], self.theta):
             state = self._state_at(self.theta)
-            k_rbf, V, s = state["k_rbf"], state["V"], state["s"]
-            Vs, Vt = V * s[:, None, :], np.ascontiguousarray(np.transpose(V, (0, 2, 1)))
-            K = Vs @ Vt
-            K += k_rbf
-            noise = np.exp(self.theta[:, 3])
-            np.einsum("bii->bi", K)[...] += noise[:, None]
-            n = K.shape[-1]
-            L = _cholesky(K, lambda b: Vs[b] @ Vt[b] + k_rbf[b] + noise[b] * np.eye(n))
+            L = _dense_factor(state["V"], state["s"], state["k_rbf"],
+                              np.exp(self.theta[:, 3]))
             self._fact = (self.theta.copy(), L, _cho_solve(L, self.y))
         return self._fact[1], self._fact[2]
 
