@@ -100,11 +100,13 @@ def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Ca
     return galil.group(1), bus.group(1), stop
 
 
-def assemble(scenario: Scenario, speed: float | None = None) -> Bench:
+def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = True) -> Bench:
     """Build the stand for ``scenario``; ``speed`` None = lockstep, else real time × speed.
 
     An emulated stand runs in this process in lockstep, and in a process of its own (see
-    :func:`spawn_emulated_stand`) in real time.
+    :func:`spawn_emulated_stand`) in real time. ``one_core`` puts a lockstep stand's threads
+    on one core (:mod:`hil.one_core`); a campaign, whose workers already keep every core
+    busy with a stand each, turns it off.
     """
     links = scenario.stand["links"]
     galil_link, daq_link = links["galil"], links["daq"]
@@ -136,6 +138,10 @@ def assemble(scenario: Scenario, speed: float | None = None) -> Bench:
         if galil_link != "emulated" or daq_link != "emulated":
             raise ConfigError("emulate both the Galil and the DAQ or neither: the emulated "
                               "plant is what both of them measure")
+        if speed is None and one_core:  # before the emulators start threads, which inherit it
+            from .one_core import pin
+
+            closers.append(pin())  # undone last, when every emulator has stopped
         server = GalilServer(controller, host="127.0.0.1", port=0)
         closers.append(server.close)
         parts.update(controller=controller, galil_server=server)

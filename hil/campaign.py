@@ -138,7 +138,9 @@ def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = Fals
     from .runner import StandRun
 
     sc = scenario_of(spec)
-    bench = assemble(sc, None)
+    # Not pinned to one core: with a stand per worker on every core, pinning gained nothing
+    # and a 19-scenario Model 1 campaign on two workers took 10 % longer with it.
+    bench = assemble(sc, None, one_core=False)
     try:
         run = StandRun(sc, bench, None)
         online = None
