@@ -114,7 +114,8 @@ class StandRun:
         high.timing.cfg_samp_clk_timing(float(h["rate"]),
                                         sample_mode=AcquisitionType.CONTINUOUS)
         self.tasks = [low, high]
-        self.dr = g.data_record_stream(samples=int(cfg["data_record_samples"]))
+        self.dr = g.data_record_stream(samples=int(cfg["data_record_samples"]),
+                                       background=self.bench.clock.realtime)
         low.start()
         high.start()
 

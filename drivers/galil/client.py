@@ -314,11 +314,13 @@ class Galil:
                 link.close()
                 raise
 
-    def data_record_stream(self, samples: int = 2, udp_port: int | None = None):
+    def data_record_stream(self, samples: int = 2, udp_port: int | None = None,
+                           background: bool = True):
         """Start ``DR`` streaming to a new UDP handle (same host; UDP port = the TCP port).
 
         A real controller accepts UDP on port 23 and on any port ≥ 1000 (IK); the emulator
-        listens for UDP on its TCP port number.
+        listens for UDP on its TCP port number. ``background`` keeps the socket drained on a
+        thread of its own (see :class:`DataRecordStream`).
         """
         from .datarecord_stream import DataRecordStream
 
@@ -326,7 +328,8 @@ class Galil:
             raise GalilConnectionError("data records need an Ethernet link (not serial)")
         tm = self.number("MG _TM")
         return DataRecordStream(self.spec.host, udp_port or self.spec.port or 23, samples,
-                                sample_period=tm / 1.024e6, timeout=self.timeout)
+                                sample_period=tm / 1.024e6, timeout=self.timeout,
+                                background=background)
 
     def messages(self, timeout: float = 0.0) -> list[str]:
         """Unsolicited lines (high-bit bytes under ``CW1``) received so far on this link.

@@ -126,10 +126,18 @@ def unwrap_samples(numbers, start: int | None = None) -> np.ndarray:
 
 
 class DataRecordStream:
-    """Receive ``DR`` records on a UDP handle of the controller at ``host:port``."""
+    """Receive ``DR`` records on a UDP handle of the controller at ``host:port``.
+
+    With ``background`` (what a real controller needs) a thread keeps the socket drained
+    while the host is busy, so a slow host cycle cannot overflow the kernel's buffer. A
+    lockstep host turns it off: there the controller sends nothing while the host works, a
+    cycle's records (five at 100 Hz) wait in the socket until :meth:`read_block` drains them,
+    and the thread's wake-up on every datagram only took the interpreter from the emulator
+    that was sending them.
+    """
 
     def __init__(self, host: str, port: int, samples: int = 2, sample_period: float = 1 / 1024,
-                 timeout: float = 2.0) -> None:
+                 timeout: float = 2.0, background: bool = True) -> None:
         self.samples = samples
         self.sample_period = sample_period
         self.timeout = timeout
@@ -153,8 +161,11 @@ class DataRecordStream:
         # close() writes here to wake the receive thread at once instead of after its
         # select timeout (a fifth of a second off every run's tear-down)
         self._wake, self._waker = socket.socketpair()
-        self._thread = threading.Thread(target=self._receive, name="galil-dr", daemon=True)
-        self._thread.start()
+        self._thread: threading.Thread | None = None
+        if background:
+            self._thread = threading.Thread(target=self._receive, name="galil-dr",
+                                            daemon=True)
+            self._thread.start()
 
     def _command(self, text: str) -> str:
         self.sock.settimeout(self.timeout)
@@ -258,7 +269,8 @@ class DataRecordStream:
         self._stop.set()
         with contextlib.suppress(OSError):
             self._waker.send(b"\0")
-        self._thread.join(timeout=1.0)
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
         with contextlib.suppress(OSError):  # the controller may already be gone
             self.sock.settimeout(0.5)
             self.sock.send(b"DR 0\r")
