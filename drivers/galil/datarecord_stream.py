@@ -119,6 +119,14 @@ def unwrap_samples(numbers, start: int | None = None) -> np.ndarray:
     numbers = np.asarray(numbers, dtype=np.int64)
     if numbers.size == 0:
         return numbers
+    if numbers.size <= 64:  # a host cycle's few records: plain ints beat numpy's call costs
+        values = numbers.tolist()
+        total = values[0] if start is None else start + ((values[0] - start) & 0xFFFF)
+        out = [total]
+        for prev, number in zip(values, values[1:]):
+            total += (number - prev) & 0xFFFF
+            out.append(total)
+        return np.array(out, dtype=np.int64)
     steps = np.empty_like(numbers)
     steps[0] = numbers[0] if start is None else (numbers[0] - start) & 0xFFFF
     steps[1:] = np.diff(numbers) & 0xFFFF

@@ -102,6 +102,8 @@ class DMC4030:
         self.serial_number = serial_number
         self.lock = threading.RLock()
         self.handles: dict[int, Port] = {}
+        #: the record's handle-status bytes, kept with the handles (512 records a second)
+        self.handle_status = [0] * 8
         self.serial_ports: list[Port] = []
         #: Closes an Ethernet handle for IH; the flag says it is the sender (close after its reply).
         self.on_close_handle: Callable[[Port, bool], None] = lambda port, sender: None
@@ -211,6 +213,7 @@ class DMC4030:
                 if h not in self.handles:
                     port.handle = h
                     self.handles[h] = port
+                    self.handle_status[h] = 2 if port.kind == "tcp" else 1
                     return True
             return False
 
@@ -218,6 +221,7 @@ class DMC4030:
         with self.lock:
             if port.handle is not None and self.handles.get(port.handle) is port:
                 del self.handles[port.handle]
+                self.handle_status[port.handle] = 0
                 if self.dr_handle == port.handle:
                     self.dr_samples = 0
                     self.dr_handle = None
@@ -347,8 +351,7 @@ class DMC4030:
         values: list = [0x87, 0x07, FULL_RECORD.size, self.sample & 0xFFFF,
                         plant.digital_inputs() & 0xFF, *_NINE_ZEROS,
                         self.outputs & 0xFF, *_NINE_ZEROS, *_EIGHT_ZEROS]
-        values += [(2 if p.kind == "tcp" else 1) if (p := self.handles.get(h)) else 0
-                   for h in range(8)]
+        values += self.handle_status
         values += [self.tc & 0xFF, self.threads.mask() & 0xFF, 0, 0, 0, 0]
         values += _S_T_ZEROS
         for k, a in enumerate(self.axes):
@@ -371,9 +374,7 @@ class DMC4030:
         )
         rec.inputs[0] = plant.digital_inputs() & 0xFF
         rec.outputs[0] = self.outputs & 0xFF
-        rec.handle_status = [
-            (2 if p.kind == "tcp" else 1) if (p := self.handles.get(h)) else 0 for h in range(8)
-        ]
+        rec.handle_status = list(self.handle_status)
         rec.error_code = self.tc
         rec.thread_status = self.threads.mask()
         for k, axis in enumerate(self.axes):

@@ -149,7 +149,9 @@ class Stand:
     def _window(self, first_tick: int, last_tick: int) -> np.ndarray:
         """History rows of ticks ``first_tick..last_tick`` as a (rows, tracks) array."""
         ring = self._history
-        return np.array([ring[k % HISTORY] for k in range(first_tick, last_tick + 1)])
+        a, b = first_tick % HISTORY, last_tick % HISTORY
+        rows = ring[a : b + 1] if a <= b else ring[a:] + ring[: b + 1]  # slices, no index loop
+        return np.array(rows)
 
     def _faulted(self, name: str, value: float) -> float:
         for f in self._sensor_faults.get(name, ()):
