@@ -16,8 +16,10 @@ uses, keep theirs. Two lockstep stands in two processes (a campaign's workers) m
 a core, so each core is claimed with an advisory lock on a file (``flock``, released by the
 kernel even if the process dies); with every core claimed, the stand runs unpinned.
 
-A process started from a pinned thread inherits its core as well; a thread that is already
-on a single core is left where it is. Linux only (``os.sched_setaffinity``); elsewhere
+A process started from a pinned thread inherits its core as well, which is right for nothing
+the bridge starts: such a process (the recorder's TDMS writer) works beside the stand, so it
+asks :func:`unpinned` for the cores to go back to. A thread that is already on a single core
+is left where it is. Linux only (``os.sched_setaffinity``); elsewhere
 :func:`pin` does nothing.
 """
 
@@ -61,6 +63,15 @@ def _current_core() -> int | None:
     return int(fields[36])  # field 39 counted from 1, two fields before the split
 
 
+#: This process's cores from before its pin (None while nothing is pinned).
+_before: set[int] | None = None
+
+
+def unpinned() -> set[int] | None:
+    """The cores a child process should run on, if a pin would otherwise pass to it."""
+    return _before
+
+
 def pin() -> Callable[[], None]:
     """Put this thread and the threads it starts on one free core; returns the undo."""
     if not hasattr(os, "sched_setaffinity"):
@@ -80,12 +91,16 @@ def pin() -> Callable[[], None]:
             break
     else:
         return lambda: None  # every core has a lockstep stand on it already
+    global _before
     thread = threading.get_native_id()  # so the undo is right from any thread
     os.sched_setaffinity(thread, {core})
+    _before = before
 
     def release() -> None:
+        global _before
         with contextlib.suppress(OSError):  # the thread may have ended
             os.sched_setaffinity(thread, before)
+        _before = None
         handle.close()  # closing the file drops the flock
 
     return release

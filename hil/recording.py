@@ -57,10 +57,16 @@ class Recorder:
         self._events: list[tuple[float, str, str]] = []
         self._last_flush = 0.0
         self.closed = False
+        from .one_core import unpinned
+
         # A plain child process, not multiprocessing: that would re-import the caller's
-        # main module (a script without a __main__ guard, or stdin) in the child.
+        # main module (a script without a __main__ guard, or stdin) in the child. Started
+        # beside a lockstep stand, it would inherit the stand's one core and take its time
+        # from the stand's; it is told the cores to go back to instead.
+        cores = unpinned()
         self._process = subprocess.Popen(
-            [sys.executable, "-m", "hil.recording", str(self.path)],
+            [sys.executable, "-m", "hil.recording", str(self.path),
+             ",".join(map(str, sorted(cores))) if cores else ""],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         self._conn = _Pipe(self._process.stdout, self._process.stdin)
         self._conn.send(properties)
@@ -335,5 +341,10 @@ def read_properties(path: str | Path) -> dict[str, object]:
 
 
 if __name__ == "__main__":  # the writer process (started by Recorder)
+    if len(sys.argv) > 2 and sys.argv[2]:  # off the core of the stand that started it
+        import os
+
+        with contextlib.suppress(OSError, AttributeError):
+            os.sched_setaffinity(0, {int(c) for c in sys.argv[2].split(",")})
     _conn = _Pipe(sys.stdin.buffer, sys.stdout.buffer)
     _writer_main(sys.argv[1], _conn.recv(), _conn)

@@ -47,15 +47,21 @@ def test_pinning_takes_one_free_core_for_this_thread_and_its_new_threads_then_un
     assert os.sched_getaffinity(0) == before
 
 
-def test_a_lockstep_stand_is_pinned_while_it_runs_and_unpinned_when_closed():
+def test_a_lockstep_stand_is_pinned_while_it_runs_and_unpinned_when_closed(tmp_path):
     from hil.assembly import assemble
     from hil.config import load_scenario
+    from hil.recording import Recorder
 
     before = os.sched_getaffinity(0)
     bench = assemble(load_scenario("sine_60s"), None)
     try:
         during = os.sched_getaffinity(0)
         bench.galil.command("TPA")  # the emulator's threads answer from the same core
+        recorder = Recorder(tmp_path / "r.tdms", {})
+        try:  # the TDMS writer works beside the stand, not on its core
+            assert os.sched_getaffinity(recorder._process.pid) == before
+        finally:
+            recorder.close()
     finally:
         bench.close()
     assert len(during) == 1 or during == before  # unpinned only if no core was free

@@ -16,6 +16,7 @@ import threading
 import time
 from collections import deque
 from functools import lru_cache
+from itertools import pairwise
 
 import numpy as np
 
@@ -123,7 +124,7 @@ def unwrap_samples(numbers, start: int | None = None) -> np.ndarray:
         values = numbers.tolist()
         total = values[0] if start is None else start + ((values[0] - start) & 0xFFFF)
         out = [total]
-        for prev, number in zip(values, values[1:]):
+        for prev, number in pairwise(values):
             total += (number - prev) & 0xFFFF
             out.append(total)
         return np.array(out, dtype=np.int64)
