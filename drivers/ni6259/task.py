@@ -451,8 +451,10 @@ class Task:
             codes, ok = ring[idx], filled[idx]
             filled[idx] = False
         out = codes.T * self._spans[:, None]
-        for j, c in self._thermocouples:
-            out[j] = thermocouple.from_measured(out[j], c.cjc)
+        if self._thermocouples:
+            rows = [j for j, _ in self._thermocouples]
+            out[rows] = thermocouple.from_measured_rows(
+                out[rows], [c.cjc for _, c in self._thermocouples])
         if not ok.all():
             missing = int((~ok).sum())
             self.in_stream.gaps += missing

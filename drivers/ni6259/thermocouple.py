@@ -40,7 +40,8 @@ def emf(temperature) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def _cold_junction(temperature: float) -> float:
+def cold_junction_emf(temperature: float) -> float:
+    """E(T_cjc), volts: what a pair loses to its cold junction (one per terminal block)."""
     return float(emf(temperature))
 
 
@@ -54,9 +55,19 @@ def temperature(volts) -> np.ndarray:
 
 def measured_volts(hot: np.ndarray, cold_junction: float) -> np.ndarray:
     """What a card measures across a type T pair with its cold junction at ``cold_junction``."""
-    return emf(hot) - _cold_junction(float(cold_junction))
+    return emf(hot) - cold_junction_emf(float(cold_junction))
 
 
 def from_measured(volts: np.ndarray, cold_junction: float) -> np.ndarray:
     """Cold-junction-compensated temperature from the measured volts."""
-    return temperature(np.asarray(volts) + _cold_junction(float(cold_junction)))
+    return temperature(np.asarray(volts) + cold_junction_emf(float(cold_junction)))
+
+
+def from_measured_rows(volts: np.ndarray, cold_junctions) -> np.ndarray:
+    """:func:`from_measured` for several channels at once, one row (and junction) each.
+
+    One table look-up for all of a task's thermocouples: a 1 kHz task reads ten samples a
+    channel at a time, where the call costs more than the arithmetic.
+    """
+    junctions = np.array([cold_junction_emf(float(c)) for c in cold_junctions])
+    return temperature(np.asarray(volts) + junctions[:, None])
