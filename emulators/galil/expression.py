@@ -195,6 +195,16 @@ def compile_expression(text: str) -> Compiled:
     return Parser(text).parse()
 
 
+#: A bare decimal, the argument of nearly every command a host streams (``PAB=-12345``).
+_LITERAL = re.compile(r"-?(?:\d+(?:\.\d*)?|\.\d+)")
+
+
 def evaluate(text: str, ctx: Context) -> float:
-    """Evaluate a whole expression string; raises CommandRejected with the TC code."""
+    """Evaluate a whole expression string; raises CommandRejected with the TC code.
+
+    A bare decimal is read directly: a 100 Hz setpoint stream sends a new one every cycle,
+    so each would miss the compiled-expression cache and be parsed for nothing.
+    """
+    if _LITERAL.fullmatch(text):
+        return quantize(float(text))
     return quantize(compile_expression(text)(ctx))
