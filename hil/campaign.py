@@ -139,7 +139,7 @@ def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = Fals
 
     sc = scenario_of(spec)
     # Not pinned to one core: with a stand per worker on every core, pinning gained nothing
-    # and a 19-scenario Model 1 campaign on two workers took 10 % longer with it.
+    # and a 19-scenario Model 1 campaign on two workers took 5-10 % longer with it.
     bench = assemble(sc, None, one_core=False)
     try:
         run = StandRun(sc, bench, None)
