@@ -45,6 +45,7 @@ FULL_RECORD = struct.Struct("<" + "".join(
 _NINE_ZEROS = (0,) * 9
 _EIGHT_ZEROS = (0,) * 8
 _S_T_ZEROS = [0] * 10
+_USER_VARIABLE = tuple(f"ZA{a}" for a in "ABCDEFGH")  # the record's user variable of each axis
 #: A handler's way of saying "answer nothing now" (DL waits for its terminator).
 NO_REPLY = object()
 
@@ -348,18 +349,23 @@ class DMC4030:
     def full_record(self) -> bytes:
         """The whole 190-byte record in one struct call (DR sends 512 of these a second)."""
         plant = self.plant
+        mask = 0
+        for n in self.threads.threads:
+            mask |= 1 << n
         values: list = [0x87, 0x07, FULL_RECORD.size, self.sample & 0xFFFF,
                         plant.digital_inputs() & 0xFF, *_NINE_ZEROS,
-                        self.outputs & 0xFF, *_NINE_ZEROS, *_EIGHT_ZEROS]
-        values += self.handle_status
-        values += [self.tc & 0xFF, self.threads.mask() & 0xFF, 0, 0, 0, 0]
-        values += _S_T_ZEROS
-        for k, a in enumerate(self.axes):
-            values += [a.status_word(), a.record_switches(), a.stop_code & 0xFF, round(a.rp),
-                       a.reported_tp, a.te, a.td, int(a.tv * 64),
-                       max(-32768, min(32767, round(a.tt * 3276.8))),
-                       max(-32768, min(32767, round(plant.analog_input(k + 1) * 3276.8))),
-                       0, 0, int(self.variables.get(f"ZA{a.letter}", 0))]
+                        self.outputs & 0xFF, *_NINE_ZEROS, *_EIGHT_ZEROS, *self.handle_status,
+                        self.tc & 0xFF, mask & 0xFF, 0, 0, 0, 0, *_S_T_ZEROS]
+        variable = self.variables.get
+        analog = plant.analog_input
+        for k, a in enumerate(self.axes):  # in axis order: each analog read draws its noise
+            torque = round(a.tt * 3276.8)
+            monitor = round(analog(k + 1) * 3276.8)
+            values += (a.status_word(), a.record_switches(), a.stop_code & 0xFF, round(a.rp),
+                       a.tp + a.sensor_error, a.te, a.td, int(a.tv * 64),
+                       -32768 if torque < -32768 else 32767 if torque > 32767 else torque,
+                       -32768 if monitor < -32768 else 32767 if monitor > 32767 else monitor,
+                       0, 0, int(variable(_USER_VARIABLE[k], 0)))
         return FULL_RECORD.pack(*values)
 
     def data_record(self, blocks: str = "") -> DataRecord:
