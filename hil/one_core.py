@@ -93,7 +93,12 @@ def pin() -> Callable[[], None]:
         return lambda: None  # every core has a lockstep stand on it already
     global _before
     thread = threading.get_native_id()  # so the undo is right from any thread
-    os.sched_setaffinity(thread, {core})
+    try:
+        os.sched_setaffinity(thread, {core})
+    except OSError as exc:  # the core was taken away meanwhile (a cpuset changed)
+        log.debug("cannot pin to core %d (%s); the stand runs unpinned", core, exc)
+        handle.close()
+        return lambda: None
     _before = before
 
     def release() -> None:
