@@ -110,6 +110,11 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
     """
     links = scenario.stand["links"]
     galil_link, daq_link = links["galil"], links["daq"]
+    if "emulated" not in (galil_link, daq_link) and speed != 1.0:
+        # lockstep and paced clocks drive emulators; real hardware keeps its own time, and a
+        # loop racing ahead of it would stream a minute's setpoints in seconds
+        raise ConfigError(f"{scenario.source}: a real Galil and DAQ run on the real-time "
+                          "clock only: use --speed 1")
     if speed is not None and galil_link == "emulated" and daq_link == "emulated":
         galil_url, bus_url, stop = spawn_emulated_stand(scenario, speed)
         clock = RealTimeClock(speed)

@@ -122,7 +122,11 @@ def _run_scenario(args: argparse.Namespace, name: str) -> int:
     except (ConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None)
+    try:
+        return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None)
+    except ConfigError as exc:  # found while assembling the stand (links, clock)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
 
 
 def _demo(args: argparse.Namespace) -> int:

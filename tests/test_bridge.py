@@ -146,6 +146,23 @@ def test_bad_scenarios_are_named() -> None:
     assert SafetyLimits().current_limit == 6.0
 
 
+def test_real_hardware_is_refused_a_lockstep_or_paced_clock(tmp_path, capsys) -> None:
+    """A loop racing ahead of a real stand would stream its setpoints at CPU speed."""
+    from hil.cli import main
+    from hil.config import ConfigError
+
+    scenario = tmp_path / "lab.toml"
+    scenario.write_text('[profile]\nshape = "sine"\nduration = 5.0\n'
+                        '[stand.links]\ngalil = "socket://127.0.0.1:1"\n'
+                        'daq = "can:socketcan:can0"\n')
+    sc = load_scenario(str(scenario))
+    for speed in (None, 4.0):
+        with pytest.raises(ConfigError, match="--speed 1"):
+            assemble(sc, speed)  # refused before any link is opened
+    assert main(["run", str(scenario), "--out", str(tmp_path)]) == 2
+    assert "real-time clock only: use --speed 1" in capsys.readouterr().err
+
+
 def test_report_of_a_damaged_recording_is_a_clear_error(tmp_path, capsys) -> None:
     from hil.cli import main
 
