@@ -29,6 +29,8 @@ from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
 
 from drivers.streams import SampleBlock
 
+from .one_core import unpinned
+
 EVENTS = "events"
 log = logging.getLogger(__name__)
 
@@ -57,8 +59,6 @@ class Recorder:
         self._events: list[tuple[float, str, str]] = []
         self._last_flush = 0.0
         self.closed = False
-        from .one_core import unpinned
-
         # A plain child process, not multiprocessing: that would re-import the caller's
         # main module (a script without a __main__ guard, or stdin) in the child. Started
         # beside a lockstep stand, it would inherit the stand's one core and take its time

@@ -327,8 +327,10 @@ class Task:
         self._ring = np.zeros((size, len(self.ai_channels)), dtype=np.int16)
         self._filled = np.zeros(size, dtype=bool)
         self._spans = np.array([c.span / 32768.0 for c in self.ai_channels])
-        self._thermocouples = [(j, c) for j, c in enumerate(self.ai_channels)
-                               if c.kind == "thermocouple"]
+        thermocouples = [(j, c) for j, c in enumerate(self.ai_channels)
+                         if c.kind == "thermocouple"]
+        self._tc_rows = [j for j, _ in thermocouples]
+        self._tc_junctions = [c.cjc for _, c in thermocouples]
         self._highest = 0
         self.in_stream.curr_read_pos = 0
         self._expected_seq = None
@@ -451,10 +453,9 @@ class Task:
             codes, ok = ring[idx], filled[idx]
             filled[idx] = False
         out = codes.T * self._spans[:, None]
-        if self._thermocouples:
-            rows = [j for j, _ in self._thermocouples]
-            out[rows] = thermocouple.from_measured_rows(
-                out[rows], [c.cjc for _, c in self._thermocouples])
+        if self._tc_rows:
+            rows = self._tc_rows
+            out[rows] = thermocouple.from_measured_rows(out[rows], self._tc_junctions)
         if not ok.all():
             missing = int((~ok).sum())
             self.in_stream.gaps += missing

@@ -58,16 +58,16 @@ def measured_volts(hot: np.ndarray, cold_junction: float) -> np.ndarray:
     return emf(hot) - cold_junction_emf(float(cold_junction))
 
 
-def from_measured(volts: np.ndarray, cold_junction: float) -> np.ndarray:
-    """Cold-junction-compensated temperature from the measured volts."""
-    return temperature(np.asarray(volts) + cold_junction_emf(float(cold_junction)))
+def measured_volts_rows(hot: np.ndarray, cold_junctions) -> np.ndarray:
+    """:func:`measured_volts` for several pairs at once, one row (and junction) each."""
+    junctions = np.array([cold_junction_emf(float(c)) for c in cold_junctions])
+    return emf(hot) - junctions[:, None]
 
 
 def from_measured_rows(volts: np.ndarray, cold_junctions) -> np.ndarray:
-    """:func:`from_measured` for several channels at once, one row (and junction) each.
-
-    One table look-up for all of a task's thermocouples: a 1 kHz task reads ten samples a
-    channel at a time, where the call costs more than the arithmetic.
+    """Cold-junction-compensated temperatures from measured volts, one row (and junction)
+    per channel: one table look-up for all of a task's thermocouples, since a 1 kHz task
+    reads ten samples a channel at a time, where the call costs more than the arithmetic.
     """
     junctions = np.array([cold_junction_emf(float(c)) for c in cold_junctions])
     return temperature(np.asarray(volts) + junctions[:, None])

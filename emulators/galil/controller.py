@@ -349,22 +349,17 @@ class DMC4030:
     def full_record(self) -> bytes:
         """The whole 190-byte record in one struct call (DR sends 512 of these a second)."""
         plant = self.plant
-        mask = 0
-        for n in self.threads.threads:
-            mask |= 1 << n
         values: list = [0x87, 0x07, FULL_RECORD.size, self.sample & 0xFFFF,
                         plant.digital_inputs() & 0xFF, *_NINE_ZEROS,
                         self.outputs & 0xFF, *_NINE_ZEROS, *_EIGHT_ZEROS, *self.handle_status,
-                        self.tc & 0xFF, mask & 0xFF, 0, 0, 0, 0, *_S_T_ZEROS]
+                        self.tc & 0xFF, self.threads.mask() & 0xFF, 0, 0, 0, 0, *_S_T_ZEROS]
         variable = self.variables.get
         analog = plant.analog_input
         for k, a in enumerate(self.axes):  # in axis order: each analog read draws its noise
-            torque = round(a.tt * 3276.8)
-            monitor = round(analog(k + 1) * 3276.8)
             values += (a.status_word(), a.record_switches(), a.stop_code & 0xFF, round(a.rp),
-                       a.tp + a.sensor_error, a.te, a.td, int(a.tv * 64),
-                       -32768 if torque < -32768 else 32767 if torque > 32767 else torque,
-                       -32768 if monitor < -32768 else 32767 if monitor > 32767 else monitor,
+                       a.reported_tp, a.te, a.td, int(a.tv * 64),
+                       max(-32768, min(32767, round(a.tt * 3276.8))),
+                       max(-32768, min(32767, round(analog(k + 1) * 3276.8))),
                        0, 0, int(variable(_USER_VARIABLE[k], 0)))
         return FULL_RECORD.pack(*values)
 

@@ -23,9 +23,9 @@ from typing import Protocol
 import can
 import numpy as np
 
-from drivers.ni6259 import frames, thermocouple
+from drivers.ni6259 import frames
 
-from .channel_map import CardWiring
+from .channel_map import CardWiring, volts_of
 
 log = logging.getLogger(__name__)
 
@@ -190,31 +190,20 @@ class NI6259Card:
         self._wired = [(j, self.wiring.wires.get(ai)) for j, (ai, _rng, _term) in
                        enumerate(self.channels)]
         self._sensors = [w.sensor for _, w in self._wired if w is not None]
-        # thermocouple pairs go through one EMF table look-up for all of them per scan
-        wired = [(j, w) for j, w in self._wired if w is not None]
-        self._pairs = [(n, j) for n, (j, w) in enumerate(wired) if w.transfer == "thermocouple_t"]
-        self._pair_junctions = np.array(
-            [[thermocouple.cold_junction_emf(wired[n][1].cold_junction)] for n, _ in self._pairs])
+        self._wired_columns = [j for j, w in self._wired if w is not None]
+        self._wires = [w for _, w in self._wired if w is not None]
         self._codes_per_volt = 32768.0 / np.array([frames.RANGES[rng]
                                                    for _ai, rng, _term in self.channels])
 
     def _scan(self, first: int, last: int) -> np.ndarray:
         times = self.t_start + np.arange(first, last) / self.rate
         volts = np.empty((last - first, len(self.channels)))
-        readings = self.sensors.sample_many(self._sensors, times)
-        paired = {n for n, _ in self._pairs}
-        n = 0
         for j, wire in self._wired:
             if wire is None:
                 volts[:, j] = self.wiring.unwired_noise * self.rng.standard_normal(times.size)
-                continue
-            if n not in paired:
-                volts[:, j] = wire.volts(readings[n])
-            n += 1
-        if self._pairs:
-            hot = np.array([readings[n] for n, _ in self._pairs])
-            volts[:, [j for _, j in self._pairs]] = (thermocouple.emf(hot)
-                                                      - self._pair_junctions).T
+        if self._wires:
+            readings = self.sensors.sample_many(self._sensors, times)
+            volts[:, self._wired_columns] = volts_of(self._wires, readings)
         codes = np.rint(volts * self._codes_per_volt)
         return np.clip(codes, -32768, 32767).astype(np.int16)
 

@@ -34,6 +34,23 @@ class Wire:
         raise ValueError(f"unknown transfer {self.transfer!r}")
 
 
+def volts_of(wires: list[Wire], readings: list[np.ndarray]) -> np.ndarray:
+    """Each wire's volts for its readings, as (samples, wires); one scan of a card.
+
+    Thermocouple pairs go through one EMF table look-up for all of them: a 1 kHz card scans
+    ten samples at a time, where a look-up per pair cost more than the arithmetic.
+    """
+    out = np.empty((readings[0].size if readings else 0, len(wires)))
+    pairs = [k for k, w in enumerate(wires) if w.transfer == "thermocouple_t"]
+    for k, wire in enumerate(wires):
+        if wire.transfer != "thermocouple_t":
+            out[:, k] = wire.volts(readings[k])
+    if pairs:
+        out[:, pairs] = thermocouple.measured_volts_rows(
+            np.array([readings[k] for k in pairs]), [wires[k].cold_junction for k in pairs]).T
+    return out
+
+
 @dataclass(frozen=True)
 class CardWiring:
     device: str
