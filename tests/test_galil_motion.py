@@ -51,7 +51,7 @@ def test_jog_then_stop(galil: Galil, clock) -> None:
 
 
 def test_forward_limit_stops_motion_and_blocks_begin(galil: Galil, clock, controller) -> None:
-    controller.plant.axes[0].forward_limit = 8000
+    controller.plant.configure(0, forward_limit=8000)
     galil.servo_here("A")
     galil.jog("A", 30000)
     settle(clock, galil)

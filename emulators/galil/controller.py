@@ -21,10 +21,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 
+import numpy as np
+
 from drivers.galil.protocol import MAX_LINE, REVISION_REQUEST, split_commands
 from drivers.galil.record import AXIS, GENERAL, HEADER, S_BLOCK, T_BLOCK, AxisRecord, DataRecord
 
-from . import numfmt
+from . import numfmt, servo
 from .axis import Axis
 from .errors import CommandRejected
 from .plant import AxisPlant, BuiltinAxisPlant
@@ -115,6 +117,8 @@ class DMC4030:
         #: a plant with position-sensor faults says, per axis, how far the reading is off
         self._sensor_error = (plant.position_sensor_error
                               if getattr(plant, "position_sensor_faults", False) else None)
+        self._records = np.zeros((0, N_AXES, len(servo.RECORD_FIELDS)), np.int64)
+        self._monitors = np.zeros((0, 1 + N_AXES))
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
@@ -123,9 +127,9 @@ class DMC4030:
         """Power-up state (RS): factory defaults, motors off, positions zero."""
         with self.lock:
             defaults = {spec["attr"]: spec["default"] for spec in PARAMETERS.values()}
-            self.axes = [Axis(i, defaults) for i in range(N_AXES)]
-            for a in self.axes:
-                a.next_mode = "PR"
+            self.axis_state, self.axis_history = servo.new_axes(N_AXES)
+            self.axes = [Axis(i, defaults, self.axis_state[i], self.axis_history[i])
+                         for i in range(N_AXES)]
             self.tm = 1000.0
             self.t = getattr(self, "t", 0.0)
             self.sample = getattr(self, "sample", 0)
@@ -163,27 +167,45 @@ class DMC4030:
         with self.lock:
             while True:
                 dt = self.dt
-                if self.t + dt > t + 1e-12:
+                n, end = 0, self.t
+                while end + dt <= t + 1e-12:
+                    end += dt
+                    n += 1
+                if n == 0:
                     return
-                self._tick(dt)
+                # A running program or a position-sensor fault acts between two samples.
+                self._run(1 if self.threads.running or self._sensor_error is not None else n, dt)
 
-    def _tick(self, dt: float) -> None:
-        plant = self.plant
-        sense = plant.sense
-        volts = [axis.tick(dt, *sense(k)) for k, axis in enumerate(self.axes)]
+    def _run(self, n: int, dt: float) -> None:
+        """``n`` servo samples on the plant, then the data records they took."""
         if self._sensor_error is not None:
             for k, axis in enumerate(self.axes):
                 axis.sensor_error = self._sensor_error(k)
-        plant.step(volts, dt)
-        self.t += dt
-        self.sample += 1
-        if self.threads.running:
+        programs = self.threads.running
+        every = self.dr_samples if self.dr_handle is not None and not programs else 0
+        if len(self._records) < n:
+            self._records = np.zeros((n, N_AXES, len(servo.RECORD_FIELDS)), np.int64)
+            self._monitors = np.zeros((n, 1 + N_AXES))
+        first = self.sample
+        m = self.plant.run_samples(self.axis_state, self.axis_history, n, dt, first, every,
+                                   self._records, self._monitors)
+        for _ in range(n):
+            self.t += dt
+        self.sample += n
+        if programs:
             self.threads.step()
-        n = self.dr_samples
-        if n and self.sample % n == 0 and self.dr_handle is not None:
-            port = self.handles.get(self.dr_handle)
-            if port is not None:
+        port = self.handles.get(self.dr_handle) if self.dr_handle is not None else None
+        if port is None:  # no record is read, so none draws its current monitors' noise
+            return
+        if programs:
+            if self.dr_samples and self.sample % self.dr_samples == 0:
                 port.push(self.full_record())
+        elif m:
+            numbers = range(first + every - first % every, first + n + 1, every)
+            for rows, monitor, number in zip(self._records[:m].tolist(),
+                                             self._monitors[:m].tolist(), numbers,
+                                             strict=True):
+                port.push(self._pack_record(number, rows, monitor))
 
     def start_realtime(self, clock) -> None:
         """Run the servo on its own thread against a real-time clock (``hil emulate``)."""
@@ -347,20 +369,29 @@ class DMC4030:
     # -- the data record ------------------------------------------------------------------
 
     def full_record(self) -> bytes:
-        """The whole 190-byte record in one struct call (DR sends 512 of these a second)."""
+        """The whole 190-byte record now, as DR sends it."""
+        rows = np.zeros((N_AXES, len(servo.RECORD_FIELDS)), np.int64)
+        servo.record_all(self.axis_state, rows)
+        monitor = [self.t] + [None] * N_AXES  # None: read the analog input now
+        return self._pack_record(self.sample, rows.tolist(), monitor)
+
+    def _pack_record(self, number: int, rows: list[list[int]], monitor: list) -> bytes:
+        """One record in one struct call (DR sends 512 of these a second): sample
+        ``number``, the axes' :data:`servo.RECORD_FIELDS` and their monitored currents."""
         plant = self.plant
-        values: list = [0x87, 0x07, FULL_RECORD.size, self.sample & 0xFFFF,
+        values: list = [0x87, 0x07, FULL_RECORD.size, number & 0xFFFF,
                         plant.digital_inputs() & 0xFF, *_NINE_ZEROS,
                         self.outputs & 0xFF, *_NINE_ZEROS, *_EIGHT_ZEROS, *self.handle_status,
                         self.tc & 0xFF, self.threads.mask() & 0xFF, 0, 0, 0, 0, *_S_T_ZEROS]
         variable = self.variables.get
-        analog = plant.analog_input
-        for k, a in enumerate(self.axes):  # in axis order: each analog read draws its noise
-            values += (a.status_word(), a.record_switches(), a.stop_code & 0xFF, round(a.rp),
-                       a.reported_tp, a.te, a.td, int(a.tv * 64),
-                       max(-32768, min(32767, round(a.tt * 3276.8))),
-                       max(-32768, min(32767, round(analog(k + 1) * 3276.8))),
-                       0, 0, int(variable(_USER_VARIABLE[k], 0)))
+        t = monitor[0]
+        for k, row in enumerate(rows):  # in axis order: each analog read draws its noise
+            amps = monitor[k + 1]
+            volts = (plant.analog_input(k + 1) if amps is None
+                     else plant.monitor_volts(k + 1, amps, t))
+            values += row
+            values += (max(-32768, min(32767, round(volts * 3276.8))), 0, 0,
+                       int(variable(_USER_VARIABLE[k], 0)))
         return FULL_RECORD.pack(*values)
 
     def data_record(self, blocks: str = "") -> DataRecord:

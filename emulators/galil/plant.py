@@ -1,10 +1,12 @@
 """The axis interface between the Galil emulator's servo and whatever it drives.
 
-Each servo sample the controller hands every axis its command voltage (``TT``) and reads back
-encoder counts, limit and home switches, and the analog inputs. The emulator ships a small
-built-in plant (one inertia with viscous friction per axis) so it runs alone; the stand
-physics (``emulators.plant``) implements the same :class:`AxisPlant` protocol, which is how
-the stand replaces it without touching the controller.
+Each servo sample the servo hands every axis's command voltage (``TT``) to the hardware and
+reads back encoder counts, limit and home switches; the host reads the analog inputs. A
+plant runs those samples itself (:meth:`AxisPlant.run_samples`): in lockstep the servo and
+the physics are one loop, and compiled as one (numba) it costs a fraction of a Python call
+per sample. The emulator ships a small built-in plant (one inertia with viscous friction per
+axis) so it runs alone; the stand physics (``emulators.plant``) implements the same protocol,
+which is how the stand replaces it without touching the controller.
 """
 
 from __future__ import annotations
@@ -13,33 +15,32 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
+import numpy as np
+from numba import njit
+
+from . import servo
+
 
 class AxisPlant(Protocol):
     """What the controller's servo loop sees of the hardware behind its axes."""
 
     n_axes: int
 
-    def step(self, volts: list[float], dt: float) -> None:
-        """Apply each axis's command voltage for ``dt`` seconds."""
+    def run_samples(self, axes: np.ndarray, axis_history: np.ndarray, n: int, dt: float,
+                    first_sample: int, record_every: int, records: np.ndarray,
+                    monitors: np.ndarray) -> int:
+        """Run ``n`` servo samples of :func:`servo.sample` on ``axes`` against this plant.
 
-    def sense(self, axis: int) -> tuple[int, int, bool, bool, bool]:
-        """Everything the servo reads each sample: (encoder, aux encoder, forward limit,
-        reverse limit, home), in one call because it is made a thousand times a second."""
+        Every ``record_every`` samples (counting from ``first_sample``; 0 = never) store the
+        axes' record fields (:func:`servo.record_all`) in ``records[m]`` and the time and
+        each axis's monitored current in ``monitors[m]``; return how many records were taken.
+        """
 
-    def encoder(self, axis: int) -> int:
-        """Main encoder, quadrature counts."""
-
-    def aux_encoder(self, axis: int) -> int:
-        """Auxiliary (dual) encoder, counts."""
-
-    def limit_switches(self, axis: int) -> tuple[bool, bool]:
-        """(forward active, reverse active)."""
-
-    def home_switch(self, axis: int) -> bool:
-        """Home input active."""
+    def monitor_volts(self, channel: int, amps: float, t: float) -> float:
+        """Analog input ``channel`` (1–3, the current monitors) for ``amps`` at ``t``."""
 
     def analog_input(self, channel: int) -> float:
-        """Analog input 1–8, volts."""
+        """Analog input 1–8 now, volts."""
 
     def digital_inputs(self) -> int:
         """Inputs 1–8 as a bit field (bit 0 = input 1), 1 = high."""
@@ -66,64 +67,78 @@ class AxisMechanics:
     home_position: float = 0.0  # home input is active below this position
 
 
+_MECHANICS = ("inertia", "viscous", "torque_constant", "amplifier_gain", "counts_per_rev",
+              "forward_limit", "reverse_limit", "home_position")
+BUILTIN_STATE = np.dtype([(name, np.float64) for name in _MECHANICS]
+                         + [("angle", np.float64), ("speed", np.float64),
+                            ("current", np.float64)])
+
+
+@njit(cache=True)
+def _run_builtin(plant, axes, axis_history, n, dt, first_sample, record_every, records,
+                 monitors):
+    volts = np.zeros(plant.size)
+    m = 0
+    for j in range(n):
+        for k in range(plant.size):
+            p = plant[k]
+            c = p.angle * p.counts_per_rev / (2 * math.pi)
+            enc = math.floor(c + 0.5)
+            volts[k] = servo.sample(axes[k], axis_history[k], dt, enc, enc,
+                                    c >= p.forward_limit, c <= p.reverse_limit,
+                                    c < p.home_position)
+        for k in range(plant.size):
+            p = plant[k]
+            i = p.amplifier_gain * volts[k]
+            p.current = i
+            # Semi-implicit Euler: exact enough at the servo rate and unconditionally
+            # stable for the viscous term.
+            p.speed = (p.speed + dt * p.torque_constant * i / p.inertia) / (
+                1 + dt * p.viscous / p.inertia)
+            p.angle += p.speed * dt
+        number = first_sample + j + 1
+        if record_every and number % record_every == 0:
+            servo.record_all(axes, records[m])
+            for k in range(plant.size):
+                monitors[m, 1 + k] = plant[k].current
+            m += 1
+    return m
+
+
 class BuiltinAxisPlant:
     """Independent rigid axes; enough physics for the servo, profiler and limits."""
 
     def __init__(self, n_axes: int = 3, mechanics: AxisMechanics | None = None) -> None:
         self.n_axes = n_axes
-        self.axes = [mechanics or AxisMechanics() for _ in range(n_axes)]
-        self.angle = [0.0] * n_axes  # rad
-        self.speed = [0.0] * n_axes  # rad/s
-        self.current = [0.0] * n_axes  # A
-        self.analog = [0.0] * 8
+        m = mechanics or AxisMechanics()
+        self.state = np.zeros(n_axes, BUILTIN_STATE)
+        for name in _MECHANICS:
+            self.state[name] = getattr(m, name)
         self.inputs = 0xFF  # inputs float high
         self.outputs = 0
 
-    def step(self, volts: list[float], dt: float) -> None:
-        for k in range(self.n_axes):
-            m = self.axes[k]
-            i = m.amplifier_gain * volts[k]
-            self.current[k] = i
-            w = self.speed[k]
-            # Semi-implicit Euler: exact enough at the servo rate and unconditionally stable
-            # for the viscous term.
-            w = (w + dt * m.torque_constant * i / m.inertia) / (1 + dt * m.viscous / m.inertia)
-            self.speed[k] = w
-            self.angle[k] += w * dt
-            self.analog[k] = max(-10.0, min(10.0, i))  # current monitor on AN1..3, 1 V/A
+    def configure(self, axis: int, **mechanics: float) -> None:
+        """Change one axis's :class:`AxisMechanics` (``forward_limit=8000``, …)."""
+        for name, value in mechanics.items():
+            if name not in _MECHANICS:
+                raise TypeError(f"no axis mechanics {name!r}: one of {_MECHANICS}")
+            self.state[axis][name] = value
 
-    def _counts(self, axis: int) -> float:
-        return self.angle[axis] * self.axes[axis].counts_per_rev / (2 * math.pi)
+    def run_samples(self, axes, axis_history, n, dt, first_sample, record_every, records,
+                    monitors) -> int:
+        return _run_builtin(self.state, axes, axis_history, n, dt, first_sample,
+                            record_every, records, monitors)
 
-    def encoder(self, axis: int) -> int:
-        return math.floor(self._counts(axis) + 0.5)
-
-    def sense(self, axis: int) -> tuple[int, int, bool, bool, bool]:
-        c = self._counts(axis)
-        m = self.axes[axis]
-        enc = math.floor(c + 0.5)
-        return enc, enc, c >= m.forward_limit, c <= m.reverse_limit, c < m.home_position
-
-    def aux_encoder(self, axis: int) -> int:
-        return self.encoder(axis)
-
-    def limit_switches(self, axis: int) -> tuple[bool, bool]:
-        c = self._counts(axis)
-        m = self.axes[axis]
-        return c >= m.forward_limit, c <= m.reverse_limit
-
-    def home_switch(self, axis: int) -> bool:
-        return self._counts(axis) < self.axes[axis].home_position
+    def monitor_volts(self, channel: int, amps: float, t: float) -> float:
+        return max(-10.0, min(10.0, amps))  # current monitor on AN1..3, 1 V/A
 
     def analog_input(self, channel: int) -> float:
-        return self.analog[channel - 1]
+        if 1 <= channel <= self.n_axes:
+            return self.monitor_volts(channel, self.state["current"][channel - 1].item(), 0.0)
+        return 0.0
 
     def digital_inputs(self) -> int:
         return self.inputs
 
     def set_outputs(self, bits: int) -> None:
         self.outputs = bits
-
-    def define_position(self, axis: int, counts: float) -> None:
-        """Move the encoder origin (DP on the controller redefines the count)."""
-        self.angle[axis] = counts * 2 * math.pi / self.axes[axis].counts_per_rev

@@ -12,19 +12,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .actuator import TWO_PI, Actuator
+from . import physics
+from .actuator import TWO_PI, Actuator, initial_state
 from .faults import FaultSchedule
 from .parameters import StandParameters, load_parameters
+from .physics import HISTORY, NO_COUPLING, TRACKS
 
-HISTORY = 1 << 15  # servo samples kept for the DAQ cards (32 s at TM 1000)
 #: Current monitors on the Galil analog inputs: volts per ampere.
 CURRENT_MONITOR = 1.0
 ROLES = ("nominal", "faulty", "load")
 
-_TRACKS = ("t", "force", "speed_nominal", "speed_faulty", "phase_nominal", "phase_faulty",
-           "tc_nut_nominal", "tc_housing_nominal", "tc_nut_faulty", "tc_housing_faulty",
-           "spall_nominal", "spall_faulty")
-_COLUMN = {name: k for k, name in enumerate(_TRACKS)}
+_COLUMN = {name: k for k, name in enumerate(TRACKS)}
 
 
 class Stand:
@@ -39,41 +37,68 @@ class Stand:
         p = self.params
         self.faults = faults or FaultSchedule.empty()
         self.rng = np.random.default_rng(seed + 1_000_003)
-        self.actuators = [Actuator(a, p.ambient_temperature, p.bus_voltage)
-                          for a in (p.nominal, p.faulty, p.load)]
+        self._acts = np.zeros(3, physics.ACTUATOR_STATE)
+        for record, a in zip(self._acts, (p.nominal, p.faulty, p.load), strict=True):
+            initial_state(record, a, p.ambient_temperature, p.bus_voltage)
+        self.actuators = [Actuator(a, self._acts[n])
+                          for n, a in enumerate((p.nominal, p.faulty, p.load))]
         self.nominal, self.faulty, self.load = self.actuators
         if jam is None:
             from .parameters import load_jam
 
             jam = load_jam()
         self.jam = jam
-        self.t = 0.0
+        self._s = np.zeros(1, physics.STAND_STATE)
+        s = self._state = self._s[0]
+        s["coupled"] = NO_COUPLING
+        s["stiffness"], s["damping"] = p.coupling.stiffness, p.coupling.damping
+        s["per_turn"] = p.vibration.balls_per_turn / TWO_PI
+        s["jam_asymmetry"], s["jam_friction"] = jam["asymmetry"], jam["friction"]
+        s["jam_preload"] = jam["preload"]
+        s["spall_friction"] = p.vibration.spall_friction
         self.outputs = 0
-        self.coupled: int | None = None  # index of the coupled test actuator
-        self._engaged = (0.0, 0.0)
-        self.force = 0.0
-        self._jams = [self.faults.on("jam", r) for r in ROLES]
-        self._spalls = [self.faults.on("spall", r) for r in ROLES]
-        self._motor = [self.faults.on("motor_failure", r) for r in ROLES]
+        #: the component faults as the compiled physics reads them: kind, actuator, onset,
+        #: magnitude, growth (schedule order, which is the order their levels add up in)
+        self._faults = np.array(
+            [(physics.COMPONENT_KINDS.index(f.kind), ROLES.index(f.actuator), f.onset,
+              f.magnitude, f.growth) for f in self.faults.component],
+            dtype=np.float64).reshape(-1, 5)
         self._sensor_faults = {f.sensor: [] for f in self.faults.sensor}
         for f in self.faults.sensor:
             self._sensor_faults[f.sensor].append(f)
-        self._phase = [0.0, 0.0]
-        self._per_turn = self.params.vibration.balls_per_turn / TWO_PI
-        self._mechanical = any(self._jams) or any(self._spalls) or any(self._motor)
         # The current monitors' noise, drawn a few thousand at a time from a generator of
         # its own: one scalar draw per reading was a tenth of the servo sample's cost.
         self._current_rng = np.random.default_rng(seed + 2_000_003)
         self._current_noise: list[float] = []
         self._current_i = 0
         self._current_names = tuple(f"current_{r}" for r in ROLES)
-        self._any_spall = any(self._spalls)
         self._encoder_faults = any(f.sensor.startswith("encoder_") for f in self.faults.sensor)
-        # One tuple per servo sample in a ring of Python objects: cheaper per sample than
-        # writing numpy scalars; the DAQ converts only the window it samples.
-        self._history: list[tuple] = [()] * HISTORY
-        self.ticks = 0
-        self._record()
+        #: one row per servo sample (:data:`~.physics.TRACKS`), for the DAQ cards
+        self._history = np.zeros((HISTORY, len(TRACKS)))
+        physics.record_history(self._acts, s, self._faults, self._history)
+
+    # -- the stand's state ---------------------------------------------------------------------
+
+    @property
+    def t(self) -> float:
+        """Stand time, s."""
+        return self._state["t"].item()
+
+    @property
+    def ticks(self) -> int:
+        """Servo samples stepped."""
+        return self._state["ticks"].item()
+
+    @property
+    def force(self) -> float:
+        """Coupling force, N (compressive +)."""
+        return self._state["force"].item()
+
+    @property
+    def coupled(self) -> int | None:
+        """Index of the coupled test actuator (None: the load is free)."""
+        k = self._state["coupled"].item()
+        return None if k == NO_COUPLING else k
 
     # -- the axis interface (called by the Galil servo loop) --------------------------------
 
@@ -87,75 +112,35 @@ class Stand:
         else:
             target = None
         if target != self.coupled:
-            self.coupled = target
+            s = self._state
+            s["coupled"] = NO_COUPLING if target is None else target
             if target is not None:  # the electromagnet engages at zero force
-                self._engaged = (self.actuators[target].position, self.load.position)
-            self.force = 0.0
+                s["x0"], s["y0"] = self.actuators[target].position, self.load.position
+            s["force"] = 0.0
 
     def step(self, volts: list[float], dt: float) -> None:
-        t = self.t
-        force = 0.0
-        k = self.coupled
-        nom, fau, load = self.actuators
-        if k is not None:
-            test = self.actuators[k]
-            c = self.params.coupling
-            x0, y0 = self._engaged
-            force = c.stiffness * ((test.position - x0) + (load.position - y0)) + (
-                c.damping * (test.velocity + load.velocity)
-            )
-        self.force = force
-        if self._mechanical:
-            self._mechanical_faults(t, force, k)
-        nom.step(volts[0], force if k == 0 else 0.0, dt)
-        fau.step(volts[1], force if k == 1 else 0.0, dt)
-        load.step(volts[2], 0.0 if k is None else force, dt)
-        phase = self._phase
-        phase[0] += self._per_turn * abs(nom.speed) * dt
-        phase[1] += self._per_turn * abs(fau.speed) * dt
-        self.t = t + dt
-        self.ticks += 1
-        self._record()
+        """Apply each actuator's command voltage for one sample of ``dt`` s."""
+        physics.stand_step(self._acts, self._state, self._faults, self._history,
+                           np.asarray(volts, dtype=np.float64), dt)
 
-    def _mechanical_faults(self, t: float, force: float, k: int | None) -> None:
-        """Jam friction, spall drag and dead motors at time ``t`` (before the step)."""
-        jam = self.jam
-        for n, act in enumerate(self.actuators):
-            on = force if (n == 2 or n == k) and k is not None else 0.0
-            if self._motor[n] and not act.motor_failed:
-                act.motor_failed = any(f.level(t) > 0 for f in self._motor[n])
-            if self._jams[n]:
-                level = sum(f.level(t) for f in self._jams[n])
-                press = abs(on) * (1.0 + jam["asymmetry"] * (1 if on > 0 else -1 if on < 0 else 0))
-                act.jam_force = level * jam["friction"] * (jam["preload"] + press)
-            if self._spalls[n]:
-                level = sum(f.level(t) for f in self._spalls[n])
-                drag = self.params.vibration.spall_friction * level
-                act.jam_force = (act.jam_force if self._jams[n] else 0.0) + drag
-
-    def _record(self) -> None:
-        nom, fau = self.nominal, self.faulty
-        t = self.t
-        if self._any_spall:
-            spall_n = sum(f.level(t) for f in self._spalls[0])
-            spall_f = sum(f.level(t) for f in self._spalls[1])
-        else:
-            spall_n = spall_f = 0.0
-        self._history[self.ticks % HISTORY] = (
-            t, self.force, nom.speed, fau.speed, self._phase[0], self._phase[1],
-            nom.t_nut, nom.t_housing, fau.t_nut, fau.t_housing, spall_n, spall_f,
-        )
+    def run_samples(self, axes: np.ndarray, axis_history: np.ndarray, n: int, dt: float,
+                    first_sample: int, record_every: int, records: np.ndarray,
+                    monitors: np.ndarray) -> int:
+        """The controller's servo and this stand together for ``n`` samples (compiled)."""
+        return physics.run_samples(self._acts, self._state, self._faults, self._history,
+                                   axes, axis_history, n, dt, first_sample, record_every,
+                                   records, monitors)
 
     def _window(self, first_tick: int, last_tick: int) -> np.ndarray:
         """History rows of ticks ``first_tick..last_tick`` as a (rows, tracks) array."""
         ring = self._history
         a, b = first_tick % HISTORY, last_tick % HISTORY
-        rows = ring[a : b + 1] if a <= b else ring[a:] + ring[: b + 1]  # slices, no index loop
-        return np.array(rows)
+        return ring[a : b + 1] if a <= b else np.concatenate((ring[a:], ring[: b + 1]))
 
-    def _faulted(self, name: str, value: float) -> float:
+    def _faulted(self, name: str, value: float, t: float | None = None) -> float:
+        t = self.t if t is None else t
         for f in self._sensor_faults.get(name, ()):
-            value = f.apply(self.t, value)
+            value = f.apply(t, value)
         return value
 
     def encoder(self, axis: int) -> int:
@@ -177,38 +162,25 @@ class Stand:
         """
         return self.encoder(axis) - self.actuators[axis].encoder()
 
-    def sense(self, axis: int) -> tuple[int, int, bool, bool, bool]:
-        act = self.actuators[axis]
-        raw = act.encoder()
-        x = act.position
-        half = act.p.stroke / 2
-        return raw, raw, x >= half, x <= -half, x < 0.0
-
-    def aux_encoder(self, axis: int) -> int:
-        return self.actuators[axis].encoder()
-
-    def limit_switches(self, axis: int) -> tuple[bool, bool]:
-        act = self.actuators[axis]
-        half = act.p.stroke / 2
-        return act.position >= half, act.position <= -half
-
-    def home_switch(self, axis: int) -> bool:
-        return self.actuators[axis].position < 0.0
-
     def analog_input(self, channel: int) -> float:
         if 1 <= channel <= 3:
-            i = self._current_i
-            if i >= len(self._current_noise):
-                self._current_noise = (self.params.noise.current
-                                       * self._current_rng.standard_normal(4096)).tolist()
-                i = 0
-            self._current_i = i + 1
-            amps = self.actuators[channel - 1].current + self._current_noise[i]
-            name = self._current_names[channel - 1]
-            if name in self._sensor_faults:
-                amps = self._faulted(name, amps)
-            return max(-10.0, min(10.0, amps * CURRENT_MONITOR))
+            return self.monitor_volts(channel, self.actuators[channel - 1].current, self.t)
         return 0.0
+
+    def monitor_volts(self, channel: int, amps: float, t: float) -> float:
+        """Current monitor ``channel`` (1–3) reading ``amps`` of motor current at time ``t``:
+        with its noise and any sensor fault, clamped to the input's ±10 V."""
+        i = self._current_i
+        if i >= len(self._current_noise):
+            self._current_noise = (self.params.noise.current
+                                   * self._current_rng.standard_normal(4096)).tolist()
+            i = 0
+        self._current_i = i + 1
+        amps = amps + self._current_noise[i]
+        name = self._current_names[channel - 1]
+        if name in self._sensor_faults:
+            amps = self._faulted(name, amps, t)
+        return max(-10.0, min(10.0, amps * CURRENT_MONITOR))
 
     def digital_inputs(self) -> int:
         return 0xFF

@@ -1,0 +1,282 @@
+"""The stand's per-servo-sample physics, compiled, and the loop that runs it with the servo.
+
+Why compiled: the Galil servo closes its loop on this physics 1024 times a stand second, and
+a lockstep run goes as fast as the two together. The actuators' state lives in a structured
+array (:data:`ACTUATOR_STATE`), the stand's in a one-record array (:data:`STAND_STATE`) and the
+DAQ cards' history in a numpy ring (:data:`TRACKS` columns); :class:`~.actuator.Actuator` and
+:class:`~.stand.Stand` are the views the rest of the code reads. The equations are the ones
+:mod:`.actuator` documents (the paper's Model 1 and eq. 5).
+
+:func:`run_samples` is the servo loop of a lockstep or real-time stand: sense, the
+controller's servo sample on each axis (:func:`emulators.galil.servo.sample`), one step of
+this physics, and a data record where the controller asked for one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from emulators.galil import servo
+
+TWO_PI = 2.0 * math.pi
+#: Below this speed Coulomb friction fades linearly (keeps the explicit step from chattering).
+STICTION_SPEED = 2.0  # rad/s
+#: The thermal nodes are integrated every this many mechanical steps, from the energy the
+#: steps deposited: their time constants are tens of seconds, the servo's step a millisecond.
+THERMAL_EVERY = 8
+HISTORY = 1 << 15  # servo samples kept for the DAQ cards (32 s at TM 1000)
+#: The history ring's columns, one row per servo sample.
+TRACKS = ("t", "force", "speed_nominal", "speed_faulty", "phase_nominal", "phase_faulty",
+          "tc_nut_nominal", "tc_housing_nominal", "tc_nut_faulty", "tc_housing_faulty",
+          "spall_nominal", "spall_faulty")
+NO_COUPLING = -1
+#: Component fault kinds in the compiled fault table (column 0).
+JAM, SPALL, MOTOR_FAILURE = range(3)
+COMPONENT_KINDS = ("jam", "spall", "motor_failure")
+
+#: One actuator's parameters (from :class:`~.parameters.ActuatorParameters` and the bus) and
+#: state.
+ACTUATOR_STATE = np.dtype([
+    ("lead", np.float64), ("efficiency", np.float64), ("inertia", np.float64),
+    ("viscous", np.float64), ("coulomb", np.float64), ("torque_constant", np.float64),
+    ("resistance", np.float64), ("resistance_tempco", np.float64),
+    ("amplifier_gain", np.float64), ("current_limit", np.float64), ("half_stroke", np.float64),
+    ("winding_capacity", np.float64), ("housing_capacity", np.float64),
+    ("winding_to_housing", np.float64), ("housing_to_ambient", np.float64),
+    ("nut_capacity", np.float64), ("nut_to_ambient", np.float64),
+    ("insulation_temperature", np.float64), ("insulation_time", np.float64),
+    ("insulation_doubling", np.float64),
+    ("bus", np.float64), ("ambient", np.float64), ("metres_per_rad", np.float64),
+    ("counts_per_rad", np.float64),
+    # state
+    ("angle", np.float64),  # rad
+    ("speed", np.float64),  # rad/s
+    ("current", np.float64),  # A, measured by the current sensor (amplifier output)
+    ("torque", np.float64),  # N·m, made by the motor
+    ("t_winding", np.float64), ("t_housing", np.float64), ("t_nut", np.float64),
+    ("insulation_used", np.float64),  # fraction of insulation life used (1 = short)
+    ("jam_force", np.float64),  # N of friction at the nut (set from the faults)
+    ("friction_power", np.float64), ("jam_power", np.float64),
+    ("copper_j", np.float64),  # energy deposited since the last thermal step, J
+    ("friction_j", np.float64), ("jam_j", np.float64), ("heat_dt", np.float64),
+    ("heat_n", np.int64),
+    ("r_hot", np.float64),  # winding resistance at its present temperature
+    ("motor_failed", np.bool_),  # current diverted to a sink: no torque
+    ("winding_shorted", np.bool_),
+])
+
+#: The stand's own parameters and state (one record).
+STAND_STATE = np.dtype([
+    ("t", np.float64), ("force", np.float64), ("x0", np.float64), ("y0", np.float64),
+    ("phase_nominal", np.float64), ("phase_faulty", np.float64),
+    ("coupled", np.int64),  # index of the coupled test actuator, or NO_COUPLING
+    ("ticks", np.int64),
+    ("stiffness", np.float64), ("damping", np.float64), ("per_turn", np.float64),
+    ("jam_asymmetry", np.float64), ("jam_friction", np.float64), ("jam_preload", np.float64),
+    ("spall_friction", np.float64),
+])
+
+
+@njit(cache=True)
+def resistance(a) -> float:
+    """Winding resistance at its present temperature (changes only with a thermal step)."""
+    return a.resistance * (1.0 + a.resistance_tempco * (a.t_winding - 25.0))
+
+
+@njit(cache=True)
+def encoder(a) -> int:
+    return math.floor(a.angle * a.counts_per_rad + 0.5)
+
+
+@njit(cache=True)
+def _heat(a) -> None:
+    dt = a.heat_dt
+    copper = a.copper_j / dt
+    friction = a.friction_j / dt
+    jam = a.jam_j / dt
+    a.copper_j = 0.0
+    a.friction_j = 0.0
+    a.jam_j = 0.0
+    a.heat_dt = 0.0
+    a.heat_n = 0
+    to_housing = (a.t_winding - a.t_housing) / a.winding_to_housing
+    a.t_winding += dt * (copper - to_housing) / a.winding_capacity
+    to_ambient = (a.t_housing - a.ambient) / a.housing_to_ambient
+    a.t_housing += dt * (to_housing + friction - to_ambient) / a.housing_capacity
+    a.t_nut += dt * (jam - (a.t_nut - a.ambient) / a.nut_to_ambient) / a.nut_capacity
+    a.r_hot = resistance(a)
+    over = a.t_winding - a.insulation_temperature
+    if over > 0 and not a.winding_shorted:
+        a.insulation_used += dt / a.insulation_time * 2.0 ** (over / a.insulation_doubling)
+        if a.insulation_used >= 1.0:
+            a.winding_shorted = True
+            a.motor_failed = True
+
+
+@njit(cache=True)
+def actuator_step(a, volts: float, force: float, dt: float) -> None:
+    """Advance the mechanics by ``dt`` with ``force`` (N, compressive +) at the nut."""
+    w = a.speed
+    r_hot = a.r_hot
+    i = a.amplifier_gain * volts
+    limit = a.current_limit
+    if i * w > 0:  # motoring: the bus must cover the back-EMF
+        limit = min(limit, max(0.0, (a.bus - a.torque_constant * abs(w)) / r_hot))
+    if i > limit:
+        i = limit
+    elif i < -limit:
+        i = -limit
+    a.current = i
+    tau_m = 0.0 if a.motor_failed else a.torque_constant * i
+    a.torque = tau_m
+    # External force through the screw: the motor needs F·lead/(2π η) to drive a load,
+    # and sees only F·lead·η/(2π) when the load drives it.
+    tau_f = force * a.metres_per_rad
+    tau_f = tau_f / a.efficiency if tau_f * w >= 0 else tau_f * a.efficiency
+    fade = w / STICTION_SPEED if abs(w) < STICTION_SPEED else math.copysign(1.0, w)
+    tau_c = (a.coulomb + a.jam_force * a.metres_per_rad) * fade
+    # Viscous friction implicit: stable at any sample time.
+    w = (w + dt * (tau_m - tau_f - tau_c) / a.inertia) / (1.0 + dt * a.viscous / a.inertia)
+    a.speed = w
+    a.angle += w * dt
+    friction = abs(a.coulomb * fade * w) + a.viscous * w * w
+    jam = abs(a.jam_force * a.metres_per_rad * fade * w)
+    a.friction_power = friction
+    a.jam_power = jam
+    if not a.motor_failed:
+        a.copper_j += i * i * r_hot * dt
+    a.friction_j += friction * dt
+    a.jam_j += jam * dt
+    a.heat_dt += dt
+    a.heat_n += 1
+    if a.heat_n >= THERMAL_EVERY:
+        _heat(a)
+
+
+@njit(cache=True)
+def fault_level(onset: float, magnitude: float, growth: float, t: float) -> float:
+    """A component fault's severity at time ``t`` (0 before onset)."""
+    if t < onset:
+        return 0.0
+    return magnitude * (1.0 + growth * (t - onset))
+
+
+@njit(cache=True)
+def level_sum(faults, kind: int, actuator: int, t: float) -> float:
+    """Summed severity of the faults of one kind on one actuator (schedule order)."""
+    total = 0.0
+    for f in range(faults.shape[0]):
+        if faults[f, 0] == kind and faults[f, 1] == actuator:
+            total += fault_level(faults[f, 2], faults[f, 3], faults[f, 4], t)
+    return total
+
+
+@njit(cache=True)
+def _has(faults, kind: int, actuator: int) -> bool:
+    for f in range(faults.shape[0]):
+        if faults[f, 0] == kind and faults[f, 1] == actuator:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _mechanical_faults(acts, s, faults, t: float, force: float) -> None:
+    """Jam friction, spall drag and dead motors at time ``t`` (before the step)."""
+    k = s.coupled
+    for n in range(acts.size):
+        act = acts[n]
+        on = force if (n == 2 or n == k) and k != NO_COUPLING else 0.0
+        if not act.motor_failed and _has(faults, MOTOR_FAILURE, n):
+            for f in range(faults.shape[0]):
+                if faults[f, 0] == MOTOR_FAILURE and faults[f, 1] == n and fault_level(
+                        faults[f, 2], faults[f, 3], faults[f, 4], t) > 0:
+                    act.motor_failed = True
+                    break
+        jammed = _has(faults, JAM, n)
+        if jammed:
+            level = level_sum(faults, JAM, n, t)
+            sign = 1 if on > 0 else -1 if on < 0 else 0
+            press = abs(on) * (1.0 + s.jam_asymmetry * sign)
+            act.jam_force = level * s.jam_friction * (s.jam_preload + press)
+        if _has(faults, SPALL, n):
+            drag = s.spall_friction * level_sum(faults, SPALL, n, t)
+            act.jam_force = (act.jam_force if jammed else 0.0) + drag
+
+
+@njit(cache=True)
+def record_history(acts, s, faults, history) -> None:
+    """The DAQ cards' row of this servo sample."""
+    t = s.t
+    row = history[s.ticks % HISTORY]
+    row[0] = t
+    row[1] = s.force
+    row[2] = acts[0].speed
+    row[3] = acts[1].speed
+    row[4] = s.phase_nominal
+    row[5] = s.phase_faulty
+    row[6] = acts[0].t_nut
+    row[7] = acts[0].t_housing
+    row[8] = acts[1].t_nut
+    row[9] = acts[1].t_housing
+    row[10] = level_sum(faults, SPALL, 0, t)
+    row[11] = level_sum(faults, SPALL, 1, t)
+
+
+@njit(cache=True)
+def stand_step(acts, s, faults, history, volts, dt: float) -> None:
+    """One servo sample of the whole stand: coupling force, faults, three actuators, heat."""
+    t = s.t
+    force = 0.0
+    k = s.coupled
+    nom, fau, load = acts[0], acts[1], acts[2]
+    if k != NO_COUPLING:
+        test = acts[k]
+        force = s.stiffness * ((test.angle * test.metres_per_rad - s.x0)
+                               + (load.angle * load.metres_per_rad - s.y0)) + (
+            s.damping * (test.speed * test.metres_per_rad + load.speed * load.metres_per_rad)
+        )
+    s.force = force
+    if faults.shape[0]:
+        _mechanical_faults(acts, s, faults, t, force)
+    actuator_step(nom, volts[0], force if k == 0 else 0.0, dt)
+    actuator_step(fau, volts[1], force if k == 1 else 0.0, dt)
+    actuator_step(load, volts[2], 0.0 if k == NO_COUPLING else force, dt)
+    s.phase_nominal += s.per_turn * abs(nom.speed) * dt
+    s.phase_faulty += s.per_turn * abs(fau.speed) * dt
+    s.t = t + dt
+    s.ticks += 1
+    record_history(acts, s, faults, history)
+
+
+@njit(cache=True)
+def run_samples(acts, s, faults, history, axes, axis_history, n: int, dt: float,
+                first_sample: int, record_every: int, records, monitors) -> int:
+    """``n`` servo samples of the controller on this stand; returns the records taken.
+
+    Each sample every axis senses its actuator (encoder, stroke-end limit switches, home
+    below mid-stroke), the servo computes its command voltage, and the stand steps. Every
+    ``record_every`` samples (0: none) the axes' record fields go to ``records[m]`` and the
+    stand time and three motor currents to ``monitors[m]``.
+    """
+    volts = np.zeros(3)
+    m = 0
+    for j in range(n):
+        for k in range(3):
+            a = acts[k]
+            raw = encoder(a)
+            x = a.angle * a.metres_per_rad
+            volts[k] = servo.sample(axes[k], axis_history[k], dt, raw, raw,
+                                    x >= a.half_stroke, x <= -a.half_stroke, x < 0.0)
+        stand_step(acts, s, faults, history, volts, dt)
+        number = first_sample + j + 1
+        if record_every and number % record_every == 0:
+            servo.record_all(axes, records[m])
+            monitors[m, 0] = s.t
+            monitors[m, 1] = acts[0].current
+            monitors[m, 2] = acts[1].current
+            monitors[m, 3] = acts[2].current
+            m += 1
+    return m
