@@ -226,10 +226,9 @@ def _profile(a, dt: float) -> None:
         a.final_decel = False
     else:
         speed = abs(v)
-        if speed > a.sp:
-            speed = max(a.sp, speed - a.dc * dt)
-        else:
-            speed = min(a.sp, speed + a.ac * dt)
+        speed = max(a.sp, speed - a.dc * dt) if speed > a.sp else min(
+            a.sp, speed + a.ac * dt
+        )
         cap = math.sqrt(2.0 * a.dc * abs(d))
         a.final_decel = cap < speed
         v = s * min(speed, cap)

@@ -176,7 +176,7 @@ def level_sum(faults, kind: int, actuator: int, t: float) -> float:
 
 @njit(cache=True)
 def _has(faults, kind: int, actuator: int) -> bool:
-    for f in range(faults.shape[0]):
+    for f in range(faults.shape[0]):  # noqa: SIM110 - a loop compiles, a generator does not
         if faults[f, 0] == kind and faults[f, 1] == actuator:
             return True
     return False
