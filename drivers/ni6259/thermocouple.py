@@ -53,15 +53,9 @@ def temperature(volts) -> np.ndarray:
     return np.interp(np.asarray(volts, dtype=float), _TABLE_E, _TABLE_T)
 
 
-def measured_volts(hot: np.ndarray, cold_junction: float) -> np.ndarray:
-    """What a card measures across a type T pair with its cold junction at ``cold_junction``."""
-    return emf(hot) - cold_junction_emf(float(cold_junction))
-
-
-def measured_volts_rows(hot: np.ndarray, cold_junctions) -> np.ndarray:
-    """:func:`measured_volts` for several pairs at once, one row (and junction) each."""
-    junctions = np.array([cold_junction_emf(float(c)) for c in cold_junctions])
-    return emf(hot) - junctions[:, None]
+def emf_table() -> tuple[np.ndarray, np.ndarray]:
+    """The 0.1 °C table :func:`emf` and :func:`temperature` interpolate: (°C, volts)."""
+    return _TABLE_T, _TABLE_E
 
 
 def from_measured_rows(volts: np.ndarray, cold_junctions) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy as np
 
 from drivers.ni6259 import frames
 
-from .channel_map import CardWiring, volts_of
+from .channel_map import CardWiring, Transfers, scan_codes
 
 log = logging.getLogger(__name__)
 
@@ -41,8 +41,8 @@ class SensorSource(Protocol):
 
     t: float
 
-    def sample_many(self, sensors: list[str], times: np.ndarray) -> list[np.ndarray]:
-        """Each sensor's readings at ``times`` (one call per scan: all channels at once)."""
+    def sample_many(self, sensors: list[str], times: np.ndarray) -> np.ndarray:
+        """Each sensor's readings at ``times``, one row each (one call per scan)."""
 
 
 #: Every field of a frame; all of them hold immutable values once the payload is bytes.
@@ -192,6 +192,8 @@ class NI6259Card:
         self._sensors = [w.sensor for _, w in self._wired if w is not None]
         self._wired_columns = [j for j, w in self._wired if w is not None]
         self._wires = [w for _, w in self._wired if w is not None]
+        self._transfers = Transfers(self._wires)
+        self._columns = np.array(self._wired_columns, dtype=np.int64)
         self._codes_per_volt = 32768.0 / np.array([frames.RANGES[rng]
                                                    for _ai, rng, _term in self.channels])
 
@@ -201,11 +203,13 @@ class NI6259Card:
         for j, wire in self._wired:
             if wire is None:
                 volts[:, j] = self.wiring.unwired_noise * self.rng.standard_normal(times.size)
-        if self._wires:
-            readings = self.sensors.sample_many(self._sensors, times)
-            volts[:, self._wired_columns] = volts_of(self._wires, readings)
-        codes = np.rint(volts * self._codes_per_volt)
-        return np.clip(codes, -32768, 32767).astype(np.int16)
+        readings = (self.sensors.sample_many(self._sensors, times) if self._wires
+                    else np.zeros((0, times.size)))
+        tr = self._transfers
+        codes = np.empty(volts.shape, np.int16)
+        scan_codes(readings, tr.kinds, tr.gains, tr.offsets, tr.junctions, tr.table_t,
+                   tr.table_e, self._columns, volts, self._codes_per_volt, codes)
+        return codes
 
     def _drain(self) -> None:
         n_ch = len(self.channels)

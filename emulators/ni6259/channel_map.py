@@ -8,6 +8,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from drivers.ni6259 import thermocouple
 
@@ -15,6 +16,11 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
+
+
+#: Transfer functions, as the compiled scan knows them.
+TRANSFERS = ("linear", "thermocouple_t")
+LINEAR, THERMOCOUPLE_T = range(len(TRANSFERS))
 
 
 @dataclass(frozen=True)
@@ -26,29 +32,47 @@ class Wire:
     offset: float = 0.0
     cold_junction: float = 25.0
 
-    def volts(self, value: np.ndarray) -> np.ndarray:
-        if self.transfer == "linear":
-            return self.gain * value + self.offset
-        if self.transfer == "thermocouple_t":
-            return thermocouple.measured_volts(value, self.cold_junction)
-        raise ValueError(f"unknown transfer {self.transfer!r}")
 
+class Transfers:
+    """The wires of one channel list, laid out for :func:`scan_codes`.
 
-def volts_of(wires: list[Wire], readings: list[np.ndarray]) -> np.ndarray:
-    """Each wire's volts for its readings, as (samples, wires); one scan of a card.
-
-    Thermocouple pairs go through one EMF table look-up for all of them: a 1 kHz card scans
-    ten samples at a time, where a look-up per pair cost more than the arithmetic.
+    ``linear``: volts = gain · value + offset (amplifiers, conditioner boards);
+    ``thermocouple_t``: volts = E(T) − E(T_cjc), the EMF of a type T pair whose cold
+    junction sits at the terminal block's temperature.
     """
-    out = np.empty((readings[0].size if readings else 0, len(wires)))
-    pairs = [k for k, w in enumerate(wires) if w.transfer == "thermocouple_t"]
-    for k, wire in enumerate(wires):
-        if wire.transfer != "thermocouple_t":
-            out[:, k] = wire.volts(readings[k])
-    if pairs:
-        out[:, pairs] = thermocouple.measured_volts_rows(
-            np.array([readings[k] for k in pairs]), [wires[k].cold_junction for k in pairs]).T
-    return out
+
+    def __init__(self, wires: list[Wire]) -> None:
+        for w in wires:
+            if w.transfer not in TRANSFERS:
+                raise ValueError(f"unknown transfer {w.transfer!r}")
+        self.kinds = np.array([TRANSFERS.index(w.transfer) for w in wires], dtype=np.int64)
+        self.gains = np.array([w.gain for w in wires])
+        self.offsets = np.array([w.offset for w in wires])
+        self.junctions = np.array([thermocouple.cold_junction_emf(w.cold_junction)
+                                   for w in wires])
+        self.table_t, self.table_e = thermocouple.emf_table()
+
+
+@njit(cache=True)
+def scan_codes(readings, kinds, gains, offsets, junctions, table_t, table_e, columns, volts,
+               codes_per_volt, codes) -> None:
+    """One scan: each wire's ``readings`` row through its transfer into ``volts[:, column]``
+    (the unwired columns already hold their noise), then every channel's volts into ADC
+    codes (rounded to nearest, clipped to the 16-bit range) in ``codes``."""
+    n = volts.shape[0]
+    for k in range(kinds.size):
+        col = columns[k]
+        if kinds[k] == LINEAR:
+            for i in range(n):
+                volts[i, col] = gains[k] * readings[k, i] + offsets[k]
+        else:
+            emf = np.interp(readings[k], table_t, table_e)
+            for i in range(n):
+                volts[i, col] = emf[i] - junctions[k]
+    for i in range(n):
+        for j in range(volts.shape[1]):
+            code = np.rint(volts[i, j] * codes_per_volt[j])
+            codes[i, j] = max(-32768.0, min(32767.0, code))
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import physics
+from . import physics, sensing
 from .actuator import TWO_PI, Actuator, initial_state
 from .faults import FaultSchedule
 from .parameters import StandParameters, load_parameters
@@ -20,10 +20,9 @@ from .physics import HISTORY, NO_COUPLING, TRACKS
 
 #: Current monitors on the Galil analog inputs: volts per ampere.
 CURRENT_MONITOR = 1.0
+_T = physics.STAND_STATE.fields["t"][1] // 8
+_TICKS = physics.STAND_STATE.fields["ticks"][1] // 8
 ROLES = ("nominal", "faulty", "load")
-
-_COLUMN = {name: k for k, name in enumerate(TRACKS)}
-
 
 class Stand:
     """Physics of the whole stand, stepped once per Galil servo sample."""
@@ -50,6 +49,9 @@ class Stand:
         self.jam = jam
         self._s = np.zeros(1, physics.STAND_STATE)
         s = self._state = self._s[0]
+        # plain views of the record for the two fields read on every scan and record (a
+        # structured field look-up costs ten times an array item)
+        self._floats, self._ints = self._s.view(np.float64), self._s.view(np.int64)
         s["coupled"] = NO_COUPLING
         s["stiffness"], s["damping"] = p.coupling.stiffness, p.coupling.damping
         s["per_turn"] = p.vibration.balls_per_turn / TWO_PI
@@ -75,6 +77,11 @@ class Stand:
         self._encoder_faults = any(f.sensor.startswith("encoder_") for f in self.faults.sensor)
         #: one row per servo sample (:data:`~.physics.TRACKS`), for the DAQ cards
         self._history = np.zeros((HISTORY, len(TRACKS)))
+        #: (sensors, coupled actuator) → what the readings kernel needs to know of them
+        self._plans: dict[tuple, tuple[np.ndarray, ...]] = {}
+        v = p.vibration
+        self._vibration = np.array([v.gain, v.balls_per_turn, v.spall_impulse, v.spall_decay,
+                                    v.resonance, v.noise])
         physics.record_history(self._acts, s, self._faults, self._history)
 
     # -- the stand's state ---------------------------------------------------------------------
@@ -82,12 +89,12 @@ class Stand:
     @property
     def t(self) -> float:
         """Stand time, s."""
-        return self._state["t"].item()
+        return self._floats.item(_T)
 
     @property
     def ticks(self) -> int:
         """Servo samples stepped."""
-        return self._state["ticks"].item()
+        return self._ints.item(_TICKS)
 
     @property
     def force(self) -> float:
@@ -195,66 +202,42 @@ class Stand:
         """
         return self.sample_many((sensor,), times, noise)[0]
 
-    def sample_many(self, sensors: tuple[str, ...] | list[str], times: np.ndarray,
-                    noise: bool = True) -> list[np.ndarray]:
-        """:meth:`sample` for several sensors at the same ``times`` (one card scan).
+    def _plan(self, sensors: tuple[str, ...], coupled: int | None) -> tuple[np.ndarray, ...]:
+        """How :func:`.sensing.readings` computes these sensors with this coupling."""
+        sigma = self.params.noise
+        sigmas = [sigma.load_cell if s == "load_cell" else sigma.thermocouple
+                  if s.startswith("tc_") else self.params.vibration.noise for s in sensors]
+        loaded = f"accel_{ROLES[coupled]}" if coupled is not None else None
+        return (np.array([sensing.plan(s) for s in sensors]), np.array(sigmas),
+                np.array([s == loaded for s in sensors]))
 
-        The history window is built once for all of them: a card samples all its channels at
-        every scan, and building the window was most of the cost of sampling one sensor.
+    def sample_many(self, sensors: tuple[str, ...] | list[str], times: np.ndarray,
+                    noise: bool = True) -> np.ndarray:
+        """:meth:`sample` for several sensors at the same ``times`` (one card scan): one row
+        per sensor, computed together (:func:`.sensing.readings`) from one history window.
         """
         if times.size == 0:
-            return [np.zeros(0) for _ in sensors]
+            return np.zeros((len(sensors), 0))
         lo = max(0, self.ticks - HISTORY + 1)
         t_first = self._history[lo % HISTORY][0]
         dt = (self.t - t_first) / max(self.ticks - lo, 1)
         k_a = max(lo, int((times[0] - t_first) / dt) + lo - 2)
         k_b = min(self.ticks, int((times[-1] - t_first) / dt) + lo + 2)
         window = self._window(k_a, k_b)
-        ts = window[:, 0]
-
-        def h(track: str) -> np.ndarray:
-            return window[:, _COLUMN[track]]
-
-        sigma = self.params.noise
-        out = []
-        for sensor in sensors:
-            if sensor == "load_cell":
-                values = np.interp(times, ts, h("force"))
-                if noise:
-                    values += sigma.load_cell * self.rng.standard_normal(times.size)
-            elif sensor.startswith("tc_"):
-                values = np.interp(times, ts, h(sensor))
-                if noise:
-                    values += sigma.thermocouple * self.rng.standard_normal(times.size)
-            elif sensor.startswith("accel_"):
-                values = self._vibration(sensor[len("accel_"):], times, ts, h, noise)
-            else:
-                raise KeyError(f"no DAQ sensor {sensor!r}")
+        key = (tuple(sensors), self.coupled)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._plan(*key)
+        plans, sigmas, coupled = plan
+        draws = (self.rng.standard_normal((len(sensors), times.size)) if noise
+                 else np.zeros((0, times.size)))
+        values = np.empty((len(sensors), times.size))
+        sensing.readings(window, times, plans, sigmas, coupled, draws, self._vibration,
+                         values)
+        for k, sensor in enumerate(sensors):
             for f in self._sensor_faults.get(sensor, ()):
-                values = f.apply_block(times, values)
-            out.append(values)
-        return out
-
-    def _vibration(self, role: str, times, ts, h, noise: bool = True) -> np.ndarray:
-        v = self.params.vibration
-        speed = np.interp(times, ts, h(f"speed_{role}"))
-        phase = np.interp(times, ts, h(f"phase_{role}"))
-        revs = np.abs(speed) / TWO_PI
-        force = np.interp(times, ts, h("force"))
-        coupled = self.coupled == ROLES.index(role)
-        load_factor = np.sqrt(1.0 + np.abs(force) / 100.0) if coupled else 1.0
-        amplitude = v.gain * revs * load_factor
-        angle = TWO_PI * phase
-        signal = amplitude * (np.sin(angle) + 0.3 * np.sin(2 * angle + 0.7))
-        spall = np.interp(times, ts, h(f"spall_{role}"))
-        if spall.any():
-            pass_rate = np.maximum(v.balls_per_turn * revs, 1e-3)
-            since = (phase - np.floor(phase)) / pass_rate  # s since the last ball pass
-            burst = np.exp(-since / v.spall_decay) * np.sin(TWO_PI * v.resonance * since)
-            signal = signal + spall * v.spall_impulse * burst * np.minimum(revs / 5.0, 1.0)
-        if noise:
-            signal = signal + v.noise * self.rng.standard_normal(times.size)
-        return signal
+                values[k] = f.apply_block(times, values[k])
+        return values
 
     # -- what the tests and the bridge read directly ---------------------------------------
 

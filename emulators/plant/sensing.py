@@ -1,0 +1,82 @@
+"""What the DAQ cards' sensors read between servo samples, compiled.
+
+Why compiled: a card scan asks for a handful of sensors at a few to a thousand instants, a
+hundred and twenty times a stand second; as numpy calls on such short arrays the call
+overheads, not the arithmetic, were most of a card's cost. The readings are interpolated
+in the stand's history ring (:data:`~.physics.TRACKS`) at the scan times; the noise is
+drawn by the stand's numpy generator beforehand, in the order the sensors are listed, so a
+seed gives the same readings whatever computes them.
+
+Sensors: the load cell (coupling force, N), thermocouples (°C, the node they touch), and
+the nut accelerometers (g): the ball-pass vibration of the screw, stronger with speed and
+with the load it carries, plus a decaying ring at the nut resonance at each ball pass over
+a spall.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .physics import TRACKS
+
+TWO_PI = 2.0 * math.pi
+#: Sensor kinds (the readings kernel's column 0 of each sensor's plan).
+TRACK, VIBRATION = range(2)
+_COLUMN = {name: k for k, name in enumerate(TRACKS)}
+ROLES = ("nominal", "faulty", "load")
+
+
+def plan(sensor: str) -> tuple[int, int, int, int]:
+    """How :func:`readings` computes ``sensor``: (kind, track or speed column, phase column,
+    spall column); a ``KeyError`` names a sensor the stand does not have."""
+    if sensor == "load_cell":
+        return TRACK, _COLUMN["force"], 0, 0
+    if sensor.startswith("tc_") and sensor in _COLUMN:
+        return TRACK, _COLUMN[sensor], 0, 0
+    role = sensor[len("accel_"):]
+    if sensor.startswith("accel_") and f"speed_{role}" in _COLUMN:
+        return (VIBRATION, _COLUMN[f"speed_{role}"], _COLUMN[f"phase_{role}"],
+                _COLUMN[f"spall_{role}"])
+    raise KeyError(f"no DAQ sensor {sensor!r}")
+
+
+@njit(cache=True)
+def readings(window, times, plans, sigmas, coupled, noise, vibration, out) -> None:
+    """Each planned sensor's reading at ``times`` into ``out[s]``, plus ``sigmas[s]·noise[s]``
+    (``noise`` empty: noise-free). ``coupled[s]``: the accelerometer's actuator carries the
+    load. ``vibration``: gain, balls per turn, spall impulse, spall decay, resonance, noise.
+    """
+    ts = window[:, 0]
+    gain, balls, impulse, decay, resonance, vib_noise = (
+        vibration[0], vibration[1], vibration[2], vibration[3], vibration[4], vibration[5])
+    noisy = noise.shape[0] > 0
+    for s in range(plans.shape[0]):
+        kind, column = plans[s, 0], plans[s, 1]
+        if kind == TRACK:
+            values = np.interp(times, ts, window[:, column])
+            if noisy:
+                values += sigmas[s] * noise[s]
+            out[s] = values
+            continue
+        speed = np.interp(times, ts, window[:, column])
+        phase = np.interp(times, ts, window[:, plans[s, 2]])
+        revs = np.abs(speed) / TWO_PI
+        if coupled[s]:
+            force = np.interp(times, ts, window[:, 1])
+            amplitude = gain * revs * np.sqrt(1.0 + np.abs(force) / 100.0)
+        else:
+            amplitude = gain * revs
+        angle = TWO_PI * phase
+        signal = amplitude * (np.sin(angle) + 0.3 * np.sin(2 * angle + 0.7))
+        spall = np.interp(times, ts, window[:, plans[s, 3]])
+        if spall.any():
+            pass_rate = np.maximum(balls * revs, 1e-3)
+            since = (phase - np.floor(phase)) / pass_rate  # s since the last ball pass
+            burst = np.exp(-since / decay) * np.sin(TWO_PI * resonance * since)
+            signal = signal + spall * impulse * burst * np.minimum(revs / 5.0, 1.0)
+        if noisy:
+            signal = signal + vib_noise * noise[s]
+        out[s] = signal
