@@ -18,6 +18,7 @@ import struct
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 CONFIG, STATUS, DATA = 0, 1, 2
 FRAME_BYTES = 64
@@ -125,3 +126,60 @@ def join_frames(payloads: list[bytes]) -> bytes:
     return b"".join(p if len(p) == size else bytes(p)[:size].ljust(size, b"\0")
                     for p in payloads)
 
+
+
+@njit(cache=True)
+def store_frames(words, n_channels: int, ring, filled, position: int, expected_seq: int,
+                 counts) -> tuple[int, int]:
+    """Write joined data frames (``words``: their bytes as little-endian u16) into a task's
+    ring, by scan index, so the order the frames arrive in does not matter.
+
+    Frames that cannot be this task's (channel count, scan count) are skipped. A frame
+    whose scans all lie before ``position`` (already read) is late and dropped. A sequence
+    number other than one past the previous frame's counts as reordered (``expected_seq``
+    is the one the previous call expected; −1 for none). ``counts`` gets ``[reordered,
+    late]`` added. Returns (one past the highest scan stored, or −1; the next expected
+    sequence number).
+    """
+    per = CODES_PER_FRAME // n_channels
+    size = ring.shape[0]
+    slot = FRAME_BYTES // 2
+    highest = -1
+    expected = expected_seq
+    for k in range(words.size // slot):
+        w = k * slot
+        seq = np.int64(words[w])
+        first = np.int64(words[w + 1]) | (np.int64(words[w + 2]) << 16)
+        scans = np.int64(words[w + 3]) & 0xFF
+        channels = np.int64(words[w + 3]) >> 8
+        if channels != n_channels or scans == 0 or scans > per:
+            continue
+        if expected >= 0 and seq != expected:
+            counts[0] += 1
+        expected = (seq + 1) & 0xFFFF
+        end = first + scans
+        if end <= position:
+            counts[1] += 1
+            continue
+        for s in range(scans):
+            i = (first + s) % size
+            for c in range(n_channels):
+                code = np.int64(words[w + 4 + s * n_channels + c])
+                ring[i, c] = code - 65536 if code >= 32768 else code
+            filled[i] = True
+        highest = max(highest, end)
+    return highest, expected
+
+
+@njit(cache=True)
+def scale_codes(codes, spans, thermocouple_rows, junction_emfs, table_e, table_t, out) -> None:
+    """Raw codes (scans × channels) to readings (channels × scans): volts per code for each
+    channel, then the thermocouple rows cold-junction compensated into °C (the type T table
+    inverted: T = E⁻¹(E_measured + E(T_cjc)))."""
+    n, n_ch = codes.shape
+    for c in range(n_ch):
+        for i in range(n):
+            out[c, i] = codes[i, c] * spans[c]
+    for r in range(thermocouple_rows.size):
+        row = thermocouple_rows[r]
+        out[row] = np.interp(out[row] + junction_emfs[r], table_e, table_t)

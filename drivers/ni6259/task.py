@@ -329,8 +329,15 @@ class Task:
         self._spans = np.array([c.span / 32768.0 for c in self.ai_channels])
         thermocouples = [(j, c) for j, c in enumerate(self.ai_channels)
                          if c.kind == "thermocouple"]
-        self._tc_rows = [j for j, _ in thermocouples]
-        self._tc_junctions = [c.cjc for _, c in thermocouples]
+        self._tc_rows = np.array([j for j, _ in thermocouples], dtype=np.int64)
+        self._tc_junctions = np.array([thermocouple.cold_junction_emf(float(c.cjc))
+                                       for _, c in thermocouples])
+        table_t, table_e = thermocouple.emf_table()
+        self._tc_table = (table_e, table_t)  # volts → °C
+        self._block_header = (tuple(self.channel_names),
+                              tuple(c.unit for c in self.ai_channels),
+                              tuple(c.span / 32768.0 if c.kind == "voltage" else None
+                                    for c in self.ai_channels))
         self._highest = 0
         self.in_stream.curr_read_pos = 0
         self._expected_seq = None
@@ -382,62 +389,20 @@ class Task:
             return
         payloads = list(queue)
         queue.clear()
-        # Plain strided views of the joined frames (no structured dtype): this runs a
-        # hundred times a second per task, and field access on records cost more than
-        # the copying itself.
-        raw = frames.join_frames(payloads)
-        n, slot = len(payloads), frames.FRAME_BYTES
-        per = frames.CODES_PER_FRAME // n_ch
-
-        def field(name: str) -> np.ndarray:  # one header field of every frame
-            dtype, offset = frames.FRAME_DTYPE.fields[name][:2]
-            return np.ndarray((n,), dtype, raw, offset, (slot,)).astype(np.int64)
-
-        scans = field("scans")
-        ok = (field("channels") == n_ch) & (scans > 0) & (scans <= per)
-        seqs, firsts = field("seq"), field("first")
-        codes = np.ndarray((n, per, n_ch), "<i2", raw, frames.FRAME_DTYPE.fields["codes"][1],
-                           (slot, 2 * n_ch, 2))
-        if not ok.all():
-            if not ok.any():
-                return
-            scans, seqs, firsts, codes = scans[ok], seqs[ok], firsts[ok], codes[ok]
-        expected = np.empty_like(seqs)
-        expected[0] = seqs[0] if self._expected_seq is None else self._expected_seq
-        expected[1:] = (seqs[:-1] + 1) & 0xFFFF
-        self.in_stream.reordered_frames += int((seqs != expected).sum())
-        self._expected_seq = int((seqs[-1] + 1) & 0xFFFF)
-        ends = firsts + scans
-        late = ends <= pos
-        if not late.any() and (firsts[1:] == ends[:-1]).all():
-            # the usual case: frames in order, back to back: one copy into the ring
-            if (scans == per).all():
-                self._store(int(firsts[0]), codes.reshape(-1, n_ch))
-            else:
-                self._store(int(firsts[0]), codes[np.arange(per)[None, :] < scans[:, None]])
-            self._highest = max(self._highest, int(ends[-1]))
-        else:
-            self.in_stream.late_frames += int(late.sum())
-            for k in np.flatnonzero(~late):
-                self._store(int(firsts[k]), codes[k, : scans[k]])
-                self._highest = max(self._highest, int(ends[k]))
+        words = np.frombuffer(frames.join_frames(payloads), "<u2")
+        counts = np.zeros(2, np.int64)
+        highest, expected = frames.store_frames(
+            words, n_ch, self._ring, self._filled, pos,
+            -1 if self._expected_seq is None else self._expected_seq, counts)
+        reordered, late = counts.tolist()
+        self.in_stream.reordered_frames += reordered
+        self.in_stream.late_frames += late
+        if expected >= 0:
+            self._expected_seq = expected
+        self._highest = max(self._highest, highest)
         if self._highest - pos > size:
             self._overwritten = True
         self.in_stream.total_samp_per_chan_acquired = self._highest
-
-    def _store(self, first: int, codes: np.ndarray) -> None:
-        """Write scans starting at index ``first`` into the ring (wrapping), marking them."""
-        size = self._ring.shape[0]
-        n = codes.shape[0]
-        if n >= size:
-            codes, first, n = codes[-size:], first + n - size, size
-        i = first % size
-        head = min(n, size - i)
-        self._ring[i : i + head] = codes[:head]
-        self._filled[i : i + head] = True
-        if head < n:
-            self._ring[: n - head] = codes[head:]
-            self._filled[: n - head] = True
 
     def _take(self, n: int) -> tuple[np.ndarray, int]:
         """Scale and remove ``n`` scans from the ring: (channels × n array, first index)."""
@@ -452,10 +417,9 @@ class Task:
             idx = np.arange(pos, pos + n) % size
             codes, ok = ring[idx], filled[idx]
             filled[idx] = False
-        out = codes.T * self._spans[:, None]
-        if self._tc_rows:
-            rows = self._tc_rows
-            out[rows] = thermocouple.from_measured_rows(out[rows], self._tc_junctions)
+        out = np.empty((codes.shape[1], n))
+        frames.scale_codes(codes, self._spans, self._tc_rows, self._tc_junctions,
+                           *self._tc_table, out)
         if not ok.all():
             missing = int((~ok).sum())
             self.in_stream.gaps += missing
@@ -518,13 +482,11 @@ class Task:
                    timeout: float = 10.0) -> SampleBlock:
         """The same samples as a SampleBlock on the stand's time base."""
         data, first = self._read_array(number_of_samples_per_channel, timeout)
+        names, units, raw_scale = self._block_header
         return SampleBlock(
-            self.name, self.t_start + first / self.actual_rate, self.actual_rate,
-            tuple(self.channel_names), tuple(c.unit for c in self.ai_channels),
+            self.name, self.t_start + first / self.actual_rate, self.actual_rate, names, units,
             np.ascontiguousarray(data.T),
-            meta={"device": self.device, "first_sample": first,
-                  # volts per raw code of each voltage channel (None: not linear), so a
-                  # recorder can keep the 16-bit codes and give back the same floats
-                  "raw_scale": tuple(c.span / 32768.0 if c.kind == "voltage" else None
-                                     for c in self.ai_channels)},
+            # volts per raw code of each voltage channel (None: not linear), so a recorder
+            # can keep the 16-bit codes and give back the same floats
+            meta={"device": self.device, "first_sample": first, "raw_scale": raw_scale},
         )

@@ -56,12 +56,3 @@ def temperature(volts) -> np.ndarray:
 def emf_table() -> tuple[np.ndarray, np.ndarray]:
     """The 0.1 °C table :func:`emf` and :func:`temperature` interpolate: (°C, volts)."""
     return _TABLE_T, _TABLE_E
-
-
-def from_measured_rows(volts: np.ndarray, cold_junctions) -> np.ndarray:
-    """Cold-junction-compensated temperatures from measured volts, one row (and junction)
-    per channel: one table look-up for all of a task's thermocouples, since a 1 kHz task
-    reads ten samples a channel at a time, where the call costs more than the arithmetic.
-    """
-    junctions = np.array([cold_junction_emf(float(c)) for c in cold_junctions])
-    return temperature(np.asarray(volts) + junctions[:, None])
