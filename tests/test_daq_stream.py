@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import warnings
 
 import numpy as np
@@ -15,6 +16,7 @@ from drivers.ni6259 import (
     DaqReadError,
     TerminalConfiguration,
     ThermocoupleType,
+    frames,
 )
 from drivers.ni6259.stream_readers import AnalogMultiChannelReader
 
@@ -263,3 +265,32 @@ def test_card_fifo_overflow_is_reported() -> None:
         daq.close()
     finally:
         rig.close()
+
+
+def test_frames_codec_stores_shuffled_frames_by_scan_index() -> None:
+    """The card's frames, shuffled, with one repeated after it was read and one foreign
+    frame, land in the ring by scan index; reordering and lateness are counted."""
+    rng = np.random.default_rng(3)
+    codes = rng.integers(-32768, 32768, (100, 5)).astype(np.int16)  # 5 scans a frame
+    payloads = frames.pack_scans(65534, 40, codes)  # the sequence wraps past 0xFFFF
+    assert len(payloads) == 20
+    order = rng.permutation(20)
+    foreign = frames.pack_scans(0, 0, codes[:3, :2])[0]  # two channels: not this task's
+    shuffled = [payloads[k] for k in order] + [foreign]
+    ring = np.zeros((256, 5), np.int16)
+    filled = np.zeros(256, bool)
+    counts = np.zeros(2, np.int64)
+    words = np.frombuffer(frames.join_frames(shuffled), "<u2")
+    highest, expected = frames.store_frames(words, 5, ring, filled, 40, -1, counts)
+    assert highest == 140
+    assert np.array_equal(ring[40:140], codes) and filled[40:140].all() and not filled[:40].any()
+    assert counts[0] == sum(1 for a, b in itertools.pairwise(order) if b != a + 1)
+    assert expected == (65534 + order[-1] + 1) & 0xFFFF
+    # the first frame again, after its scans were read: late, and not stored
+    ring[40:45] = 0
+    counts[:] = 0
+    again = np.frombuffer(frames.join_frames([payloads[0]]), "<u2")
+    assert frames.store_frames(again, 5, ring, filled, 60, expected, counts)[0] == -1
+    assert counts[1] == 1 and not ring[40:45].any()
+    with pytest.raises(ValueError, match="1 to 28 channels"):
+        frames.pack_scans(0, 0, np.zeros((1, 29), np.int16))

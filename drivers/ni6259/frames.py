@@ -100,24 +100,41 @@ def parse_data(data: bytes) -> DataFrame:
 FRAME_DTYPE = np.dtype([("seq", "<u2"), ("first", "<u4"), ("scans", "u1"), ("channels", "u1"),
                         ("codes", "<i2", (CODES_PER_FRAME,))])
 assert FRAME_DTYPE.itemsize == FRAME_BYTES
+# The compiled codecs read and write frames as u16 words: seq, first (two words), scans |
+# channels << 8, then the codes.
+assert [FRAME_DTYPE.fields[f][1] for f in FRAME_DTYPE.names] == [0, 2, 6, 7, 8]
 
 
 def pack_scans(seq: int, first_scan: int, codes: np.ndarray) -> list[bytes]:
     """Cut a (scans, channels) block of codes into data frames, all at once."""
     scans, channels = codes.shape
-    per = scans_per_frame(channels)
-    n = -(-scans // per)
-    records = np.zeros(n, dtype=FRAME_DTYPE)
-    records["seq"] = (seq + np.arange(n)) & 0xFFFF
-    records["first"] = (first_scan + per * np.arange(n)) & 0xFFFFFFFF
-    records["scans"] = per
-    records["scans"][-1] = scans - per * (n - 1)
-    records["channels"] = channels
-    padded = np.zeros((n * per, channels), dtype="<i2")
-    padded[:scans] = codes
-    records["codes"][:, : per * channels] = padded.reshape(n, per * channels)
-    raw = records.tobytes()
+    if not 1 <= channels <= CODES_PER_FRAME:
+        raise ValueError(f"a data frame carries 1 to {CODES_PER_FRAME} channels, not {channels}")
+    n = -(-scans // scans_per_frame(channels))
+    words = np.zeros(n * (FRAME_BYTES // 2), "<u2")
+    _pack_words(seq, first_scan, np.ascontiguousarray(codes, "<i2"), words)
+    raw = words.tobytes()
     return [raw[i * FRAME_BYTES : (i + 1) * FRAME_BYTES] for i in range(n)]
+
+
+@njit(cache=True)
+def _pack_words(seq: int, first_scan: int, codes, words) -> None:
+    """The frames of :func:`pack_scans` as little-endian u16 words (the layout
+    :func:`store_frames` reads; the last frame's unused codes stay zero)."""
+    scans, channels = codes.shape
+    per = max(1, CODES_PER_FRAME // channels)
+    slot = FRAME_BYTES // 2
+    for k in range(words.size // slot):
+        w = k * slot
+        first = (first_scan + per * k) & 0xFFFFFFFF
+        count = min(per, scans - per * k)
+        words[w] = (seq + k) & 0xFFFF
+        words[w + 1] = first & 0xFFFF
+        words[w + 2] = first >> 16
+        words[w + 3] = count | (channels << 8)
+        for s in range(count):
+            for c in range(channels):
+                words[w + 4 + s * channels + c] = codes[per * k + s, c] & 0xFFFF
 
 
 def join_frames(payloads: list[bytes]) -> bytes:

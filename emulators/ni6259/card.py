@@ -45,28 +45,23 @@ class SensorSource(Protocol):
         """Each sensor's readings at ``times``, one row each (one call per scan)."""
 
 
-#: Every field of a frame; all of them hold immutable values once the payload is bytes.
-_FIELDS = tuple(f for f in can.Message.__slots__ if f != "__weakref__")
-
-
 class _Frame(can.Message):
-    """The card's outgoing frame: a Message whose copy is cheap.
+    """The card's outgoing frame: a Message that is never changed once it is sent.
 
     A virtual bus deep-copies each message for every receiver, and the generic deep copy
     (a memo, a copy of the channel and of the payload) cost more than the rest of a send.
-    The card's payload is immutable ``bytes`` and every other field a plain value, so the
-    copy is a new Message with the same fields, and what receivers get is a plain Message.
+    The card builds a new frame for every send, with an immutable ``bytes`` payload and
+    plain values in every other field, so the copy can be the frame itself.
     """
 
     __slots__ = ()
 
-    def __deepcopy__(self, memo: dict | None) -> can.Message:
-        new = can.Message.__new__(can.Message)
-        for name in _FIELDS:
-            setattr(new, name, getattr(self, name))
-        if not isinstance(new.data, bytes):  # a mutable payload is not shared
-            new.data = bytearray(new.data)
-        return new
+    def __deepcopy__(self, memo: dict | None) -> _Frame:
+        return self
+
+
+#: Every field of a frame but the payload and its length, which each send sets.
+_FIELDS = tuple(f for f in can.Message.__slots__ if f not in ("__weakref__", "data", "dlc"))
 
 
 class NI6259Card:
@@ -82,7 +77,7 @@ class NI6259Card:
         self._unreported = 0  # samples lost in the FIFO whose report has not got through
         self.lost_samples = 0
         self.frames_sent = 0
-        self._templates: dict[int, can.Message] = {}
+        self._templates: dict[int, tuple] = {}  # identifier → a frame's fields
         self._reset()
 
     def _reset(self) -> None:
@@ -126,6 +121,8 @@ class NI6259Card:
                 return frames.status(op, frames.BAD_FRAME)
             ai, rng, term = data[1], data[2], data[3]
             if ai > 31 or any(c[0] == ai for c in self.channels):
+                return frames.status(op, frames.BAD_CHANNEL)
+            if len(self.channels) == frames.CODES_PER_FRAME:  # a scan must fit in one frame
                 return frames.status(op, frames.BAD_CHANNEL)
             if rng >= len(frames.RANGES):
                 return frames.status(op, frames.BAD_RANGE)
@@ -251,15 +248,17 @@ class NI6259Card:
         self._unreported += drop  # reported as soon as the bus takes a frame again
 
     def _send(self, kind: int, data: bytes, timeout: float | None = 0.5) -> bool:
-        # One Message per identifier, refilled for each frame: every python-can bus copies
-        # or serialises a message inside send(), so reusing it is safe and saves building a
-        # Message (with its checks) 1,600 times per stand second. The payload stays
-        # immutable ``bytes``, which is what lets :class:`_Frame` copy it cheaply.
-        msg = self._templates.get(kind)
-        if msg is None:
-            msg = _Frame(arbitration_id=self.base + kind, is_extended_id=False, is_fd=True,
-                         bitrate_switch=True, data=bytes(frames.FRAME_BYTES))
-            self._templates[kind] = msg
+        # A frame built field by field from its identifier's template: Message's own
+        # constructor checks every field, 1,600 times per stand second.
+        template = self._templates.get(kind)
+        if template is None:
+            template = self._templates[kind] = tuple(
+                (name, getattr(m, name)) for m in [can.Message(
+                    arbitration_id=self.base + kind, is_extended_id=False, is_fd=True,
+                    bitrate_switch=True)] for name in _FIELDS)
+        msg = _Frame.__new__(_Frame)
+        for name, value in template:
+            setattr(msg, name, value)
         msg.data = bytes(data)
         msg.dlc = len(data)
         try:
