@@ -26,7 +26,7 @@ import numpy as np
 from drivers.galil.protocol import MAX_LINE, REVISION_REQUEST, split_commands
 from drivers.galil.record import AXIS, GENERAL, HEADER, S_BLOCK, T_BLOCK, AxisRecord, DataRecord
 
-from . import numfmt, servo
+from . import numfmt, records, servo
 from .axis import Axis
 from .errors import CommandRejected
 from .plant import AxisPlant, BuiltinAxisPlant
@@ -201,11 +201,11 @@ class DMC4030:
             if self.dr_samples and self.sample % self.dr_samples == 0:
                 port.push(self.full_record())
         elif m:
-            numbers = range(first + every - first % every, first + n + 1, every)
-            for rows, monitor, number in zip(self._records[:m].tolist(),
-                                             self._monitors[:m].tolist(), numbers,
-                                             strict=True):
-                port.push(self._pack_record(number, rows, monitor))
+            numbers = np.arange(first + every - first % every, first + n + 1, every)
+            monitors = self._monitors[:m]
+            volts = self.plant.monitor_volts(monitors[:, 1:], monitors[:, 0])
+            for record in self._pack_records(numbers, self._records[:m], volts):
+                port.push(record)
 
     def start_realtime(self, clock) -> None:
         """Run the servo on its own thread against a real-time clock (``hil emulate``)."""
@@ -370,29 +370,26 @@ class DMC4030:
 
     def full_record(self) -> bytes:
         """The whole 190-byte record now, as DR sends it."""
-        rows = np.zeros((N_AXES, len(servo.RECORD_FIELDS)), np.int64)
-        servo.record_all(self.axis_state, rows)
-        monitor = [self.t] + [None] * N_AXES  # None: read the analog input now
-        return self._pack_record(self.sample, rows.tolist(), monitor)
+        rows = np.zeros((1, N_AXES, len(servo.RECORD_FIELDS)), np.int64)
+        servo.record_all(self.axis_state, rows[0])
+        volts = np.array([[self.plant.analog_input(k + 1) for k in range(N_AXES)]])
+        return self._pack_records(np.array([self.sample]), rows, volts)[0]
 
-    def _pack_record(self, number: int, rows: list[list[int]], monitor: list) -> bytes:
-        """One record in one struct call (DR sends 512 of these a second): sample
-        ``number``, the axes' :data:`servo.RECORD_FIELDS` and their monitored currents."""
-        plant = self.plant
-        values: list = [0x87, 0x07, FULL_RECORD.size, number & 0xFFFF,
-                        plant.digital_inputs() & 0xFF, *_NINE_ZEROS,
-                        self.outputs & 0xFF, *_NINE_ZEROS, *_EIGHT_ZEROS, *self.handle_status,
-                        self.tc & 0xFF, self.threads.mask() & 0xFF, 0, 0, 0, 0, *_S_T_ZEROS]
-        variable = self.variables.get
-        t = monitor[0]
-        for k, row in enumerate(rows):  # in axis order: each analog read draws its noise
-            amps = monitor[k + 1]
-            volts = (plant.analog_input(k + 1) if amps is None
-                     else plant.monitor_volts(k + 1, amps, t))
-            values += row
-            values += (max(-32768, min(32767, round(volts * 3276.8))), 0, 0,
-                       int(variable(_USER_VARIABLE[k], 0)))
-        return FULL_RECORD.pack(*values)
+    def _pack_records(self, numbers: np.ndarray, rows: np.ndarray,
+                      analog_volts: np.ndarray) -> list[bytes]:
+        """Records of samples ``numbers`` from the axes' :data:`servo.RECORD_FIELDS` and
+        their analog inputs (volts); the rest is what the controller holds now."""
+        base = records.template(self.plant.digital_inputs(), self.outputs, self.handle_status,
+                                self.tc, self.threads.mask())
+        analog = np.clip(np.rint(analog_volts * 3276.8), -32768, 32767).astype(np.int64)
+        user = np.array([int(self.variables.get(_USER_VARIABLE[k], 0))
+                         for k in range(N_AXES)], dtype=np.int64)
+        out = np.empty((numbers.size, records.SIZE), np.uint8)
+        records.pack(base, numbers, rows, analog, user, records.AXIS_OFFSETS,
+                     records.AXIS_WIDTHS, out)
+        raw = out.tobytes()
+        size = records.SIZE
+        return [raw[i * size : (i + 1) * size] for i in range(numbers.size)]
 
     def data_record(self, blocks: str = "") -> DataRecord:
         """The record as ``QR`` returns it now (``blocks`` like ``"ABCI"``; empty = all)."""

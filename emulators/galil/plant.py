@@ -36,8 +36,9 @@ class AxisPlant(Protocol):
         each axis's monitored current in ``monitors[m]``; return how many records were taken.
         """
 
-    def monitor_volts(self, channel: int, amps: float, t: float) -> float:
-        """Analog input ``channel`` (1–3, the current monitors) for ``amps`` at ``t``."""
+    def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """Analog inputs 1–3 (the current monitors), volts, for motor currents ``amps``
+        (samples × axes) at ``times``: what the records of those samples carry."""
 
     def analog_input(self, channel: int) -> float:
         """Analog input 1–8 now, volts."""
@@ -129,12 +130,12 @@ class BuiltinAxisPlant:
         return _run_builtin(self.state, axes, axis_history, n, dt, first_sample,
                             record_every, records, monitors)
 
-    def monitor_volts(self, channel: int, amps: float, t: float) -> float:
-        return max(-10.0, min(10.0, amps))  # current monitor on AN1..3, 1 V/A
+    def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
+        return np.clip(amps, -10.0, 10.0)  # current monitor on AN1..3, 1 V/A
 
     def analog_input(self, channel: int) -> float:
         if 1 <= channel <= self.n_axes:
-            return self.monitor_volts(channel, self.state["current"][channel - 1].item(), 0.0)
+            return max(-10.0, min(10.0, self.state["current"][channel - 1].item()))
         return 0.0
 
     def digital_inputs(self) -> int:

@@ -71,7 +71,7 @@ class Stand:
         # The current monitors' noise, drawn a few thousand at a time from a generator of
         # its own: one scalar draw per reading was a tenth of the servo sample's cost.
         self._current_rng = np.random.default_rng(seed + 2_000_003)
-        self._current_noise: list[float] = []
+        self._current_noise = np.zeros(0)
         self._current_i = 0
         self._current_names = tuple(f"current_{r}" for r in ROLES)
         self._encoder_faults = any(f.sensor.startswith("encoder_") for f in self.faults.sensor)
@@ -144,10 +144,9 @@ class Stand:
         a, b = first_tick % HISTORY, last_tick % HISTORY
         return ring[a : b + 1] if a <= b else np.concatenate((ring[a:], ring[: b + 1]))
 
-    def _faulted(self, name: str, value: float, t: float | None = None) -> float:
-        t = self.t if t is None else t
+    def _faulted(self, name: str, value: float) -> float:
         for f in self._sensor_faults.get(name, ()):
-            value = f.apply(t, value)
+            value = f.apply(self.t, value)
         return value
 
     def encoder(self, axis: int) -> int:
@@ -171,23 +170,40 @@ class Stand:
 
     def analog_input(self, channel: int) -> float:
         if 1 <= channel <= 3:
-            return self.monitor_volts(channel, self.actuators[channel - 1].current, self.t)
+            amps = np.zeros((1, 3))
+            amps[0, channel - 1] = self.actuators[channel - 1].current
+            return float(self._monitor(amps, np.array([self.t]), (channel - 1,))[0, 0])
         return 0.0
 
-    def monitor_volts(self, channel: int, amps: float, t: float) -> float:
-        """Current monitor ``channel`` (1–3) reading ``amps`` of motor current at time ``t``:
-        with its noise and any sensor fault, clamped to the input's ±10 V."""
-        i = self._current_i
-        if i >= len(self._current_noise):
-            self._current_noise = (self.params.noise.current
-                                   * self._current_rng.standard_normal(4096)).tolist()
-            i = 0
-        self._current_i = i + 1
-        amps = amps + self._current_noise[i]
-        name = self._current_names[channel - 1]
-        if name in self._sensor_faults:
-            amps = self._faulted(name, amps, t)
-        return max(-10.0, min(10.0, amps * CURRENT_MONITOR))
+    def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The three current monitors for ``amps`` (samples × actuators) at ``times``: each
+        reading with its noise and any sensor fault, clamped to the input's ±10 V."""
+        return self._monitor(amps, times, (0, 1, 2))
+
+    def _monitor(self, amps: np.ndarray, times: np.ndarray,
+                 channels: tuple[int, ...]) -> np.ndarray:
+        # The noise is taken sample by sample, channel by channel, from draws made a few
+        # thousand at a time by a generator of its own.
+        need = amps.shape[0] * len(channels)
+        taken = []
+        while need:
+            if self._current_i >= self._current_noise.size:
+                self._current_noise = (self.params.noise.current
+                                       * self._current_rng.standard_normal(4096))
+                self._current_i = 0
+            i = self._current_i
+            take = min(need, self._current_noise.size - i)
+            taken.append(self._current_noise[i : i + take])
+            self._current_i = i + take
+            need -= take
+        noise = np.concatenate(taken).reshape(amps.shape[0], len(channels))
+        out = np.empty(noise.shape)
+        for j, k in enumerate(channels):
+            readings = amps[:, k] + noise[:, j]
+            for f in self._sensor_faults.get(self._current_names[k], ()):
+                readings = f.apply_block(times, readings)
+            out[:, j] = np.clip(readings * CURRENT_MONITOR, -10.0, 10.0)
+        return out
 
     def digital_inputs(self) -> int:
         return 0xFF
