@@ -16,9 +16,9 @@ import threading
 import time
 from collections import deque
 from functools import lru_cache
-from itertools import pairwise
 
 import numpy as np
+from numba import njit
 
 from ..streams import SampleBlock
 from .errors import GalilCommandError, GalilConnectionError, GalilProtocolError, GalilTimeoutError
@@ -64,6 +64,7 @@ def records_to_block(records: list[DataRecord], sample_period: float,
 _AXIS_INTS = AXIS_DTYPE.fields["reference_position"][1]
 _AXIS_ANALOG = AXIS_DTYPE.fields["analog_code"][1]
 _AXIS_SWITCHES = AXIS_DTYPE.fields["switches"][1]
+_AXIS_STEP = AXIS_DTYPE.itemsize  # the axis blocks follow one another this far apart
 
 
 @lru_cache(maxsize=16)
@@ -84,54 +85,71 @@ def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float
                    stream: str = "galil.dr", first_sample: int | None = None) -> SampleBlock:
     """:func:`records_to_block` for raw records that share header ``byte0, mask``.
 
-    The axis blocks follow one another 36 bytes apart, so each kind of field of every
-    axis of every record is one strided view of the joined bytes: a few array copies per
-    block instead of a struct call and an object per record.
+    One compiled pass over the joined bytes (:func:`_decode`): a host cycle's few records
+    as numpy views cost a dozen array calls a block, more than the decoding itself.
+    Sample numbers are unwrapped past their 16-bit wrap from ``first_sample`` (the last
+    block's last sample), or from the first record's own number.
     """
     channels, units, full = _layout(byte0, mask)
-    n, size = len(raw), full.itemsize
+    n = len(raw)
     n_axes = (len(channels) - 3) // len(AXIS_CHANNELS)
-    buf = b"".join(raw)
+    general = (np.array([full.fields[f][1] for f in ("sample_number", "inputs", "outputs")])
+               if "sample_number" in full.names else np.full(3, -1))
+    first = full.fields[channels[3].split(".")[0]][1] if n_axes else 0
     data = np.zeros((n, len(channels)))
-    if "sample_number" in full.names:  # the general block; inputs and outputs: bank 0
-        for col, field in enumerate(("sample_number", "inputs", "outputs")):
-            dtype, offset = full.fields[field][:2]
-            data[:, col] = np.ndarray((n,), dtype.base, buf, offset, (size,))
-    if n_axes:
-        first = full.fields[channels[3].split(".")[0]][1]  # the first axis block
-        step = AXIS_DTYPE.itemsize
-        ints = np.ndarray((n, n_axes, 6), "<i4", buf, first + _AXIS_INTS, (size, step, 4))
-        axes = data[:, 3:].reshape(n, n_axes, len(AXIS_CHANNELS))
-        axes[:, :, 0:3] = ints[:, :, 0:3]  # reference, motor position, position error
-        axes[:, :, 3] = ints[:, :, 4] * (1.0 / VELOCITY_SCALE)
-        axes[:, :, 4] = ints[:, :, 5] * (1.0 / TORQUE_COUNTS_PER_VOLT)
-        axes[:, :, 5] = np.ndarray((n, n_axes), "<i2", buf, first + _AXIS_ANALOG,
-                                   (size, step)) * (1.0 / ANALOG_COUNTS_PER_VOLT)
-        axes[:, :, 6:8] = np.ndarray((n, n_axes, 2), "u1", buf, first + _AXIS_SWITCHES,
-                                     (size, step, 1))
-    samples = unwrap_samples(data[:, 0].astype(np.int64), first_sample)
-    data[:, 0] = samples
-    times = samples * sample_period
+    times = np.empty(n)
+    _decode(np.frombuffer(b"".join(raw), np.uint8), full.itemsize, general, first, n_axes,
+            -1 if first_sample is None else first_sample, sample_period, data, times)
     return SampleBlock(stream, float(times[0]), None, channels, units, data, times)
 
 
-def unwrap_samples(numbers, start: int | None = None) -> np.ndarray:
-    """Undo the 16-bit wrap of the record's sample number."""
-    numbers = np.asarray(numbers, dtype=np.int64)
-    if numbers.size == 0:
-        return numbers
-    if numbers.size <= 64:  # a host cycle's few records: plain ints beat numpy's call costs
-        values = numbers.tolist()
-        total = values[0] if start is None else start + ((values[0] - start) & 0xFFFF)
-        out = [total]
-        for prev, number in pairwise(values):
-            total += (number - prev) & 0xFFFF
-            out.append(total)
-        return np.array(out, dtype=np.int64)
-    steps = np.empty_like(numbers)
-    steps[0] = numbers[0] if start is None else (numbers[0] - start) & 0xFFFF
-    steps[1:] = np.diff(numbers) & 0xFFFF
-    return np.cumsum(steps) + (0 if start is None else start)
+@njit(cache=True)
+def _le(buf, offset: int, width: int, signed: bool) -> int:
+    value = 0
+    for b in range(width):
+        value |= np.int64(buf[offset + b]) << (8 * b)
+    if signed and value >= 1 << (8 * width - 1):
+        value -= 1 << (8 * width)
+    return value
+
+
+@njit(cache=True)
+def _decode(buf, size: int, general, first: int, n_axes: int, start: int,
+            sample_period: float, data, times) -> None:
+    """Records (``size`` bytes each) into block rows: sample, inputs, outputs, then per
+    axis :data:`AXIS_CHANNELS`; ``times`` from the unwrapped sample numbers."""
+    step = _AXIS_STEP
+    total = previous = 0
+    for r in range(data.shape[0]):
+        base = r * size
+        number = 0  # a record without the general block has no sample number
+        if general[0] >= 0:
+            number = _le(buf, base + general[0], 2, False)
+            data[r, 1] = buf[base + general[1]]
+            data[r, 2] = buf[base + general[2]]
+        if r == 0:
+            total = number if start < 0 else start + ((number - start) & 0xFFFF)
+        else:
+            total += (number - previous) & 0xFFFF
+        previous = number
+        data[r, 0] = total
+        for k in range(n_axes):
+            a = base + first + k * step
+            col = 3 + k * 8
+            ints = a + _AXIS_INTS
+            data[r, col] = _le(buf, ints, 4, True)  # reference position
+            data[r, col + 1] = _le(buf, ints + 4, 4, True)  # motor position
+            data[r, col + 2] = _le(buf, ints + 8, 4, True)  # position error
+            data[r, col + 3] = _le(buf, ints + 16, 4, True) * (1.0 / VELOCITY_SCALE)
+            data[r, col + 4] = _le(buf, ints + 20, 4, True) * (1.0 / TORQUE_COUNTS_PER_VOLT)
+            data[r, col + 5] = _le(buf, a + _AXIS_ANALOG, 2, True) * (
+                1.0 / ANALOG_COUNTS_PER_VOLT)
+            data[r, col + 6] = buf[a + _AXIS_SWITCHES]
+            data[r, col + 7] = buf[a + _AXIS_SWITCHES + 1]
+        times[r] = data[r, 0] * sample_period
+
+
+_UNSEEN = object()
 
 
 class DataRecordStream:
@@ -160,6 +178,8 @@ class DataRecordStream:
         self._raw: deque[tuple[bytes, tuple[int, int]]] = deque()
         self._last: int | None = None
         self._first: int | None = None
+        #: (header bytes, datagram length) → what check_record said of it
+        self._layouts: dict[tuple[bytes, int], tuple[int, int] | None] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self.handle = self._command("WH")
@@ -228,7 +248,12 @@ class DataRecordStream:
                     return None
                 if data in (b":", REJECT):
                     continue
-                layout = check_record(data)
+                head = (data[:4], len(data))
+                layout = self._layouts.get(head, _UNSEEN)
+                if layout is _UNSEEN:  # a header not met before: the full checks, once
+                    if len(self._layouts) > 64:  # garbage on the port: keep the cache small
+                        self._layouts.clear()
+                    layout = self._layouts[head] = check_record(data)
                 if layout is None:
                     self.bad += 1
                     continue

@@ -119,6 +119,9 @@ class DMC4030:
                               if getattr(plant, "position_sensor_faults", False) else None)
         self._records = np.zeros((0, N_AXES, len(servo.RECORD_FIELDS)), np.int64)
         self._monitors = np.zeros((0, 1 + N_AXES))
+        #: a record's bytes for what the controller holds (inputs, outputs, handles, TC,
+        #: threads), which changes only with a command
+        self._record_bases: dict[tuple, np.ndarray] = {}
         self.reset()
 
     # -- state ---------------------------------------------------------------------------
@@ -379,13 +382,17 @@ class DMC4030:
                       analog_volts: np.ndarray) -> list[bytes]:
         """Records of samples ``numbers`` from the axes' :data:`servo.RECORD_FIELDS` and
         their analog inputs (volts); the rest is what the controller holds now."""
-        base = records.template(self.plant.digital_inputs(), self.outputs, self.handle_status,
-                                self.tc, self.threads.mask())
-        analog = np.clip(np.rint(analog_volts * 3276.8), -32768, 32767).astype(np.int64)
+        held = (self.plant.digital_inputs(), self.outputs, tuple(self.handle_status), self.tc,
+                self.threads.mask())
+        base = self._record_bases.get(held)
+        if base is None:
+            if len(self._record_bases) > 64:  # a program toggling outputs: keep it small
+                self._record_bases.clear()
+            base = self._record_bases[held] = records.template(*held)
         user = np.array([int(self.variables.get(_USER_VARIABLE[k], 0))
                          for k in range(N_AXES)], dtype=np.int64)
         out = np.empty((numbers.size, records.SIZE), np.uint8)
-        records.pack(base, numbers, rows, analog, user, records.AXIS_OFFSETS,
+        records.pack(base, numbers, rows, analog_volts, user, records.AXIS_OFFSETS,
                      records.AXIS_WIDTHS, out)
         raw = out.tobytes()
         size = records.SIZE

@@ -29,7 +29,7 @@ AXIS_WIDTHS = np.array([_AXIS.fields[f][0].itemsize for f in _AXIS_FIELDS], dtyp
 SAMPLE_OFFSET = FULL.fields["sample_number"][1]
 
 
-def template(inputs: int, outputs: int, handle_status: list[int], error_code: int,
+def template(inputs: int, outputs: int, handle_status: tuple[int, ...], error_code: int,
              thread_status: int) -> np.ndarray:
     """One record's bytes with everything that holds for a whole batch of samples."""
     rec = np.zeros(1, FULL)
@@ -51,7 +51,8 @@ def _put(buf, offset: int, value: int, width: int) -> None:
 @njit(cache=True)
 def pack(base, numbers, rows, analog, user, offsets, widths, out) -> None:
     """Records ``out[r]`` from the batch's ``base`` bytes: sample ``numbers[r]``, each axis's
-    servo fields ``rows[r, k]``, analog code ``analog[r, k]`` and user variable ``user[k]``."""
+    servo fields ``rows[r, k]``, analog input ``analog[r, k]`` (volts, AQ2: ±10 V in 16
+    bits) and user variable ``user[k]``."""
     n_fields = rows.shape[2]
     for r in range(numbers.size):
         buf = out[r]
@@ -60,5 +61,6 @@ def pack(base, numbers, rows, analog, user, offsets, widths, out) -> None:
         for k in range(rows.shape[1]):
             for f in range(n_fields):
                 _put(buf, offsets[k, f], rows[r, k, f], widths[f])
-            _put(buf, offsets[k, n_fields], analog[r, k], widths[n_fields])
+            code = max(-32768.0, min(32767.0, np.rint(analog[r, k] * 3276.8)))
+            _put(buf, offsets[k, n_fields], np.int64(code), widths[n_fields])
             _put(buf, offsets[k, n_fields + 1], user[k], widths[n_fields + 1])

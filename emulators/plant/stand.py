@@ -196,14 +196,14 @@ class Stand:
             taken.append(self._current_noise[i : i + take])
             self._current_i = i + take
             need -= take
-        noise = np.concatenate(taken).reshape(amps.shape[0], len(channels))
-        out = np.empty(noise.shape)
+        noise = (taken[0] if len(taken) == 1 else np.concatenate(taken)).reshape(
+            amps.shape[0], len(channels))
+        readings = (amps if len(channels) == amps.shape[1] else amps[:, list(channels)]) + noise
         for j, k in enumerate(channels):
-            readings = amps[:, k] + noise[:, j]
             for f in self._sensor_faults.get(self._current_names[k], ()):
-                readings = f.apply_block(times, readings)
-            out[:, j] = np.clip(readings * CURRENT_MONITOR, -10.0, 10.0)
-        return out
+                readings[:, j] = f.apply_block(times, readings[:, j])
+        readings *= CURRENT_MONITOR
+        return np.maximum(np.minimum(readings, 10.0), -10.0, out=readings)
 
     def digital_inputs(self) -> int:
         return 0xFF
