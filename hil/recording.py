@@ -21,6 +21,7 @@ import pickle
 import struct
 import sys
 from collections import defaultdict
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -95,7 +96,9 @@ class Recorder:
 
     def _hand_over(self) -> None:
         if self._pending or self._events:
-            self._conn.send(("segment", dict(self._pending), self._events))
+            batches = {stream: Batch.of(blocks) for stream, blocks in self._pending.items()
+                       if blocks}
+            self._conn.send(("segment", batches, self._events))
             self._pending, self._events = defaultdict(list), []
 
     def flush(self) -> None:
@@ -115,6 +118,32 @@ class Recorder:
         finally:
             self._conn.close()
             self._process.wait(timeout=30)
+
+
+@dataclass
+class Batch:
+    """One stream's blocks of a segment, joined for the pipe: pickling a hundred small
+    blocks a second per stream cost more than joining them.
+
+    ``header`` is the first block without its samples (rate, channels, units, meta).
+    """
+
+    header: SampleBlock
+    data: np.ndarray
+    t0s: np.ndarray
+    counts: np.ndarray
+    times: np.ndarray | None  # irregular streams: every sample's time
+
+    @classmethod
+    def of(cls, blocks: list[SampleBlock]) -> Batch:
+        first = blocks[0]
+        regular = first.rate is not None
+        header = replace(first, data=first.data[:0],
+                         timestamps=None if regular else first.timestamps[:0])
+        return cls(header, np.concatenate([b.data for b in blocks], axis=0),
+                   np.array([b.t0 for b in blocks], dtype=float),
+                   np.array([b.n_samples for b in blocks], dtype=np.int64),
+                   None if regular else np.concatenate([b.times() for b in blocks]))
 
 
 class _Pipe:
@@ -188,19 +217,16 @@ class SegmentWriter:
         self._writer.write_segment([RootObject(root)])
         self.closed = False
 
-    def write(self, pending: dict[str, list[SampleBlock]],
-               events: list[tuple[float, str, str]]) -> None:
+    def write(self, batches: dict[str, Batch], events: list[tuple[float, str, str]]) -> None:
         objects: list = []
-        for stream, blocks in pending.items():
-            if not blocks:
-                continue
-            first = blocks[0]
+        for stream, batch in batches.items():
+            first = batch.header
             group_props = {}
             if stream not in self._described:
                 group_props = {"rate": first.rate or 0.0, "regular": first.rate is not None}
                 self._described.add(stream)
             objects.append(GroupObject(stream, group_props))
-            data = np.concatenate([b.data for b in blocks], axis=0)
+            data = batch.data
             for j, (name, unit) in enumerate(zip(first.channels, first.units, strict=True)):
                 kind, scale = self._kind(stream, name, unit, first, j)
                 column = data[:, j]
@@ -232,13 +258,10 @@ class SegmentWriter:
                     objects.append(ChannelObject(stream, name, np.ascontiguousarray(column),
                                                  props))
             self._written[stream] = self._written.get(stream, 0) + data.shape[0]
-            if first.rate is None:
-                times = np.concatenate([b.times() for b in blocks])
-                objects.append(ChannelObject(stream, "time", times, {"unit_string": "s"}))
-            objects.append(ChannelObject(stream, "block_t0",
-                                         np.array([b.t0 for b in blocks], dtype=float)))
-            objects.append(ChannelObject(stream, "block_n",
-                                         np.array([b.n_samples for b in blocks], dtype=np.int64)))
+            if batch.times is not None:
+                objects.append(ChannelObject(stream, "time", batch.times, {"unit_string": "s"}))
+            objects.append(ChannelObject(stream, "block_t0", batch.t0s))
+            objects.append(ChannelObject(stream, "block_n", batch.counts))
         if events:
             t, kind, text = zip(*events, strict=True)
             objects += [GroupObject(EVENTS, {}),

@@ -295,11 +295,13 @@ class StandRun:
 def _means(block: SampleBlock, channels: tuple[str, ...]) -> list[float]:
     """Mean of each channel over the block, skipping the NaNs a transfer gap leaves.
 
-    The plain mean first: a block almost never has a gap, and ``nanmean`` costs ten times
-    as much on every one of the loop's hundred cycles a second.
+    The plain mean first, as a sum of every column over the count (what ``mean`` computes,
+    at a fraction of its call cost): a block almost never has a gap, and ``nanmean`` costs
+    ten times as much on every one of the loop's hundred cycles a second.
     """
     columns = [block.channels.index(c) for c in channels]
-    means = block.data[:, columns].mean(axis=0).tolist()
+    sums = block.data.sum(axis=0).tolist()
+    means = [sums[c] / block.data.shape[0] for c in columns]
     if any(m != m for m in means):
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a column that is all NaN
