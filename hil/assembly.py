@@ -161,6 +161,9 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
         closers += [card_bus.shutdown, rack.shutdown]
         parts["rack"] = rack
         if speed is not None:
+            from emulators.warm import warm_up
+
+            warm_up()
             controller.start_realtime(clock)
             rack.start_realtime()
             closers.append(controller.stop_realtime)

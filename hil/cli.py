@@ -30,7 +30,9 @@ def _serve_until_interrupted(*cleanups) -> int:
 
 def _emulate_galil(args: argparse.Namespace) -> int:
     from emulators.galil import DMC4030, GalilServer, PtyServer
+    from emulators.warm import warm_up
 
+    warm_up()  # the compiled code loaded before the real-time clock starts
     ctl = DMC4030()
     host, _, port = args.listen.rpartition(":")
     server = GalilServer(ctl, host=host or "127.0.0.1", port=int(port or 0))
@@ -51,7 +53,9 @@ def _emulate_daq(args: argparse.Namespace) -> int:
     from emulators.galil import DMC4030
     from emulators.ni6259 import flea_rack
     from emulators.plant import flea_stand
+    from emulators.warm import warm_up
 
+    warm_up()  # the compiled code loaded before the real-time clock starts
     stand = flea_stand(seed=args.seed)
     controller = DMC4030(plant=stand)
     channel = "hil-daq"
@@ -337,7 +341,9 @@ def _emulate_stand(args: argparse.Namespace) -> int:
     from emulators.ni6259.remote import RemoteBusServer
     from emulators.plant import FaultSchedule, Stand, load_parameters
     from emulators.plant.scenarios import load_faults
+    from emulators.warm import warm_up
 
+    warm_up()  # the compiled code loaded before the real-time clock starts
     faults = load_faults(args.faults) if args.faults else FaultSchedule.empty()
     stand = Stand(load_parameters(seed=args.seed), faults, seed=args.seed)
     controller = DMC4030(plant=stand)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drivers import warm_up
 from drivers.galil import GalilError
 from drivers.ni6259 import AcquisitionType, ThermocoupleType
 from drivers.streams import SampleBlock
@@ -172,6 +173,7 @@ class StandRun:
         force = 0.0
         f_set = 0.0
         housings: dict[str, float] = {}
+        warm_up()  # the drivers' compiled codecs, before the loop's first deadline
         t0_wall = time.perf_counter()
         start = clock.now()
         try:

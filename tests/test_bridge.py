@@ -205,3 +205,28 @@ def test_coupling_switches_between_test_actuators(tmp_path) -> None:
     assert bench.plant.coupled == 0  # the load now pushes on the nominal actuator
     events = read_events(tmp_path / "sine_60s.tdms")
     assert any(kind == "coupling" and "nominal" in text for _, kind, text in events)
+
+
+def test_warm_up_loads_the_compiled_data_path() -> None:
+    """In a fresh process, after the warm-ups, every compiled function of the data path is
+    loaded: a real-time loop (or servo) never pays numba's start-up at its first deadline."""
+    import subprocess
+    import sys
+
+    code = (
+        "import drivers\n"
+        "from emulators.warm import warm_up\n"
+        "drivers.warm_up(); warm_up()\n"
+        "from drivers.galil import datarecord_stream\n"
+        "from drivers.ni6259 import frames\n"
+        "from emulators.galil import plant, records, servo\n"
+        "from emulators.ni6259 import channel_map\n"
+        "from emulators.plant import physics, sensing\n"
+        "kernels = [physics.run_samples, plant._run_builtin,\n"
+        "           servo.record_all, records.pack, sensing.readings, channel_map.scan_codes,\n"
+        "           frames._pack_words, frames.store_frames, frames.scale_codes,\n"
+        "           datarecord_stream._decode]\n"
+        "print([k.__name__ for k in kernels if not k.signatures])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, check=True).stdout
+    assert out.strip() == "[]", out

@@ -29,6 +29,7 @@ from .record import (
     AXIS_LETTERS,
     TORQUE_COUNTS_PER_VOLT,
     VELOCITY_SCALE,
+    AxisRecord,
     DataRecord,
     check_record,
     decode_record,
@@ -101,6 +102,12 @@ def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float
     _decode(np.frombuffer(b"".join(raw), np.uint8), full.itemsize, general, first, n_axes,
             -1 if first_sample is None else first_sample, sample_period, data, times)
     return SampleBlock(stream, float(times[0]), None, channels, units, data, times)
+
+
+def warm_up() -> None:
+    """Load the compiled record decoder (the first call in a process costs up to half a
+    second)."""
+    records_to_block([DataRecord(axes={a: AxisRecord() for a in "ABC"})], 1 / 1024)
 
 
 @njit(cache=True)

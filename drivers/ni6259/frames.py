@@ -200,3 +200,14 @@ def scale_codes(codes, spans, thermocouple_rows, junction_emfs, table_e, table_t
     for r in range(thermocouple_rows.size):
         row = thermocouple_rows[r]
         out[row] = np.interp(out[row] + junction_emfs[r], table_e, table_t)
+
+
+def warm_up() -> None:
+    """Load the compiled codecs (the first call in a process costs up to half a second)."""
+    payloads = pack_scans(0, 0, np.zeros((3, 2), np.int16))
+    ring, filled = np.zeros((8, 2), np.int16), np.zeros(8, bool)
+    store_frames(np.frombuffer(join_frames(payloads), "<u2"), 2, ring, filled, 0, -1,
+                 np.zeros(2, np.int64))
+    table = np.linspace(0.0, 1.0, 3)
+    scale_codes(ring[:3], np.ones(2), np.zeros(1, np.int64), np.zeros(1), table, table,
+                np.empty((2, 3)))
