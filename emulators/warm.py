@@ -47,6 +47,9 @@ def warm_up() -> None:
             controller.dr_samples, controller.dr_handle = 2, port.handle
             controller.full_record()
             controller.advance_to(0.05)
+            # the commands that reach the servo's functions from Python (SH, BG, ST, AB,
+            # MO, the status queries)
+            controller.receive(b"SH;PTA=1;PAA=100;PRB=50;BGB;ST;AB1;MO;TS;TB;SC;QR\r", port)
         rack.advance_to(stand.t)
     finally:
         rack.shutdown()
