@@ -1,7 +1,9 @@
 """Type T thermocouple EMF (NIST ITS-90 reference functions, 0 to 400 °C and −270 to 0 °C).
 
 The card measures volts; the driver turns a thermocouple channel's volts into °C with cold-
-junction compensation, as DAQmx does: E_measured + E(T_cjc) = E(T), solved for T.
+junction compensation, as DAQmx does: E_measured + E(T_cjc) = E(T), solved for T in the
+table of :func:`emf_table` (:func:`drivers.ni6259.frames.scale_codes`; the card emulator
+goes the other way through the same table).
 """
 
 from __future__ import annotations
@@ -48,11 +50,7 @@ def cold_junction_emf(temperature: float) -> float:
 _TABLE_E = reference_emf(_TABLE_T)
 
 
-def temperature(volts) -> np.ndarray:
-    """Inverse of :func:`emf` (table interpolation, well under 0.01 °C in range)."""
-    return np.interp(np.asarray(volts, dtype=float), _TABLE_E, _TABLE_T)
-
-
 def emf_table() -> tuple[np.ndarray, np.ndarray]:
-    """The 0.1 °C table :func:`emf` and :func:`temperature` interpolate: (°C, volts)."""
+    """The 0.1 °C table :func:`emf` interpolates (°C, volts); read the other way, volts to
+    °C, it is the driver's inverse (well under 0.01 °C in range)."""
     return _TABLE_T, _TABLE_E

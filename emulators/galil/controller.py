@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import logging
 import re
-import struct
 import sys
 import threading
 import time
@@ -24,7 +23,7 @@ from importlib import resources
 import numpy as np
 
 from drivers.galil.protocol import MAX_LINE, REVISION_REQUEST, split_commands
-from drivers.galil.record import AXIS, GENERAL, HEADER, S_BLOCK, T_BLOCK, AxisRecord, DataRecord
+from drivers.galil.record import AxisRecord, DataRecord
 
 from . import numfmt, records, servo
 from .axis import Axis
@@ -42,11 +41,6 @@ MODEL = "DMC4030"
 FIRMWARE = "Rev 1.2h"
 N_AXES = 3
 AXES = "ABC"
-FULL_RECORD = struct.Struct("<" + "".join(
-    x.format.lstrip("<") for x in (HEADER, GENERAL, S_BLOCK, T_BLOCK, AXIS, AXIS, AXIS)))
-_NINE_ZEROS = (0,) * 9
-_EIGHT_ZEROS = (0,) * 8
-_S_T_ZEROS = [0] * 10
 _USER_VARIABLE = tuple(f"ZA{a}" for a in "ABCDEFGH")  # the record's user variable of each axis
 #: A handler's way of saying "answer nothing now" (DL waits for its terminator).
 NO_REPLY = object()

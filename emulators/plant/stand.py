@@ -20,9 +20,11 @@ from .physics import HISTORY, NO_COUPLING, TRACKS
 
 #: Current monitors on the Galil analog inputs: volts per ampere.
 CURRENT_MONITOR = 1.0
-_T = physics.STAND_STATE.fields["t"][1] // 8
-_TICKS = physics.STAND_STATE.fields["ticks"][1] // 8
 ROLES = ("nominal", "faulty", "load")
+#: Where the stand time and the tick count sit in its record, in 8-byte words.
+_T, _TICKS = (physics.STAND_STATE.fields[f][1] // 8 for f in ("t", "ticks"))
+assert all(physics.STAND_STATE.fields[f][1] % 8 == 0 for f in ("t", "ticks"))
+
 
 class Stand:
     """Physics of the whole stand, stepped once per Galil servo sample."""
@@ -185,6 +187,8 @@ class Stand:
         # The noise is taken sample by sample, channel by channel, from draws made a few
         # thousand at a time by a generator of its own.
         need = amps.shape[0] * len(channels)
+        if not need:
+            return np.zeros((amps.shape[0], len(channels)))
         taken = []
         while need:
             if self._current_i >= self._current_noise.size:
