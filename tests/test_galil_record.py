@@ -142,3 +142,27 @@ def test_dr_stream_counts_a_bad_datagram_and_keeps_the_rest(galil: Galil, contro
     samples = block.column("sample")
     assert (np.diff(samples) == 2).all()
     assert samples[-1] == int(clock.now() * 1024) // 2 * 2
+
+
+def test_dr_record_bytes_are_the_codecs_at_every_state() -> None:
+    """The compiled DR packer and the codec's ``DataRecord.pack`` (what QR sends) give the
+    same 190 bytes through a move, a stop, a limit, an abort and motor-off, with a user
+    variable, an output and a handle in the record (the built-in plant has no noise)."""
+    from emulators.galil import DMC4030, Port
+    from emulators.galil.plant import BuiltinAxisPlant
+
+    plant = BuiltinAxisPlant()
+    plant.configure(1, forward_limit=3000)
+    ctl = DMC4030(plant=plant)
+    port = Port("tcp")
+    ctl.open_handle(port)
+    script = ["SH", "ZAA=-7;ZAC=123456", "SB1", "PRA=4000;PRB=8000;JGC=-20000",
+              "BGA;BGB;BGC", "", "", "STA", "", "AB", "", "MO", ""]
+    t = 0.0
+    for line in script:
+        if line:
+            assert not ctl.receive(f"{line}\r".encode(), port).endswith(b"?"), line
+        for _ in range(4):
+            t += 0.013
+            ctl.advance_to(t)
+            assert ctl.full_record() == ctl.data_record().pack(), (line, t)
