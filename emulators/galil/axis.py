@@ -32,8 +32,8 @@ class Axis:
 
     def __init__(self, index: int, parameters: dict[str, float], state: np.void,
                  history: np.ndarray) -> None:
-        object.__setattr__(self, "_state", state)
-        object.__setattr__(self, "_values", {})
+        self._state = state
+        self._values: dict[str, float] = {}  # each mirrored parameter as the command set it
         self.index = index
         self.letter = "ABCDEFGH"[index]
         self.history = history
