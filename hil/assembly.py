@@ -160,13 +160,6 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
         clock.attach(rack)
         closers += [card_bus.shutdown, rack.shutdown]
         parts["rack"] = rack
-        if speed is not None:
-            from emulators.warm import warm_up
-
-            warm_up()
-            controller.start_realtime(clock)
-            rack.start_realtime()
-            closers.append(controller.stop_realtime)
         daq = DaqSystem.open("can", bus="virtual", channel=channel)
     else:
         daq = DaqSystem.open(**parse_daq_link(daq_link))

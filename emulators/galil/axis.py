@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..record_view import record_field
 from . import servo
 from .servo import (  # noqa: F401 - the stop codes are part of the axis's vocabulary
     MODES,
@@ -122,16 +123,6 @@ class Axis:
         return servo.status_word(self._state)
 
 
-def _state_field(name: str) -> property:
-    def get(self: Axis):
-        return self._state[name].item()
-
-    def put(self: Axis, value) -> None:
-        self._state[name] = value
-
-    return property(get, put, doc=f"``{name}`` of the servo state")
-
-
 def _mirrored_field(name: str) -> property:
     def get(self: Axis):
         return self._values[name]
@@ -144,6 +135,6 @@ def _mirrored_field(name: str) -> property:
 
 
 for _name in _STATE:
-    setattr(Axis, _name, _state_field(_name))
+    setattr(Axis, _name, record_field(_name, "the servo state"))
 for _name in _MIRRORED:
     setattr(Axis, _name, _mirrored_field(_name))

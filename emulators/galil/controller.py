@@ -164,17 +164,20 @@ class DMC4030:
         with self.lock:
             while True:
                 dt = self.dt
-                n, end = 0, self.t
+                n, end, after_one = 0, self.t, self.t + dt
                 while end + dt <= t + 1e-12:
                     end += dt
                     n += 1
                 if n == 0:
                     return
                 # A running program or a position-sensor fault acts between two samples.
-                self._run(1 if self.threads.running or self._sensor_error is not None else n, dt)
+                if self.threads.running or self._sensor_error is not None:
+                    n, end = 1, after_one
+                self._run(n, dt, end)
 
-    def _run(self, n: int, dt: float) -> None:
-        """``n`` servo samples on the plant, then the data records they took."""
+    def _run(self, n: int, dt: float, end: float) -> None:
+        """``n`` servo samples on the plant (to servo time ``end``), then the data records
+        they took."""
         if self._sensor_error is not None:
             for k, axis in enumerate(self.axes):
                 axis.sensor_error = self._sensor_error(k)
@@ -186,8 +189,7 @@ class DMC4030:
         first = self.sample
         m = self.plant.run_samples(self.axis_state, self.axis_history, n, dt, first, every,
                                    self._records, self._monitors)
-        for _ in range(n):
-            self.t += dt
+        self.t = end
         self.sample += n
         if programs:
             self.threads.step()

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..record_view import record_field
 from . import physics
 from .parameters import ActuatorParameters
 from .physics import TWO_PI
@@ -72,15 +73,5 @@ class Actuator:
         return physics.encoder(self._state)
 
 
-def _field(name: str) -> property:
-    def get(self: Actuator):
-        return self._state[name].item()
-
-    def put(self: Actuator, value) -> None:
-        self._state[name] = value
-
-    return property(get, put, doc=f"``{name}`` of the actuator's record")
-
-
 for _name in _STATE:
-    setattr(Actuator, _name, _field(_name))
+    setattr(Actuator, _name, record_field(_name, "the actuator's record"))

@@ -20,6 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .parameters import NoiseParameters, VibrationParameters
 from .physics import TRACKS
 
 TWO_PI = 2.0 * math.pi
@@ -29,17 +30,18 @@ _COLUMN = {name: k for k, name in enumerate(TRACKS)}
 ROLES = ("nominal", "faulty", "load")
 
 
-def plan(sensor: str) -> tuple[int, int, int, int]:
-    """How :func:`readings` computes ``sensor``: (kind, track or speed column, phase column,
-    spall column); a ``KeyError`` names a sensor the stand does not have."""
+def plan(sensor: str, noise: NoiseParameters,
+         vibration: VibrationParameters) -> tuple[tuple[int, int, int, int], float]:
+    """How :func:`readings` computes ``sensor``: ((kind, track or speed column, phase column,
+    spall column), its noise σ); a ``KeyError`` names a sensor the stand does not have."""
     if sensor == "load_cell":
-        return TRACK, _COLUMN["force"], 0, 0
+        return (TRACK, _COLUMN["force"], 0, 0), noise.load_cell
     if sensor.startswith("tc_") and sensor in _COLUMN:
-        return TRACK, _COLUMN[sensor], 0, 0
+        return (TRACK, _COLUMN[sensor], 0, 0), noise.thermocouple
     role = sensor[len("accel_"):]
     if sensor.startswith("accel_") and f"speed_{role}" in _COLUMN:
-        return (VIBRATION, _COLUMN[f"speed_{role}"], _COLUMN[f"phase_{role}"],
-                _COLUMN[f"spall_{role}"])
+        return ((VIBRATION, _COLUMN[f"speed_{role}"], _COLUMN[f"phase_{role}"],
+                 _COLUMN[f"spall_{role}"]), vibration.noise)
     raise KeyError(f"no DAQ sensor {sensor!r}")
 
 

@@ -172,8 +172,7 @@ class Stand:
 
     def analog_input(self, channel: int) -> float:
         if 1 <= channel <= 3:
-            amps = np.zeros((1, 3))
-            amps[0, channel - 1] = self.actuators[channel - 1].current
+            amps = np.array([[self.actuators[channel - 1].current]])
             return float(self._monitor(amps, np.array([self.t]), (channel - 1,))[0, 0])
         return 0.0
 
@@ -184,11 +183,12 @@ class Stand:
 
     def _monitor(self, amps: np.ndarray, times: np.ndarray,
                  channels: tuple[int, ...]) -> np.ndarray:
+        """Monitors ``channels`` (actuator indices), one column of ``amps`` each."""
         # The noise is taken sample by sample, channel by channel, from draws made a few
         # thousand at a time by a generator of its own.
-        need = amps.shape[0] * len(channels)
+        need = amps.size
         if not need:
-            return np.zeros((amps.shape[0], len(channels)))
+            return np.zeros(amps.shape)
         taken = []
         while need:
             if self._current_i >= self._current_noise.size:
@@ -200,9 +200,8 @@ class Stand:
             taken.append(self._current_noise[i : i + take])
             self._current_i = i + take
             need -= take
-        noise = (taken[0] if len(taken) == 1 else np.concatenate(taken)).reshape(
-            amps.shape[0], len(channels))
-        readings = (amps if len(channels) == amps.shape[1] else amps[:, list(channels)]) + noise
+        noise = taken[0] if len(taken) == 1 else np.concatenate(taken)
+        readings = amps + noise.reshape(amps.shape)
         for j, k in enumerate(channels):
             for f in self._sensor_faults.get(self._current_names[k], ()):
                 readings[:, j] = f.apply_block(times, readings[:, j])
@@ -224,12 +223,10 @@ class Stand:
 
     def _plan(self, sensors: tuple[str, ...], coupled: int | None) -> tuple[np.ndarray, ...]:
         """How :func:`.sensing.readings` computes these sensors with this coupling."""
-        sigma = self.params.noise
-        sigmas = [sigma.load_cell if s == "load_cell" else sigma.thermocouple
-                  if s.startswith("tc_") else self.params.vibration.noise for s in sensors]
+        rows, sigmas = zip(*(sensing.plan(s, self.params.noise, self.params.vibration)
+                             for s in sensors), strict=True)
         loaded = f"accel_{ROLES[coupled]}" if coupled is not None else None
-        return (np.array([sensing.plan(s) for s in sensors]), np.array(sigmas),
-                np.array([s == loaded for s in sensors]))
+        return (np.array(rows), np.array(sigmas), np.array([s == loaded for s in sensors]))
 
     def sample_many(self, sensors: tuple[str, ...] | list[str], times: np.ndarray,
                     noise: bool = True) -> np.ndarray:
