@@ -51,6 +51,12 @@ class SampleBlock:
     def n_samples(self) -> int:
         return int(self.data.shape[0])
 
+    def shifted(self, dt: float) -> SampleBlock:
+        """The same samples ``dt`` seconds later: one device's clock put on another's."""
+        times = None if self.timestamps is None else self.timestamps + dt
+        return SampleBlock(self.stream, self.t0 + dt, self.rate, self.channels, self.units,
+                           self.data, times, self.meta)
+
     @property
     def t_first(self) -> float:
         """Time of the first sample (s), without building every sample's time."""

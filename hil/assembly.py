@@ -12,13 +12,12 @@ import contextlib
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from drivers.clock import Clock, LockstepClock, RealTimeClock
 from drivers.galil import Galil
 from drivers.ni6259 import DaqSystem
 
-from .config import ConfigError, Scenario
+from .config import ConfigError, Scenario, parse_daq_link
 
 _channels = itertools.count()
 
@@ -43,20 +42,8 @@ class Bench:
         self.closers.clear()
 
 
-def parse_daq_link(link: str) -> dict:
-    """``can:remote:ws://…``, ``can:socketcan:can0``, ``can:virtual:NAME`` or ``nidaqmx``."""
-    if link == "nidaqmx":
-        return {"backend": "nidaqmx"}
-    parts = link.split(":", 2)
-    if parts[0] != "can" or len(parts) < 2:
-        raise ConfigError(f"daq link {link!r}: use emulated, nidaqmx or can:<bus>:<where>")
-    bus = parts[1]
-    where = parts[2] if len(parts) > 2 else ""
-    if bus == "remote":
-        return {"backend": "can", "bus": "remote", "url": where}
-    if bus in ("virtual", "socketcan"):
-        return {"backend": "can", "bus": bus, "channel": where or "can0"}
-    raise ConfigError(f"daq link {link!r}: unknown bus {bus!r}")
+#: Seconds an emulated stand's process may take to come up (a cold numba cache compiles).
+START_TIMEOUT = 120.0
 
 
 def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Callable[[], None]]:
@@ -66,36 +53,59 @@ def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Ca
     neither share the interpreter lock with the control loop (whose wake-ups are what the
     jitter figure measures) nor compete with it for one core. Returns the Galil URL, the CAN
     bus URL and a function that stops the process.
+
+    The child holds the read end of a lifeline pipe (its stdin) and exits when it closes, so
+    it dies with this process however this process dies (``kill -9`` included); the faults
+    travel on its command line, so there is no temporary file to leave behind. A child that
+    has not printed both URLs within ``[links] start_timeout`` seconds is killed and named.
     """
     import json
+    import os
     import re
+    import select
     import subprocess
     import sys
-    import tempfile
+    import time
 
-    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as faults:
-        for entry in scenario.faults:
-            faults.write("[[fault]]\n")
-            for key, value in entry.items():
-                faults.write(f"{key} = {json.dumps(value)}\n")
+    timeout = float(scenario.stand["links"].get("start_timeout", START_TIMEOUT))
     proc = subprocess.Popen(
         [sys.executable, "-m", "hil.cli", "emulate", "stand", "--listen", "127.0.0.1:0",
          "--can-listen", "127.0.0.1:0", "--seed", str(scenario.seed), "--speed", str(speed),
-         "--faults", faults.name], stdout=subprocess.PIPE, text=True)
-    lines = [proc.stdout.readline() for _ in range(2)]
-    galil = re.search(r"(socket://\S+)", lines[0])
-    bus = re.search(r"(ws://\S+)", lines[1])
+         "--faults-json", json.dumps(scenario.faults), "--lifeline"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        start_new_session=True)  # a terminal's Ctrl-C reaches the bridge, not its stand
+    assert proc.stdout is not None
+    out = proc.stdout.fileno()  # raw reads: a buffered readline would hide lines from select
+    seen = b""
+    deadline = time.monotonic() + timeout
+    while seen.count(b"\n") < 2:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0 or not select.select([out], [], [], remaining)[0]:
+            break
+        chunk = os.read(out, 4096)
+        if not chunk:
+            break  # the child ended
+        seen += chunk
+    lines = seen.decode(errors="replace").splitlines()
+    galil = re.search(r"(socket://\S+)", lines[0]) if lines else None
+    bus = re.search(r"(ws://\S+)", lines[1]) if len(lines) > 1 else None
     if not galil or not bus:
         proc.kill()
-        raise RuntimeError(f"the emulated stand did not start: {lines!r}")
+        proc.wait(timeout=10)
+        why = (f"exited with status {proc.returncode}" if len(lines) < 2 and
+               time.monotonic() < deadline else f"did not come up within {timeout:g} s")
+        raise ConfigError(f"the emulated stand (hil emulate stand) {why}; it printed "
+                          f"{''.join(lines)!r}")
 
     def stop() -> None:
-        proc.terminate()
+        with contextlib.suppress(OSError):
+            assert proc.stdin is not None
+            proc.stdin.close()  # the lifeline: the child stops its servers and exits
         try:
             proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             proc.kill()
-        Path(faults.name).unlink(missing_ok=True)
+            proc.wait(timeout=10)
 
     return galil.group(1), bus.group(1), stop
 

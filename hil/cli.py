@@ -16,15 +16,33 @@ import time
 from drivers.clock import RealTimeClock
 
 
-def _serve_until_interrupted(*cleanups) -> int:
-    """Keep emulators serving until Ctrl-C, then run each cleanup (in the order given)."""
+def _serve_until_interrupted(*cleanups, lifeline: bool = False) -> int:
+    """Keep emulators serving until SIGINT, SIGTERM or SIGHUP — or, with ``lifeline``, until
+    the parent that spawned us closes our stdin (it died, or is done) — then run each
+    cleanup in the order given."""
+    import signal
+    import threading
+
+    from .stop import SIGNALS
+
+    done = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: done.set()) for s in SIGNALS}
+    if lifeline:
+        def watch() -> None:
+            while sys.stdin.buffer.read(4096):
+                pass  # EOF: the parent's end of the pipe is closed
+            done.set()
+
+        threading.Thread(target=watch, name="lifeline", daemon=True).start()
     try:
-        with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C is the way to stop them
-            while True:
-                time.sleep(1.0)
+        while not done.wait(0.5):
+            pass
     finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
         for cleanup in cleanups:
-            cleanup()
+            with contextlib.suppress(Exception):  # every server closes, whatever one says
+                cleanup()
     return 0
 
 
@@ -124,13 +142,18 @@ def _run_scenario(args: argparse.Namespace, name: str) -> int:
             scenario.seed = args.seed
         speed = parse_speed(args.speed)
     except (ConfigError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return _invalid(exc)
     try:
         return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None)
     except ConfigError as exc:  # found while assembling the stand (links, clock)
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return _invalid(exc)
+
+
+def _invalid(exc: Exception) -> int:
+    """Exit status 2 with one ``error:`` line per problem (nothing was sent to a stand)."""
+    for line in str(exc).splitlines():
+        print(f"error: {line}", file=sys.stderr)
+    return 2
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -335,6 +358,8 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _emulate_stand(args: argparse.Namespace) -> int:
     """The whole stand for outside clients: Galil on TCP/UDP, both cards on a remote CAN bus."""
+    import json
+
     from drivers.ni6259.system import open_bus
     from emulators.galil import DMC4030, GalilServer
     from emulators.ni6259 import flea_rack
@@ -343,8 +368,15 @@ def _emulate_stand(args: argparse.Namespace) -> int:
     from emulators.plant.scenarios import load_faults
     from emulators.warm import warm_up
 
+    try:
+        if args.faults_json:
+            faults = FaultSchedule.from_table(json.loads(args.faults_json))
+        else:
+            faults = load_faults(args.faults) if args.faults else FaultSchedule.empty()
+    except (ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     warm_up()  # the compiled code loaded before the real-time clock starts
-    faults = load_faults(args.faults) if args.faults else FaultSchedule.empty()
     stand = Stand(load_parameters(seed=args.seed), faults, seed=args.seed)
     controller = DMC4030(plant=stand)
     host, _, port = args.listen.rpartition(":")
@@ -359,7 +391,7 @@ def _emulate_stand(args: argparse.Namespace) -> int:
     print(f"Galil DMC-4030 on {server.url} (UDP on the same port)", flush=True)
     print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {bus_server.url}", flush=True)
     return _serve_until_interrupted(rack.shutdown, controller.stop_realtime, server.close,
-                                    bus.shutdown, bus_server.close)
+                                    bus.shutdown, bus_server.close, lifeline=args.lifeline)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -460,6 +492,9 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--listen", default="127.0.0.1:0", help="HOST:PORT for the Galil")
     st.add_argument("--can-listen", default="127.0.0.1:0", help="HOST:PORT for the CAN bus")
     st.add_argument("--faults", default="", help="a fault scenario (.toml or shipped name)")
+    st.add_argument("--faults-json", default="", help=argparse.SUPPRESS)  # from the bridge
+    st.add_argument("--lifeline", action="store_true",
+                    help="exit when stdin closes (the bridge that spawned it has ended)")
     st.add_argument("--seed", type=int, default=0)
     st.add_argument("--speed", type=float, default=1.0, help="stand time per wall second")
     st.set_defaults(func=_emulate_stand)

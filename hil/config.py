@@ -2,14 +2,15 @@
 
 A scenario file names a profile, a run length, safety limits, faults (for an emulated stand)
 and optionally a ``[stand]`` table overriding the embedded FLEA stand (``data/flea.toml``).
-Every mistake is reported with the file and key it came from.
+Every mistake is reported with the file and key it came from (:mod:`hil.validation`), before
+any link is opened.
 """
 
 from __future__ import annotations
 
 import copy
 import sys
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -33,6 +34,8 @@ class SafetyLimits:
     travel_limit: float = 0.048  # m from mid-stroke, either test actuator
     stall_timeout: float = 1.0  # s of stand time without new samples on a stream
     temperature_is_end: bool = False  # reaching it is the run's planned end (run to failure)
+    late_limit: float = 0.005  # s a real-time cycle may be late (half a 100 Hz cycle)
+    late_fraction: float = 0.05  # of one second's cycles that may be later than late_limit
 
 
 @dataclass
@@ -66,48 +69,145 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def _build(cls, table: dict, where: str):
-    known = {f.name for f in fields(cls)}
-    unknown = set(table) - known
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
-    try:
-        return cls(**table)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{where}: {exc}") from None
+def parse_daq_link(link: str) -> dict:
+    """``can:remote:ws://…``, ``can:socketcan:can0``, ``can:virtual:NAME`` or ``nidaqmx``."""
+    if link == "nidaqmx":
+        return {"backend": "nidaqmx"}
+    parts = link.split(":", 2)
+    if parts[0] != "can" or len(parts) < 2:
+        raise ConfigError(f"daq link {link!r}: use emulated, nidaqmx or can:<bus>:<where>")
+    bus = parts[1]
+    where = parts[2] if len(parts) > 2 else ""
+    if bus == "remote":
+        if not where.startswith(("ws://", "wss://")):
+            raise ConfigError(f"daq link {link!r}: a remote bus is can:remote:ws://HOST:PORT/")
+        return {"backend": "can", "bus": "remote", "url": where}
+    if bus in ("virtual", "socketcan"):
+        return {"backend": "can", "bus": bus, "channel": where or "can0"}
+    raise ConfigError(f"daq link {link!r}: unknown bus {bus!r}")
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
-    known = {"name", "seed", "actuator", "profile", "safety", "fault", "control_rate", "stand",
-             "coupling"}
-    unknown = set(data) - known
-    if unknown:
-        raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)}")
-    actuator = data.get("actuator", "faulty")
-    if actuator not in ("nominal", "faulty"):
-        raise ConfigError(f"{source}: actuator must be 'nominal' or 'faulty'")
-    rate = float(data.get("control_rate", 100.0))
-    if not 10.0 <= rate <= 1000.0:
-        raise ConfigError(f"{source}: control_rate must be 10 … 1000 Hz")
-    stand = _merge(embedded_stand(), data.get("stand", {}))
-    coupling = []
-    for n, entry in enumerate(data.get("coupling", []), 1):
-        if entry.get("actuator") not in ("nominal", "faulty") or "at" not in entry:
-            raise ConfigError(f"{source} [[coupling]] {n}: give at = <s> and actuator = "
-                              "'nominal' or 'faulty'")
-        coupling.append((float(entry["at"]), entry["actuator"]))
+    """A validated scenario, or a ConfigError listing every problem as ``FILE: key: what``."""
+    from emulators.plant import faults as plant_faults
+
+    from . import validation as v
+    from .profiles import SHAPES
+
+    problems = v.Problems(source)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: a scenario is a table")
+    own = {k: val for k, val in data.items() if k != "stand"}
+    fault_table = v.fault_schema(plant_faults.COMPONENT_KINDS, plant_faults.SENSOR_KINDS,
+                                 plant_faults.ACTUATORS, plant_faults.SENSORS)
+    v.check(own, v.scenario_schema(SHAPES, fault_table), "", problems)
+    over = data.get("stand", {})
+    if not isinstance(over, dict):
+        problems.add("stand", "must be a table")
+        over = {}
+    stand = _merge(embedded_stand(), over)
+    v.check(stand, v.STAND, "stand", problems)
+    if problems:
+        raise ConfigError("\n".join(problems.items))
+    profile = Profile(**data["profile"])
+    safety = SafetyLimits(**data.get("safety", {}))
+    _cross_checks(data, stand, profile, safety, problems)
+    if problems:
+        raise ConfigError("\n".join(problems.items))
     return Scenario(
-        name=str(data.get("name", Path(source).stem)),
+        name=str(data.get("name", _safe_name(Path(source).stem))),
         seed=int(data.get("seed", 0)),
-        actuator=actuator,
-        profile=_build(Profile, data.get("profile", {}), f"{source} [profile]"),
-        safety=_build(SafetyLimits, data.get("safety", {}), f"{source} [safety]"),
+        actuator=data.get("actuator", "faulty"),
+        profile=profile,
+        safety=safety,
         faults=list(data.get("fault", [])),
-        control_rate=rate,
+        control_rate=float(data.get("control_rate", 100.0)),
         stand=stand,
         source=source,
-        coupling=sorted(coupling),
+        coupling=sorted((float(c["at"]), c["actuator"]) for c in data.get("coupling", [])),
     )
+
+
+def _safe_name(stem: str) -> str:
+    return "".join(c if c.isalnum() or c in "._+-" else "_" for c in stem)[:64] or "run"
+
+
+def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimits,
+                  problems) -> None:
+    """The rules that tie one value to another: the stand's figures bound the scenario's."""
+    from emulators.plant import faults as plant_faults
+
+    from .validation import LOAD_CELL_RANGE_V, OF_LIMIT_V
+
+    scales = stand["scales"]
+    half_stroke = scales["stroke"] / 2
+    if safety.travel_limit > half_stroke:
+        problems.add("safety.travel_limit", f"{safety.travel_limit:g} m is past the "
+                     f"±{half_stroke:g} m stroke")
+    if profile.amplitude >= safety.travel_limit:
+        problems.add("profile.amplitude", f"{profile.amplitude:g} m reaches the "
+                     f"±{safety.travel_limit:g} m travel limit (safety.travel_limit): "
+                     "the run would trip on its own profile")
+    max_load = min(LOAD_CELL_RANGE_V / scales["load_cell_volts_per_newton"],
+                   OF_LIMIT_V / scales["load_volts_per_newton"])
+    if abs(profile.load) > max_load:
+        problems.add("profile.load", f"{profile.load:g} N is beyond the ±{max_load:.0f} N the "
+                     "load cell reads and the load axis can command")
+    if profile.shape == "sweep" and profile.frequency_end <= profile.frequency:
+        problems.add("profile.frequency_end", "a sweep must end above its start frequency")
+    for n, entry in enumerate(data.get("coupling", []), 1):
+        if entry["at"] >= profile.duration:
+            problems.add(f"coupling[{n}].at", f"{entry['at']:g} s is after the run's "
+                         f"{profile.duration:g} s")
+    axes = stand["axes"]
+    if len(set(axes.values())) != len(axes):
+        problems.add("stand.axes", f"each actuator needs its own axis, not {axes}")
+    outputs = stand["coupling_outputs"]
+    if len(set(outputs.values())) != len(outputs):
+        problems.add("stand.coupling_outputs", "each coupling needs its own output")
+    low = stand["daq"]["low"]
+    inputs = [low["load_cell"], *low["thermocouples"].values()]
+    if len(set(inputs)) != len(inputs):
+        problems.add("stand.daq.low", f"two signals share one input: {inputs}")
+    high = list(stand["daq"]["high"]["accelerometers"].values())
+    if len(set(high)) != len(high):
+        problems.add("stand.daq.high.accelerometers", f"two signals share one input: {high}")
+    links = stand["links"]
+    emulated = [links["galil"] == "emulated", links["daq"] == "emulated"]
+    if any(emulated) and not all(emulated):
+        problems.add("stand.links", "emulate both the Galil and the DAQ or neither: the "
+                     "emulated plant is what both of them measure")
+    if links["galil"] != "emulated":
+        from drivers.galil.link import resolve
+
+        try:
+            resolve(links["galil"])
+        except ValueError as exc:
+            problems.add("stand.links.galil", str(exc))
+    if links["daq"] != "emulated":
+        try:
+            parse_daq_link(links["daq"])
+        except ConfigError as exc:
+            problems.add("stand.links.daq", str(exc))
+    faults = data.get("fault", [])
+    if faults and not all(emulated):
+        problems.add("fault", "faults are injected into an emulated stand only; this stand's "
+                     "links are real")
+    for n, entry in enumerate(faults, 1):
+        where = f"fault[{n}]"
+        if entry["kind"] in plant_faults.COMPONENT_KINDS:
+            for key in ("sensor",):
+                if key in entry:
+                    problems.add(f"{where}.{key}", f"a {entry['kind']} fault names an "
+                                 "actuator, not a sensor")
+        else:
+            if "sensor" not in entry:
+                problems.add(f"{where}.sensor", f"a {entry['kind']} fault needs the sensor "
+                             "it acts on")
+            for key in ("actuator", "growth"):
+                if key in entry:
+                    problems.add(f"{where}.{key}", f"a sensor fault ({entry['kind']}) takes "
+                                 "no " + key)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

@@ -18,6 +18,8 @@ import contextlib
 import json
 import logging
 import pickle
+import shutil
+import signal
 import struct
 import sys
 from collections import defaultdict
@@ -33,11 +35,17 @@ from drivers.streams import SampleBlock
 from .one_core import unpinned
 
 EVENTS = "events"
+#: Free space (MB) below which a run stops instead of writing on: a few minutes of recording.
+MIN_FREE_MB = 32.0
 log = logging.getLogger(__name__)
 
 
 #: Units whose values are whole numbers by construction: stored as int32, read back exactly.
 INTEGER_UNITS = {"counts", "bits", "code", "samples"}
+
+
+class RecorderError(RuntimeError):
+    """The recording cannot go on: its writer died, or the disk is (nearly) full."""
 
 
 class Recorder:
@@ -50,12 +58,13 @@ class Recorder:
     """
 
     def __init__(self, path: str | Path, properties: dict[str, object],
-                 segment_seconds: float = 1.0) -> None:
+                 segment_seconds: float = 1.0, min_free_mb: float = MIN_FREE_MB) -> None:
         import subprocess
         import sys
 
         self.path = Path(path)
         self.segment_seconds = segment_seconds
+        self.min_free = min_free_mb * 1e6
         self._pending: dict[str, list[SampleBlock]] = defaultdict(list)
         self._events: list[tuple[float, str, str]] = []
         self._last_flush = 0.0
@@ -68,7 +77,10 @@ class Recorder:
         self._process = subprocess.Popen(
             [sys.executable, "-m", "hil.recording", str(self.path),
              ",".join(map(str, sorted(cores))) if cores else ""],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            # its own session: a Ctrl-C at the terminal goes to the bridge, which answers it
+            # with the safe stop and then closes the file; the pipe is the writer's lifeline
+            start_new_session=True)
         self._conn = _Pipe(self._process.stdout, self._process.stdin)
         self._conn.send(properties)
         self._expect("ready")
@@ -95,6 +107,20 @@ class Recorder:
             self._last_flush = t
 
     def _hand_over(self) -> None:
+        """One segment to the writer, after checking that it lives and has room to write.
+
+        A dead writer or a disk about to fill is a failure of the run (the loop answers it
+        with the safe stop) found within a second, not a file found short afterwards.
+        """
+        status = self._process.poll()
+        if status is not None:
+            raise RecorderError(f"the TDMS writer process ended (status {status}); "
+                                f"{self.path} holds what it wrote before")
+        if self.min_free > 0:
+            free = shutil.disk_usage(self.path.parent).free
+            if free < self.min_free:
+                raise RecorderError(f"low disk: {free / 1e6:.1f} MB free beside {self.path} "
+                                    f"(the recording needs {self.min_free / 1e6:g} MB)")
         if self._pending or self._events:
             batches = {stream: Batch.of(blocks) for stream, blocks in self._pending.items()
                        if blocks}
@@ -174,6 +200,7 @@ class _Pipe:
 
 def _writer_main(path: str, properties: dict[str, object], conn) -> None:
     """The writer process: segments arrive on ``conn``; EOF (a killed parent) closes the file."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when the file ends
     try:
         writer = SegmentWriter(path, properties)
     except Exception as exc:

@@ -14,7 +14,9 @@ both DAQ cards and the data record every cycle, which the force loop and the sup
 from __future__ import annotations
 
 import contextlib
+import logging
 import time
+import traceback
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -30,6 +32,10 @@ from .assembly import Bench
 from .config import Scenario
 from .recording import Recorder
 from .safety import Supervisor, Trip
+from .stop import EXIT_COMPLETE, StopGuard, safe_stop
+from .watchdog import HEARTBEAT, Watchdog
+
+log = logging.getLogger(__name__)
 
 SETPOINT_CHANNELS = ("position_setpoint", "force_setpoint", "load_command")
 #: The load is applied and released at this rate (N/s), never as a step: a step into the
@@ -54,6 +60,10 @@ class RunResult:
     peak_housing: float = float("nan")
     loop_jitter_ms: dict[str, float] = field(default_factory=dict)
     wall_seconds: float = 0.0
+    #: why a real-time run on an emulated stand did not keep time ("" when it did)
+    degraded: str = ""
+    #: the traceback of a failure of the bridge itself ("" otherwise)
+    detail: str = ""
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -75,6 +85,12 @@ class StandRun:
         self.test_axis = self.axes[scenario.actuator]
         self.load_axis = self.axes["load"]
         self.supervisor = Supervisor(scenario.safety)
+        galil = stand["galil"]
+        self.watchdog = Watchdog(self.axes["nominal"] + self.axes["faulty"], self.load_axis,
+                                 int(galil.get("error_limit", 16384)),
+                                 float(galil.get("watchdog_ms", 100.0)))
+        #: True once the controller's own protection (OE, the watchdog thread) is running
+        self._armed = False
         self.blocks: dict[str, list[SampleBlock]] = {}
         self.keep_blocks = False  # tests keep the live blocks to compare with the recording
         #: every measured block also goes here (the online diagnoser); it must be quick
@@ -82,16 +98,24 @@ class StandRun:
 
     # -- setup ------------------------------------------------------------------------------
 
-    def _setup(self) -> None:
+    def _setup(self, guard: StopGuard) -> None:
         g = self.bench.galil
         cfg = self.sc.stand["galil"]
         load = self.load_axis
-        g.command("AB1")  # any motion from before stops now
+        g.command("AB")  # any motion and program from before stops now
         g.command("MO")
         g.command(cfg["gains"])
         g.command(cfg["profiler"])
         # the load axis holds force, not position: no servo gains, its command is OF
         g.command(f"KP{load}=0;KD{load}=0;KI{load}=0;OF{load}=0")
+        # the controller's own protection before any motor is on (see hil.watchdog)
+        g.command(self.watchdog.protection())
+        g.download(self.watchdog.program())
+        g.command(f"{HEARTBEAT}=0")
+        g.command(self.watchdog.start())
+        self._armed = True
+        if guard.requested is not None:
+            return  # the loop answers it before anything moves
         g.command("SH")
         g.command(f"PT{self.axes['nominal']}=1;PT{self.axes['faulty']}=1")
         self._couple(self.sc.actuator)
@@ -115,10 +139,22 @@ class StandRun:
         high.timing.cfg_samp_clk_timing(float(h["rate"]),
                                         sample_mode=AcquisitionType.CONTINUOUS)
         self.tasks = [low, high]
+        clock = self.bench.clock
+        # on the real-time clock every device's clock is put on the host's (lockstep has one
+        # clock): the controller's sample counter is read before its records start, so none
+        # of them is older than the reading the unwrap starts from
+        before = clock.now()
+        ticks = int(g.number("MG TIME")) if clock.realtime else 0
+        at = (before + clock.now()) / 2
         self.dr = g.data_record_stream(samples=int(cfg["data_record_samples"]),
-                                       background=self.bench.clock.realtime)
-        low.start()
-        high.start()
+                                       background=clock.realtime)
+        if clock.realtime:
+            self.dr.align(ticks, at)
+        for task in self.tasks:
+            before = clock.now()
+            task.start()
+            if clock.realtime:
+                task.align((before + clock.now()) / 2)
 
     def _couple(self, actuator: str) -> None:
         """Move the load to ``actuator``: electromagnet off, then on at the other one."""
@@ -130,18 +166,13 @@ class StandRun:
         self.test_axis = self.axes[actuator]
 
     def _teardown(self) -> None:
-        g = self.bench.galil
-        for action in (f"ST{self.axes['nominal']}{self.axes['faulty']}", f"OF{self.load_axis}=0",
-                       "MO"):
-            try:
-                g.command(action)
-            except GalilError:
-                break
+        """The acquisition closed (the stand itself was stopped by the safe stop)."""
         for task in getattr(self, "tasks", []):
             with contextlib.suppress(Exception):
                 task.close()
         if getattr(self, "dr", None) is not None:
-            self.dr.close()
+            with contextlib.suppress(Exception):
+                self.dr.close()
 
     # -- the loop -----------------------------------------------------------------------------
 
@@ -156,8 +187,31 @@ class StandRun:
             self.on_block(block)
         return block
 
-    def run(self) -> RunResult:
+    def run(self, guard: StopGuard | None = None) -> RunResult:
+        """Set up, run the loop, and stop the stand through :func:`~hil.stop.safe_stop`
+        whatever ended it: the supervisor, the profile's end, a signal (``guard``) or an
+        exception from any part the loop calls (drivers, recorder, reasoning)."""
+        guard = guard or StopGuard()
+        self._loop_state = _LoopState()
+        warm_up()  # the drivers' compiled codecs, before the loop's first deadline
+        self._loop_state.t0_wall = time.perf_counter()
+        self._loop_state.start = self.bench.clock.now()
+        trip: Trip | None
+        with guard.arming():
+            try:
+                self._setup(guard)
+                trip = self._loop(guard)
+            except GalilError as exc:
+                what = "during setup" if not self._armed else "lost"
+                trip = Trip("link", f"Galil link {what}: {exc}")
+            except BaseException as exc:  # every end goes through the stop
+                trip = Trip("fault", f"{type(exc).__name__}: {exc}",
+                            detail="".join(traceback.format_exception(exc)))
+            return self._finish(trip)
+
+    def _loop(self, guard: StopGuard) -> Trip | None:
         sc, clock, g = self.sc, self.bench.clock, self.bench.galil
+        st = self._loop_state
         prof = sc.profile
         counts_per_m = float(self.scales["counts_per_metre"])
         vpn = float(self.scales["load_volts_per_newton"])
@@ -165,35 +219,23 @@ class StandRun:
         amps_per_volt = 1.0 / float(self.scales["current_monitor_volts_per_amp"])
         dt = 1.0 / sc.control_rate
         n_cycles = round(prof.duration * sc.control_rate)
-        trip: Trip | None = None
-        samples: dict[str, int] = {}
-        force_err: list[float] = []
-        lateness: list[float] = []
+        samples, force_err, lateness = st.samples, st.force_err, st.lateness
         integral = 0.0
         force = 0.0
         f_set = 0.0
         housings: dict[str, float] = {}
-        warm_up()  # the drivers' compiled codecs, before the loop's first deadline
-        t0_wall = time.perf_counter()
-        start = clock.now()
-        try:
-            self._setup()
-        except GalilError as exc:
-            return self._finish(Trip("link", f"Galil link failed during setup: {exc}"),
-                                start, samples, force_err, lateness, t0_wall)
+        start = st.start
         last_status = -1.0
-        t = start
         switches = list(sc.coupling)
+        heartbeat = HEARTBEAT
         for k in range(1, n_cycles + 1):
+            if guard.requested is not None:
+                return Trip("operator", f"stopped by {guard.requested}")
             t_cmd = start + (k - 1) * dt
             if switches and t_cmd - start >= switches[0][0]:
                 _, actuator = switches.pop(0)
-                try:
-                    self.bench.galil.command(f"PA{self.test_axis}=0")  # the old one to rest
-                    self._couple(actuator)
-                except GalilError as exc:
-                    trip = Trip("link", f"Galil link lost: {exc}")
-                    break
+                self.bench.galil.command(f"PA{self.test_axis}=0")  # the old one to rest
+                self._couple(actuator)
                 f_set = integral = 0.0  # the new coupling engages at zero force
                 if self.recorder is not None:
                     self.recorder.event(t_cmd, "coupling", f"load coupled to the {actuator} "
@@ -205,18 +247,19 @@ class StandRun:
             error = f_set - force
             integral = max(-2.0, min(2.0, integral + 4.0 * error * vpn * dt))
             volts = max(-9.99, min(9.99, f_set * vpn + integral)) if f_set or force else 0.0
-            try:
-                g.command(f"PA{self.test_axis}={round(x * counts_per_m)};"
-                          f"OF{self.load_axis}={volts:.4f}")
-            except GalilError as exc:
-                trip = Trip("link", f"Galil link lost: {exc}")
-                break
+            g.command(f"PA{self.test_axis}={round(x * counts_per_m)};"
+                      f"OF{self.load_axis}={volts:.4f};{heartbeat}={k % 1000000}")
             self._keep(SampleBlock("setpoints", t_cmd, None, SETPOINT_CHANNELS, SETPOINT_UNITS,
                                    np.array([[x, f_set, volts]]), np.array([t_cmd])))
             t = start + k * dt
             clock.sleep_until(t)
+            st.t = t
             if clock.realtime:
-                lateness.append(clock.now() - t)
+                late = clock.now() - t
+                lateness.append(late)
+                trip = self.supervisor.paced(t, late, self.bench.emulated)
+                if trip is not None:
+                    return trip
             low, high = (self._keep(task.read_block(timeout=0.0)) for task in self.tasks)
             record = self._keep(self.dr.read_block())
             for name, block in (("daq_low", low), ("daq_high", high), ("galil.dr", record)):
@@ -225,7 +268,7 @@ class StandRun:
                     self.supervisor.fed(name, t)
                 elif k == 1:
                     self.supervisor.fed(name, t)
-            currents, positions = None, {}
+            currents, positions, stop_code = None, {}, None
             if record is not None:
                 last = record.data[-1]
                 currents = [last[record.channels.index(f"{a}.analog_in")] * amps_per_volt
@@ -233,6 +276,7 @@ class StandRun:
                 for role in ("nominal", "faulty"):
                     c = record.channels.index(f"{self.axes[role]}.motor_position")
                     positions[role] = last[c] / counts_per_m
+                stop_code = int(last[record.channels.index(f"{self.test_axis}.stop_code")])
             if low is not None:
                 means = _means(low, ("load_cell", "tc_housing_nominal", "tc_housing_faulty"))
                 force = means[0] / cell
@@ -240,6 +284,8 @@ class StandRun:
                     force_err.append(force - f_set)
                 housings["tc_housing_nominal"], housings["tc_housing_faulty"] = means[1:]
             trip = self.supervisor.check(t, currents, housings, positions)
+            if trip is None and stop_code is not None:
+                trip = self.supervisor.controller_stopped(self.test_axis, stop_code)
             if self.recorder is not None:
                 self.recorder.tick(t)
             if self.status is not None and t - last_status >= 1.0:
@@ -248,50 +294,69 @@ class StandRun:
                              "housings": dict(housings), "currents": currents,
                              "positions": positions})
             if trip is not None:
-                break
-        return self._finish(trip, start, samples, force_err, lateness, t0_wall)
+                return trip
+        return None
 
-    def _finish(self, trip: Trip | None, start: float, samples: dict[str, int],
-                force_err: list[float], lateness: list[float], t0_wall: float) -> RunResult:
+    def _finish(self, trip: Trip | None) -> RunResult:
+        """The safe stop, then the recording's end and the result (every end comes here)."""
+        st = self._loop_state
         g = self.bench.galil
-        now = self.bench.clock.now()
-        if trip is not None:
-            if trip.kind == "link":
-                with contextlib.suppress(GalilError):  # a dropped connection to a live
-                    g.reconnect()  # controller: get back in to stop it
-            stopped = True
-            for action in ("AB", "MO"):  # the supervisor's answer to any trip
-                try:
-                    g.command(action)
-                except GalilError:
-                    stopped = False
-                    break
-            if not stopped:
-                trip = Trip(trip.kind, trip.reason + "; AB/MO could not be sent (link down): "
-                            "the controller's own off-on-error is what holds it now",
-                            trip.planned)
-        if trip is not None and self.recorder is not None:
-            self.recorder.event(now, f"safety.{trip.kind}", trip.reason)
+        now = st.t if st.t is not None else self.bench.clock.now()
+        outcome = safe_stop(g, self.load_axis, "".join(self.axes[r] for r in
+                                                       ("nominal", "faulty", "load")),
+                            reconnect=trip is not None and trip.kind == "link")
+        if not outcome.confirmed:
+            held = (self.watchdog.describe() + " hold it now" if self._armed else
+                    "nothing had been armed on the controller")
+            trip = Trip(trip.kind if trip is not None else "link",
+                        (trip.reason + "; " if trip is not None else "")
+                        + f"{outcome.detail}; {held}",
+                        detail=trip.detail if trip is not None else "", unsafe=True)
         self._teardown()
         if trip is None:
-            end, reason, code = "complete", "profile complete", 0
+            end, reason, code = "complete", "profile complete", EXIT_COMPLETE
         else:
-            end, reason = trip.kind, trip.reason
-            code = 0 if trip.planned else 1
-        if self.recorder is not None:
-            self.recorder.event(now, "run.end", reason)
-        result = RunResult(self.sc.name, end, reason, code, now - start,
-                           str(self.recorder.path) if self.recorder else None, samples,
+            end, reason, code = trip.kind, trip.reason, trip.exit_code
+        self._record_end(now, trip, reason)
+        result = RunResult(self.sc.name, end, reason, code, now - st.start,
+                           str(self.recorder.path) if self.recorder else None, st.samples,
                            peak_current=self.supervisor.peak_current,
                            peak_housing=self.supervisor.peak_temperature,
-                           wall_seconds=time.perf_counter() - t0_wall)
-        if force_err:
-            result.force_rms_n = float(np.sqrt(np.mean(np.square(force_err))))
-        if lateness:
-            ms = np.array(lateness) * 1e3
+                           wall_seconds=time.perf_counter() - st.t0_wall,
+                           degraded=self.supervisor.degraded,
+                           detail=trip.detail if trip is not None else "")
+        if st.force_err:
+            result.force_rms_n = float(np.sqrt(np.mean(np.square(st.force_err))))
+        if st.lateness:
+            ms = np.array(st.lateness) * 1e3
             result.loop_jitter_ms = {p: float(np.percentile(ms, q))
                                      for p, q in (("p50", 50), ("p99", 99), ("max", 100))}
         return result
+
+    def _record_end(self, now: float, trip: Trip | None, reason: str) -> None:
+        """The end's events; a recorder that is what failed cannot take them, and says so."""
+        if self.recorder is None:
+            return
+        try:
+            if trip is not None:
+                self.recorder.event(now, f"safety.{trip.kind}", trip.reason)
+            if self.supervisor.degraded:
+                self.recorder.event(now, "run.degraded", self.supervisor.degraded)
+            self.recorder.event(now, "run.end", reason)
+        except Exception as exc:  # the stand is stopped; the recording is lost
+            log.error("the recording could not take the run's end: %s", exc)
+
+
+@dataclass
+class _LoopState:
+    """What the loop accumulates, kept where :meth:`StandRun._finish` finds it on any end."""
+
+    start: float = 0.0
+    t0_wall: float = 0.0
+    t: float | None = None
+    samples: dict[str, int] = field(default_factory=dict)
+    force_err: list[float] = field(default_factory=list)
+    lateness: list[float] = field(default_factory=list)
 
 
 def _means(block: SampleBlock, channels: tuple[str, ...]) -> list[float]:

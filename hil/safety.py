@@ -3,9 +3,11 @@
 Each control cycle it is given the newest measurements and answers with a trip (or None):
 combined motor current over the stand's supply limit (averaged over a short window), either
 housing thermocouple at the temperature abort, either test actuator beyond its travel
-limit, or a stream that stopped delivering samples. A lost link is reported to it by the
-loop. The loop answers a trip with AB and MO, prints and records the reason, and exits
-non-zero (unless the trip is the run's planned end, as the temperature of a run to failure).
+limit, a stream that stopped delivering samples, the controller reporting that it aborted
+the test axis itself (its watchdog, off-on-error or abort input), and — on the real-time
+clock — a loop that no longer keeps its cycle. A lost link is reported to it by the loop.
+Every trip ends through :func:`hil.stop.safe_stop`; the exit status follows the trip's kind
+(:attr:`Trip.exit_code`).
 """
 
 from __future__ import annotations
@@ -14,13 +16,34 @@ from collections import deque
 from dataclasses import dataclass
 
 from .config import SafetyLimits
+from .stop import EXIT_COMPLETE, EXIT_FAULT, EXIT_OPERATOR, EXIT_TRIP, EXIT_UNSAFE
+
+#: Stop codes by which the controller says it stopped the axis itself (DMC-40x0 SC).
+CONTROLLER_STOPS = {7: "abort (the watchdog thread, AB or the abort input)",
+                    8: "off-on-error (position error beyond ER)"}
+#: Real-time lateness is judged over this many seconds of cycles.
+LATENESS_WINDOW = 1.0
 
 
 @dataclass(frozen=True)
 class Trip:
-    kind: str  # "current", "temperature", "travel", "link", "stall"
+    """Why a run ended other than by completing its profile."""
+
+    #: "current", "temperature", "travel", "link", "stall", "lateness", "controller" (the
+    #: supervisor's trips); "operator" (a signal); "fault" (the bridge failed)
+    kind: str
     reason: str
     planned: bool = False  # the run's intended end, not a fault
+    detail: str = ""  # a failure's traceback
+    unsafe: bool = False  # the safe stop could not be confirmed
+
+    @property
+    def exit_code(self) -> int:
+        if self.unsafe:
+            return EXIT_UNSAFE
+        if self.planned:
+            return EXIT_COMPLETE
+        return {"operator": EXIT_OPERATOR, "fault": EXIT_FAULT}.get(self.kind, EXIT_TRIP)
 
 
 class Supervisor:
@@ -30,6 +53,45 @@ class Supervisor:
         self._last_sample: dict[str, float] = {}
         self.peak_current = 0.0
         self.peak_temperature = float("-inf")
+        self._late: deque[tuple[float, bool]] = deque()
+        self._late_count = 0
+        #: why a real-time run on an emulated stand is not to be trusted ("" while it is)
+        self.degraded = ""
+
+    def paced(self, now: float, lateness: float, emulated: bool) -> Trip | None:
+        """One real-time cycle ``lateness`` s after its deadline.
+
+        When more than ``late_fraction`` of the last second's cycles were later than
+        ``late_limit``, the loop no longer keeps time: on real links that is a trip (the
+        force loop and the supervisor act on stale figures), on an emulated stand the run
+        is marked degraded and goes on, since its results, not the stand, are at stake.
+        """
+        lim = self.limits
+        late = lateness > lim.late_limit
+        self._late.append((now, late))
+        self._late_count += late
+        while self._late[0][0] < now - LATENESS_WINDOW:
+            self._late_count -= self._late.popleft()[1]
+        fraction = self._late_count / len(self._late)
+        if fraction <= lim.late_fraction or now - self._late[0][0] < 0.9 * LATENESS_WINDOW:
+            return None
+        text = (f"the loop was late by more than {lim.late_limit * 1e3:g} ms on "
+                f"{fraction:.0%} of its cycles over {LATENESS_WINDOW:g} s "
+                f"(limit {lim.late_fraction:.0%})")
+        if not emulated:
+            return Trip("lateness", text)
+        if not self.degraded:
+            self.degraded = f"degraded at t = {now:.1f} s: {text}"
+        return None
+
+    @staticmethod
+    def controller_stopped(axis: str, stop_code: int) -> Trip | None:
+        """The data record says the controller stopped the test axis on its own."""
+        why = CONTROLLER_STOPS.get(stop_code)
+        if why is None:
+            return None
+        return Trip("controller", f"the controller stopped axis {axis} itself: stop code "
+                    f"{stop_code}, {why}")
 
     def fed(self, stream: str, t: float) -> None:
         """A stream delivered samples up to stand time ``t``."""

@@ -21,6 +21,7 @@ from .reasoning import Reasoning
 from .recording import Recorder
 from .report import write_report
 from .runner import StandRun, tracking_error
+from .stop import EXIT_FAULT, EXIT_OPERATOR, StopGuard, StopRequested
 
 
 def parse_speed(text: str) -> float | None:
@@ -59,49 +60,85 @@ def _properties(sc: Scenario) -> dict[str, object]:
 def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None = None,
             console: Console | None = None, extra_blocks: list | None = None,
             extra_properties: dict | None = None, after_run=None) -> int:
+    """Run ``sc`` and answer with the exit status of :mod:`hil.stop`, whatever happens."""
     console = console or Console()
-    out_dir.mkdir(parents=True, exist_ok=True)
+    with StopGuard(say=lambda text: console.print(f"[yellow]{text}[/]")) as guard:
+        try:
+            return _execute(sc, speed, out_dir, json_path, console, extra_blocks,
+                            extra_properties, after_run, guard)
+        except StopRequested as stop:  # before the stand was armed, or after it was safe
+            console.print(f"[red]operator[/]: {stop}")
+            return EXIT_OPERATOR
+
+
+def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None,
+             console: Console, extra_blocks: list | None, extra_properties: dict | None,
+             after_run, guard: StopGuard) -> int:
     tdms = out_dir / f"hil-{sc.name}.tdms"
     clock = "lockstep (as fast as the CPU allows)" if speed is None else f"real time ×{speed:g}"
     console.print(f"[bold]{sc.name}[/]: {sc.profile.shape} profile, {sc.profile.duration:g} s, "
                   f"{sc.actuator} actuator, {clock}; recording {tdms}")
-    bench = assemble(sc, speed)
-    recorder = Recorder(tdms, {**_properties(sc), **(extra_properties or {})})
-    for block in extra_blocks or []:  # the flight's own streams, beside the stand's
-        recorder.add(block)
-    progress = Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-                        TextColumn("{task.fields[line]}"), console=console, transient=False)
-    with progress:
-        task = progress.add_task("stand time", total=sc.profile.duration, line="")
-
-        def status(s: dict) -> None:
-            temps = " ".join(f"{k[11:]} {v:.1f}°C" for k, v in s["housings"].items())
-            amps = "" if s["currents"] is None else " ".join(f"{i:.2f}" for i in s["currents"])
-            progress.update(task, completed=s["t"],
-                            line=f"t {s['t']:7.1f} s  F {s['force']:7.1f} N  {temps}  I {amps} A"
-                                 f"  {reasoning.status()}")
-
-        reasoning = Reasoning(sc, recorder, progress.console.print, speed is None)
-        run = StandRun(sc, bench, recorder, status)
-        run.keep_blocks = True
-        run.on_block = reasoning
+    bench = assemble(sc, speed)  # a ConfigError here has sent nothing to any stand
+    try:
         try:
-            result = run.run()
-        finally:
-            bench.close()
-        reasoning.finish(cut_short=result.exit_code != 0)
+            out_dir.mkdir(parents=True, exist_ok=True)
+            recorder = Recorder(tdms, {**_properties(sc), **(extra_properties or {})},
+                                min_free_mb=float(sc.stand["recording"]["min_free_mb"]))
+            for block in extra_blocks or []:  # the flight's own streams, beside the stand's
+                recorder.add(block)
+        except Exception as exc:  # nothing has moved; say why in one line
+            console.print(f"[red]fault[/]: the recording could not start: {exc}")
+            return EXIT_FAULT
+        progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                            TimeElapsedColumn(), TextColumn("{task.fields[line]}"),
+                            console=console, transient=False)
+        with progress:
+            task = progress.add_task("stand time", total=sc.profile.duration, line="")
+
+            def status(s: dict) -> None:
+                temps = " ".join(f"{k[11:]} {v:.1f}°C" for k, v in s["housings"].items())
+                amps = ("" if s["currents"] is None
+                        else " ".join(f"{i:.2f}" for i in s["currents"]))
+                progress.update(task, completed=s["t"],
+                                line=f"t {s['t']:7.1f} s  F {s['force']:7.1f} N  {temps}  "
+                                     f"I {amps} A  {reasoning.status()}")
+
+            reasoning = Reasoning(sc, recorder, progress.console.print, speed is None)
+            run = StandRun(sc, bench, recorder, status)
+            run.keep_blocks = True
+            run.on_block = reasoning
+            result = run.run(guard)  # every end of the run has gone through the safe stop
+    finally:
+        bench.close()
+    try:
+        _conclude(sc, run, result, reasoning, recorder, tdms, out_dir, json_path, console,
+                  after_run)
+    except Exception as exc:  # the stand is stopped; say what was lost
+        console.print(f"[red]fault[/]: after the stand stopped, {type(exc).__name__}: {exc}")
+        return result.exit_code or EXIT_FAULT
+    return result.exit_code
+
+
+def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorder: Recorder,
+              tdms: Path, out_dir: Path, json_path: Path | None, console: Console,
+              after_run) -> None:
+    """Close the recording, report, and answer on the console (the stand is stopped)."""
+    style = "green" if result.exit_code == 0 else "red"
+    console.print(f"[{style}]{result.end}[/]: {result.reason} at t = {result.t_end:.1f} s "
+                  f"({result.wall_seconds:.1f} s wall; exit status {result.exit_code})")
+    if result.degraded:
+        console.print(f"[yellow]degraded[/]: {result.degraded}; the results below are not "
+                      "those of a run that kept real time")
+    reasoning.finish(cut_short=result.exit_code != 0)
     for block in (after_run() if after_run else []):  # streams known only at the end
         recorder.add(block)
     recorder.close({"end": result.end, "reason": result.reason,
-                    "exit_code": result.exit_code})
+                    "exit_code": result.exit_code, "degraded": result.degraded})
     counts_per_m = float(sc.stand["scales"]["counts_per_metre"])
     if run.blocks.get("galil.dr") and run.blocks.get("setpoints"):
         result.tracking_rms_m, result.tracking_max_m = tracking_error(
             run.blocks, sc.stand["axes"][sc.actuator], counts_per_m)
     report = write_report(tdms, out_dir)
-    style = "green" if result.exit_code == 0 else "red"
-    console.print(f"[{style}]{result.end}[/]: {result.reason} at t = {result.t_end:.1f} s "
-                  f"({result.wall_seconds:.1f} s wall)")
     console.print(f"tracking error RMS {result.tracking_rms_m * 1e3:.2f} mm, "
                   f"max {result.tracking_max_m * 1e3:.2f} mm; force error RMS "
                   f"{result.force_rms_n:.1f} N; peak current {result.peak_current:.2f} A")
@@ -123,4 +160,3 @@ def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | 
         payload = {"result": result.as_dict(), "report": report,
                    "diagnosis": reasoning.diagnosis_dict(), "prognosis": prognosis}
         json_path.write_text(json.dumps(payload, indent=2, default=float))
-    return result.exit_code

@@ -104,7 +104,8 @@ def test_killed_galil_link_trips(tmp_path, how: str) -> None:
     finally:
         bench.close()
         recorder.close()
-    assert result.end == "link" and result.exit_code == 1
+    assert result.end == "link"
+    assert result.exit_code == (1 if how == "connection" else 5)  # 5: the stop unconfirmed
     assert "lost" in result.reason
     events = read_events(tmp_path / "killed.tdms")
     assert any(k == "safety.link" for _, k, _ in events)
@@ -112,8 +113,9 @@ def test_killed_galil_link_trips(tmp_path, how: str) -> None:
     if how == "connection":
         assert all(a.motor_off for a in controller.axes)  # AB and MO got through
         assert controller.axes[1].stop_code == 7  # the moving test axis was aborted
-    else:
-        assert "could not be sent" in result.reason
+    else:  # the truth: the controller's own protection, set up before the run, holds it
+        assert "could not be stopped from here" in result.reason
+        assert "watchdog" in result.reason and "OE 1" in result.reason
 
 
 def test_travel_limit_trips(tmp_path) -> None:

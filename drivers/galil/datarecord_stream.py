@@ -185,6 +185,8 @@ class DataRecordStream:
         self._raw: deque[tuple[bytes, tuple[int, int]]] = deque()
         self._last: int | None = None
         self._first: int | None = None
+        #: host time minus controller time (s), set by :meth:`align`; 0 keeps controller time
+        self.time_offset = 0.0
         #: (header bytes, datagram length) → what check_record said of it
         self._layouts: dict[tuple[bytes, int], tuple[int, int] | None] = {}
         self._lock = threading.Lock()
@@ -294,6 +296,19 @@ class DataRecordStream:
             out += [decode_record(raw) for raw in taken[0]]
         return out
 
+    def align(self, controller_sample: int, host_time: float) -> None:
+        """Put the records on the host's time base: the controller's servo-sample counter
+        (``MG TIME``) read ``controller_sample`` at host time ``host_time``.
+
+        The data record carries only the counter's low 16 bits, which wrap every 64 s; the
+        unwrap then starts from that reading, and every record's time is its sample count
+        times the period plus the offset between the two clocks. A real controller has run
+        since power-up, so without this the records would be hours from the setpoints.
+        """
+        low = int(controller_sample) & 0xFFFF
+        self._first = low if self._first is None else self._first
+        self.time_offset = host_time - low * self.sample_period
+
     def read_block(self) -> SampleBlock | None:
         """Records since the last call as one SampleBlock (None if nothing arrived)."""
         taken = self._take()
@@ -302,6 +317,8 @@ class DataRecordStream:
         raw, (byte0, mask) = taken
         block = array_to_block(raw, byte0, mask, self.sample_period, first_sample=self._first)
         self._first = int(block.data[-1, 0])
+        if self.time_offset:
+            block = block.shifted(self.time_offset)
         return block
 
     def close(self) -> None:

@@ -39,6 +39,7 @@ class NidaqmxTask:
             ) from exc
         self._first = 0
         self._t_start: float | None = None
+        self._t0 = 0.0  # the host time of the first sample (align)
 
     def __getattr__(self, name: str):
         # ai_channels, timing, start, read, in_stream... are nidaqmx's own. Our enums carry
@@ -51,6 +52,10 @@ class NidaqmxTask:
     def __exit__(self, *exc: object) -> None:
         self._task.close()
 
+    def align(self, host_time: float) -> None:
+        """The task started at host time ``host_time``: its blocks count from there."""
+        self._t0 = host_time
+
     def read_block(self, number_of_samples_per_channel: int = -1,
                    timeout: float = 10.0) -> SampleBlock:
         if self._t_start is None:
@@ -61,7 +66,7 @@ class NidaqmxTask:
         rate = float(self._task.timing.samp_clk_rate)
         names = tuple(self._task.channel_names)
         units = tuple("V" for _ in names)
-        block = SampleBlock(self._task.name, self._first / rate, rate, names, units,
+        block = SampleBlock(self._task.name, self._t0 + self._first / rate, rate, names, units,
                             np.ascontiguousarray(data.T))
         self._first += data.shape[1]
         return block

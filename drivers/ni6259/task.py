@@ -260,6 +260,8 @@ class Task:
         self._overwritten = False
         self._card_overflow = False
         self.t_start = 0.0
+        #: host time minus card time (s), set by :meth:`align`
+        self.time_offset = 0.0
         self.actual_rate = 0.0
         self._closed = False
 
@@ -478,13 +480,19 @@ class Task:
             return float(data[0, 0]) if n_ch == 1 else data[:, 0].tolist()
         return data[0].tolist() if n_ch == 1 else data.tolist()
 
+    def align(self, host_time: float) -> None:
+        """The task's first sample was taken at host time ``host_time`` (its start): blocks
+        are then on the host's time base instead of the card's own clock."""
+        self.time_offset = host_time - self.t_start
+
     def read_block(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                    timeout: float = 10.0) -> SampleBlock:
         """The same samples as a SampleBlock on the stand's time base."""
         data, first = self._read_array(number_of_samples_per_channel, timeout)
         names, units, raw_scale = self._block_header
         return SampleBlock(
-            self.name, self.t_start + first / self.actual_rate, self.actual_rate, names, units,
+            self.name, self.t_start + self.time_offset + first / self.actual_rate,
+            self.actual_rate, names, units,
             np.ascontiguousarray(data.T),
             # volts per raw code of each voltage channel (None: not linear), so a recorder
             # can keep the 16-bit codes and give back the same floats
