@@ -53,7 +53,8 @@ def _emulate_galil(args: argparse.Namespace) -> int:
     warm_up()  # the compiled code loaded before the real-time clock starts
     ctl = DMC4030()
     host, _, port = args.listen.rpartition(":")
-    server = GalilServer(ctl, host=host or "127.0.0.1", port=int(port or 0))
+    server = GalilServer(ctl, host=host or "127.0.0.1", port=int(port or 0),
+                         idle_timeout=args.idle_timeout)
     print(f"DMC-4030 emulator on TCP/UDP {server.host}:{server.port} "
           f"(url socket://{server.host}:{server.port})", flush=True)
     pty = None
@@ -82,7 +83,7 @@ def _emulate_daq(args: argparse.Namespace) -> int:
         from emulators.ni6259.remote import RemoteBusServer
 
         host, _, port = args.listen.rpartition(":")
-        server = RemoteBusServer(channel, host or "127.0.0.1", int(port or 0))
+        server = RemoteBusServer(channel, host or "127.0.0.1", int(port or 0), args.token)
         print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {server.url}", flush=True)
     bus = open_bus("virtual" if args.bus == "remote" else args.bus, args.channel or channel)
     rack = flea_rack(stand, bus, seed=args.seed)
@@ -380,9 +381,11 @@ def _emulate_stand(args: argparse.Namespace) -> int:
     stand = Stand(load_parameters(seed=args.seed), faults, seed=args.seed)
     controller = DMC4030(plant=stand)
     host, _, port = args.listen.rpartition(":")
-    server = GalilServer(controller, host=host or "127.0.0.1", port=int(port or 0))
+    server = GalilServer(controller, host=host or "127.0.0.1", port=int(port or 0),
+                         idle_timeout=args.idle_timeout)
     can_host, _, can_port = args.can_listen.rpartition(":")
-    bus_server = RemoteBusServer("hil-stand", can_host or "127.0.0.1", int(can_port or 0))
+    bus_server = RemoteBusServer("hil-stand", can_host or "127.0.0.1", int(can_port or 0),
+                                 args.token)
     bus = open_bus("virtual", "hil-stand")
     rack = flea_rack(stand, bus, seed=args.seed)
     clock = RealTimeClock(args.speed)
@@ -485,6 +488,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--listen", default="127.0.0.1:0",
                    help="HOST:PORT to bind (default 127.0.0.1 and a free port)")
     g.add_argument("--pty", action="store_true", help="also serve the RS-232 port on a pty")
+    g.add_argument("--idle-timeout", type=float, default=60.0,
+                   help="s of silence after which a handle may be released (default 60)")
     g.set_defaults(func=_emulate_galil)
 
     st = what.add_parser("stand", help="the whole stand in real time: Galil on TCP, the DAQ on "
@@ -493,6 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--can-listen", default="127.0.0.1:0", help="HOST:PORT for the CAN bus")
     st.add_argument("--faults", default="", help="a fault scenario (.toml or shipped name)")
     st.add_argument("--faults-json", default="", help=argparse.SUPPRESS)  # from the bridge
+    st.add_argument("--token", default="", help="serve the CAN websocket only at /TOKEN")
+    st.add_argument("--idle-timeout", type=float, default=60.0,
+                    help="s of silence after which a Galil handle may be released")
     st.add_argument("--lifeline", action="store_true",
                     help="exit when stdin closes (the bridge that spawned it has ended)")
     st.add_argument("--seed", type=int, default=0)
@@ -505,6 +513,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--listen", default="127.0.0.1:0", help="HOST:PORT for --bus remote")
     d.add_argument("--channel", default="", help="CAN channel (socketcan: can0)")
     d.add_argument("--seed", type=int, default=0, help="article spread and sensor noise")
+    d.add_argument("--token", default="", help="serve the CAN websocket only at /TOKEN")
     d.set_defaults(func=_emulate_daq)
 
     term = sub.add_parser("galil", help="send commands to a Galil and print the replies")

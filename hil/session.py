@@ -107,16 +107,21 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
             run = StandRun(sc, bench, recorder, status)
             run.keep_blocks = True
             run.on_block = reasoning
-            result = run.run(guard)  # every end of the run has gone through the safe stop
+            with guard.arming():  # from here to the recording's close a signal only asks
+                try:
+                    result = run.run(guard)  # every end has gone through the safe stop
+                finally:
+                    bench.close()
+                try:
+                    _conclude(sc, run, result, reasoning, recorder, tdms, out_dir, json_path,
+                              console, after_run)
+                except Exception as exc:  # the stand is stopped; say what was lost
+                    console.print(f"[red]fault[/]: after the stand stopped, "
+                                  f"{type(exc).__name__}: {exc}")
+                    return result.exit_code or EXIT_FAULT
+                return result.exit_code
     finally:
-        bench.close()
-    try:
-        _conclude(sc, run, result, reasoning, recorder, tdms, out_dir, json_path, console,
-                  after_run)
-    except Exception as exc:  # the stand is stopped; say what was lost
-        console.print(f"[red]fault[/]: after the stand stopped, {type(exc).__name__}: {exc}")
-        return result.exit_code or EXIT_FAULT
-    return result.exit_code
+        bench.close()  # also when the run never started (a second close does nothing)
 
 
 def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorder: Recorder,

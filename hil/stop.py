@@ -66,7 +66,7 @@ class StopGuard:
 
     def __init__(self, say: Callable[[str], None] | None = None) -> None:
         self.requested: str | None = None
-        self.armed = False
+        self._depth = 0  # nested arming()s
         self._say = say or (lambda text: print(text, file=sys.stderr, flush=True))
         self._previous: dict[int, object] = {}
 
@@ -78,7 +78,8 @@ class StopGuard:
             self.requested = name
             self._say(f"{name}: stopping the stand safely (load off, AB, MO)…")
         else:
-            self._say(f"{name}: the safe stop is under way and cannot be skipped; please wait")
+            self._say(f"{name}: the stand is being stopped and its recording closed; "
+                      "this cannot be skipped, please wait")
 
     def __enter__(self) -> StopGuard:
         if threading.current_thread() is threading.main_thread():
@@ -91,14 +92,19 @@ class StopGuard:
             signal.signal(s, handler)  # type: ignore[arg-type]
         self._previous.clear()
 
+    @property
+    def armed(self) -> bool:
+        return self._depth > 0
+
     @contextlib.contextmanager
     def arming(self) -> Iterator[None]:
-        """While inside, signals only ask for the stop (the caller must answer it)."""
-        self.armed = True
+        """While inside (nested or not), signals only ask for the stop, which the caller
+        answers; the bridge stays armed from the run's start to its recording's close."""
+        self._depth += 1
         try:
             yield
         finally:
-            self.armed = False
+            self._depth -= 1
 
 
 @dataclass(frozen=True)

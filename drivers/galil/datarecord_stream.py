@@ -332,6 +332,7 @@ class DataRecordStream:
         with contextlib.suppress(OSError):  # the controller may already be gone
             self.sock.settimeout(0.5)
             self.sock.send(b"DR 0\r")
+            self.sock.send(b"IHS=>-1\r")  # give the handle back, as gclib does at close
         self.sock.close()
         self._wake.close()
         self._waker.close()

@@ -42,6 +42,10 @@ FIRMWARE = "Rev 1.2h"
 N_AXES = 3
 AXES = "ABC"
 _USER_VARIABLE = tuple(f"ZA{a}" for a in "ABCDEFGH")  # the record's user variable of each axis
+#: The DMC-4030's program memory, in lines of at most MAX_LINE characters.
+PROGRAM_LINES = 2000
+#: What ends a program download: a backslash, or ^Z, ^Q, ^D.
+_DL_ENDS = (b"\\", b"\x1a", b"\x11", b"\x04")
 #: A handler's way of saying "answer nothing now" (DL waits for its terminator).
 NO_REPLY = object()
 
@@ -84,7 +88,10 @@ class Port:
     buffer: bytearray = field(default_factory=bytearray)
     overflow: bool = False
     download: list[str] | None = None  # lines of a DL in progress
+    download_error: int = 0  # the TC code a DL in progress will end with (0: none yet)
     closed: bool = False
+    #: time.monotonic() of the last bytes from the peer (the server's idle-handle rule)
+    last_heard: float = field(default_factory=time.monotonic)
 
     @property
     def letter(self) -> str:
@@ -282,16 +289,27 @@ class DMC4030:
 
     @staticmethod
     def _collect(chunk: bytes, port: Port) -> None:
-        """Append part of a line; a lone LF is dropped, past 80 characters the line is lost."""
+        """Append part of a line; a lone LF is dropped, past 80 characters the line is lost.
+
+        A program download is held to the DMC-4030's program memory the same way: a line
+        past 80 characters, or a line past the 2000th, is dropped and the download ends with
+        error 60 at its terminator, so a download that never ends costs one line of memory.
+        """
         if b"\n" in chunk:
             chunk = chunk.replace(b"\n", b"")
         if port.overflow:
             return
-        if port.download is None and len(port.buffer) + len(chunk) > MAX_LINE:
+        if len(port.buffer) + len(chunk) <= MAX_LINE:
+            port.buffer += chunk
+        elif port.download is None:
             port.overflow = True
             port.buffer.clear()
-            return
-        port.buffer += chunk
+        else:
+            end = min((i for i in (chunk.find(t) for t in _DL_ENDS) if i >= 0), default=-1)
+            port.download_error = 60
+            port.buffer.clear()
+            if end >= 0:  # keep the terminator: the download ends when this line does
+                port.buffer += chunk[end:end + 1]
 
     def _line(self, raw: bytes, port: Port) -> bytes:
         if port.download is not None:
@@ -342,15 +360,24 @@ class DMC4030:
                 end = text.find(ch) if end < 0 else end
         if end >= 0:
             if text[:end]:
-                port.download.append(text[:end])
+                self._download_append(text[:end], port)
             program, port.download = port.download, None
-            if any(len(line) > MAX_LINE for line in program) or len(program) > 2000:
-                self.tc = 60
+            error, port.download_error = port.download_error, 0
+            if error:
+                self.tc = error
                 return b"??"
             self.program = program
             return b"::"
-        port.download.append(text)
+        self._download_append(text, port)
         return b""
+
+    @staticmethod
+    def _download_append(line: str, port: Port) -> None:
+        assert port.download is not None
+        if len(port.download) >= PROGRAM_LINES or len(line) > MAX_LINE:
+            port.download_error = 60  # "too many lines": the rest is not kept
+        else:
+            port.download.append(line)
 
     def unsolicited(self, text: str) -> None:
         """Emit program output where CF routes it, high bit set under CW1."""

@@ -4,6 +4,14 @@
   ninth gets a TCP reset, as the controller sends one (DMC-40x0 user manual, Ethernet page).
 * UDP: each new peer that sends a command takes a handle; replies go back as datagrams, and
   ``DR`` streams data records to a UDP handle.
+* Idle handles: a real controller keeps a handle until ``IH…=>`` closes it or the TCP
+  connection ends, so eight forgotten clients (a UDP socket per run, say) would lock everyone
+  out until a reset. The emulator's rule: a UDP handle whose peer has sent nothing for
+  ``idle_timeout`` seconds and that is not the data-record target is released; and when every
+  handle is taken, a newcomer gets the one whose peer has been silent longest, if that is
+  longer than ``idle_timeout`` (a data-record target or a TCP connection included) — otherwise
+  it gets what a real controller gives a ninth master, a TCP reset (or silence, over UDP).
+  Accepted TCP connections use keep-alive, so a peer that vanished is noticed by the kernel.
 * A pty in raw mode is a virtual RS-232 port (echo on until ``EO0``).
 * :class:`LocalLink` talks to the controller in-process, bytes in and bytes out.
 
@@ -21,6 +29,7 @@ import select
 import socket
 import struct
 import threading
+import time
 import tty
 
 from .controller import DMC4030, Port
@@ -30,6 +39,8 @@ log = logging.getLogger(__name__)
 #: Unsolicited bytes kept for a client that is not reading, before the oldest are dropped.
 MAX_PENDING = 65536
 BIND_ATTEMPTS = 20  # picks of a free port before giving up (see GalilServer._bind)
+#: Seconds of silence after which a handle may be released (see the module docstring).
+IDLE_TIMEOUT = 60.0
 
 
 class _TcpHandle:
@@ -88,12 +99,23 @@ class _TcpHandle:
                 self.lock.release()
 
 
+def _keep_alive(sock: socket.socket) -> None:
+    """TCP keep-alive probes after 10 s of silence: a peer that vanished (a killed host, a
+    pulled cable) frees its handle within about 40 s instead of never."""
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE, 1)
+    for name, value in (("TCP_KEEPIDLE", 10), ("TCP_KEEPINTVL", 10), ("TCP_KEEPCNT", 3)):
+        option = getattr(socket, name, None)
+        if option is not None:
+            sock.setsockopt(socket.IPPROTO_TCP, option, value)
+
+
 class GalilServer:
     """Serve a :class:`DMC4030` on TCP + UDP at ``host:port`` (0 picks a free port)."""
 
     def __init__(self, controller: DMC4030, host: str = "127.0.0.1", port: int = 0,
-                 udp: bool = True) -> None:
+                 udp: bool = True, idle_timeout: float = IDLE_TIMEOUT) -> None:
         self.controller = controller
+        self.idle_timeout = idle_timeout
         self._tcp, self._udp = self._bind(host, port, udp)
         self.host, self.port = self._tcp.getsockname()[:2]
         if udp:
@@ -152,9 +174,10 @@ class GalilServer:
             except OSError:
                 return
             sock.settimeout(None)
+            _keep_alive(sock)
             handle = _TcpHandle(sock)
             port = Port("tcp", push=handle.push, peer=peer[:2], local_port=self.port)
-            if not self.controller.open_handle(port):
+            if not self._open_handle(port):
                 # All eight handles busy: the controller answers a ninth master with a reset.
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
                 sock.close()
@@ -170,6 +193,7 @@ class GalilServer:
                 data = sock.recv(4096)
                 if not data:
                     break
+                port.last_heard = time.monotonic()
                 reply = self.controller.receive(data, port)
                 if reply:
                     handle.send_reply(reply)
@@ -210,16 +234,53 @@ class GalilServer:
                 continue
             except OSError:
                 return
+            self._release_idle_udp()
             port = self._udp_ports.get(peer)
             if port is None:
                 port = Port("udp", peer=peer[:2], local_port=self.port,
                             push=lambda d, p=peer: self._udp_send(d, p))
-                if not self.controller.open_handle(port):
+                if not self._open_handle(port):
                     continue  # no handle free: the datagram is ignored
                 self._udp_ports[peer] = port
+            port.last_heard = time.monotonic()
             reply = self.controller.receive(data, port)
             if reply:
                 self._udp_send(reply, peer)
+
+    # -- handle management (see the module docstring) ----------------------------------
+
+    def _open_handle(self, port: Port) -> bool:
+        """A free handle, or the longest-silent one past the idle timeout, or False."""
+        if self.controller.open_handle(port):
+            return True
+        now = time.monotonic()
+        with self.controller.lock:
+            held = [p for p in self.controller.handles.values() if p.kind in ("tcp", "udp")]
+        stale = [p for p in held if now - p.last_heard > self.idle_timeout]
+        if not stale:
+            return False
+        self._release(min(stale, key=lambda p: p.last_heard))
+        return self.controller.open_handle(port)
+
+    def _release_idle_udp(self) -> None:
+        """UDP handles that hold nothing (not the DR target) and whose peer went quiet."""
+        now = time.monotonic()
+        ctl = self.controller
+        for port in list(self._udp_ports.values()):
+            if ctl.dr_handle != port.handle and now - port.last_heard > self.idle_timeout:
+                self._release(port)
+
+    def _release(self, port: Port) -> None:
+        log.info("releasing idle handle %s (%s %s)", port.letter, port.kind, port.peer)
+        if port.kind == "udp":
+            self.controller.close_handle(port)
+            self._udp_ports.pop(port.peer, None)
+            return
+        handle = self._connections.get(port)
+        self.controller.close_handle(port)
+        if handle is not None:
+            with contextlib.suppress(OSError):
+                handle.sock.shutdown(socket.SHUT_RDWR)
 
     def _udp_send(self, data: bytes, peer: tuple[str, int]) -> None:
         try:
