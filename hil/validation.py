@@ -77,8 +77,10 @@ class Value:
             return f"must be {'true or false' if kind is bool else 'a string'}, not {_show(value)}"
         if self.choices is not None and value not in self.choices:
             return f"{_show(value)} is not one of {', '.join(map(_show, self.choices))}"
-        if self.lo is not None and (value < self.lo or (self.open_lo and value == self.lo)):
-            return f"{value} is below {'or at ' if self.open_lo else ''}the minimum {self.lo:g}"
+        if self.lo is not None and self.open_lo and value <= self.lo:
+            return f"{value} must be above {self.lo:g}"
+        if self.lo is not None and value < self.lo:
+            return f"{value} is below the minimum {self.lo:g}"
         if self.hi is not None and value > self.hi:
             return f"{value} is above the maximum {self.hi:g}"
         return self.check(value) if self.check is not None else None
@@ -112,7 +114,7 @@ def check(data: object, schema: Table, key: str, problems: Problems) -> None:
         where = _join(key, name)
         spec = schema.keys.get(name, schema.free)
         if spec is None:
-            near = difflib.get_close_matches(name, list(schema.keys), n=1, cutoff=0.6)
+            near = difflib.get_close_matches(name, list(schema.keys), n=1, cutoff=0.7)
             hint = f"; did you mean {near[0]!r}?" if near else (
                 f"; known: {', '.join(sorted(schema.keys))}")
             problems.add(where, f"unknown key{hint}")

@@ -139,10 +139,11 @@ def test_real_time_twenty_seconds(tmp_path) -> None:
 def test_bad_scenarios_are_named() -> None:
     from hil.config import ConfigError
 
-    with pytest.raises(ConfigError, match=r"\[profile\].*unknown key"):
-        scenario_from_dict({"profile": {"shape": "sine", "speed": 3}}, "x.toml")
-    with pytest.raises(ConfigError, match="shape"):
-        scenario_from_dict({"profile": {"shape": "zigzag"}}, "x.toml")
+    with pytest.raises(ConfigError, match=r"x\.toml: profile\.speed: unknown key"):
+        scenario_from_dict({"profile": {"shape": "sine", "speed": 3, "duration": 9.0}},
+                           "x.toml")
+    with pytest.raises(ConfigError, match="x.toml: profile.shape: 'zigzag'"):
+        scenario_from_dict({"profile": {"shape": "zigzag", "duration": 9.0}}, "x.toml")
     with pytest.raises(ConfigError, match="no scenario"):
         load_scenario("nope")
     assert SafetyLimits().current_limit == 6.0
