@@ -96,6 +96,15 @@ def _emulate_daq(args: argparse.Namespace) -> int:
                                     *([server.close] if server is not None else []))
 
 
+def _warn_damage(path) -> None:
+    """One line per segment of ``path`` that had to be left out when it was read."""
+    from .recording import damage
+
+    with contextlib.suppress(OSError):
+        for line in damage(path):
+            print(f"warning: {path}: {line}", file=sys.stderr)
+
+
 def _galil_terminal(args: argparse.Namespace) -> int:
     from drivers.galil import Galil, GalilError
 
@@ -238,6 +247,7 @@ def _report(args: argparse.Namespace) -> int:
     except Exception as exc:  # a damaged file gets a sentence, not a traceback
         print(f"error: cannot read {path}: {exc}", file=sys.stderr)
         return 2
+    _warn_damage(path)
     print(format_summary(summary), end="")
     print(f"report: {summary['png']}")
     if args.json:
@@ -267,6 +277,8 @@ def _diagnose(args: argparse.Namespace) -> int:
     except (ValueError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    for p in paths:
+        _warn_damage(p)
     for r in results:
         print(f"{r['recording']} (Model {r['model']}, {r['actuator']} actuator)")
         for e in r["events"]:
@@ -295,8 +307,10 @@ def _prognose(args: argparse.Namespace) -> int:
         preds, blocks, channel, threshold = prognose_recording(
             path, args.fault, args.onset, args.threshold, args.interval)
     except (ValueError, KeyError, OSError) as exc:
-        print(f"error: cannot read {path}: {exc}", file=sys.stderr)
+        print(f"error: {exc}" if str(path) in str(exc) else f"error: cannot read {path}: {exc}",
+              file=sys.stderr)
         return 2
+    _warn_damage(path)
     out = Path(args.out) if args.out else path.parent
     out.mkdir(parents=True, exist_ok=True)
     table = write_rtf_outputs(preds, blocks, channel, threshold, out, path.stem)

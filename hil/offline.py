@@ -19,7 +19,10 @@ from .config import embedded_stand
 from .diagnosis import nominal_model, stand_wiring
 from .profiles import duty_period
 from .prognosis import OnlinePrognosis, Schedule
-from .recording import read_blocks, read_properties
+from .recording import RecordingError, read_blocks, read_properties
+
+#: The streams each offline command reads; a recording without them is refused by name.
+NEEDS = {"diagnose": ("galil.dr", "daq_low"), "prognose": ("daq_low",)}
 
 
 def _json(value, default):
@@ -38,8 +41,12 @@ class Recording(NamedTuple):
     properties: dict  # the file's properties as recorded
 
 
-def recording_context(path: Path) -> Recording:
-    """A recording read once: blocks, stand, watched actuator and file properties."""
+def recording_context(path: Path, needs: tuple[str, ...] = ()) -> Recording:
+    """A recording read once: blocks, stand, watched actuator and file properties.
+
+    ``needs`` names the streams the caller reads: a file without them (empty, header-only,
+    another program's TDMS) is refused with the names, rather than "diagnosed" as nominal.
+    """
     props = read_properties(path)
     stand = _json(props.get("stand"), None) or embedded_stand()
     actuator = str(props.get("actuator", ""))
@@ -48,13 +55,19 @@ def recording_context(path: Path) -> Recording:
         axis = config.get("test_axis", stand["axes"]["faulty"])
         actuator = "nominal" if axis == stand["axes"]["nominal"] else "faulty"
     streams = read_blocks(path)
+    missing = [n for n in needs if not streams.get(n)]
+    if missing:
+        have = ", ".join(sorted(n for n, b in streams.items() if b)) or "none"
+        raise RecordingError(f"{path}: no {' or '.join(missing)} stream (streams here: {have});"
+                             " it is not a recording of a hil run, or one cut off before "
+                             "its first second")
     blocks = sorted((b for bs in streams.values() for b in bs),
                     key=lambda b: b.t_last)
     return Recording(blocks, stand, actuator, props)
 
 
 def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None) -> dict:
-    blocks, stand, actuator, _ = recording_context(path)
+    blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])
     result, events = diagnose(blocks, nominal_model(nominal), model,
                               stand_wiring(stand, actuator))
     return {"recording": str(path), "model": model, "actuator": actuator,
@@ -66,7 +79,7 @@ def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None) -
 def fit_recordings(paths: list[Path], out: Path) -> Path:
     runs = []
     for p in paths:
-        blocks, stand, actuator, _ = recording_context(p)
+        blocks, stand, actuator, _ = recording_context(p, NEEDS["diagnose"])
         runs.append(frames_of(blocks, stand_wiring(stand, actuator)))
     fit(runs, source=[str(p) for p in paths]).save(out)
     return out
@@ -77,7 +90,7 @@ def prognose_recording(path: Path, fault: str = "jam", onset: float = 40.0,
     """Predictions every ``interval`` s of the recording, armed from the start by ``fault``
     (the diagnosis of the run, or the user's word for it); the recorded profile's duty
     cycle, if it has one, is the covariance's period."""
-    blocks, _, actuator, props = recording_context(path)
+    blocks, _, actuator, props = recording_context(path, NEEDS["prognose"])
     safety = _json(props.get("safety"), {})
     threshold = float(threshold if threshold is not None else safety.get("temperature_abort", 85.0))
     profile = _json(props.get("profile"), {})

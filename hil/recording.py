@@ -15,6 +15,8 @@ its last second.
 from __future__ import annotations
 
 import contextlib
+import functools
+import io
 import json
 import logging
 import pickle
@@ -336,9 +338,81 @@ def _column(channel) -> np.ndarray:
     return np.asarray(channel[:], dtype=np.float64)
 
 
+class RecordingError(ValueError):
+    """A file that is not a readable recording of a run (or lacks what is asked of it)."""
+
+
+#: A TDMS segment's lead-in: tag, table-of-contents mask, version, next-segment and raw-data
+#: offsets (NI's TDMS file format reference).
+_LEAD_IN = struct.Struct("<4siiQQ")
+_VERSIONS = (4712, 4713)
+
+
+@functools.lru_cache(maxsize=1)
+def _open(path: str, mtime_ns: int, size: int) -> tuple[TdmsFile, tuple[str, ...]]:
+    try:
+        return TdmsFile.read(path), ()
+    except Exception as exc:  # npTDMS rejects the whole file for one bad segment
+        data = Path(path).read_bytes()
+        whole, lost = _whole_segments(data)
+        if not whole:
+            raise RecordingError(f"{path}: not a readable TDMS file ({exc})") from None
+        return TdmsFile.read(io.BytesIO(b"".join(whole))), tuple(lost)
+
+
+def open_tdms(path: str | Path) -> TdmsFile:
+    """The recording as npTDMS reads it; where a segment is damaged, every whole segment.
+
+    Each segment the recorder writes carries its own metadata (npTDMS writes a new object
+    list every time), so the segments that read alone read together without the bad one:
+    a corrupt second costs that second, not the run. :func:`damage` says what was lost.
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as exc:
+        raise RecordingError(f"{path}: {exc.strerror}") from None
+    return _open(str(p), st.st_mtime_ns, st.st_size)[0]
+
+
+def damage(path: str | Path) -> list[str]:
+    """What :func:`open_tdms` had to leave out of ``path`` (empty for a whole file)."""
+    st = Path(path).stat()
+    return list(_open(str(Path(path)), st.st_mtime_ns, st.st_size)[1])
+
+
+def _whole_segments(data: bytes) -> tuple[list[bytes], list[str]]:
+    """The segments of ``data`` that read on their own, and a line for each that does not."""
+    whole: list[bytes] = []
+    lost: list[str] = []
+    pos, n = 0, 0
+    while pos + _LEAD_IN.size <= len(data):
+        n += 1
+        tag, _toc, version, next_offset, raw_offset = _LEAD_IN.unpack_from(data, pos)
+        end = pos + _LEAD_IN.size + next_offset
+        segment = data[pos:end]
+        ok = (tag == b"TDSm" and version in _VERSIONS and raw_offset <= next_offset
+              and end <= len(data))
+        if ok:
+            try:
+                TdmsFile.read(io.BytesIO(segment))
+            except Exception:
+                ok = False
+        if ok:
+            whole.append(segment)
+            pos = end
+            continue
+        following = data.find(b"TDSm", pos + 4)
+        stop = following if following >= 0 else len(data)
+        what = "cut short" if end > len(data) and following < 0 else "damaged"
+        lost.append(f"segment {n} (bytes {pos}–{stop}) is {what} and was left out")
+        pos = stop
+    return whole, lost
+
+
 def read_blocks(path: str | Path) -> dict[str, list[SampleBlock]]:
     """Every recorded stream as the list of blocks the live run produced."""
-    tdms = TdmsFile.read(str(path))
+    tdms = open_tdms(path)
     out: dict[str, list[SampleBlock]] = {}
     for group in tdms.groups():
         if group.name == EVENTS:
@@ -378,7 +452,7 @@ def read_blocks(path: str | Path) -> dict[str, list[SampleBlock]]:
 
 
 def read_events(path: str | Path) -> list[tuple[float, str, str]]:
-    tdms = TdmsFile.read(str(path))
+    tdms = open_tdms(path)
     if EVENTS not in [g.name for g in tdms.groups()]:
         return []
     g = tdms[EVENTS]
@@ -387,7 +461,7 @@ def read_events(path: str | Path) -> list[tuple[float, str, str]]:
 
 
 def read_properties(path: str | Path) -> dict[str, object]:
-    return dict(TdmsFile.read_metadata(str(path)).properties)
+    return dict(open_tdms(path).properties)
 
 
 if __name__ == "__main__":  # the writer process (started by Recorder)

@@ -142,7 +142,7 @@ def test_bad_scenarios_are_named() -> None:
     with pytest.raises(ConfigError, match=r"x\.toml: profile\.speed: unknown key"):
         scenario_from_dict({"profile": {"shape": "sine", "speed": 3, "duration": 9.0}},
                            "x.toml")
-    with pytest.raises(ConfigError, match="x.toml: profile.shape: 'zigzag'"):
+    with pytest.raises(ConfigError, match=r"x\.toml: profile\.shape: 'zigzag'"):
         scenario_from_dict({"profile": {"shape": "zigzag", "duration": 9.0}}, "x.toml")
     with pytest.raises(ConfigError, match="no scenario"):
         load_scenario("nope")
