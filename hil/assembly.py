@@ -22,6 +22,10 @@ from .config import ConfigError, Scenario, parse_daq_link
 _channels = itertools.count()
 
 
+class StandStartError(RuntimeError):
+    """An emulated stand's own process did not come up."""
+
+
 @dataclass
 class Bench:
     """The assembled stand: drivers, the clock, and what must be closed afterwards."""
@@ -92,12 +96,13 @@ def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Ca
     galil = re.search(r"(socket://\S+)", lines[0]) if lines else None
     bus = re.search(r"(ws://\S+)", lines[1]) if len(lines) > 1 else None
     if not galil or not bus:
+        status = proc.poll()
         proc.kill()
         proc.wait(timeout=10)
-        why = (f"exited with status {proc.returncode}" if len(lines) < 2 and
-               time.monotonic() < deadline else f"did not come up within {timeout:g} s")
-        raise ConfigError(f"the emulated stand (hil emulate stand) {why}; it printed "
-                          f"{''.join(lines)!r}")
+        why = (f"exited with status {status}" if status is not None
+               else f"did not come up within {timeout:g} s")
+        raise StandStartError(f"the emulated stand (hil emulate stand) {why}; it printed "
+                              f"{' '.join(lines)!r} ([links] start_timeout sets the wait)")
 
     def stop() -> None:
         with contextlib.suppress(OSError):

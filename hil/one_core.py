@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import stat
 import tempfile
 import threading
 from collections.abc import Callable
@@ -35,16 +36,31 @@ from pathlib import Path
 
 log = logging.getLogger(__name__)
 
-#: Where the per-core claim files live (one per core, shared by every process of the user).
-CLAIMS = Path(tempfile.gettempdir()) / "hil-lockstep-cores"
+def _claims_folder() -> Path:
+    """The user's own folder for the per-core claim files (one per core, shared by every
+    process of the user): ``$XDG_RUNTIME_DIR/hil-cores`` or ``hil-cores-UID`` in the temp
+    folder, made 0700 and refused if it is a link or another user's — a world-writable
+    folder would let anyone plant a link where the claim is opened."""
+    runtime = os.environ.get("XDG_RUNTIME_DIR")
+    base = Path(runtime) if runtime and Path(runtime).is_dir() else Path(tempfile.gettempdir())
+    folder = base / (f"hil-cores-{os.getuid()}" if not runtime else "hil-cores")
+    with contextlib.suppress(FileExistsError):
+        folder.mkdir(mode=0o700)
+    st = os.lstat(folder)
+    if stat.S_ISLNK(st.st_mode) or not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid():
+        raise OSError(f"{folder} is not a folder of this user's own; not claiming cores there")
+    if st.st_mode & 0o077:
+        os.chmod(folder, 0o700)
+    return folder
 
 
 def _claim(core: int):
     """The open claim file of ``core`` if this process got it, else None."""
     import fcntl
 
-    CLAIMS.mkdir(exist_ok=True)
-    handle = open(CLAIMS / f"core{core}.lock", "a")  # noqa: SIM115 (held until release)
+    fd = os.open(_claims_folder() / f"core{core}.lock",
+                 os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+    handle = os.fdopen(fd, "r+")
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:

@@ -15,7 +15,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from .assembly import assemble
-from .config import Scenario
+from .config import ConfigError, Scenario
 from .prognosis_report import table_text, write_rtf_outputs
 from .reasoning import Reasoning
 from .recording import Recorder
@@ -78,7 +78,14 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
     clock = "lockstep (as fast as the CPU allows)" if speed is None else f"real time ×{speed:g}"
     console.print(f"[bold]{sc.name}[/]: {sc.profile.shape} profile, {sc.profile.duration:g} s, "
                   f"{sc.actuator} actuator, {clock}; recording {tdms}")
-    bench = assemble(sc, speed)  # a ConfigError here has sent nothing to any stand
+    try:
+        bench = assemble(sc, speed)
+    except ConfigError:
+        raise  # invalid input: the caller says so, exit 2
+    except Exception as exc:  # a link that does not answer, a stand that does not start
+        console.print(f"[red]fault[/]: the stand could not be reached: "
+                      f"{type(exc).__name__}: {exc}")
+        return EXIT_FAULT
     try:
         try:
             out_dir.mkdir(parents=True, exist_ok=True)

@@ -15,6 +15,7 @@ its URL (``ws://HOST:PORT/TOKEN``).
 
 from __future__ import annotations
 
+import contextlib
 import hmac
 import logging
 import struct
@@ -89,11 +90,15 @@ def _server_classes():
                         else "can.json.v1")
             self.send_header("Sec-WebSocket-Protocol", protocol)
             self.end_headers()
+            self.close_connection = True  # the socket is the websocket's, then it is done
             socket = BoundedWebSocket(None, protocol, sock=self.request)
             try:
                 client = remote.RemoteServerProtocol(self.server.config, socket)
             except Exception as exc:  # a client that never asked for a bus properly
                 log.info("refused a CAN client: %s", exc)
+                code = exc.code if isinstance(exc, ws.WebsocketClosed) else 1002
+                with contextlib.suppress(OSError):
+                    socket.close(code, str(exc)[:100])
                 return
             with self.server.lock:
                 self.server.clients.append(client)
