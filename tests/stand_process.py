@@ -32,7 +32,6 @@ load = 133.4
 duration = {duration}
 
 [safety]
-late_fraction = 1.0   # these tests are about how runs end, not whether a loaded CI kept time
 {safety}
 
 [stand.links]
@@ -89,8 +88,13 @@ def start_emulated_stand(*extra: str) -> EmulatedStand:
     return EmulatedStand(galil.group(1), bus.group(1), proc)
 
 
+#: Most of these tests are about how runs end, not whether a loaded machine kept time.
+PATIENT = "late_fraction = 1.0"
+
+
 def write_scenario(folder: Path, stand: EmulatedStand, name: str = "ends",
-                   duration: float = 120.0, safety: str = "", extra_stand: str = "") -> Path:
+                   duration: float = 120.0, safety: str = PATIENT,
+                   extra_stand: str = "") -> Path:
     path = folder / f"{name}.toml"
     path.write_text(SCENARIO.format(name=name, duration=duration, safety=safety,
                                     galil=stand.galil, bus=stand.bus, stand=extra_stand))

@@ -60,8 +60,9 @@ def no_orphans():
 
 
 def finish(proc: subprocess.Popen) -> tuple[int, str]:
+    """The exit status and the output, its lines joined (the console wraps at 80 columns)."""
     out, _ = proc.communicate(timeout=RUN_TIMEOUT)
-    return proc.returncode, out
+    return proc.returncode, " ".join(out.split())
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
