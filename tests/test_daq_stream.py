@@ -294,3 +294,44 @@ def test_frames_codec_stores_shuffled_frames_by_scan_index() -> None:
     assert counts[1] == 1 and not ring[40:45].any()
     with pytest.raises(ValueError, match="1 to 28 channels"):
         frames.pack_scans(0, 0, np.zeros((1, 29), np.int16))
+
+
+def test_a_running_card_is_reserved_for_its_task(rig: Rig) -> None:
+    """A second client on the bus can neither stop nor reconfigure a running acquisition
+    (DAQmx's −50103), until the first task's lease lapses with its host."""
+    from drivers.ni6259 import DaqError, DaqSystem
+    from drivers.ni6259.constants import DAQmxErrors
+    from drivers.ni6259.system import open_bus
+
+    first = low_speed_task(rig)
+    first.start()
+    rig.clock.advance(0.5)
+    intruder_daq = DaqSystem.open("can", bus="virtual", channel=rig.channel)
+    try:
+        second = intruder_daq.task("second")
+        second.ai_channels.add_ai_voltage_chan("Dev1/ai5", "other", min_val=-10, max_val=10)
+        second.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.CONTINUOUS)
+        with pytest.raises(DaqError) as refused:
+            second.start()
+        assert refused.value.error_code == DAQmxErrors.RESOURCE_RESERVED
+        # a bare STOP frame, as any client could send one, changes nothing either
+        bus = open_bus("virtual", rig.channel)
+        import can
+
+        from drivers.ni6259 import frames
+        bus.send(can.Message(arbitration_id=0x100 + frames.CONFIG, is_fd=True,
+                             is_extended_id=False, data=frames.config(frames.STOP, session=7)))
+        bus.shutdown()
+        for _ in range(20):  # the first task reads on, its lease renewed as it reads
+            rig.clock.advance(0.2)
+            block = first.read_block()
+        assert block.n_samples > 0 and np.isfinite(block.data).all()
+        assert first.in_stream.gaps == 0
+        # the first task's host goes quiet (it died): after the lease, the card may be taken
+        rig.clock.advance(4.0)
+        second.start()
+        rig.clock.advance(0.2)
+        assert second.read_block().n_samples > 0
+        second.close()
+    finally:
+        intruder_daq.close()

@@ -159,3 +159,29 @@ def test_transcript_over_pty(pty_server) -> None:
 def test_lf_is_ignored(server, line: bytes) -> None:
     with socket.create_connection((server.host, server.port), timeout=2.0) as sock:
         assert _exchange_socket(sock, line, 5) == b" 0\r\n:"
+
+
+def test_the_bridge_watchdog_stops_the_axes_when_the_heartbeat_stops() -> None:
+    """``hil.watchdog``'s routine, run by the emulator as a controller would: motors on while
+    the heartbeat changes, off about one timeout after it stops (controller TIME)."""
+    from drivers.clock import LockstepClock
+    from emulators.galil import DMC4030, LocalLink
+    from hil.watchdog import Watchdog
+
+    ctl = DMC4030()
+    clock = LockstepClock()
+    clock.attach(ctl)
+    link = LocalLink(ctl)
+    dog = Watchdog("AB", "C", timeout_ms=100.0)
+    assert link.command(dog.protection()) == b"::::::"
+    program = dog.program().split("\n")
+    assert link.send(b"DL\r" + b"".join(p.encode() + b"\r" for p in program) + b"\\\r") == b"::"
+    assert link.command("hb=0;" + dog.start() + ";SH") == b":::"
+    for k in range(1, 51):  # half a second of heartbeats at 100 Hz
+        clock.advance(0.01)
+        link.command(f"hb={k}")
+    assert link.command("MG _MOA,_MOB,_MOC") == b" 0.0000 0.0000 0.0000\r\n:"
+    clock.advance(0.3)  # the host has gone quiet
+    assert link.command("MG _MOA,_MOB,_MOC") == b" 1.0000 1.0000 1.0000\r\n:"
+    seen, fired = (float(link.command(f"MG {v}")[:-3]) for v in ("ht", "hf"))
+    assert 100.0 <= (fired - seen) * 1000 / 1024 <= 110.0

@@ -2,11 +2,19 @@
 
 Each card answers on three 11-bit identifiers from its base (Dev1 0x100, Dev2 0x200):
 
-* ``base + 0`` host → card, configuration: RESET, ADD_AI (physical channel, range, terminal
-  configuration), TIMING (rate, samples per channel), START, STOP.
-* ``base + 1`` card → host, status: the acknowledgement of each configuration frame (a
-  status code, and for START the stand time of the first sample), and unsolicited FIFO
-  overflow reports.
+* ``base + 0`` host → card, configuration: the opcode and the sending task's session (u32),
+  then the body: RESET, ADD_AI (physical channel, range, terminal configuration), TIMING
+  (rate, samples per channel), START, STOP.
+* ``base + 1`` card → host, status: the acknowledgement of each configuration frame (the
+  opcode, a status code, the session it answers, and for START the stand time of the first
+  sample), and unsolicited FIFO overflow reports (to the owning session).
+
+A card is reserved by the session that started it: while it runs, a configuration frame
+from any other session is answered RESERVED and changes nothing (DAQmx's −50103, "the
+specified resource is reserved"), so a second client on the bus can neither stop nor
+reconfigure a running acquisition, and each host takes only the answers to its own frames.
+A running task renews the reservation with KEEPALIVE; one not renewed for :data:`LEASE`
+seconds of stand time (its host died) may be taken by another session.
 * ``base + 2`` card → host, data: 64-byte frames, ``seq`` (u16, per frame), the index of the
   first scan (u32), the scan count and channel count, then up to 28 raw 16-bit codes scan by
   scan. Sequence numbers and scan indices make loss and reordering visible to the host.
@@ -26,7 +34,12 @@ DATA_HEADER = struct.Struct("<HIBB")  # seq, first scan index, scans, channels
 CODES_PER_FRAME = (FRAME_BYTES - DATA_HEADER.size) // 2  # 28
 
 # configuration opcodes
-RESET, ADD_AI, TIMING, START, STOP = 0x01, 0x02, 0x03, 0x04, 0x05
+RESET, ADD_AI, TIMING, START, STOP, KEEPALIVE = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+#: Stand seconds a running card stays reserved for an owner that has sent nothing (its
+#: process died): then another session may take it, as DAQmx frees a dead process's task.
+LEASE = 3.0
+#: How often a running task renews its lease (KEEPALIVE, which the card does not answer).
+KEEPALIVE_PERIOD = 1.0
 OVERFLOW = 0x80  # card → host: samples lost in the card's FIFO
 
 # status codes in acknowledgements
@@ -38,6 +51,7 @@ RATE_TOO_HIGH = 4
 NOT_CONFIGURED = 5
 RUNNING = 6
 BAD_FRAME = 7
+RESERVED = 8
 
 #: The 6259's bipolar input ranges, volts, by range index.
 RANGES = (10.0, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1)
@@ -45,26 +59,36 @@ RANGES = (10.0, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1)
 TERMINALS = ("RSE", "NRSE", "DIFF")
 
 TIMING_BODY = struct.Struct("<dI")
-STATUS_BODY = struct.Struct("<BBxxxxxxd")  # opcode, status, pad, value (f64)
+CONFIG_HEAD = struct.Struct("<BI")  # opcode, session
+STATUS_BODY = struct.Struct("<BBIxxd")  # opcode, status, session, pad, value (f64)
 
 
-def config(opcode: int, body: bytes = b"") -> bytes:
-    return bytes([opcode]) + body
+def config(opcode: int, body: bytes = b"", session: int = 0) -> bytes:
+    return CONFIG_HEAD.pack(opcode, session) + body
 
 
-def add_ai(channel: int, range_index: int, terminal: int) -> bytes:
-    return config(ADD_AI, bytes([channel, range_index, terminal]))
+def parse_config(data: bytes) -> tuple[int, int, bytes]:
+    """Opcode, session and body of a configuration frame (ValueError when too short)."""
+    if len(data) < CONFIG_HEAD.size:
+        raise ValueError("configuration frame shorter than its header")
+    opcode, session = CONFIG_HEAD.unpack_from(data)
+    return opcode, session, bytes(data[CONFIG_HEAD.size:])
 
 
-def timing(rate: float, samples_per_channel: int) -> bytes:
-    return config(TIMING, TIMING_BODY.pack(rate, samples_per_channel))
+def add_ai(channel: int, range_index: int, terminal: int, session: int = 0) -> bytes:
+    return config(ADD_AI, bytes([channel, range_index, terminal]), session)
 
 
-def status(opcode: int, code: int, value: float = 0.0) -> bytes:
-    return STATUS_BODY.pack(opcode, code, value)
+def timing(rate: float, samples_per_channel: int, session: int = 0) -> bytes:
+    return config(TIMING, TIMING_BODY.pack(rate, samples_per_channel), session)
 
 
-def parse_status(data: bytes) -> tuple[int, int, float]:
+def status(opcode: int, code: int, value: float = 0.0, session: int = 0) -> bytes:
+    return STATUS_BODY.pack(opcode, code, session, value)
+
+
+def parse_status(data: bytes) -> tuple[int, int, int, float]:
+    """Opcode, status code, session and value of a status frame."""
     return STATUS_BODY.unpack_from(bytes(data).ljust(STATUS_BODY.size, b"\0"))
 
 

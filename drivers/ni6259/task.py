@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import re
+import secrets
 import time
 import warnings
 from dataclasses import dataclass
@@ -44,6 +45,8 @@ _STATUS_ERRORS = {
     frames.NOT_CONFIGURED: (DAQmxErrors.INVALID_TASK, "task not configured"),
     frames.RUNNING: (DAQmxErrors.INVALID_TASK, "task already running"),
     frames.BAD_FRAME: (DAQmxErrors.UNKNOWN, "card rejected a malformed frame"),
+    frames.RESERVED: (DAQmxErrors.RESOURCE_RESERVED,
+                      "the device is reserved by another task that is running"),
 }
 
 
@@ -263,6 +266,9 @@ class Task:
         #: host time minus card time (s), set by :meth:`align`
         self.time_offset = 0.0
         self.actual_rate = 0.0
+        #: this task's session on the bus: its card answers it, and only it while it runs
+        self._session = secrets.randbits(32)
+        self._renewed = 0  # the scan count at the last KEEPALIVE (its stand time)
         self._closed = False
 
     # -- lifecycle -----------------------------------------------------------------------
@@ -294,7 +300,9 @@ class Task:
         while True:
             self._devices.pump(0.01)
             while queue:
-                op, code, value = frames.parse_status(queue.popleft())
+                op, code, session, value = frames.parse_status(queue.popleft())
+                if session != self._session:
+                    continue  # another task's answer on the shared bus
                 if op == frames.OVERFLOW:
                     self.in_stream.card_overflows += 1
                     continue
@@ -317,12 +325,13 @@ class Task:
             raise DaqError("no input channels", DAQmxErrors.READ_NO_INPUT_CHANS_IN_TASK,
                            self.name)
         timing = self.timing
-        self._request(frames.config(frames.RESET))
+        self._request(frames.config(frames.RESET, session=self._session))
         for c in self.ai_channels:
-            self._request(frames.add_ai(c.ai, c.range_index, c.terminal))
+            self._request(frames.add_ai(c.ai, c.range_index, c.terminal, self._session))
         finite = timing.samp_quant_samp_mode == AcquisitionType.FINITE
         samples = timing.samp_quant_samp_per_chan if finite else 0
-        self.actual_rate = self._request(frames.timing(timing.samp_clk_rate, samples))
+        self.actual_rate = self._request(frames.timing(timing.samp_clk_rate, samples,
+                                                         self._session))
         size = samples if finite else max(timing.samp_quant_samp_per_chan,
                                           default_buffer(self.actual_rate))
         self.in_stream.input_buf_size = size
@@ -340,18 +349,18 @@ class Task:
                               tuple(c.unit for c in self.ai_channels),
                               tuple(c.span / 32768.0 if c.kind == "voltage" else None
                                     for c in self.ai_channels))
-        self._highest = 0
+        self._highest = self._renewed = 0
         self.in_stream.curr_read_pos = 0
         self._expected_seq = None
         self._overwritten = False
         self._devices.data[self.device].clear()
-        self.t_start = self._request(frames.config(frames.START))
+        self.t_start = self._request(frames.config(frames.START, session=self._session))
         self._running = True
 
     def stop(self) -> None:
         if self._running:
             self._running = False
-            self._request(frames.config(frames.STOP))
+            self._request(frames.config(frames.STOP, session=self._session))
 
     def close(self) -> None:
         if self._closed:
@@ -377,10 +386,16 @@ class Task:
         if self._ring is None:
             return
         self._devices.pump(0.0)
+        if self._running and (self._highest - self._renewed
+                              >= frames.KEEPALIVE_PERIOD * self.actual_rate):
+            # renewed on stand time (the scans received), which a lockstep run races through
+            self._renewed = self._highest
+            self._devices.send_config(self.device,
+                                      frames.config(frames.KEEPALIVE, session=self._session))
         status = self._devices.status[self.device]
         while status:
-            op, _code, value = frames.parse_status(status.popleft())
-            if op == frames.OVERFLOW:
+            op, _code, session, value = frames.parse_status(status.popleft())
+            if op == frames.OVERFLOW and session == self._session:
                 self.in_stream.card_overflows += 1
                 self.in_stream.card_lost_samples += int(value)
                 self._card_overflow = True

@@ -177,9 +177,15 @@ class DMC4030:
                     n += 1
                 if n == 0:
                     return
-                # A running program or a position-sensor fault acts between two samples.
-                if self.threads.running or self._sensor_error is not None:
+                # A running program or a position-sensor fault acts between two samples,
+                # unless every program thread sleeps in a WT past the stretch's samples.
+                if self._sensor_error is not None:
                     n, end = 1, after_one
+                elif self.threads.running:
+                    idle = self.threads.idle_samples()
+                    if idle < n:
+                        n = max(1, idle)
+                        end = self.t + n * dt
                 self._run(n, dt, end)
 
     def _run(self, n: int, dt: float, end: float) -> None:
@@ -188,7 +194,9 @@ class DMC4030:
         if self._sensor_error is not None:
             for k, axis in enumerate(self.axes):
                 axis.sensor_error = self._sensor_error(k)
-        programs = self.threads.running
+        # one sample at a time while a program runs lines (they may change what a record
+        # shows between samples); a batch in which every thread sleeps is recorded compiled
+        programs = self.threads.running and n == 1
         every = self.dr_samples if self.dr_handle is not None and not programs else 0
         if len(self._records) < n:
             self._records = np.zeros((n, N_AXES, len(servo.RECORD_FIELDS)), np.int64)
@@ -198,7 +206,7 @@ class DMC4030:
                                    self._records, self._monitors)
         self.t = end
         self.sample += n
-        if programs:
+        if self.threads.running:
             self.threads.step()
         port = self.handles.get(self.dr_handle) if self.dr_handle is not None else None
         if port is None:  # no record is read, so none draws its current monitors' noise

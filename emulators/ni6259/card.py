@@ -78,6 +78,9 @@ class NI6259Card:
         self.lost_samples = 0
         self.frames_sent = 0
         self._templates: dict[int, tuple] = {}  # identifier → a frame's fields
+        #: the session that configured (and, while it runs, reserves) the card
+        self.owner: int | None = None
+        self.owner_heard = 0.0  # stand time of the owner's last frame
         self._reset()
 
     def _reset(self) -> None:
@@ -101,64 +104,78 @@ class NI6259Card:
         data = bytes(msg.data)
         with self.lock:  # every send happens under the card's lock (one template per id)
             try:
-                reply = self._configure(data)
+                op, session, body = frames.parse_config(data)
+            except ValueError:
+                self._send(frames.STATUS, frames.status(data[0] if data else 0,
+                                                        frames.BAD_FRAME))
+                return
+            if op == frames.KEEPALIVE:  # unanswered: a running owner's lease, renewed
+                if session == self.owner:
+                    self.owner_heard = self.sensors.t
+                return
+            try:
+                code, value = self._configure(op, session, body)
             except Exception:  # a malformed frame must never stop the card
                 log.exception("bad configuration frame %s", data.hex())
-                reply = frames.status(data[0] if data else 0, frames.BAD_FRAME)
-            self._send(frames.STATUS, reply)
+                code, value = frames.BAD_FRAME, 0.0
+            self._send(frames.STATUS, frames.status(op, code, value, session))
 
-    def _configure(self, data: bytes) -> bytes:
-        if not data:
-            return frames.status(0, frames.BAD_FRAME)
-        op = data[0]
+    def _configure(self, op: int, session: int, data: bytes) -> tuple[int, float]:
+        """One configuration frame's answer: a status code and its value."""
+        if session == self.owner:
+            self.owner_heard = self.sensors.t
+        elif self.running and self.sensors.t - self.owner_heard < frames.LEASE:
+            return frames.RESERVED, 0.0  # another session's acquisition: not ours to touch
         if op == frames.RESET:
             self._reset()
-            return frames.status(op, frames.OK)
+            self.owner, self.owner_heard = session, self.sensors.t
+            return frames.OK, 0.0
         if self.running and op != frames.STOP:
-            return frames.status(op, frames.RUNNING)
+            return frames.RUNNING, 0.0
         if op == frames.ADD_AI:
-            if len(data) < 4:
-                return frames.status(op, frames.BAD_FRAME)
-            ai, rng, term = data[1], data[2], data[3]
+            if len(data) < 3:
+                return frames.BAD_FRAME, 0.0
+            ai, rng, term = data[0], data[1], data[2]
             if ai > 31 or any(c[0] == ai for c in self.channels):
-                return frames.status(op, frames.BAD_CHANNEL)
+                return frames.BAD_CHANNEL, 0.0
             if len(self.channels) == frames.CODES_PER_FRAME:  # a scan must fit in one frame
-                return frames.status(op, frames.BAD_CHANNEL)
+                return frames.BAD_CHANNEL, 0.0
             if rng >= len(frames.RANGES):
-                return frames.status(op, frames.BAD_RANGE)
+                return frames.BAD_RANGE, 0.0
             if term >= len(frames.TERMINALS) or (
                 frames.TERMINALS[term] == "DIFF" and ai not in DIFF_CAPABLE
             ):
-                return frames.status(op, frames.BAD_TERMINAL)
+                return frames.BAD_TERMINAL, 0.0
             self.channels.append((ai, rng, term))
-            return frames.status(op, frames.OK)
+            return frames.OK, 0.0
         if op == frames.TIMING:
-            if len(data) < 1 + frames.TIMING_BODY.size:
-                return frames.status(op, frames.BAD_FRAME)
-            rate, samples = frames.TIMING_BODY.unpack_from(data, 1)
+            if len(data) < frames.TIMING_BODY.size:
+                return frames.BAD_FRAME, 0.0
+            rate, samples = frames.TIMING_BODY.unpack_from(data)
             n = max(len(self.channels), 1)
             limit = SINGLE_CHANNEL_RATE if n == 1 else AGGREGATE_RATE / n
             if not 0 < rate <= limit:
-                return frames.status(op, frames.RATE_TOO_HIGH, limit)
+                return frames.RATE_TOO_HIGH, limit
             divisor = max(1, round(TIMEBASE / rate))  # the sample clock is a timebase divisor
             self.rate = TIMEBASE / divisor
             self._transfer_scans = max(1, round(self.wiring.transfer_period * self.rate))
             self.samples_per_channel = samples
-            return frames.status(op, frames.OK, self.rate)
+            return frames.OK, self.rate
         if op == frames.START:
             if not self.channels or not self.rate:
-                return frames.status(op, frames.NOT_CONFIGURED)
+                return frames.NOT_CONFIGURED, 0.0
             self._plan()
             self.running = True
             self.t_start = self.sensors.t
             self.next_scan = 0
             self.fifo_first = 0
             self.fifo = []
-            return frames.status(op, frames.OK, self.t_start)
+            self.owner, self.owner_heard = session, self.sensors.t
+            return frames.OK, self.t_start
         if op == frames.STOP:
             self.running = False
-            return frames.status(op, frames.OK)
-        return frames.status(op, frames.BAD_FRAME)
+            return frames.OK, 0.0
+        return frames.BAD_FRAME, 0.0
 
     # -- sampling ----------------------------------------------------------------------------
 
@@ -211,7 +228,8 @@ class NI6259Card:
     def _drain(self) -> None:
         n_ch = len(self.channels)
         if self._unreported and self._send(
-            frames.STATUS, frames.status(frames.OVERFLOW, frames.OK, float(self._unreported)),
+            frames.STATUS, frames.status(frames.OVERFLOW, frames.OK, float(self._unreported),
+                                         self.owner or 0),
             timeout=0.0,
         ):
             self._unreported = 0
