@@ -40,3 +40,30 @@ def galil(server: GalilServer):
     g = Galil.open(server.url, timeout=2.0)
     yield g
     g.close()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def nothing_left_behind():
+    """After the whole suite: no process the tests started is still running (a spawned
+    stand, a TDMS writer, a bridge) and no temporary file was left in the temp folder."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    import psutil
+
+    me = psutil.Process()
+    temp = Path(tempfile.gettempdir())
+    before = {p.name for p in temp.iterdir()}
+    known = {c.pid for c in me.children(recursive=True)}
+    yield
+    deadline = time.monotonic() + 20.0
+    while True:
+        extra = [c for c in me.children(recursive=True) if c.pid not in known
+                 and c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+        if not extra or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert not extra, [c.cmdline() for c in extra]
+    left = {n for n in {p.name for p in temp.iterdir()} - before if n.startswith("tmp")}
+    assert not left, left

@@ -39,6 +39,23 @@ class Threads:
     def __init__(self, ctl: DMC4030) -> None:
         self.ctl = ctl
         self.threads: dict[int, Thread] = {}
+        # the downloaded program, parsed once: its labels and each line's commands (a
+        # watchdog polling every 25 ms runs a few lines forty times a second, all run long)
+        self._parsed_program: list[str] | None = None
+        self._labels: dict[str, int] = {}
+        self._parts: list[list[str]] = []
+
+    def _parsed(self) -> None:
+        program = self.ctl.program
+        if program is self._parsed_program:
+            return
+        self._parsed_program = program
+        self._labels = {}
+        for i, line in enumerate(program):
+            m = _LABEL.match(line.strip())
+            if m:
+                self._labels[m.group(1)] = i
+        self._parts = [[p.strip() for p in split_commands(line)] for line in program]
 
     @property
     def running(self) -> bool:
@@ -62,12 +79,8 @@ class Threads:
         return t.pc if t else -1
 
     def labels(self) -> dict[str, int]:
-        out: dict[str, int] = {}
-        for i, line in enumerate(self.ctl.program):
-            m = _LABEL.match(line.strip())
-            if m:
-                out[m.group(1)] = i
-        return out
+        self._parsed()
+        return self._labels
 
     def start(self, label: str, n: int) -> None:
         if n in self.threads:
@@ -118,12 +131,13 @@ class Threads:
 
     def _run(self, n: int, t: Thread) -> None:
         ctl = self.ctl
+        self._parsed()
         line = ctl.program[t.pc]
+        parts = self._parts[t.pc]
         t.pc += 1
         from .commands import execute
 
-        for part in split_commands(line):
-            s = part.strip()
+        for s in parts:
             if not s or s.startswith("'") or s.startswith("REM") or _LABEL.match(s):
                 continue
             try:
