@@ -59,8 +59,10 @@ def nothing_left_behind():
     yield
     deadline = time.monotonic() + 20.0
     while True:
+        # multiprocessing's resource tracker belongs to this interpreter and ends with it
         extra = [c for c in me.children(recursive=True) if c.pid not in known
-                 and c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+                 and c.is_running() and c.status() != psutil.STATUS_ZOMBIE
+                 and "multiprocessing.resource_tracker" not in " ".join(c.cmdline())]
         if not extra or time.monotonic() > deadline:
             break
         time.sleep(0.2)
