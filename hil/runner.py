@@ -108,11 +108,15 @@ class StandRun:
         g.command(cfg["profiler"])
         # the load axis holds force, not position: no servo gains, its command is OF
         g.command(f"KP{load}=0;KD{load}=0;KI{load}=0;OF{load}=0")
-        # the controller's own protection before any motor is on (see hil.watchdog)
+        # the controller's own protection before any motor is on (see hil.watchdog). The
+        # watchdog thread only on the real-time clock: in lockstep the controller's time is
+        # the host's, so a host that stops stops the controller with it and the watchdog
+        # could never fire (it would only cost the emulator forty wake-ups a stand second)
         g.command(self.watchdog.protection())
-        g.download(self.watchdog.program())
         g.command(f"{HEARTBEAT}=0")
-        g.command(self.watchdog.start())
+        if self.bench.clock.realtime:
+            g.download(self.watchdog.program())
+            g.command(self.watchdog.start())
         self._armed = True
         if guard.requested is not None:
             return  # the loop answers it before anything moves
@@ -306,7 +310,9 @@ class StandRun:
                                                        ("nominal", "faulty", "load")),
                             reconnect=trip is not None and trip.kind == "link")
         if not outcome.confirmed:
-            held = (self.watchdog.describe() + " hold it now" if self._armed else
+            held = ("what holds the stand now: "
+                    + self.watchdog.describe(self.bench.clock.realtime)
+                    if self._armed else
                     "nothing had been armed on the controller")
             trip = Trip(trip.kind if trip is not None else "link",
                         (trip.reason + "; " if trip is not None else "")

@@ -69,6 +69,10 @@ class Watchdog:
     def start(self) -> str:
         return f"XQ {LABEL},{THREAD}"
 
-    def describe(self) -> str:
+    def describe(self, running: bool) -> str:
+        """What holds the stand when the host cannot: the truth for a trip's text."""
+        if not running:  # lockstep: the controller's time stops with the host's
+            return ("OE 1 on every axis (no watchdog thread: a lockstep controller stops "
+                    "with its host)")
         return (f"the controller's watchdog (thread {THREAD}) turns the motors off "
                 f"{self.timeout_ms:g} ms after the last heartbeat, and OE 1 on every axis")

@@ -37,6 +37,10 @@ duration = {duration}
 [stand.links]
 galil = "{galil}"
 daq = "can:remote:{bus}"
+
+[stand.galil]
+watchdog_ms = {watchdog_ms}
+
 {stand}
 """
 
@@ -94,10 +98,13 @@ PATIENT = "late_fraction = 1.0"
 
 def write_scenario(folder: Path, stand: EmulatedStand, name: str = "ends",
                    duration: float = 120.0, safety: str = PATIENT,
-                   extra_stand: str = "") -> Path:
+                   extra_stand: str = "", watchdog_ms: float = 1000.0) -> Path:
+    """A sine scenario on ``stand``'s links. Its controller watchdog waits ``watchdog_ms``:
+    a test about another end must not see the watchdog answer a loaded machine's stall."""
     path = folder / f"{name}.toml"
     path.write_text(SCENARIO.format(name=name, duration=duration, safety=safety,
-                                    galil=stand.galil, bus=stand.bus, stand=extra_stand))
+                                    galil=stand.galil, bus=stand.bus, stand=extra_stand,
+                                    watchdog_ms=watchdog_ms))
     return path
 
 

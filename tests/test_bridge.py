@@ -115,7 +115,7 @@ def test_killed_galil_link_trips(tmp_path, how: str) -> None:
         assert controller.axes[1].stop_code == 7  # the moving test axis was aborted
     else:  # the truth: the controller's own protection, set up before the run, holds it
         assert "could not be stopped from here" in result.reason
-        assert "watchdog" in result.reason and "OE 1" in result.reason
+        assert "what holds the stand now: OE 1 on every axis" in result.reason
 
 
 def test_travel_limit_trips(tmp_path) -> None:

@@ -169,7 +169,7 @@ def test_a_full_disk_stops_the_stand(stand, tmp_path, small_disk, min_free_mb) -
 
 
 def test_kill_9_of_the_host_leaves_the_controller_to_its_watchdog(stand, tmp_path) -> None:
-    proc = start_run(write_scenario(tmp_path, stand), tmp_path, stand=stand)
+    proc = start_run(write_scenario(tmp_path, stand, watchdog_ms=100.0), tmp_path, stand=stand)
     wait_for_heartbeat(stand.galil)
     assert stand_state(stand.galil)["off_B"] == 0  # the test axis is running
     proc.kill()
