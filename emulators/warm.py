@@ -23,13 +23,11 @@ _channels = itertools.count()
 def warm_up() -> None:
     """50 ms of a throwaway Galil and stand with DR records, sampled by both cards."""
     from .galil import DMC4030, BuiltinAxisPlant, Port
-    from .ni6259 import flea_rack
-    from .plant import FaultSchedule, Stand
+    from .stand import EmulatedStand
 
-    stand = Stand(faults=FaultSchedule.from_table([{"kind": "jam", "onset": 0.0}]))
-    bus = can.Bus(interface="virtual", channel=f"warm-up-{os.getpid()}-{next(_channels)}",
-                  ignore_config=True)
-    rack = flea_rack(stand, bus)
+    emulated = EmulatedStand(faults=[{"kind": "jam", "onset": 0.0}], galil=None,
+                             channel=f"warm-up-{os.getpid()}-{next(_channels)}")
+    stand, rack = emulated.plant, emulated.rack
     try:
         for card in rack.cards:  # every wired channel, sampling from the stand's start
             message = can.Message(arbitration_id=card.base + frames.CONFIG, is_fd=True,
@@ -52,5 +50,4 @@ def warm_up() -> None:
             controller.receive(b"SH;PTA=1;PAA=100;PRB=50;BGB;ST;AB1;MO;TS;TB;SC;QR\r", port)
         rack.advance_to(stand.t)
     finally:
-        rack.shutdown()
-        bus.shutdown()
+        emulated.close()

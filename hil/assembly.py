@@ -9,7 +9,6 @@ server). The bridge then talks to both through the same drivers it uses on real 
 from __future__ import annotations
 
 import contextlib
-import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -18,8 +17,6 @@ from drivers.galil import Galil
 from drivers.ni6259 import DaqSystem
 
 from .config import ConfigError, Scenario, parse_daq_link
-
-_channels = itertools.count()
 
 
 class StandStartError(RuntimeError):
@@ -147,16 +144,8 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
     parts: dict[str, object] = {}
     emulated = galil_link == "emulated" or daq_link == "emulated"
     if emulated:
-        from emulators.galil import DMC4030, GalilServer
-        from emulators.plant import FaultSchedule, Stand, load_parameters
+        from emulators.stand import EmulatedStand
 
-        try:
-            faults = FaultSchedule.from_table(scenario.faults)
-        except ValueError as exc:
-            raise ConfigError(f"{scenario.source}: {exc}") from None
-        plant = Stand(load_parameters(seed=scenario.seed), faults, seed=scenario.seed)
-        controller = DMC4030(plant=plant)
-        clock.attach(controller)
         if galil_link != "emulated" or daq_link != "emulated":
             raise ConfigError("emulate both the Galil and the DAQ or neither: the emulated "
                               "plant is what both of them measure")
@@ -164,20 +153,17 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
             from .one_core import pin
 
             closers.append(pin())  # undone last, when every emulator has stopped
-        server = GalilServer(controller, host="127.0.0.1", port=0)
-        closers.append(server.close)
-        parts.update(controller=controller, galil_server=server)
-        galil_link = server.url
-        from drivers.ni6259.system import open_bus
-        from emulators.ni6259 import flea_rack
-
-        channel = f"hil-{next(_channels)}"
-        card_bus = open_bus("virtual", channel)
-        rack = flea_rack(plant, card_bus, seed=scenario.seed)
-        clock.attach(rack)
-        closers += [card_bus.shutdown, rack.shutdown]
-        parts["rack"] = rack
-        daq = DaqSystem.open("can", bus="virtual", channel=channel)
+        try:
+            stand = EmulatedStand(scenario.seed, scenario.faults)
+        except ValueError as exc:
+            raise ConfigError(f"{scenario.source}: {exc}") from None
+        stand.attach(clock)
+        closers.append(stand.close)
+        plant = stand.plant
+        parts.update(stand=stand, controller=stand.controller,
+                     galil_server=stand.galil_server, rack=stand.rack)
+        galil_link = stand.galil_url
+        daq = DaqSystem.open("can", bus="virtual", channel=stand.channel)
     else:
         daq = DaqSystem.open(**parse_daq_link(daq_link))
     closers.append(daq.close)

@@ -13,88 +13,6 @@ import contextlib
 import sys
 import time
 
-from drivers.clock import RealTimeClock
-
-
-def _serve_until_interrupted(*cleanups, lifeline: bool = False) -> int:
-    """Keep emulators serving until SIGINT, SIGTERM or SIGHUP — or, with ``lifeline``, until
-    the parent that spawned us closes our stdin (it died, or is done) — then run each
-    cleanup in the order given."""
-    import signal
-    import threading
-
-    from .stop import SIGNALS
-
-    done = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: done.set()) for s in SIGNALS}
-    if lifeline:
-        def watch() -> None:
-            while sys.stdin.buffer.read(4096):
-                pass  # EOF: the parent's end of the pipe is closed
-            done.set()
-
-        threading.Thread(target=watch, name="lifeline", daemon=True).start()
-    try:
-        while not done.wait(0.5):
-            pass
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        for cleanup in cleanups:
-            with contextlib.suppress(Exception):  # every server closes, whatever one says
-                cleanup()
-    return 0
-
-
-def _emulate_galil(args: argparse.Namespace) -> int:
-    from emulators.galil import DMC4030, GalilServer, PtyServer
-    from emulators.warm import warm_up
-
-    warm_up()  # the compiled code loaded before the real-time clock starts
-    ctl = DMC4030()
-    host, _, port = args.listen.rpartition(":")
-    server = GalilServer(ctl, host=host or "127.0.0.1", port=int(port or 0),
-                         idle_timeout=args.idle_timeout)
-    print(f"DMC-4030 emulator on TCP/UDP {server.host}:{server.port} "
-          f"(url socket://{server.host}:{server.port})", flush=True)
-    pty = None
-    if args.pty:
-        pty = PtyServer(ctl)
-        print(f"RS-232 port on {pty.path}", flush=True)
-    ctl.start_realtime(RealTimeClock())
-    return _serve_until_interrupted(ctl.stop_realtime, server.close,
-                                    *([pty.close] if pty is not None else []))
-
-
-def _emulate_daq(args: argparse.Namespace) -> int:
-    """Both NI-6259 cards on a CAN bus, sampling the stand (held by an idle DMC-4030 servo)."""
-    from drivers.ni6259.system import open_bus
-    from emulators.galil import DMC4030
-    from emulators.ni6259 import flea_rack
-    from emulators.plant import flea_stand
-    from emulators.warm import warm_up
-
-    warm_up()  # the compiled code loaded before the real-time clock starts
-    stand = flea_stand(seed=args.seed)
-    controller = DMC4030(plant=stand)
-    channel = "hil-daq"
-    server = None
-    if args.bus == "remote":
-        from emulators.ni6259.remote import RemoteBusServer
-
-        host, _, port = args.listen.rpartition(":")
-        server = RemoteBusServer(channel, host or "127.0.0.1", int(port or 0), args.token)
-        print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {server.url}", flush=True)
-    bus = open_bus("virtual" if args.bus == "remote" else args.bus, args.channel or channel)
-    rack = flea_rack(stand, bus, seed=args.seed)
-    if args.bus != "remote":
-        print(f"NI-6259 Dev1 and Dev2 on {args.bus} CAN channel {args.channel or channel}",
-              flush=True)
-    controller.start_realtime(RealTimeClock())
-    rack.start_realtime()
-    return _serve_until_interrupted(rack.shutdown, controller.stop_realtime, bus.shutdown,
-                                    *([server.close] if server is not None else []))
-
 
 def _warn_damage(path) -> None:
     """One line per segment of ``path`` that had to be left out when it was read."""
@@ -371,44 +289,14 @@ def _campaign(args: argparse.Namespace) -> int:
     return 0
 
 
-def _emulate_stand(args: argparse.Namespace) -> int:
-    """The whole stand for outside clients: Galil on TCP/UDP, both cards on a remote CAN bus."""
-    import json
+def _emulate(what: str):
+    """``hil emulate WHAT``, served by :mod:`hil.emulate` (the CLI imports no emulator)."""
+    def run(args: argparse.Namespace) -> int:
+        from . import emulate
 
-    from drivers.ni6259.system import open_bus
-    from emulators.galil import DMC4030, GalilServer
-    from emulators.ni6259 import flea_rack
-    from emulators.ni6259.remote import RemoteBusServer
-    from emulators.plant import FaultSchedule, Stand, load_parameters
-    from emulators.plant.scenarios import load_faults
-    from emulators.warm import warm_up
+        return int(getattr(emulate, what)(args))
 
-    try:
-        if args.faults_json:
-            faults = FaultSchedule.from_table(json.loads(args.faults_json))
-        else:
-            faults = load_faults(args.faults) if args.faults else FaultSchedule.empty()
-    except (ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    warm_up()  # the compiled code loaded before the real-time clock starts
-    stand = Stand(load_parameters(seed=args.seed), faults, seed=args.seed)
-    controller = DMC4030(plant=stand)
-    host, _, port = args.listen.rpartition(":")
-    server = GalilServer(controller, host=host or "127.0.0.1", port=int(port or 0),
-                         idle_timeout=args.idle_timeout)
-    can_host, _, can_port = args.can_listen.rpartition(":")
-    bus_server = RemoteBusServer("hil-stand", can_host or "127.0.0.1", int(can_port or 0),
-                                 args.token)
-    bus = open_bus("virtual", "hil-stand")
-    rack = flea_rack(stand, bus, seed=args.seed)
-    clock = RealTimeClock(args.speed)
-    controller.start_realtime(clock)
-    rack.start_realtime()
-    print(f"Galil DMC-4030 on {server.url} (UDP on the same port)", flush=True)
-    print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {bus_server.url}", flush=True)
-    return _serve_until_interrupted(rack.shutdown, controller.stop_realtime, server.close,
-                                    bus.shutdown, bus_server.close, lifeline=args.lifeline)
+    return run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -504,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--pty", action="store_true", help="also serve the RS-232 port on a pty")
     g.add_argument("--idle-timeout", type=float, default=60.0,
                    help="s of silence after which a handle may be released (default 60)")
-    g.set_defaults(func=_emulate_galil)
+    g.set_defaults(func=_emulate("galil"))
 
     st = what.add_parser("stand", help="the whole stand in real time: Galil on TCP, the DAQ on "
                                        "a remote CAN bus")
@@ -519,7 +407,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="exit when stdin closes (the bridge that spawned it has ended)")
     st.add_argument("--seed", type=int, default=0)
     st.add_argument("--speed", type=float, default=1.0, help="stand time per wall second")
-    st.set_defaults(func=_emulate_stand)
+    st.set_defaults(func=_emulate("stand"))
 
     d = what.add_parser("daq", help="both NI-6259 cards on a CAN bus, sampling the stand")
     d.add_argument("--bus", choices=("remote", "virtual", "socketcan"), default="remote",
@@ -528,7 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--channel", default="", help="CAN channel (socketcan: can0)")
     d.add_argument("--seed", type=int, default=0, help="article spread and sensor noise")
     d.add_argument("--token", default="", help="serve the CAN websocket only at /TOKEN")
-    d.set_defaults(func=_emulate_daq)
+    d.set_defaults(func=_emulate("daq"))
 
     term = sub.add_parser("galil", help="send commands to a Galil and print the replies")
     term.add_argument("url", help="socket://HOST:PORT, a bare address, or a serial/pty path")

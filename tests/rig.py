@@ -3,38 +3,32 @@ a virtual CAN bus, and the drivers on the other side of both links."""
 
 from __future__ import annotations
 
-import itertools
 import math
 
 from drivers.clock import LockstepClock
 from drivers.ni6259 import DaqSystem
-from drivers.ni6259.system import open_bus
-from emulators.galil import DMC4030, LocalLink
-from emulators.ni6259 import flea_rack
-from emulators.plant import FaultSchedule, Stand, load_parameters
-
-_channels = itertools.count()
+from emulators.galil import LocalLink
+from emulators.stand import EmulatedStand
 
 
 class Rig:
     def __init__(self, faults: list[dict] | None = None, seed: int = 0,
                  open_loop=None) -> None:
         """``open_loop(t) -> [volts A, B, C]`` steps the stand without the Galil servo."""
-        self.stand = Stand(load_parameters(seed=seed), FaultSchedule.from_table(faults or []),
-                           seed=seed)
-        self.galil = DMC4030(plant=self.stand)
+        # the controller in-process (no server): the tests talk to it through LocalLink
+        self.emulated = EmulatedStand(seed, faults or [], galil=None)
+        self.stand, self.galil, self.rack = (self.emulated.plant, self.emulated.controller,
+                                             self.emulated.rack)
         self.link = LocalLink(self.galil)
-        self.channel = f"rig-{next(_channels)}"
-        self.card_bus = open_bus("virtual", self.channel)
-        self.rack = flea_rack(self.stand, self.card_bus, seed=seed)
+        self.channel = self.emulated.channel
         self.clock = LockstepClock()
         if open_loop is None:
-            self.clock.attach(self.galil)
+            self.emulated.attach(self.clock)
         else:
             from emulators.plant.stepper import StandStepper
 
             self.clock.attach(StandStepper(self.stand, open_loop))
-        self.clock.attach(self.rack)
+            self.clock.attach(self.rack)
         self.daq = DaqSystem.open("can", bus="virtual", channel=self.channel)
 
     def command(self, line: str) -> bytes:
@@ -54,5 +48,4 @@ class Rig:
 
     def close(self) -> None:
         self.daq.close()
-        self.rack.shutdown()
-        self.card_bus.shutdown()
+        self.emulated.close()

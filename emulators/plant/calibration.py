@@ -48,11 +48,14 @@ def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty
                    jam: dict | None = None, max_minutes: float = 40.0,
                    stand: Stand | None = None) -> RunResult:
     """Drive ``actuator`` through the run-to-failure profile under ``load_lb`` until failure."""
-    from emulators.galil import DMC4030, LocalLink
+    from emulators.galil import LocalLink
+    from emulators.stand import EmulatedStand
 
     faults = FaultSchedule.from_table([RTF_JAM] if jam is None else [jam])
-    stand = stand or Stand(load_parameters(seed=seed), faults, seed=seed or 0)
-    ctl = DMC4030(plant=stand)
+    emulated = EmulatedStand(seed or 0, faults, galil=None, cards=False,
+                             plant=stand or Stand(load_parameters(seed=seed), faults,
+                                                  seed=seed or 0))
+    stand, ctl = emulated.plant, emulated.controller
     link = LocalLink(ctl)
     axis = "A" if actuator == "nominal" else "B"
     counts_per_m = stand.params.faulty.counts_per_rev / stand.params.faulty.lead
