@@ -46,26 +46,8 @@ def galil(server: GalilServer):
 def nothing_left_behind():
     """After the whole suite: no process the tests started is still running (a spawned
     stand, a TDMS writer, a bridge) and no temporary file was left in the temp folder."""
-    import tempfile
-    import time
-    from pathlib import Path
+    from stand_process import Leftovers
 
-    import psutil
-
-    me = psutil.Process()
-    temp = Path(tempfile.gettempdir())
-    before = {p.name for p in temp.iterdir()}
-    known = {c.pid for c in me.children(recursive=True)}
+    snapshot = Leftovers()
     yield
-    deadline = time.monotonic() + 20.0
-    while True:
-        # multiprocessing's resource tracker belongs to this interpreter and ends with it
-        extra = [c for c in me.children(recursive=True) if c.pid not in known
-                 and c.is_running() and c.status() != psutil.STATUS_ZOMBIE
-                 and "multiprocessing.resource_tracker" not in " ".join(c.cmdline())]
-        if not extra or time.monotonic() > deadline:
-            break
-        time.sleep(0.2)
-    assert not extra, [c.cmdline() for c in extra]
-    left = {n for n in {p.name for p in temp.iterdir()} - before if n.startswith("tmp")}
-    assert not left, left
+    snapshot.check(grace=20.0)

@@ -156,5 +156,36 @@ def wait_until_stopped(url: str, timeout: float = 10.0) -> dict[str, float]:
     return state
 
 
+class Leftovers:
+    """What a stretch of tests leaves behind: processes this one started that still run
+    (multiprocessing's resource tracker is the interpreter's own and excepted), and new
+    temporary files. Take a snapshot, run the tests, then :meth:`check`."""
+
+    def __init__(self) -> None:
+        import tempfile
+
+        import psutil
+
+        self._me = psutil.Process()
+        self._temp = Path(tempfile.gettempdir())
+        self._files = {p.name for p in self._temp.iterdir()}
+        self._known = {c.pid for c in self._me.children(recursive=True)}
+
+    def processes(self) -> list:
+        import psutil
+
+        return [c for c in self._me.children(recursive=True) if c.pid not in self._known
+                and c.is_running() and c.status() != psutil.STATUS_ZOMBIE
+                and "multiprocessing.resource_tracker" not in " ".join(c.cmdline())]
+
+    def check(self, grace: float = 15.0) -> None:
+        deadline = time.monotonic() + grace
+        while (extra := self.processes()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not extra, [c.cmdline() for c in extra]
+        left = {p.name for p in self._temp.iterdir()} - self._files
+        assert not {n for n in left if n.startswith("tmp")}, left
+
+
 def assert_stopped(state: dict[str, float]) -> None:
     assert state == {"off_A": 1.0, "off_B": 1.0, "off_C": 1.0, "torque_C": 0.0}, state

@@ -8,13 +8,12 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import psutil
 import pytest
 from stand_process import (
+    Leftovers,
     assert_stopped,
     stand_state,
     start_emulated_stand,
@@ -42,21 +41,9 @@ def stand():
 def no_orphans():
     """After each test: no bridge, writer or emulator process but the module's stand, and
     no temporary file left in the temp folder."""
-    me = psutil.Process()
-    temp = Path(tempfile.gettempdir())
-    before = {p.name for p in temp.iterdir()}
-    known = {c.pid for c in me.children(recursive=True)}
+    snapshot = Leftovers()
     yield
-    deadline = time.monotonic() + 15.0
-    while True:
-        extra = [c for c in me.children(recursive=True) if c.pid not in known
-                 and c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
-        if not extra or time.monotonic() > deadline:
-            break
-        time.sleep(0.1)
-    assert not extra, [c.cmdline() for c in extra]
-    left = {p.name for p in temp.iterdir()} - before
-    assert not {n for n in left if n.startswith("tmp")}, left
+    snapshot.check()
 
 
 def finish(proc: subprocess.Popen) -> tuple[int, str]:
