@@ -30,6 +30,7 @@ from drivers.streams import SampleBlock
 
 from .assembly import Bench
 from .config import Scenario
+from .force_loop import ForceLoop
 from .recording import Recorder
 from .safety import Supervisor, Trip
 from .stop import EXIT_COMPLETE, StopGuard, safe_stop
@@ -38,9 +39,6 @@ from .watchdog import HEARTBEAT, Watchdog
 log = logging.getLogger(__name__)
 
 SETPOINT_CHANNELS = ("position_setpoint", "force_setpoint", "load_command")
-#: The load is applied and released at this rate (N/s), never as a step: a step into the
-#: stiff coupling is a shock for the load cell and a current spike the supervisor would trip on.
-LOAD_SLEW = 500.0
 SETPOINT_UNITS = ("m", "N", "V")
 
 
@@ -224,9 +222,8 @@ class StandRun:
         dt = 1.0 / sc.control_rate
         n_cycles = round(prof.duration * sc.control_rate)
         samples, force_err, lateness = st.samples, st.force_err, st.lateness
-        integral = 0.0
+        loop = ForceLoop(vpn, dt)
         force = 0.0
-        f_set = 0.0
         housings: dict[str, float] = {}
         start = st.start
         last_status = -1.0
@@ -240,17 +237,13 @@ class StandRun:
                 _, actuator = switches.pop(0)
                 self.bench.galil.command(f"PA{self.test_axis}=0")  # the old one to rest
                 self._couple(actuator)
-                f_set = integral = 0.0  # the new coupling engages at zero force
+                loop.reset()  # the new coupling engages at zero force
                 if self.recorder is not None:
                     self.recorder.event(t_cmd, "coupling", f"load coupled to the {actuator} "
                                         f"actuator (axis {self.test_axis})")
             x = prof.position(t_cmd - start)
-            target = prof.force(t_cmd - start)
-            step = LOAD_SLEW * dt
-            f_set = f_set + max(-step, min(step, target - f_set))
-            error = f_set - force
-            integral = max(-2.0, min(2.0, integral + 4.0 * error * vpn * dt))
-            volts = max(-9.99, min(9.99, f_set * vpn + integral)) if f_set or force else 0.0
+            volts = loop.command(prof.force(t_cmd - start), force)
+            f_set = loop.setpoint
             g.command(f"PA{self.test_axis}={round(x * counts_per_m)};"
                       f"OF{self.load_axis}={volts:.4f};{heartbeat}={k % 1000000}")
             self._keep(SampleBlock("setpoints", t_cmd, None, SETPOINT_CHANNELS, SETPOINT_UNITS,

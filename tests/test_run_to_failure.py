@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from rig import Rig
 
-from emulators.plant.calibration import LB, PAPER_FAILURE_MIN, run_to_failure
+from hil.calibration import LB, PAPER_FAILURE_MIN, run_to_failure
 
 SEED = 7
 

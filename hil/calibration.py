@@ -8,20 +8,21 @@ and 17.8 min (−50 lb pull), and a housing near 85 °C at the end, with a nomin
 settling near 40 °C.
 
 The run here drives the DMC-4030 emulator in-process (its interpreter, profiler and servo,
-position tracking at 100 Hz) with a force loop on the load cell: the same physics the
-bridge drives over its links, without the link cost. ``python -m emulators.plant.calibration``
-prints the figures for the shipped parameters.
+position tracking at 100 Hz) with the bridge's own profile and force loop
+(:class:`hil.profiles.Profile`, :class:`hil.force_loop.ForceLoop`): the same physics and the
+same control the bridge drives over its links, without the link cost.
+``python -m hil.calibration`` prints the figures for the shipped parameters.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass, field
 
-from .faults import FaultSchedule
-from .parameters import load_parameters
-from .stand import Stand
+from emulators.plant import FaultSchedule, Stand, load_parameters
+
+from .force_loop import ForceLoop
+from .profiles import Profile
 
 LB = 4.4482216  # N per pound-force
 SETPOINT_RATE = 100.0  # Hz
@@ -68,22 +69,17 @@ def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty
     load = stand.load
     volts_per_newton = load.metres_per_rad / (load.p.efficiency * load.p.torque_constant
                                               * load.p.amplifier_gain)
-    target_force = load_lb * LB
-    integral = 0.0
-    t = 0.0
     dt = 1.0 / SETPOINT_RATE
+    profile = Profile("sine", AMPLITUDE, FREQUENCY, motion=MOTION, cooldown=COOLDOWN,
+                      load=load_lb * LB, duration=max_minutes * 60.0)
+    loop = ForceLoop(volts_per_newton, dt)
+    t = 0.0
     result = RunResult(None, stand.params.ambient_temperature, 0.0, 0.0)
     test = stand.actuators[0 if axis == "A" else 1]
-    while t < max_minutes * 60.0:
+    while t < profile.duration:
         phase = t % (MOTION + COOLDOWN)
-        moving = phase < MOTION
-        x = AMPLITUDE * math.sin(2 * math.pi * FREQUENCY * phase) if moving else 0.0
-        send(f"PA{axis}={round(x * counts_per_m)}")
-        force_set = target_force if moving else 0.0
-        error = force_set - stand.force
-        integral = max(-2.0, min(2.0, integral + 4.0 * error * volts_per_newton * dt))
-        volts = max(-9.99, min(9.99, force_set * volts_per_newton + integral))
-        send(f"OFC={volts:.4f}")
+        send(f"PA{axis}={round(profile.position(t) * counts_per_m)}")
+        send(f"OFC={loop.command(profile.force(t), stand.force):.4f}")
         t += dt
         ctl.advance_to(t)
         if abs(phase - (MOTION + COOLDOWN - dt)) < dt / 2:
