@@ -92,12 +92,12 @@ def breakdown(duration: float) -> dict[str, float]:
     from drivers.galil.client import Galil
     from drivers.galil.datarecord_stream import DataRecordStream
     from drivers.ni6259.task import Task
-    from emulators.galil.controller import DMC4030
+    from emulators.galil.controller import Controller
     from emulators.ni6259.card import NI6259Card
     from hil.recording import Recorder
 
     parts = {  # disjoint: none of them calls another
-        "galil_servo_and_records": (DMC4030, "advance_to"),
+        "galil_servo_and_records": (Controller, "advance_to"),
         "card_scans": (NI6259Card, "_scan"),
         "card_frames_out": (NI6259Card, "_drain"),
         "daq_reads": (Task, "read_block"),

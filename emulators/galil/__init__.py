@@ -1,6 +1,7 @@
 """A Galil DMC-4030 in software: command interpreter, profiler, servo, and its links."""
 
-from .controller import DMC4030, Port
+from .dmc4030 import DMC4030
+from .model import Port
 from .plant import AxisMechanics, AxisPlant, BuiltinAxisPlant
 from .server import GalilServer, LocalLink, PtyServer
 

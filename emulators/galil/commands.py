@@ -12,18 +12,22 @@ import math
 import re
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from drivers.galil.protocol import TC_MESSAGES
 
 from . import numfmt
 from .axis import SC_RUNNING, SC_STOP, Axis
-from .controller import AXES, DMC4030, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, Port
 from .errors import CommandRejected
 from .expression import evaluate
 from .message import render
+from .model import AXES, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, Port
 from .operands import Operands
 
-Handler = Callable[[DMC4030, str, Port], "str | bytes | None"]
+if TYPE_CHECKING:
+    from .controller import Controller
+
+Handler = Callable[["Controller", str, Port], "str | bytes | None"]
 HANDLERS: dict[str, Handler] = {}
 
 _ASSIGN_AXIS = re.compile(r"^([A-H*])\s*=\s*(.*)$")
@@ -40,7 +44,7 @@ def command(*names: str) -> Callable[[Handler], Handler]:
     return register
 
 
-def execute(ctl: DMC4030, text: str, port: Port) -> str | bytes | None:
+def execute(ctl: Controller, text: str, port: Port) -> str | bytes | None:
     """Run one command (no ``;``) and return its reply data."""
     if text[0] in "_#":
         raise CommandRejected(1)
@@ -76,7 +80,7 @@ def fields(rest: str) -> list[tuple[int, str]]:
     return [(k, p.strip()) for k, p in enumerate(parts) if p.strip()]
 
 
-def axis_parameter(ctl: DMC4030, name: str, rest: str) -> str | None:
+def axis_parameter(ctl: Controller, name: str, rest: str) -> str | None:
     spec = PARAMETERS[name]
     pairs = fields(rest)
     if not pairs:
@@ -94,7 +98,7 @@ def axis_parameter(ctl: DMC4030, name: str, rest: str) -> str | None:
     return ",".join(queries) if queries else None
 
 
-def format_parameter(ctl: DMC4030, spec: dict, value: float) -> str:
+def format_parameter(ctl: Controller, spec: dict, value: float) -> str:
     kind = spec["format"]
     if kind == "gain":
         return numfmt.gain(value)
@@ -107,7 +111,7 @@ def format_parameter(ctl: DMC4030, spec: dict, value: float) -> str:
     return numfmt.integer(value)
 
 
-def set_parameter(ctl: DMC4030, axis: Axis, name: str, spec: dict, value: float) -> None:
+def set_parameter(ctl: Controller, axis: Axis, name: str, spec: dict, value: float) -> None:
     if spec.get("needs_motor_off") and not axis.motor_off:
         raise CommandRejected(135)
     if spec.get("moving_pa") is False and axis.profiling and axis.mode in ("PA", "PR"):
@@ -144,11 +148,11 @@ def start_tracking(axis: Axis) -> None:
     axis.stop_code = SC_RUNNING
 
 
-def operands(ctl: DMC4030) -> Operands:
+def operands(ctl: Controller) -> Operands:
     return Operands(ctl)
 
 
-def assign(ctl: DMC4030, name: str, index: str | None, value: str) -> str | None:
+def assign(ctl: Controller, name: str, index: str | None, value: str) -> str | None:
     ctx = operands(ctl)
     if index is not None:
         array = ctl.arrays.get(name)
@@ -180,7 +184,7 @@ def _not_moving(axes: list[Axis]) -> None:
 
 
 @command("SH")
-def servo_here(ctl: DMC4030, rest: str, port: Port) -> None:
+def servo_here(ctl: Controller, rest: str, port: Port) -> None:
     axes = ctl.axis_letters(rest)
     _not_moving(axes)
     for a in axes:
@@ -188,7 +192,7 @@ def servo_here(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("MO")
-def motor_off(ctl: DMC4030, rest: str, port: Port) -> None:
+def motor_off(ctl: Controller, rest: str, port: Port) -> None:
     axes = ctl.axis_letters(rest)
     _not_moving(axes)
     for a in axes:
@@ -196,7 +200,7 @@ def motor_off(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("BG")
-def begin(ctl: DMC4030, rest: str, port: Port) -> None:
+def begin(ctl: Controller, rest: str, port: Port) -> None:
     axes = ctl.axis_letters(rest)
     for a in axes:  # every axis must pass before any starts
         if a.motor_off:
@@ -214,7 +218,7 @@ def begin(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("ST")
-def stop(ctl: DMC4030, rest: str, port: Port) -> None:
+def stop(ctl: Controller, rest: str, port: Port) -> None:
     axes = ctl.axis_letters(rest)
     if not rest.strip():
         ctl.threads.halt_all()
@@ -224,7 +228,7 @@ def stop(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("AB")
-def abort(ctl: DMC4030, rest: str, port: Port) -> None:
+def abort(ctl: Controller, rest: str, port: Port) -> None:
     arg = rest.strip()
     if arg not in ("", "0", "1"):
         raise CommandRejected(6)
@@ -236,7 +240,7 @@ def abort(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 def _position_command(name: str) -> Handler:
-    def handler(ctl: DMC4030, rest: str, port: Port) -> str | None:
+    def handler(ctl: Controller, rest: str, port: Port) -> str | None:
         pairs = fields(rest)
         queries = []
         ctx = operands(ctl)
@@ -252,7 +256,7 @@ def _position_command(name: str) -> Handler:
     return handler
 
 
-def _position_query(ctl: DMC4030, name: str, a: Axis) -> str:
+def _position_query(ctl: Controller, name: str, a: Axis) -> str:
     if name == "PA":
         return ctl.format_position(a.pa)
     if name == "PR":
@@ -264,7 +268,7 @@ def _position_query(ctl: DMC4030, name: str, a: Axis) -> str:
     return ctl.format_position(a.td)
 
 
-def _position_set(ctl: DMC4030, name: str, a: Axis, value: float) -> None:
+def _position_set(ctl: Controller, name: str, a: Axis, value: float) -> None:
     if name == "JG":
         if not -15_000_000 <= value <= 15_000_000:
             raise CommandRejected(6)
@@ -312,7 +316,7 @@ for _name in ("PA", "PR", "JG", "DP", "DE"):
 
 
 @command("HM")
-def home(ctl: DMC4030, rest: str, port: Port) -> None:
+def home(ctl: Controller, rest: str, port: Port) -> None:
     axes = ctl.axis_letters(rest)
     _not_moving(axes)
     for a in axes:
@@ -320,7 +324,7 @@ def home(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("AM", "MC")
-def after_motion(ctl: DMC4030, rest: str, port: Port) -> None:
+def after_motion(ctl: Controller, rest: str, port: Port) -> None:
     """From the host the command channel waits until the profiles end (TW bounds it)."""
     axes = ctl.axis_letters(rest)
     deadline = time.monotonic() + 32.766
@@ -336,7 +340,7 @@ def after_motion(ctl: DMC4030, rest: str, port: Port) -> None:
 
 # -- tell commands ------------------------------------------------------------------------------
 
-_TELL: dict[str, Callable[[DMC4030, Axis], str]] = {
+_TELL: dict[str, Callable[[Controller, Axis], str]] = {
     "TP": lambda c, a: c.format_position(a.reported_tp),
     "TE": lambda c, a: c.format_position(a.te),
     "TD": lambda c, a: c.format_position(a.td),
@@ -351,7 +355,7 @@ _TELL: dict[str, Callable[[DMC4030, Axis], str]] = {
 def _tell(name: str) -> Handler:
     printer = _TELL[name]
 
-    def handler(ctl: DMC4030, rest: str, port: Port) -> str:
+    def handler(ctl: Controller, rest: str, port: Port) -> str:
         return ",".join(printer(ctl, a) for a in ctl.axis_letters(rest))
 
     return handler
@@ -365,7 +369,7 @@ for _name in _TELL:
 
 
 @command("TC")
-def tell_code(ctl: DMC4030, rest: str, port: Port) -> str:
+def tell_code(ctl: Controller, rest: str, port: Port) -> str:
     arg = rest.strip()
     if arg not in ("", "0", "1", "?"):
         raise CommandRejected(6)
@@ -376,11 +380,11 @@ def tell_code(ctl: DMC4030, rest: str, port: Port) -> str:
 
 
 @command("TB")
-def tell_status_byte(ctl: DMC4030, rest: str, port: Port) -> str:
+def tell_status_byte(ctl: Controller, rest: str, port: Port) -> str:
     return numfmt.integer(status_byte(ctl, port))
 
 
-def status_byte(ctl: DMC4030, port: Port) -> int:
+def status_byte(ctl: Controller, port: Port) -> int:
     return (0x80 if ctl.threads.running else 0) | (1 if port.echo else 0)
 
 
@@ -395,7 +399,7 @@ def _format_setting(rest: str) -> tuple[int, int] | None:
 
 
 @command("PF")
-def position_format(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def position_format(ctl: Controller, rest: str, port: Port) -> str | None:
     fmt = _format_setting(rest)
     if fmt is None:
         return numfmt.decimal(ctl.pf[0] + ctl.pf[1] / 10, 2, 1)
@@ -404,7 +408,7 @@ def position_format(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("VF")
-def variable_format(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def variable_format(ctl: Controller, rest: str, port: Port) -> str | None:
     fmt = _format_setting(rest)
     if fmt is None:
         return numfmt.decimal(ctl.vf[0] + ctl.vf[1] / 10, 2, 1)
@@ -413,7 +417,7 @@ def variable_format(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("LZ")
-def leading_zeros(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def leading_zeros(ctl: Controller, rest: str, port: Port) -> str | None:
     arg = rest.strip()
     if arg == "?":
         return numfmt.integer(ctl.lz)
@@ -424,7 +428,7 @@ def leading_zeros(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("EO")
-def echo(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def echo(ctl: Controller, rest: str, port: Port) -> str | None:
     arg = rest.strip()
     if arg == "?":
         return numfmt.integer(port.echo)
@@ -436,7 +440,7 @@ def echo(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("TM")
-def sample_time(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def sample_time(ctl: Controller, rest: str, port: Port) -> str | None:
     arg = rest.strip()
     if arg == "?":
         return numfmt.integer(ctl.tm)
@@ -452,7 +456,7 @@ def sample_time(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("CN")
-def configure(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def configure(ctl: Controller, rest: str, port: Port) -> str | None:
     parts = [p.strip() for p in rest.split(",")]
     out = []
     for i, p in enumerate(parts[:5]):
@@ -470,12 +474,12 @@ def configure(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("MG")
-def message(ctl: DMC4030, rest: str, port: Port) -> str:
+def message(ctl: Controller, rest: str, port: Port) -> str:
     return render(rest, operands(ctl), ctl.vf, not ctl.lz).text
 
 
 @command("DM")
-def dimension(ctl: DMC4030, rest: str, port: Port) -> None:
+def dimension(ctl: Controller, rest: str, port: Port) -> None:
     for item in rest.split(","):
         m = _DM.match(item.strip())
         if not m:
@@ -491,7 +495,7 @@ def dimension(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("DA")
-def deallocate(ctl: DMC4030, rest: str, port: Port) -> None:
+def deallocate(ctl: Controller, rest: str, port: Port) -> None:
     for item in rest.split(","):
         name = item.strip().rstrip("[]")
         if name in ("*", "*[]"):
@@ -505,7 +509,7 @@ def deallocate(ctl: DMC4030, rest: str, port: Port) -> None:
 # -- digital I/O -----------------------------------------------------------------------------------
 
 
-def _bit(ctl: DMC4030, rest: str) -> int:
+def _bit(ctl: Controller, rest: str) -> int:
     n = int(evaluate(rest, operands(ctl)))
     if not 1 <= n <= 8:
         raise CommandRejected(6)
@@ -513,19 +517,19 @@ def _bit(ctl: DMC4030, rest: str) -> int:
 
 
 @command("SB")
-def set_bit(ctl: DMC4030, rest: str, port: Port) -> None:
+def set_bit(ctl: Controller, rest: str, port: Port) -> None:
     ctl.outputs |= 1 << (_bit(ctl, rest) - 1)
     ctl.plant.set_outputs(ctl.outputs)
 
 
 @command("CB")
-def clear_bit(ctl: DMC4030, rest: str, port: Port) -> None:
+def clear_bit(ctl: Controller, rest: str, port: Port) -> None:
     ctl.outputs &= ~(1 << (_bit(ctl, rest) - 1))
     ctl.plant.set_outputs(ctl.outputs)
 
 
 @command("OP")
-def output_port(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def output_port(ctl: Controller, rest: str, port: Port) -> str | None:
     first = rest.split(",")[0].strip()
     if first == "?":
         return numfmt.integer(ctl.outputs)
@@ -540,7 +544,7 @@ def output_port(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("AQ")
-def analog_configuration(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def analog_configuration(ctl: Controller, rest: str, port: Port) -> str | None:
     """AQ n,m: input n's range (1 ±5 V, 2 ±10 V, 3 0–5 V, 4 0–10 V; negative = differential)."""
     parts = [p.strip() for p in rest.split(",")]
     if len(parts) != 2 or not parts[0]:
@@ -558,7 +562,7 @@ def analog_configuration(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("TI")
-def tell_inputs(ctl: DMC4030, rest: str, port: Port) -> str:
+def tell_inputs(ctl: Controller, rest: str, port: Port) -> str:
     arg = rest.strip()
     if arg not in ("", "0"):
         raise CommandRejected(6)
@@ -569,7 +573,7 @@ def tell_inputs(ctl: DMC4030, rest: str, port: Port) -> str:
 
 
 @command("QR")
-def query_record(ctl: DMC4030, rest: str, port: Port) -> bytes:
+def query_record(ctl: Controller, rest: str, port: Port) -> bytes:
     blocks = rest.replace(" ", "")
     if blocks and not re.fullmatch(r"[A-HSTI]+", blocks):
         raise CommandRejected(1)
@@ -577,12 +581,12 @@ def query_record(ctl: DMC4030, rest: str, port: Port) -> bytes:
 
 
 @command("QZ")
-def record_geometry(ctl: DMC4030, rest: str, port: Port) -> str:
+def record_geometry(ctl: Controller, rest: str, port: Port) -> str:
     return f"{numfmt.integer(N_AXES)}, 52, 26, 36"
 
 
 @command("DR")
-def data_record_rate(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def data_record_rate(ctl: Controller, rest: str, port: Port) -> str | None:
     parts = [p.strip() for p in rest.split(",")]
     ctx = operands(ctl)
     n0 = parts[0] if parts else ""
@@ -613,7 +617,7 @@ def data_record_rate(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("CF")
-def configure_unsolicited(ctl: DMC4030, rest: str, port: Port) -> None:
+def configure_unsolicited(ctl: Controller, rest: str, port: Port) -> None:
     arg = rest.strip()
     if arg == "I":
         arg = port.letter
@@ -623,7 +627,7 @@ def configure_unsolicited(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("CW")
-def copyright_and_msb(ctl: DMC4030, rest: str, port: Port) -> str | None:
+def copyright_and_msb(ctl: Controller, rest: str, port: Port) -> str | None:
     parts = [p.strip() for p in rest.split(",")]
     n0 = parts[0] if parts else ""
     if n0 in ("", "0") and not (len(parts) > 1 and parts[1]):
@@ -642,12 +646,12 @@ def copyright_and_msb(ctl: DMC4030, rest: str, port: Port) -> str | None:
 
 
 @command("WH")
-def which_handle(ctl: DMC4030, rest: str, port: Port) -> str:
+def which_handle(ctl: Controller, rest: str, port: Port) -> str:
     return f"IH{port.letter}" if port.handle is not None else "RS232"
 
 
 @command("TH")
-def tell_handles(ctl: DMC4030, rest: str, port: Port) -> str:
+def tell_handles(ctl: Controller, rest: str, port: Port) -> str:
     lines = ["CONTROLLER IP ADDRESS 127,0,0,1 ETHERNET ADDRESS 00-50-4C-20-40-30"]
     for h in range(8):
         p = ctl.handles.get(h)
@@ -662,7 +666,7 @@ def tell_handles(ctl: DMC4030, rest: str, port: Port) -> str:
 
 
 @command("IH")
-def internet_handles(ctl: DMC4030, rest: str, port: Port) -> None:
+def internet_handles(ctl: Controller, rest: str, port: Port) -> None:
     m = re.fullmatch(r"\s*([A-HSTN])\s*=>\s*(-[123])\s*", rest)
     if not m:
         raise CommandRejected(141)  # opening outgoing connections is not emulated
@@ -680,23 +684,23 @@ def internet_handles(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("ID")
-def identify(ctl: DMC4030, rest: str, port: Port) -> str:
+def identify(ctl: Controller, rest: str, port: Port) -> str:
     return f"FW, {MODEL} {FIRMWARE}\r\nDMC, 4030, Rev 1\r\nAMP1, 43040, Rev 1"
 
 
 @command("CI")
-def clear_input(ctl: DMC4030, rest: str, port: Port) -> None:
+def clear_input(ctl: Controller, rest: str, port: Port) -> None:
     port.buffer.clear()
     port.overflow = False
 
 
 @command("BN", "BP", "BV")
-def burn(ctl: DMC4030, rest: str, port: Port) -> None:
+def burn(ctl: Controller, rest: str, port: Port) -> None:
     """Burning to flash: accepted; the emulator has no flash to survive a restart."""
 
 
 @command("RS")
-def reset(ctl: DMC4030, rest: str, port: Port) -> None:
+def reset(ctl: Controller, rest: str, port: Port) -> None:
     ctl.reset()
 
 
@@ -704,7 +708,7 @@ def reset(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("DL")
-def download(ctl: DMC4030, rest: str, port: Port) -> object:
+def download(ctl: Controller, rest: str, port: Port) -> object:
     """DL answers only after its terminator line (then ``::``), so nothing is sent now."""
     if ctl.threads.running:
         raise CommandRejected(17)
@@ -713,7 +717,7 @@ def download(ctl: DMC4030, rest: str, port: Port) -> object:
 
 
 @command("XQ")
-def execute_program(ctl: DMC4030, rest: str, port: Port) -> None:
+def execute_program(ctl: Controller, rest: str, port: Port) -> None:
     parts = [p.strip() for p in rest.split(",")]
     label = parts[0] if parts and parts[0] else ""
     thread = int(evaluate(parts[1], operands(ctl))) if len(parts) > 1 and parts[1] else 0
@@ -723,7 +727,7 @@ def execute_program(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("HX")
-def halt_execution(ctl: DMC4030, rest: str, port: Port) -> None:
+def halt_execution(ctl: Controller, rest: str, port: Port) -> None:
     arg = rest.strip()
     if arg:
         ctl.threads.halt(int(evaluate(arg, operands(ctl))))
@@ -732,5 +736,5 @@ def halt_execution(ctl: DMC4030, rest: str, port: Port) -> None:
 
 
 @command("LS")
-def list_program(ctl: DMC4030, rest: str, port: Port) -> str:
+def list_program(ctl: Controller, rest: str, port: Port) -> str:
     return "\r\n".join(f"{i} {line}" for i, line in enumerate(ctl.program))

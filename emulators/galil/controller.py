@@ -13,12 +13,9 @@ from __future__ import annotations
 
 import logging
 import re
-import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from importlib import resources
 
 import numpy as np
 
@@ -28,80 +25,31 @@ from drivers.galil.record import AxisRecord, DataRecord
 from . import numfmt, records, servo
 from .axis import Axis
 from .errors import CommandRejected
+from .model import AXES, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, Port
 from .plant import AxisPlant, BuiltinAxisPlant
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from .program import Threads
 
 log = logging.getLogger(__name__)
 
-MODEL = "DMC4030"
-FIRMWARE = "Rev 1.2h"
-N_AXES = 3
-AXES = "ABC"
 _USER_VARIABLE = tuple(f"ZA{a}" for a in "ABCDEFGH")  # the record's user variable of each axis
 #: The DMC-4030's program memory, in lines of at most MAX_LINE characters.
 PROGRAM_LINES = 2000
 #: What ends a program download: a backslash, or ^Z, ^Q, ^D.
 _DL_ENDS = (b"\\", b"\x1a", b"\x11", b"\x04")
-#: A handler's way of saying "answer nothing now" (DL waits for its terminator).
-NO_REPLY = object()
+#: How a command line's commands are carried out: ``execute(controller, text, port)`` gives
+#: the reply (None for ":", NO_REPLY for nothing) or raises CommandRejected.
+Interpreter = Callable[["Controller", str, Port], object]
 
 
-def _command_table():
-    """The command table's ``execute`` (imported late: the table imports this module)."""
-    global _execute
-    if _execute is None:
-        from .commands import execute
+class Controller:
+    """A Galil DMC-4030 in software, given its command table (:class:`DMC4030` is the one
+    with the shipped table). Thread-safe: every entry point takes the lock."""
 
-        _execute = execute
-    return _execute
-
-
-_execute = None
-
-
-def load_parameters() -> dict[str, dict]:
-    text = resources.files("emulators.galil").joinpath("parameters.toml").read_text("utf-8")
-    return tomllib.loads(text)
-
-
-PARAMETERS = load_parameters()
-
-
-@dataclass(eq=False)
-class Port:
-    """One way into the controller: an Ethernet handle, the serial port, or in-process.
-
-    ``push`` delivers bytes the controller emits on its own (unsolicited messages, DR
-    records); it must never block the servo loop.
-    """
-
-    kind: str  # "tcp", "udp", "serial", "local"
-    handle: int | None = None  # 0–7 = A–H for Ethernet
-    push: Callable[[bytes], None] = lambda data: None
-    peer: tuple[str, int] = ("127.0.0.1", 0)
-    local_port: int = 23
-    echo: bool = False
-    buffer: bytearray = field(default_factory=bytearray)
-    overflow: bool = False
-    download: list[str] | None = None  # lines of a DL in progress
-    download_error: int = 0  # the TC code a DL in progress will end with (0: none yet)
-    closed: bool = False
-    #: time.monotonic() of the last bytes from the peer (the server's idle-handle rule)
-    last_heard: float = field(default_factory=time.monotonic)
-
-    @property
-    def letter(self) -> str:
-        return "ABCDEFGH"[self.handle] if self.handle is not None else "S"
-
-
-class DMC4030:
-    """A Galil DMC-4030 in software. Thread-safe: every entry point takes the lock."""
-
-    def __init__(self, plant: AxisPlant | None = None, serial_number: int = 4030) -> None:
+    def __init__(self, execute: Interpreter, plant: AxisPlant | None = None,
+                 serial_number: int = 4030) -> None:
+        #: the command table (``emulators.galil.commands.execute``), handed in: the table
+        #: knows the controller, the controller only calls it
+        self.execute = execute
         self.plant: AxisPlant = plant or BuiltinAxisPlant(N_AXES)
         self.serial_number = serial_number
         self.lock = threading.RLock()
@@ -152,8 +100,6 @@ class DMC4030:
             self.dr_samples = 0
             self.dr_handle: int | None = None
             self.program: list[str] = []
-            from .program import Threads  # local: program imports the interpreter
-
             self.threads = Threads(self)
             self.plant.set_outputs(self.outputs)
 
@@ -329,7 +275,7 @@ class DMC4030:
         if text.strip() == "":
             return b":"
         out = bytearray()
-        execute = _command_table()
+        execute = self.execute
         for command in split_commands(text):
             s = command.strip()
             if not s or s.startswith("'"):

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from .errors import CommandRejected
 
 if TYPE_CHECKING:
-    from .controller import DMC4030
+    from .controller import Controller
 
 #: Per-axis operands that read an Axis attribute directly.
 _AXIS_ATTRS = {
@@ -24,7 +24,7 @@ _AXIS_ATTRS = {
 
 
 class Operands:
-    def __init__(self, ctl: DMC4030) -> None:
+    def __init__(self, ctl: Controller) -> None:
         self.ctl = ctl
 
     def operand(self, name: str) -> float:
@@ -98,7 +98,7 @@ _AXIS_DERIVED = {
 }
 
 
-def _handle_status(ctl: DMC4030, suffix: str) -> float:
+def _handle_status(ctl: Controller, suffix: str) -> float:
     if len(suffix) != 2 or suffix[0] not in "ABCDEFGH":
         raise CommandRejected(1)
     port = ctl.handles.get("ABCDEFGH".index(suffix[0]))

@@ -19,9 +19,10 @@ from drivers.galil.protocol import split_commands
 
 from .errors import CommandRejected
 from .expression import evaluate
+from .operands import Operands
 
 if TYPE_CHECKING:
-    from .controller import DMC4030
+    from .controller import Controller
 
 LINES_PER_SAMPLE = 8
 _LABEL = re.compile(r"^#([A-Za-z][A-Za-z0-9]{0,6})")
@@ -36,7 +37,7 @@ class Thread:
 
 
 class Threads:
-    def __init__(self, ctl: DMC4030) -> None:
+    def __init__(self, ctl: Controller) -> None:
         self.ctl = ctl
         self.threads: dict[int, Thread] = {}
         # the downloaded program, parsed once: its labels and each line's commands (a
@@ -135,8 +136,7 @@ class Threads:
         line = ctl.program[t.pc]
         parts = self._parts[t.pc]
         t.pc += 1
-        from .commands import execute
-
+        execute = ctl.execute
         for s in parts:
             if not s or s.startswith("'") or s.startswith("REM") or _LABEL.match(s):
                 continue
@@ -159,8 +159,6 @@ class Threads:
 
     def _flow(self, n: int, t: Thread, s: str) -> bool:
         """Control-flow commands; True when handled here."""
-        from .commands import operands
-
         head = s[:2]
         if s.startswith("ENDIF") or s == "ELSE":
             if s == "ELSE":  # reached ELSE from the true branch: skip to ENDIF
@@ -174,7 +172,7 @@ class Threads:
             return True
         if head in ("JP", "JS"):
             target, _, cond = s[2:].partition(",")
-            if cond and not evaluate(cond, operands(self.ctl)):
+            if cond and not evaluate(cond, Operands(self.ctl)):
                 return True
             pc = self.labels().get(target.strip().lstrip("#"))
             if pc is None:
@@ -186,11 +184,11 @@ class Threads:
             t.pc = pc
             return True
         if head == "IF":
-            if not evaluate(s[2:], operands(self.ctl)):
+            if not evaluate(s[2:], Operands(self.ctl)):
                 t.pc = self._skip_to(t.pc, ("ELSE", "ENDIF"))
             return True
         if head == "WT":
-            ms = evaluate(s[2:], operands(self.ctl))
+            ms = evaluate(s[2:], Operands(self.ctl))
             t.wait_until = self.ctl.sample + max(1, round(ms * 1.024 * 1000 / self.ctl.tm))
             return True
         if head in ("AM", "MC"):

@@ -32,7 +32,8 @@ import threading
 import time
 import tty
 
-from .controller import DMC4030, Port
+from .controller import Controller
+from .model import Port
 
 log = logging.getLogger(__name__)
 
@@ -110,9 +111,9 @@ def _keep_alive(sock: socket.socket) -> None:
 
 
 class GalilServer:
-    """Serve a :class:`DMC4030` on TCP + UDP at ``host:port`` (0 picks a free port)."""
+    """Serve a :class:`Controller` on TCP + UDP at ``host:port`` (0 picks a free port)."""
 
-    def __init__(self, controller: DMC4030, host: str = "127.0.0.1", port: int = 0,
+    def __init__(self, controller: Controller, host: str = "127.0.0.1", port: int = 0,
                  udp: bool = True, idle_timeout: float = IDLE_TIMEOUT) -> None:
         self.controller = controller
         self.idle_timeout = idle_timeout
@@ -318,7 +319,7 @@ class GalilServer:
 class PtyServer:
     """The controller's RS-232 main port as a pty in raw mode; clients open :attr:`path`."""
 
-    def __init__(self, controller: DMC4030) -> None:
+    def __init__(self, controller: Controller) -> None:
         self.controller = controller
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave)  # no line discipline: bytes pass as on a real wire
@@ -377,7 +378,7 @@ class PtyServer:
 class LocalLink:
     """In-process access: the same interpreter and framing, no socket."""
 
-    def __init__(self, controller: DMC4030) -> None:
+    def __init__(self, controller: Controller) -> None:
         self.controller = controller
         self.unsolicited = bytearray()
         self.port = Port("local", push=self.unsolicited.extend)
