@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers import warm_up
+from drivers.errors import ConnectionLost, DeviceTimeout
 from drivers.galil import GalilError
 from drivers.ni6259 import AcquisitionType, ThermocoupleType
 from drivers.streams import SampleBlock
@@ -203,9 +204,11 @@ class StandRun:
             try:
                 self._setup(guard)
                 trip = self._loop(guard)
-            except GalilError as exc:
+            except (ConnectionLost, DeviceTimeout) as exc:  # worth a reconnect to stop it
                 what = "during setup" if not self._armed else "lost"
                 trip = Trip("link", f"Galil link {what}: {exc}")
+            except GalilError as exc:  # the controller answered, and refused
+                trip = Trip("controller", f"the controller refused a command: {exc}")
             except BaseException as exc:  # every end goes through the stop
                 trip = Trip("fault", f"{type(exc).__name__}: {exc}",
                             detail="".join(traceback.format_exception(exc)))

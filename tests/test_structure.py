@@ -119,3 +119,25 @@ def test_only_the_factory_wires_cards_to_a_plant() -> None:
                     and node.func.id == "flea_rack"):
                 callers.append(str(path.relative_to(ROOT)))
     assert callers == ["emulators/stand.py"], callers
+
+
+def test_one_error_root_with_its_branches() -> None:
+    from drivers.errors import ConnectionLost, DeviceError, DeviceTimeout, StandError
+    from drivers.galil import (
+        GalilCommandError,
+        GalilConnectionError,
+        GalilProtocolError,
+        GalilTimeoutError,
+    )
+    from drivers.mavlink import MavlinkSourceError
+    from drivers.ni6259 import DaqError, DaqNotFoundError, DaqReadError
+
+    branches = {GalilCommandError: DeviceError, GalilProtocolError: DeviceError,
+                GalilConnectionError: ConnectionLost, GalilTimeoutError: DeviceTimeout,
+                DaqError: DeviceError, DaqReadError: DeviceError, DaqNotFoundError: DeviceError,
+                MavlinkSourceError: StandError}
+    for error, branch in branches.items():
+        assert issubclass(error, branch) and issubclass(error, StandError), error
+    # the standard library's meaning is kept: a lost link is a ConnectionError, and so on
+    assert issubclass(GalilConnectionError, ConnectionError)
+    assert issubclass(GalilTimeoutError, TimeoutError)

@@ -7,12 +7,14 @@ controller did not finish a reply before the deadline.
 
 from __future__ import annotations
 
+from ..errors import ConnectionLost, DeviceError, DeviceTimeout, StandError
 
-class GalilError(Exception):
+
+class GalilError(StandError):
     """Anything that went wrong talking to a Galil controller."""
 
 
-class GalilCommandError(GalilError):
+class GalilCommandError(GalilError, DeviceError):
     """The controller answered ``?``; ``code`` and ``message`` come from ``TC1``."""
 
     def __init__(self, code: int, message: str, command: str) -> None:
@@ -22,11 +24,11 @@ class GalilCommandError(GalilError):
         super().__init__(f"{command!r} rejected: TC {code} {message}")
 
 
-class GalilConnectionError(GalilError, ConnectionError):
+class GalilConnectionError(GalilError, ConnectionLost):
     """The link is down (refused, reset, closed, unplugged). ``reconnect()`` may recover it."""
 
 
-class GalilTimeoutError(GalilError, TimeoutError):
+class GalilTimeoutError(GalilError, DeviceTimeout):
     """No complete reply before the deadline; the partial reply is kept for the report."""
 
     def __init__(self, command: str, timeout: float, partial: bytes) -> None:
@@ -36,5 +38,5 @@ class GalilTimeoutError(GalilError, TimeoutError):
         super().__init__(f"{command!r}: no complete reply within {timeout:g} s (got {partial!r})")
 
 
-class GalilProtocolError(GalilError):
+class GalilProtocolError(GalilError, DeviceError):
     """Bytes that do not fit the Galil framing (a short data record, a bad header)."""

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import StandError
 from ..streams import SampleBlock
 from .state import STATE_CHANNELS, STATE_UNITS, StateBuilder, apply_dataflash, apply_mavlink
 
@@ -26,7 +27,7 @@ TLOG_TYPES = ["SERVO_OUTPUT_RAW", "VFR_HUD", "SCALED_PRESSURE", "RAW_IMU", "SCAL
 DATAFLASH_TYPES = ["RCOU", "ARSP", "BARO", "IMU", "ATT", "RPM", "HELI", "MODE", "PARM"]
 
 
-class MavlinkSourceError(Exception):
+class MavlinkSourceError(StandError):
     """A log or link that cannot be read at all; the message names it and says why."""
 
 

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+from ..errors import DeviceError, StandError
 from .constants import DAQmxErrors
 
 
-class Error(Exception):
-    """Root of the DAQ driver's errors."""
+class Error(StandError):
+    """Root of the DAQ driver's errors (nidaqmx's ``errors.Error``)."""
 
 
-class DaqError(Error):
+class DaqError(Error, DeviceError):
     def __init__(self, message: str, error_code: int, task_name: str = "") -> None:
         self.error_code = error_code
         try:
@@ -30,7 +31,7 @@ class DaqReadError(DaqError):
         super().__init__(message, error_code, task_name)
 
 
-class DaqNotFoundError(Error):
+class DaqNotFoundError(Error, DeviceError):
     """The NI-DAQmx driver (for a real card) is not installed."""
 
 
