@@ -14,6 +14,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+class Stream:
+    """The stand's streams by the names they are recorded under: one spelling for the
+    drivers that make them, the bridge that records them and the reasoning that reads them."""
+
+    DATA_RECORD = "galil.dr"  # the DMC-4030's data records
+    DAQ_LOW = "daq_low"  # Dev1, 1 kHz: load cell, thermocouples
+    DAQ_HIGH = "daq_high"  # Dev2, 20 kHz: accelerometers
+    SETPOINTS = "setpoints"  # what the loop commanded
+
+
 @dataclass(frozen=True, eq=False)
 class SampleBlock:
     """A contiguous run of samples of one stream.

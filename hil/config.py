@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from .profiles import Profile
+from .profiles import MotionProfile, Profile
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -43,7 +43,7 @@ class Scenario:
     name: str = "run"
     seed: int = 0
     actuator: str = "faulty"  # the coupled, driven test actuator
-    profile: Profile = field(default_factory=Profile)
+    profile: MotionProfile = field(default_factory=Profile)
     safety: SafetyLimits = field(default_factory=SafetyLimits)
     faults: list[dict] = field(default_factory=list)
     control_rate: float = 100.0

@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 from typing import NamedTuple
 
-from drivers.streams import SampleBlock
+from drivers.streams import SampleBlock, Stream
 from reasoning.diagnosis.diagnoser import diagnose
 from reasoning.diagnosis.fit import fit, frames_of
 from reasoning.prognosis import PrognosisConfig
@@ -22,7 +22,7 @@ from .prognosis import OnlinePrognosis, Schedule
 from .recording import RecordingError, read_blocks, read_properties
 
 #: The streams each offline command reads; a recording without them is refused by name.
-NEEDS = {"diagnose": ("galil.dr", "daq_low"), "prognose": ("daq_low",)}
+NEEDS = {"diagnose": (Stream.DATA_RECORD, Stream.DAQ_LOW), "prognose": (Stream.DAQ_LOW,)}
 
 
 def _json(value, default):
@@ -99,7 +99,7 @@ def prognose_recording(path: Path, fault: str = "jam", onset: float = 40.0,
                              period=period)
     online = OnlinePrognosis(f"tc_housing_{actuator}", config, Schedule(interval, True))
     online.confirm(fault, 0.0)
-    low = [b for b in blocks if b.stream == "daq_low"]
+    low = [b for b in blocks if b.stream == Stream.DAQ_LOW]
     for b in low:
         online(b)
     return online.finish(), low, f"tc_housing_{actuator}", threshold

@@ -10,8 +10,32 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 SHAPES = ("sine", "trapezoid", "triangle", "sweep", "hold")
+
+
+@runtime_checkable
+class MotionProfile(Protocol):
+    """What the loop and the reasoning ask of a profile, whatever makes it: the paper's
+    shapes (:class:`Profile`), a logged flight, a live link."""
+
+    shape: str
+    duration: float  # s
+    #: the motion-and-cooldown cycle the prognoser's covariance repeats (None: no rest)
+    duty_period: float | None
+
+    def position(self, t: float) -> float:
+        """The test actuator's setpoint at stand time ``t`` (m from mid-stroke)."""
+        ...
+
+    def force(self, t: float) -> float:
+        """The load's setpoint at ``t`` (N, compressive positive)."""
+        ...
+
+    def moving(self, t: float) -> bool:
+        """Whether ``t`` is in a motion phase (not a cooldown)."""
+        ...
 
 
 def duty_period(motion: float, cooldown: float) -> float | None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.streams import SampleBlock
+from drivers.streams import SampleBlock, Stream
 from reasoning.prognosis import GPPrognoser, Prediction, PrognosisConfig
 
 PREDICTION_CHANNELS = ("t_p", "eol_mean", "eol_lower", "eol_upper", "rul_mean",
@@ -58,7 +58,7 @@ class OnlinePrognosis:
                 self.recorder.event(t, "prognosis.armed", f"prognosis armed by {fault}")
 
     def __call__(self, block: SampleBlock) -> None:
-        if block.stream != "daq_low" or self.feature not in block.channels:
+        if block.stream != Stream.DAQ_LOW or self.feature not in block.channels:
             return
         y = block.column(self.feature)
         t = block.times()

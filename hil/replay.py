@@ -40,6 +40,8 @@ class LiveFlightProfile:
     """Stand setpoints from a live link: the newest state sample, mapped when asked."""
 
     shape = "live flight"
+    #: a flight has no duty cycle for the prognoser's covariance to repeat
+    duty_period: float | None = None
 
     def __init__(self, source, adapter: AircraftAdapter, duration: float) -> None:
         self.source = source

@@ -16,7 +16,7 @@ matplotlib.use("Agg")  # files only: no display on a test stand's control PC or 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from drivers.streams import SampleBlock, concatenate
+from drivers.streams import SampleBlock, Stream, concatenate
 
 from .recording import read_blocks, read_events, read_properties
 
@@ -49,14 +49,14 @@ def summarize(path: str | Path) -> dict:
     out: dict = {"recording": str(path), "scenario": props.get("scenario"),
                  "streams": {s: sum(b.n_samples for b in bl) for s, bl in blocks.items()},
                  "events": [{"t": t, "kind": k, "text": x} for t, k, x in events]}
-    low = _joined(blocks, "daq_low")
+    low = _joined(blocks, Stream.DAQ_LOW)
     if low is not None:
         for name in low.channels:
             if name.startswith("tc_"):
                 peak = float(np.nanmax(low.column(name)))
                 out.setdefault("temperature_max_degC", {})[name] = peak
         out["duration_s"] = float(low.times()[-1] - low.times()[0])
-    rec = _joined(blocks, "galil.dr")
+    rec = _joined(blocks, Stream.DATA_RECORD)
     if rec is not None:
         for a in "ABC":
             col = f"{a}.analog_in"
@@ -81,10 +81,10 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     summary = summarize(path)
     config = json.loads(props["config"]) if isinstance(props.get("config"), str) else {}
     fig, axes = plt.subplots(6, 1, figsize=(11, 16), sharex=True)
-    rec = _joined(blocks, "galil.dr")
-    sp = _joined(blocks, "setpoints")
-    low = _joined(blocks, "daq_low")
-    high = _joined(blocks, "daq_high")
+    rec = _joined(blocks, Stream.DATA_RECORD)
+    sp = _joined(blocks, Stream.SETPOINTS)
+    low = _joined(blocks, Stream.DAQ_LOW)
+    high = _joined(blocks, Stream.DAQ_HIGH)
     counts_per_m = float(config.get("counts_per_metre", 2.0e6))
     ax = axes[0]
     if sp is not None:

@@ -27,7 +27,7 @@ from drivers import warm_up
 from drivers.errors import ConnectionLost, DeviceTimeout
 from drivers.galil import GalilError
 from drivers.ni6259 import AcquisitionType, ThermocoupleType
-from drivers.streams import SampleBlock
+from drivers.streams import SampleBlock, Stream
 
 from .assembly import Bench
 from .config import Scenario
@@ -123,7 +123,7 @@ class StandRun:
         g.command(f"PT{self.axes['nominal']}=1;PT{self.axes['faulty']}=1")
         self._couple(self.sc.actuator)
         daq = self.sc.stand["daq"]
-        low = self.bench.daq.task("daq_low")
+        low = self.bench.daq.task(Stream.DAQ_LOW)
         d = daq["low"]
         low.ai_channels.add_ai_voltage_chan(f"{d['device']}/{d['load_cell']}", "load_cell",
                                             min_val=-10.0, max_val=10.0)
@@ -133,7 +133,7 @@ class StandRun:
                                                 cjc_val=float(d["cold_junction"]))
         low.timing.cfg_samp_clk_timing(float(d["rate"]),
                                        sample_mode=AcquisitionType.CONTINUOUS)
-        high = self.bench.daq.task("daq_high")
+        high = self.bench.daq.task(Stream.DAQ_HIGH)
         h = daq["high"]
         span = float(h["accelerometer_range"])
         for name, ai in h["accelerometers"].items():
@@ -249,7 +249,7 @@ class StandRun:
             f_set = loop.setpoint
             g.command(f"PA{self.test_axis}={round(x * counts_per_m)};"
                       f"OF{self.load_axis}={volts:.4f};{heartbeat}={k % 1000000}")
-            self._keep(SampleBlock("setpoints", t_cmd, None, SETPOINT_CHANNELS, SETPOINT_UNITS,
+            self._keep(SampleBlock(Stream.SETPOINTS, t_cmd, None, SETPOINT_CHANNELS, SETPOINT_UNITS,
                                    np.array([[x, f_set, volts]]), np.array([t_cmd])))
             t = start + k * dt
             clock.sleep_until(t)
@@ -262,7 +262,8 @@ class StandRun:
                     return trip
             low, high = (self._keep(task.read_block(timeout=0.0)) for task in self.tasks)
             record = self._keep(self.dr.read_block())
-            for name, block in (("daq_low", low), ("daq_high", high), ("galil.dr", record)):
+            for name, block in ((Stream.DAQ_LOW, low), (Stream.DAQ_HIGH, high),
+                                (Stream.DATA_RECORD, record)):
                 if block is not None:
                     samples[name] = samples.get(name, 0) + block.n_samples
                     self.supervisor.fed(name, t)
@@ -383,8 +384,8 @@ def tracking_error(blocks: dict[str, list[SampleBlock]], axis: str, counts_per_m
     """RMS and max of (measured − commanded) test-axis position, from recorded streams."""
     from drivers.streams import concatenate
 
-    rec = concatenate(blocks["galil.dr"])
-    sp = concatenate(blocks["setpoints"])
+    rec = concatenate(blocks[Stream.DATA_RECORD])
+    sp = concatenate(blocks[Stream.SETPOINTS])
     t = rec.times()
     x = rec.column(f"{axis}.motor_position") / counts_per_m
     cmd = np.interp(t, sp.times(), sp.column("position_setpoint"))

@@ -14,6 +14,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from drivers.streams import Stream
+
 from .assembly import assemble
 from .config import ConfigError, Scenario
 from .prognosis_report import table_text, write_rtf_outputs
@@ -147,7 +149,7 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
     recorder.close({"end": result.end, "reason": result.reason,
                     "exit_code": result.exit_code, "degraded": result.degraded})
     counts_per_m = float(sc.stand["scales"]["counts_per_metre"])
-    if run.blocks.get("galil.dr") and run.blocks.get("setpoints"):
+    if run.blocks.get(Stream.DATA_RECORD) and run.blocks.get(Stream.SETPOINTS):
         result.tracking_rms_m, result.tracking_max_m = tracking_error(
             run.blocks, sc.stand["axes"][sc.actuator], counts_per_m)
     report = write_report(tdms, out_dir)
@@ -162,9 +164,9 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
         console.print(line)
     prognosis = reasoning.prognosis_dict()
     if sc.safety.temperature_is_end and reasoning.prognosis.predictions:
-        table = write_rtf_outputs(reasoning.prognosis.predictions, run.blocks.get("daq_low", []),
-                                  f"tc_housing_{sc.actuator}", sc.safety.temperature_abort,
-                                  out_dir, f"hil-{sc.name}")
+        table = write_rtf_outputs(reasoning.prognosis.predictions,
+                                  run.blocks.get(Stream.DAQ_LOW, []), f"tc_housing_{sc.actuator}",
+                                  sc.safety.temperature_abort, out_dir, f"hil-{sc.name}")
         if table is not None:
             console.print(table_text(table, f"prognosis of {sc.name} (Table 8)"))
             prognosis["table8"] = table

@@ -141,3 +141,35 @@ def test_one_error_root_with_its_branches() -> None:
     # the standard library's meaning is kept: a lost link is a ConnectionError, and so on
     assert issubclass(GalilConnectionError, ConnectionError)
     assert issubclass(GalilTimeoutError, TimeoutError)
+
+
+def test_both_daq_backends_meet_the_task_protocol() -> None:
+    import inspect
+
+    from drivers.ni6259 import DaqSystem, DaqTask
+    from drivers.ni6259.nidaqmx_backend import NidaqmxTask
+    from drivers.ni6259.task import Task
+
+    daq = DaqSystem.open("can", bus="virtual", channel="structure-test")
+    try:
+        assert isinstance(daq.task("t"), DaqTask)
+    finally:
+        daq.close()
+    # NI's task is only made with NI's driver; what it adds must read as the CAN task's
+    for name in ("read_block", "align"):
+        assert (inspect.signature(getattr(NidaqmxTask, name))
+                == inspect.signature(getattr(Task, name))), name
+
+
+def test_every_profile_meets_the_motion_profile_protocol() -> None:
+    import numpy as np
+
+    from drivers.streams import SampleBlock
+    from hil.aircraft import FlightProfile
+    from hil.profiles import MotionProfile, Profile
+    from hil.replay import LiveFlightProfile
+
+    setpoints = SampleBlock("flight", 0.0, 100.0, ("position_setpoint", "force_setpoint"),
+                            ("m", "N"), np.zeros((10, 2)))
+    for profile in (Profile(), FlightProfile(setpoints), LiveFlightProfile(None, None, 1.0)):
+        assert isinstance(profile, MotionProfile), profile

@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from ..streams import SampleBlock
+from ..streams import SampleBlock, Stream
 from .errors import GalilCommandError, GalilConnectionError, GalilProtocolError, GalilTimeoutError
 from .protocol import REJECT, ReplyFramer
 from .record import (
@@ -50,7 +50,8 @@ AXIS_CHANNELS = (
 
 
 def records_to_block(records: list[DataRecord], sample_period: float,
-                     stream: str = "galil.dr", first_sample: int | None = None) -> SampleBlock:
+                     stream: str = Stream.DATA_RECORD,
+                     first_sample: int | None = None) -> SampleBlock:
     """Columns per axis (``A.motor_position`` …) plus inputs and outputs, timestamped."""
     if not records:
         raise ValueError("no records")
@@ -83,7 +84,8 @@ def _layout(byte0: int, mask: int) -> tuple[tuple[str, ...], tuple[str, ...], np
 
 
 def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float,
-                   stream: str = "galil.dr", first_sample: int | None = None) -> SampleBlock:
+                   stream: str = Stream.DATA_RECORD,
+                   first_sample: int | None = None) -> SampleBlock:
     """:func:`records_to_block` for raw records that share header ``byte0, mask``.
 
     One compiled pass over the joined bytes (:func:`_decode`): a host cycle's few records

@@ -12,6 +12,7 @@ from .constants import (
     ThermocoupleType,
 )
 from .errors import DaqError, DaqGapWarning, DaqNotFoundError, DaqReadError, DaqWarning
+from .protocol import DaqTask
 from .system import DEFAULT_DEVICES, CanDevices, open_bus
 from .task import Task
 
@@ -40,7 +41,7 @@ class DaqSystem:
             return cls("nidaqmx")
         raise ValueError(f"unknown DAQ backend {backend!r}: use 'can' or 'nidaqmx'")
 
-    def task(self, name: str = ""):
+    def task(self, name: str = "") -> DaqTask:
         if self.backend == "nidaqmx":
             from .nidaqmx_backend import NidaqmxTask
 
@@ -70,6 +71,7 @@ __all__ = [
     "DaqNotFoundError",
     "DaqReadError",
     "DaqSystem",
+    "DaqTask",
     "DaqWarning",
     "Task",
     "TerminalConfiguration",

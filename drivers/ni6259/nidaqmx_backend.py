@@ -11,6 +11,7 @@ import time
 import numpy as np
 
 from ..streams import SampleBlock
+from .constants import READ_ALL_AVAILABLE
 from .errors import DaqNotFoundError
 
 
@@ -56,7 +57,7 @@ class NidaqmxTask:
         """The task started at host time ``host_time``: its blocks count from there."""
         self._t0 = host_time
 
-    def read_block(self, number_of_samples_per_channel: int = -1,
+    def read_block(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                    timeout: float = 10.0) -> SampleBlock:
         if self._t_start is None:
             self._t_start = time.monotonic()

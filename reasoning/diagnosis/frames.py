@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.streams import SampleBlock
+from drivers.streams import SampleBlock, Stream
 
 FRAME_RATE = 100.0  # Hz
 #: A sample this close to a bin edge (in bins) counts as on it: 10 ns at 100 Hz, far below
@@ -44,12 +44,12 @@ class Wiring:
     :func:`wiring_for` builds the same for any axis and thermocouple.
     """
 
-    position: Signal = Signal("galil.dr", "B.motor_position", 1 / 2.0e6)  # counts → m
-    current: Signal = Signal("galil.dr", "B.analog_in", 1.0)  # V → A (1 V/A)
-    load: Signal = Signal("daq_low", "load_cell", 1 / 0.02)  # V → N
-    temperature: Signal = Signal("daq_low", "tc_housing_faulty")
-    command: Signal = Signal("setpoints", "position_setpoint")
-    accel: Signal = Signal("daq_high", "accel_faulty", 1 / 0.1)  # V → g
+    position: Signal = Signal(Stream.DATA_RECORD, "B.motor_position", 1 / 2.0e6)  # counts → m
+    current: Signal = Signal(Stream.DATA_RECORD, "B.analog_in", 1.0)  # V → A (1 V/A)
+    load: Signal = Signal(Stream.DAQ_LOW, "load_cell", 1 / 0.02)  # V → N
+    temperature: Signal = Signal(Stream.DAQ_LOW, "tc_housing_faulty")
+    command: Signal = Signal(Stream.SETPOINTS, "position_setpoint")
+    accel: Signal = Signal(Stream.DAQ_HIGH, "accel_faulty", 1 / 0.1)  # V → g
 
     def signals(self) -> dict[str, Signal]:
         return {name: getattr(self, name) for name in COLUMNS}
@@ -57,12 +57,12 @@ class Wiring:
 
 def wiring_for(axis: str, role: str, counts_per_metre: float, amps_per_volt: float,
                newtons_per_volt: float, g_per_volt: float) -> Wiring:
-    return Wiring(Signal("galil.dr", f"{axis}.motor_position", 1 / counts_per_metre),
-                  Signal("galil.dr", f"{axis}.analog_in", amps_per_volt),
-                  Signal("daq_low", "load_cell", newtons_per_volt),
-                  Signal("daq_low", f"tc_housing_{role}"),
-                  Signal("setpoints", "position_setpoint"),
-                  Signal("daq_high", f"accel_{role}", g_per_volt))
+    return Wiring(Signal(Stream.DATA_RECORD, f"{axis}.motor_position", 1 / counts_per_metre),
+                  Signal(Stream.DATA_RECORD, f"{axis}.analog_in", amps_per_volt),
+                  Signal(Stream.DAQ_LOW, "load_cell", newtons_per_volt),
+                  Signal(Stream.DAQ_LOW, f"tc_housing_{role}"),
+                  Signal(Stream.SETPOINTS, "position_setpoint"),
+                  Signal(Stream.DAQ_HIGH, f"accel_{role}", g_per_volt))
 
 
 @dataclass
