@@ -1,0 +1,53 @@
+"""``hil fly`` end to end: a pymavlink sender on 127.0.0.1 streams a generated flight while
+the bridge, in a subprocess, flies the emulated stand from it in real time."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+from pymavlink import mavutil
+
+from drivers.mavlink.synthetic import make_tlog
+from hil.recording import read_blocks
+
+
+def test_hil_fly_follows_a_live_link(tmp_path) -> None:
+    flight = make_tlog(tmp_path / "flight.tlog", seconds=5.0, pwm=1700)
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    fly = subprocess.Popen([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
+                            f"udpin:127.0.0.1:{port}", "--duration", "6", "--out",
+                            str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                           text=True)
+    done = threading.Event()
+
+    def send() -> None:  # the flight again and again, paced, until the bridge has finished
+        tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")
+        deadline = time.monotonic() + 150
+        while not done.is_set() and time.monotonic() < deadline:
+            log = mavutil.mavlogfile(str(flight))
+            while not done.is_set() and (msg := log.recv_match(blocking=False)) is not None:
+                tx.write(msg.get_msgbuf())
+                time.sleep(0.005)
+        tx.close()
+
+    sender = threading.Thread(target=send)
+    sender.start()
+    try:
+        out, _ = fly.communicate(timeout=150)
+    finally:
+        done.set()
+        sender.join(timeout=10)
+    assert fly.returncode == 0, out
+    assert "Traceback" not in out
+    setpoints = np.concatenate([b.data[:, 0] for b in
+                                read_blocks(tmp_path / "hil-fly.tdms")["setpoints"]])
+    assert setpoints.max() > 0.005  # the servo output above trim moved the test actuator
+    assert (tmp_path / "hil-fly.tlog").stat().st_size > 0
