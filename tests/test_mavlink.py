@@ -175,3 +175,30 @@ def test_live_udp_equals_the_replayed_file(tmp_path) -> None:
     adapter = lambda log: AircraftAdapter(load_config(), log.params).setpoints(log.state, 100.0)  # noqa: E731
     assert adapter(from_live).same_as(adapter(from_file))
     assert adapter(read_log(tmp_path / "live.tlog")).same_as(adapter(from_file))
+
+
+@pytest.mark.parametrize("generation", ["old", "new"])
+def test_dataflash_logs_of_either_generation(tmp_path, generation) -> None:
+    """ArduPilot before 3.3 logged TimeMS and RCOU Ch1…Ch8, after it TimeUS and C1…C14; the
+    FMT records at the head of each log say which, and both read the same."""
+    from drivers.mavlink.synthetic import make_dataflash
+
+    log = read_log(make_dataflash(tmp_path / f"{generation}.bin", generation, seconds=3.0))
+    assert log.report.notes == []
+    assert log.state is not None and log.state.n_samples == 60
+    assert set(log.state.column("servo1")) == {1700.0}
+    assert log.state.times()[0] == pytest.approx(1.0)  # vehicle time, in seconds either way
+    assert log.params["SERVO1_TRIM"] == 1500.0
+
+
+def test_an_older_dataflash_log_replays(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    from drivers.mavlink.synthetic import make_dataflash
+
+    path = make_dataflash(tmp_path / "old.bin", "old", seconds=3.0)
+    run = subprocess.run([sys.executable, "-m", "hil.cli", "replay", str(path), "--out",
+                          str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "Traceback" not in run.stdout + run.stderr

@@ -175,6 +175,7 @@ def _read_dataflash(path: Path, stream: str) -> AircraftLog:
             f"({type(exc).__name__}: {exc})") from None
     wanted = set(DATAFLASH_TYPES)
     end_of_last = 0
+    unreadable: dict[str, int] = {}
     try:
         with _quiet_stderr():
             while True:
@@ -186,10 +187,17 @@ def _read_dataflash(path: Path, stream: str) -> AircraftLog:
                 end_of_last = int(getattr(log, "offset", 0))
                 report.messages += 1
                 if msg.get_type() in wanted:
-                    apply_dataflash(sb, msg)
+                    try:
+                        apply_dataflash(sb, msg)
+                    except (ValueError, AttributeError, TypeError) as exc:
+                        # one message type this reader cannot map costs that type, not the
+                        # log; the report names it and how often
+                        key = f"{msg.get_type()}: {exc}"
+                        unreadable[key] = unreadable.get(key, 0) + 1
     except Exception as exc:
         report.notes.append(f"pymavlink stopped with {type(exc).__name__}: {exc}")
     report.bytes_read = end_of_last
+    report.notes += [f"{n} message(s) not read — {why}" for why, n in unreadable.items()]
     if report.bytes_read < report.size:
         report.notes.append(f"the log ends mid-record: {report.size - report.bytes_read} "
                             f"bytes after the last whole message (a truncated file)")

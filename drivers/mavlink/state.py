@@ -138,18 +138,38 @@ def apply_mavlink(sb: StateBuilder, msg) -> None:
         sb.params[str(msg.param_id).rstrip("\x00")] = float(msg.param_value)
 
 
+def dataflash_time(msg) -> float:
+    """A DataFlash message's vehicle time (s): ``TimeUS`` since ArduPilot 3.3, ``TimeMS``
+    before it (the log's FMT records say which a log has)."""
+    us = getattr(msg, "TimeUS", None)
+    if us is not None:
+        return us / 1e6
+    ms = getattr(msg, "TimeMS", None)
+    if ms is not None:
+        return ms / 1e3
+    raise ValueError(f"{msg.get_type()} has neither TimeUS nor TimeMS")
+
+
+def dataflash_servos(msg) -> list[float]:
+    """RCOU's outputs: ``C1``… (ArduPilot 3.3 on), ``Ch1``… or ``Chan1``… (older logs)."""
+    fields = set(msg.get_fieldnames())
+    for prefix in ("C", "Ch", "Chan"):
+        if f"{prefix}1" in fields:
+            return [getattr(msg, f"{prefix}{i}", 0) or 0 for i in range(1, N_SERVOS + 1)]
+    raise ValueError(f"RCOU has no servo fields ({', '.join(sorted(fields))})")
+
+
 def apply_dataflash(sb: StateBuilder, msg) -> None:
-    """An ArduPilot DataFlash message into the state."""
+    """An ArduPilot DataFlash message into the state, whichever generation wrote it."""
     kind = msg.get_type()
     if kind == "RCOU":
-        values = [getattr(msg, f"C{i}", 0) or 0 for i in range(1, N_SERVOS + 1)]
-        sb.servos(msg.TimeUS / 1e6, values)
+        sb.servos(dataflash_time(msg), dataflash_servos(msg))
     elif kind == "ARSP":
         sb.set_airspeed(float(msg.Airspeed))
     elif kind == "BARO":
         sb.set_pressure(float(msg.Press) / 100.0, float(msg.Temp))
     elif kind == "IMU":
-        sb.accel(msg.TimeUS / 1e6, -float(msg.AccZ) / 9.80665)
+        sb.accel(dataflash_time(msg), -float(msg.AccZ) / 9.80665)
     elif kind == "ATT":
         sb.roll, sb.pitch, sb.yaw = (math.radians(float(msg.Roll)),
                                      math.radians(float(msg.Pitch)), math.radians(float(msg.Yaw)))
