@@ -108,8 +108,8 @@ def test_unreadable_log_is_a_clear_error(tmp_path) -> None:
         read_log(tmp_path / "missing.tlog")
     bad = tmp_path / "not-a-log.bin"
     bad.write_bytes(b"\x00" * 100)
-    log = read_log(bad)  # DataFlash with no messages: no crash, an empty result
-    assert log.state is None
+    with pytest.raises(MavlinkSourceError, match="no DataFlash messages in its 100 bytes"):
+        read_log(bad)  # no crash, and no empty result that looks like a flight
 
 
 @pytest.mark.skipif(not FLIGHTLOGS.is_dir(), reason="shared/data/flightlogs is not here")
@@ -202,3 +202,36 @@ def test_an_older_dataflash_log_replays(tmp_path) -> None:
                           str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "Traceback" not in run.stdout + run.stderr
+
+
+def test_a_tlog_with_a_preamble_reads_as_without(tmp_path) -> None:
+    flight = make_tlog(tmp_path / "flight.tlog", seconds=2.0)
+    padded = tmp_path / "padded.tlog"
+    padded.write_bytes(b"\x00\x01junk" + flight.read_bytes())
+    plain, skipped = read_log(flight), read_log(padded)
+    assert skipped.report.bad_data == 0
+    assert skipped.report.notes == ["6 bytes before the first tlog record were skipped"]
+    np.testing.assert_array_equal(skipped.state.data, plain.state.data)
+    np.testing.assert_array_equal(skipped.state.times(), plain.state.times())
+
+
+@pytest.mark.parametrize(("name", "content", "says"), [
+    ("empty.tlog", b"", "the file is empty"),
+    ("random.bin", bytes(range(256)) * 20, "no DataFlash messages in its 5120 bytes"),
+    ("notes.tlog", b"take-off at noon\n" * 50, "no MAVLink messages in its 850 bytes"),
+    ("folder.tlog", None, "a folder, not a log file"),
+])
+def test_what_is_not_a_flight_log_says_what_it_is(tmp_path, name, content, says) -> None:
+    import subprocess
+    import sys
+
+    path = tmp_path / name
+    if content is None:
+        path.mkdir()
+    else:
+        path.write_bytes(content)
+    with pytest.raises(MavlinkSourceError, match=says):
+        read_log(path)
+    run = subprocess.run([sys.executable, "-m", "hil.cli", "replay", str(path), "--out",
+                          str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and says in run.stderr and "Traceback" not in run.stderr

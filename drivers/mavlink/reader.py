@@ -82,11 +82,39 @@ def _state_block(sb: StateBuilder, stream: str) -> SampleBlock | None:
 def read_log(path: str | Path, stream: str = "aircraft") -> AircraftLog:
     """Read a whole ``.tlog`` or ``.bin`` log into an aircraft-state block and a report."""
     path = Path(path)
+    if path.is_dir():
+        raise MavlinkSourceError(f"{path}: a folder, not a log file")
     if not path.is_file():
         raise MavlinkSourceError(f"{path}: no such log file")
-    if path.suffix.lower() in (".bin", ".px4log"):
-        return _read_dataflash(path, stream)
-    return _read_tlog(path, stream)
+    size = path.stat().st_size
+    if size == 0:
+        raise MavlinkSourceError(f"{path}: the file is empty")
+    dataflash = path.suffix.lower() in (".bin", ".px4log")
+    log = _read_dataflash(path, stream) if dataflash else _read_tlog(path, stream)
+    real = log.report.messages - log.report.bad_data + log.report.recovered_messages
+    if real <= 0:
+        kind = "DataFlash" if dataflash else "MAVLink"
+        raise MavlinkSourceError(f"{path}: no {kind} messages in its {size} bytes: not a "
+                                 f"{'DataFlash log' if dataflash else 'telemetry log'}")
+    return log
+
+
+#: A tlog record's timestamp is µs since 1970; one between 2000 and 2100 followed by a
+#: MAVLink start byte is where the records begin.
+_TLOG_EPOCH = (946684800e6, 4102444800e6)
+_MAVLINK_MAGIC = (0xFE, 0xFD)
+
+
+def _tlog_start(path: Path) -> int:
+    """Where a tlog's first record begins: 0, or past a few bytes some tools write first
+    (pymavlink's file reader would read them as a timestamp and lose its footing)."""
+    with path.open("rb") as f:
+        head = f.read(65536)
+    for i in range(max(0, len(head) - 9)):
+        (stamp,) = struct.unpack_from(">Q", head, i)
+        if _TLOG_EPOCH[0] <= stamp <= _TLOG_EPOCH[1] and head[i + 8] in _MAVLINK_MAGIC:
+            return i
+    return 0
 
 
 def _read_tlog(path: Path, stream: str) -> AircraftLog:
@@ -98,6 +126,10 @@ def _read_tlog(path: Path, stream: str) -> AircraftLog:
         log = mavutil.mavlogfile(str(path))
     except Exception as exc:
         raise MavlinkSourceError(f"{path}: pymavlink cannot open it as a tlog ({exc})") from None
+    start = _tlog_start(path)
+    if start:
+        log.f.seek(start)
+        report.notes.append(f"{start} bytes before the first tlog record were skipped")
     after_bad = False
     last_offset = 0  # where the last message pymavlink gave us ended
     wanted = set(TLOG_TYPES)
