@@ -9,6 +9,7 @@ defaults to 60 °C, as in the paper's flight experiments.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from drivers.mavlink import AircraftLog, read_log
@@ -42,12 +43,27 @@ class LiveFlightProfile:
     shape = "live flight"
     #: a flight has no duty cycle for the prognoser's covariance to repeat
     duty_period: float | None = None
+    #: stand seconds a run waits for the first message, and the silence that ends a flight
+    FIRST_MESSAGE = 10.0
+    SILENCE = 2.0
 
     def __init__(self, source, adapter: AircraftAdapter, duration: float) -> None:
         self.source = source
         self.adapter = adapter
         self.duration = duration
         self._last = (0.0, 0.0)
+
+    def fault(self, t: float) -> str | None:
+        """Why the aircraft can no longer give setpoints (None while it can): holding the
+        last one and calling the run complete would fly a stand nobody is steering."""
+        silent = time.monotonic() - self.source.last_receive
+        if not self.source.report.messages:
+            if t > self.FIRST_MESSAGE:
+                return f"no MAVLink message in the first {t:.0f} s of the run"
+            return None
+        if silent > self.SILENCE:
+            return f"the aircraft link has been silent for {silent:.1f} s"
+        return None
 
     def _now(self) -> tuple[float, float]:
         state = self.source.latest()

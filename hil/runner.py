@@ -232,10 +232,14 @@ class StandRun:
         last_status = -1.0
         switches = list(sc.coupling)
         heartbeat = HEARTBEAT
+        #: a profile fed from outside (a live flight) says when its source has failed
+        source_fault = getattr(prof, "fault", None)
         for k in range(1, n_cycles + 1):
             if guard.requested is not None:
                 return Trip("operator", f"stopped by {guard.requested}")
             t_cmd = start + (k - 1) * dt
+            if source_fault is not None and (why := source_fault(t_cmd - start)):
+                return Trip("aircraft", f"aircraft link: {why}")
             if switches and t_cmd - start >= switches[0][0]:
                 _, actuator = switches.pop(0)
                 self.bench.galil.command(f"PA{self.test_axis}=0")  # the old one to rest

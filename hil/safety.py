@@ -30,7 +30,8 @@ class Trip:
     """Why a run ended other than by completing its profile."""
 
     #: "current", "temperature", "travel", "link", "stall", "lateness", "controller" (the
-    #: supervisor's trips); "operator" (a signal); "fault" (the bridge failed)
+    #: supervisor's trips); "aircraft" (a live flight's link failed); "operator" (a
+    #: signal); "fault" (the bridge failed)
     kind: str
     reason: str
     planned: bool = False  # the run's intended end, not a fault

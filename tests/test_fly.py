@@ -51,3 +51,48 @@ def test_hil_fly_follows_a_live_link(tmp_path) -> None:
                                 read_blocks(tmp_path / "hil-fly.tdms")["setpoints"]])
     assert setpoints.max() > 0.005  # the servo output above trim moved the test actuator
     assert (tmp_path / "hil-fly.tlog").stat().st_size > 0
+
+
+def test_hil_fly_trips_when_the_aircraft_goes_silent(tmp_path) -> None:
+    """The sender stops after a few seconds: the run is not "complete", it trips (exit 1)
+    with the reason, and the stand is stopped like any other end."""
+    flight = make_tlog(tmp_path / "flight.tlog", seconds=3.0, pwm=1700)
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    fly = subprocess.Popen([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
+                            f"udpin:127.0.0.1:{port}", "--duration", "120", "--out",
+                            str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                           text=True)
+
+    def send_once() -> None:  # until the bridge has heard something, then three seconds
+        tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (tmp_path / "hil-fly.tdms").exists():
+            time.sleep(0.1)
+        log = mavutil.mavlogfile(str(flight))
+        while (msg := log.recv_match(blocking=False)) is not None:
+            tx.write(msg.get_msgbuf())
+            time.sleep(0.01)
+        tx.close()
+
+    sender = threading.Thread(target=send_once)
+    sender.start()
+    out, _ = fly.communicate(timeout=150)
+    sender.join(timeout=10)
+    flat = " ".join(out.split())
+    assert fly.returncode == 1, out
+    assert "aircraft: aircraft link: the aircraft link has been silent for" in flat
+
+
+def test_hil_fly_trips_when_nothing_is_ever_heard(tmp_path) -> None:
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    fly = subprocess.run([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
+                          f"udpin:127.0.0.1:{port}", "--duration", "60", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=150)
+    assert fly.returncode == 1, fly.stdout + fly.stderr
+    assert "no MAVLink message in the first 10 s" in " ".join(fly.stdout.split())
