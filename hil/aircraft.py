@@ -180,8 +180,9 @@ class AircraftAdapter:
         # an autopilot's servo can step; the stand's actuator cannot: slew the position
         step = self.cfg["stand"]["max_speed"] / rate
         x = held[:, 0]
-        for i in range(1, x.size):
-            x[i] = x[i - 1] + max(-step, min(step, x[i] - x[i - 1]))
+        previous = 0.0  # the stand starts at mid-stroke: the first setpoint is slewed too
+        for i in range(x.size):
+            x[i] = previous = previous + max(-step, min(step, x[i] - previous))
         return SampleBlock(stream, t0, rate, OUT_CHANNELS, OUT_UNITS, held)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from drivers.mavlink import AircraftLog, read_log
 
-from .aircraft import AircraftAdapter, FlightProfile, load_config
+from .aircraft import AircraftAdapter, FlightProfile, ServoCalibration, load_config
 from .config import SafetyLimits, Scenario, embedded_stand
 
 
@@ -52,6 +52,9 @@ class LiveFlightProfile:
         self.adapter = adapter
         self.duration = duration
         self._last = (0.0, 0.0)
+        self._params_seen = 0
+        self._x = 0.0  # the slewed position (the stand starts at mid-stroke)
+        self._t_last: float | None = None
 
     def fault(self, t: float) -> str | None:
         """Why the aircraft can no longer give setpoints (None while it can): holding the
@@ -66,14 +69,32 @@ class LiveFlightProfile:
         return None
 
     def _now(self) -> tuple[float, float]:
+        self._calibrate()
         state = self.source.latest()
         if state is not None:
             mapped = self.adapter.map_sample(state["t"], state)
             self._last = (mapped[0], mapped[1])
         return self._last  # the last good setpoint is held while nothing new arrives
 
+    def _calibrate(self) -> None:
+        """The vehicle's SERVOn_MIN/TRIM/MAX/REVERSED, as they arrive on the link: the same
+        calibration a replay of the same bytes takes from the log."""
+        with self.source.lock:
+            if len(self.source.builder.params) == self._params_seen:
+                return
+            params = dict(self.source.builder.params)
+        self._params_seen = len(params)
+        channel = self.adapter.cfg["stand"]["servo_channel"]
+        self.adapter.servo = ServoCalibration.from_params(params, channel)
+
     def position(self, t: float) -> float:
-        return self._now()[0]
+        """The servo's position, slewed as a replay's is: the actuator cannot step."""
+        target = self._now()[0]
+        dt = max(0.0, t - self._t_last) if self._t_last is not None else 0.0
+        step = self.adapter.cfg["stand"]["max_speed"] * (dt if dt > 0 else 0.01)
+        self._x = self._x + max(-step, min(step, target - self._x))
+        self._t_last = t
+        return self._x
 
     def force(self, t: float) -> float:
         return self._now()[1]

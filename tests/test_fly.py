@@ -10,6 +10,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 from pymavlink import mavutil
 
 from drivers.mavlink.synthetic import make_tlog
@@ -96,3 +97,37 @@ def test_hil_fly_trips_when_nothing_is_ever_heard(tmp_path) -> None:
                          capture_output=True, text=True, timeout=150)
     assert fly.returncode == 1, fly.stdout + fly.stderr
     assert "no MAVLink message in the first 10 s" in " ".join(fly.stdout.split())
+
+
+def test_a_live_flight_takes_the_vehicle_calibration_and_slews(tmp_path) -> None:
+    """The vehicle's SERVO1_* parameters reach the live mapping as they reach a replay's,
+    and the live position moves no faster than the actuator can follow."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from drivers.mavlink.live import LiveSource
+    from hil.aircraft import AircraftAdapter, load_config
+    from hil.replay import LiveFlightProfile
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    source = LiveSource(f"udpin:127.0.0.1:{port}")
+    cfg = load_config()
+    try:
+        tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1)
+        for name, value in (("SERVO1_MIN", 1100.0), ("SERVO1_TRIM", 1500.0),
+                            ("SERVO1_MAX", 2300.0), ("SERVO1_REVERSED", 0.0)):
+            tx.mav.param_value_send(name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32, 4, 0)
+        for k in range(20):  # a step to PWM 1900: half of the travel above trim, at MAX 2300
+            tx.mav.servo_output_raw_send(1000 * (1000 + 10 * k), 0, 1900, *([1500] * 7))
+            time.sleep(0.005)
+        source.wait_idle(idle=0.3, timeout=10)
+        profile = LiveFlightProfile(source, AircraftAdapter(cfg, {}), 10.0)
+        positions = [profile.position(k * 0.01) for k in range(200)]
+        tx.close()
+    finally:
+        source.close()
+    amplitude, speed = cfg["stand"]["stroke_amplitude"], cfg["stand"]["max_speed"]
+    assert positions[-1] == pytest.approx(0.5 * amplitude)  # MAX 2300, not the default 1900
+    assert max(np.abs(np.diff([0.0, *positions]))) <= speed * 0.01 + 1e-12
