@@ -34,8 +34,7 @@ def serve_until_stopped(close: Callable[[], None], lifeline: bool = False) -> in
 
         threading.Thread(target=watch, name="lifeline", daemon=True).start()
     try:
-        while not done.wait(0.5):
-            pass
+        done.wait()  # a signal's handler or the lifeline sets it (signals interrupt the wait)
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)

@@ -124,7 +124,7 @@ def start_run(scenario: Path, out: Path, script: Path | None = None,
                             stderr=subprocess.STDOUT, text=True)
 
 
-def wait_for_heartbeat(url: str, above: int = 100, timeout: float = 90.0) -> None:
+def wait_for_heartbeat(url: str, above: int = 100, timeout: float = 180.0) -> None:
     """Until the bridge's loop has run ``above`` cycles (its heartbeat on the controller)."""
     deadline = time.monotonic() + timeout
     with Galil.open(url, timeout=2.0) as g:

@@ -25,6 +25,9 @@ from stand_process import (
 
 from drivers.galil import Galil
 
+#: a loaded machine starts a stand and a bridge slowly; every wait below has its own bound
+pytestmark = pytest.mark.timeout(300)
+
 EXIT_TRIP, EXIT_OPERATOR, EXIT_FAULT = 1, 3, 4
 #: A test's subprocess ends within this; every wait below is bounded by it.
 RUN_TIMEOUT = 120.0

@@ -3,6 +3,7 @@ no traceback, and nothing reaches the stand (its addresses listen and must see n
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import subprocess
 import sys
@@ -24,11 +25,9 @@ def listeners():
     yield socks
     accepted = 0
     for s in socks:
-        try:
+        with contextlib.suppress(BlockingIOError):  # nothing waiting is the pass
             s.accept()
             accepted += 1
-        except BlockingIOError:
-            pass
         s.close()
     assert accepted == 0, "a refused scenario opened a link to the stand"
 
