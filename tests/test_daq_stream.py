@@ -335,3 +335,24 @@ def test_a_running_card_is_reserved_for_its_task(rig: Rig) -> None:
         second.close()
     finally:
         intruder_daq.close()
+
+
+def test_what_nidaqmx_code_sends_that_the_driver_used_to_refuse(rig: Rig) -> None:
+    """The terminal form of a channel name, a zero-sample finite acquisition (refused with
+    DAQmx's code, not a ZeroDivisionError) and DAQmx's own code for a task without inputs."""
+    from drivers.ni6259 import DaqError
+    from drivers.ni6259.constants import DAQmxErrors
+
+    task = rig.daq.task("slash")
+    task.ai_channels.add_ai_voltage_chan("/Dev1/ai0", "load_cell", min_val=-10, max_val=10)
+    assert task.ai_channels[0].physical_channel.endswith("ai0")
+    with pytest.raises(DaqError) as finite:
+        task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.FINITE,
+                                        samps_per_chan=0)
+    assert finite.value.error_code == DAQmxErrors.INVALID_ATTRIBUTE_VALUE == -200077
+    task.close()
+    empty = rig.daq.task("empty")
+    with pytest.raises(DaqError) as no_inputs:
+        empty.start()
+    assert no_inputs.value.error_code == -200460  # DAQmxErrorReadNoInputChansInTask
+    empty.close()

@@ -33,7 +33,8 @@ from .constants import (
 from .errors import DaqError, DaqGapWarning, DaqReadError
 from .system import CanDevices
 
-_PHYSICAL = re.compile(r"^(?P<dev>[A-Za-z][A-Za-z0-9_]*)/ai(?P<a>\d+)(?::(?P<b>\d+))?$")
+#: ``Dev1/ai0``, ``Dev1/ai1:4``; DAQmx also takes the terminal form with a leading slash
+_PHYSICAL = re.compile(r"^/?(?P<dev>[A-Za-z][A-Za-z0-9_]*)/ai(?P<a>\d+)(?::(?P<b>\d+))?$")
 _TERMINAL_WIRE = {TerminalConfiguration.RSE: 0, TerminalConfiguration.NRSE: 1,
                   TerminalConfiguration.DIFF: 2, TerminalConfiguration.DEFAULT: 0}
 _STATUS_ERRORS = {
@@ -218,8 +219,13 @@ class Timing:
         if not rate > 0:
             raise DaqError("rate must be positive", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
                            self._task.name)
+        mode = AcquisitionType(sample_mode)
+        if int(samps_per_chan) < (1 if mode == AcquisitionType.FINITE else 0):
+            raise DaqError(f"samps_per_chan {samps_per_chan} is out of range for a "
+                           f"{mode.name.lower()} acquisition",
+                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
         self.samp_clk_rate = float(rate)
-        self.samp_quant_samp_mode = AcquisitionType(sample_mode)
+        self.samp_quant_samp_mode = mode
         self.samp_quant_samp_per_chan = int(samps_per_chan)
         self.configured = True
 
