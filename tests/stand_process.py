@@ -63,6 +63,15 @@ class EmulatedStand:
                 self.process.wait(timeout=15)
 
 
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing holds now (for a pymavlink ``udpin:`` link)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 def read_lines(proc: subprocess.Popen, count: int, timeout: float) -> list[str]:
     """The first ``count`` lines a child prints on stdout, within ``timeout`` seconds."""
     assert proc.stdout is not None

@@ -3,7 +3,6 @@ the bridge, in a subprocess, flies the emulated stand from it in real time."""
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import threading
@@ -12,6 +11,7 @@ import time
 import numpy as np
 import pytest
 from pymavlink import mavutil
+from stand_process import free_udp_port
 
 from drivers.mavlink.synthetic import make_tlog
 from hil.recording import read_blocks
@@ -19,10 +19,7 @@ from hil.recording import read_blocks
 
 def test_hil_fly_follows_a_live_link(tmp_path) -> None:
     flight = make_tlog(tmp_path / "flight.tlog", seconds=5.0, pwm=1700)
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     fly = subprocess.Popen([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
                             f"udpin:127.0.0.1:{port}", "--duration", "6", "--out",
                             str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -58,10 +55,7 @@ def test_hil_fly_trips_when_the_aircraft_goes_silent(tmp_path) -> None:
     """The sender stops after a few seconds: the run is not "complete", it trips (exit 1)
     with the reason, and the stand is stopped like any other end."""
     flight = make_tlog(tmp_path / "flight.tlog", seconds=3.0, pwm=1700)
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     fly = subprocess.Popen([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
                             f"udpin:127.0.0.1:{port}", "--duration", "120", "--out",
                             str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -88,10 +82,7 @@ def test_hil_fly_trips_when_the_aircraft_goes_silent(tmp_path) -> None:
 
 
 def test_hil_fly_trips_when_nothing_is_ever_heard(tmp_path) -> None:
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     fly = subprocess.run([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
                           f"udpin:127.0.0.1:{port}", "--duration", "60", "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=150)
@@ -108,10 +99,7 @@ def test_a_live_flight_takes_the_vehicle_calibration_and_slews(tmp_path) -> None
     from hil.aircraft import AircraftAdapter, load_config
     from hil.replay import LiveFlightProfile
 
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     source = LiveSource(f"udpin:127.0.0.1:{port}")
     cfg = load_config()
     try:

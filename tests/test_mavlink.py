@@ -140,18 +140,15 @@ def test_shared_logs_read_on_vehicle_time() -> None:
 def test_live_udp_equals_the_replayed_file(tmp_path) -> None:
     """A pymavlink sender on 127.0.0.1 streams a generated flight; the adapter's output from
     the live link equals the output from the file, and the live tlog replays the same."""
-    import socket
     import threading
 
     from pymavlink import mavutil
+    from stand_process import free_udp_port
 
     from drivers.mavlink.live import LiveSource
 
     flight = make_tlog(tmp_path / "flight.tlog", seconds=5.0, pull_up=(1.0, 3.0))
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     live = LiveSource(f"udpin:127.0.0.1:{port}", tlog=tmp_path / "live.tlog")
     try:
         def send() -> None:
