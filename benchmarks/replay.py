@@ -47,13 +47,13 @@ def stand_replay(path: Path, seconds: float = 30.0) -> float:
     from hil.replay import replay_scenario
     from hil.runner import StandRun
 
-    sc, extra, _ = replay_scenario(path)
+    sc, inputs = replay_scenario(path)
     profile = sc.profile
     sc.profile = FlightProfile(profile.block, duration=min(seconds, profile.duration))
     folder = Path(tempfile.mkdtemp(prefix="hil-replay-"))
     bench = assemble(sc)
     recorder = Recorder(folder / "replay.tdms", {"scenario": sc.name})
-    for block in extra:
+    for block in inputs.blocks:
         recorder.add(block)
     t = time.perf_counter()
     try:

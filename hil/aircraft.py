@@ -7,6 +7,13 @@ carried onto a helicopter-like envelope by configuration (``data/aircraft.toml``
 through reference speeds, load factor compressed into the helicopter's range, density from the
 measured pressure. Load tables per flight regime are looked up with clamping, never
 extrapolated; the regime (level flight or pull-up) is classified with hysteresis.
+
+The pitch-link load is delivered as the paper's Figs. 14–15 show it: a mean plus the
+variation of its regime, the ERITS-indexed tables giving both. The rotor's once-per-rev
+variation (4.3 Hz on a UH-60) is beyond the load actuator's force loop, so it is carried down
+to ``variation_hz``, with its amplitude bounded so its slope stays inside the loop's slew.
+Every bound that acts (ERITS at the load-factor floor, the stand's force range, the slope)
+sets a flag bit on the sample, and a replay records an event where a bound starts to act.
 """
 
 from __future__ import annotations
@@ -31,8 +38,16 @@ KT = 0.514444  # m/s per knot
 FT = 0.3048  # m per foot
 REGIMES = ("level", "pull_up")
 OUT_CHANNELS = ("position_setpoint", "force_setpoint", "erits", "regime", "nz_heli",
-                "airspeed_heli", "density", "flags")
-OUT_UNITS = ("m", "N", "ft/s", "code", "g", "kt", "kg/m3", "bits")
+                "airspeed_heli", "density", "flags", "load_mean", "load_amplitude")
+OUT_UNITS = ("m", "N", "ft/s", "code", "g", "kt", "kg/m3", "bits", "N", "N")
+#: Adapter flag bits, above the aircraft state's own (``drivers.mavlink.state``).
+FLAG_ERITS_BOUND = 1 << 8  # Nz at or below the ERITS floor: ERITS taken at the floor
+FLAG_LOAD_CLAMP = 1 << 9  # mean ± variation beyond the stand's force range: clamped
+FLAG_SLOPE_BOUND = 1 << 10  # variation amplitude cut to the force loop's slew
+#: What each bound's event says when it starts to act.
+BOUND_EVENTS = {FLAG_ERITS_BOUND: "ERITS bounded: load factor at or below the ERITS floor",
+                FLAG_LOAD_CLAMP: "load setpoint clamped to the stand's force range",
+                FLAG_SLOPE_BOUND: "load variation cut to what the force loop can follow"}
 
 
 def load_config(path: str | Path | None = None) -> dict:
@@ -44,8 +59,10 @@ def load_config(path: str | Path | None = None) -> dict:
     for regime in REGIMES:
         table = cfg["loads"][regime]
         e = np.asarray(table["erits"])
-        if len(e) != len(table["load"]) or np.any(np.diff(e) <= 0):
-            raise ValueError(f"aircraft config: loads.{regime} needs rising ERITS, one load each")
+        if (len(e) != len(table["load"]) or len(e) != len(table.get("mean", ()))
+                or np.any(np.diff(e) <= 0)):
+            raise ValueError(f"aircraft config: loads.{regime} needs rising ERITS, one load "
+                             "(peak to peak) and one mean each")
     return cfg
 
 
@@ -53,7 +70,7 @@ def erits(omega: float, radius: float, density: float, v_indicated: float, nz: f
           weight: float, weight_nominal: float) -> float:
     """Equation 8, in the units given (m/s with m and rad/s; ft/s with ft)."""
     if nz <= 0:
-        nz = 1e-3  # a zero-g push-over unloads the rotor: ERITS is then large, never complex
+        raise ValueError(f"ERITS needs a positive load factor, not {nz:g} g")
     return (omega * radius * math.sqrt(density / RHO_SL) - v_indicated) * math.sqrt(
         weight_nominal / (nz * weight))
 
@@ -65,10 +82,17 @@ def isa_density(press_hpa: float) -> float:
     return p / (287.05 * temperature)
 
 
-def table_load(cfg: dict, regime: str, value: float) -> float:
-    """Pitch-link load at ``value`` ERITS; clamps to the table's ends."""
+def table_load(cfg: dict, regime: str, value: float, column: str = "load") -> float:
+    """Pitch-link peak-to-peak load (``load``) or mean (``mean``) at ``value`` ERITS; clamps
+    to the table's ends."""
     table = cfg["loads"][regime]
-    return float(np.interp(value, table["erits"], table["load"]))
+    return float(np.interp(value, table["erits"], table[column]))
+
+
+def variation(t: float, mean: float, amplitude: float, hz: float) -> float:
+    """The delivered load at stand time ``t``: the regime's mean plus its variation. Live and
+    replay both call this with stand time, so the same bytes give the same force."""
+    return mean + amplitude * math.sin(2.0 * math.pi * hz * t)
 
 
 class RegimeClassifier:
@@ -129,12 +153,13 @@ class AircraftAdapter:
         self.classifier = RegimeClassifier(self.cfg)
 
     def map_sample(self, t: float, state: dict[str, float]) -> tuple[float, ...]:
-        """One state sample → (position, force, erits, regime code, Nz, KIAS, ρ, flags)."""
+        """One state sample → the :data:`OUT_CHANNELS` (force: the mean; the variation is
+        added at stand time by :meth:`force_at`)."""
         cfg = self.cfg
         m, rotor, stand = cfg["mapping"], cfg["rotor"], cfg["stand"]
         flags = int(state.get("flags", 0))
         v_uav = state.get("airspeed", math.nan)
-        v_kt = 0.0 if math.isnan(v_uav) else min(
+        v_kt = m["missing_airspeed_kt"] if math.isnan(v_uav) else min(
             v_uav / m["uav_reference_speed"] * m["heli_reference_speed_kt"],
             m["heli_never_exceed_kt"])
         nz_uav = state.get("nz", math.nan)
@@ -153,17 +178,34 @@ class AircraftAdapter:
         rpm = state.get("rotor_rpm", math.nan)
         if not math.isnan(rpm) and rpm > 0:
             omega *= rpm / rotor["nominal_rpm"]
-        value = erits(omega, rotor["radius_ft"], rho, v_kt * KT / FT, nz,
+        # a push-over unloads the rotor; below the floor eq. 8 grows without bound
+        floor = m["erits_nz_floor"]
+        if nz < floor:
+            flags |= FLAG_ERITS_BOUND
+        value = erits(omega, rotor["radius_ft"], rho, v_kt * KT / FT, max(nz, floor),
                       rotor["weight_lb"], rotor["weight_nominal_lb"])
         regime = self.classifier.update(t, nz)
-        load_lb = table_load(cfg, regime, value)
-        force = max(-stand["max_force"], min(stand["max_force"],
-                                              load_lb * stand["newtons_per_pitch_link_lb"]))
+        scale = stand["newtons_per_pitch_link_lb"]
+        mean = table_load(cfg, regime, value, "mean") * scale
+        amplitude = 0.5 * table_load(cfg, regime, value) * scale
+        slope_cap = stand["variation_slew_fraction"] * stand["force_slew"] / (
+            2.0 * math.pi * stand["variation_hz"])
+        if amplitude > slope_cap:
+            amplitude, flags = slope_cap, flags | FLAG_SLOPE_BOUND
+        limit = stand["max_force"]
+        if abs(mean) + amplitude > limit:
+            flags |= FLAG_LOAD_CLAMP
+            mean = max(-limit, min(limit, mean))
+            amplitude = max(0.0, limit - abs(mean))
         pwm = state.get(f"servo{stand['servo_channel']}", math.nan)
         position = 0.0 if math.isnan(pwm) else self.servo.normalise(pwm) * stand[
             "stroke_amplitude"]
-        return (position, force, value, float(REGIMES.index(regime)), nz, v_kt, rho,
-                float(flags))
+        return (position, mean, value, float(REGIMES.index(regime)), nz, v_kt, rho,
+                float(flags), mean, amplitude)
+
+    def force_at(self, t: float, mean: float, amplitude: float) -> float:
+        """The load setpoint at stand time ``t`` (N)."""
+        return variation(t, mean, amplitude, self.cfg["stand"]["variation_hz"])
 
     def setpoints(self, state: SampleBlock, rate: float, start: float | None = None,
                   stream: str = "aircraft.setpoints") -> SampleBlock:
@@ -183,6 +225,14 @@ class AircraftAdapter:
         previous = 0.0  # the stand starts at mid-stroke: the first setpoint is slewed too
         for i in range(x.size):
             x[i] = previous = previous + max(-step, min(step, x[i] - previous))
+        # the load too: a regime change steps the mean, and the force loop slews its
+        # setpoint anyway; the recorded setpoint is then the one delivered
+        f_step = self.cfg["stand"]["force_slew"] / rate
+        f = held[:, 1]
+        previous = 0.0
+        for i in range(f.size):
+            target = self.force_at(i / rate, held[i, 8], held[i, 9])
+            f[i] = previous = previous + max(-f_step, min(f_step, target - previous))
         return SampleBlock(stream, t0, rate, OUT_CHANNELS, OUT_UNITS, held)
 
 
@@ -200,7 +250,9 @@ class FlightProfile:
         self._f = setpoints.column("force_setpoint")
 
     def _index(self, t: float) -> int:
-        return max(0, min(self.block.n_samples - 1, int(t * self.rate)))
+        # the loop asks at t = k/rate: int(t * rate) lands on k − 1 for a third of the ks
+        # (0.29 · 100 = 28.999…), which skipped samples and stepped the servo
+        return max(0, min(self.block.n_samples - 1, math.floor(t * self.rate + 1e-6)))
 
     def position(self, t: float) -> float:
         return float(self._x[self._index(t)])

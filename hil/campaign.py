@@ -89,11 +89,17 @@ class Spec:
     entry: dict | None
     models: tuple[int, ...] = (1,)
     duration: float = DURATION
+    flight: str = ""  # shape "flight": a log to replay; "" for the synthetic flight of seed
 
 
 def make_mix(model: int, seed: int = 1, counts: dict[str, int] | None = None,
-             scale: float = 1.0) -> list[Spec]:
-    """The campaign's scenarios; ``scale`` shrinks every count (at least one each)."""
+             scale: float = 1.0, flights: list[str] | None = None) -> list[Spec]:
+    """The campaign's scenarios; ``scale`` shrinks every count (at least one each).
+
+    ``flights`` makes it a flight campaign: each scenario replays a flight instead of a lab
+    shape — ``[""]`` the synthetic flights of the scenarios' seeds (60 s each), or logs,
+    taken in turn — with the same faults at the same kind of onsets.
+    """
     rng = np.random.default_rng(seed)
     mix = counts or MIX[model]
     specs = []
@@ -101,16 +107,51 @@ def make_mix(model: int, seed: int = 1, counts: dict[str, int] | None = None,
         for _ in range(max(1, round(n * scale)) if n else 0):
             k = len(specs)
             onset = float(rng.uniform(8.0, 16.0))
-            specs.append(Spec(k, kind, SHAPES[k % len(SHAPES)],
-                              float(np.round(rng.uniform(-70, 70), 1)),
-                              float(rng.uniform(0.025, 0.04)), onset,
-                              1000 + seed * 10000 + k, fault_entry(kind, onset, rng), (model,)))
+            load, amplitude = float(np.round(rng.uniform(-70, 70), 1)), float(
+                rng.uniform(0.025, 0.04))
+            entry = fault_entry(kind, onset, rng)
+            if flights:
+                specs.append(Spec(k, kind, "flight", 0.0, 0.0, onset, 1000 + seed * 10000 + k,
+                                  entry, (model,), FLIGHT_SECONDS, flights[k % len(flights)]))
+            else:
+                specs.append(Spec(k, kind, SHAPES[k % len(SHAPES)], load, amplitude, onset,
+                                  1000 + seed * 10000 + k, entry, (model,)))
     return specs
 
 
-def scenario_of(spec: Spec):
-    from .config import scenario_from_dict
+#: Seconds of a synthetic flight in the nominal training set and the flight campaigns.
+FLIGHT_SECONDS = 60.0
 
+
+def flight_of(spec: Spec):
+    """The synthetic flight of ``spec.seed`` (``drivers.mavlink.synthetic.make_flight``),
+    written as a tlog and read back through the reader a user's log goes through."""
+    import tempfile
+
+    from drivers.mavlink import read_log
+    from drivers.mavlink.synthetic import make_flight
+
+    from .replay import flight_scenario
+
+    if spec.flight:
+        sc, _ = flight_scenario(read_log(spec.flight), f"{spec.fault}-{spec.index}",
+                                seed=spec.seed)
+        return sc
+    with tempfile.TemporaryDirectory(prefix="hil-flight-") as folder:
+        path = make_flight(Path(folder) / f"flight-{spec.seed}.tlog", spec.duration, spec.seed)
+        sc, _ = flight_scenario(read_log(path), f"{spec.fault}-{spec.index}", seed=spec.seed)
+    return sc
+
+
+def scenario_of(spec: Spec):
+    from .config import SafetyLimits, scenario_from_dict
+
+    if spec.shape == "flight":
+        sc = flight_of(spec)
+        sc.faults = [spec.entry] if spec.entry else []
+        sc.safety = SafetyLimits(current_limit=15.0, temperature_abort=60.0)
+        sc.stand["galil"]["data_record_samples"] = 8
+        return _watched_accelerometer_only(sc)
     data = {"name": f"{spec.fault}-{spec.index}", "seed": spec.seed, "actuator": "faulty",
             "profile": {"shape": spec.shape, "amplitude": spec.amplitude, "frequency": 0.25,
                         "frequency_end": 0.5, "sweep_period": 20.0, "motion": 0.0,
@@ -120,7 +161,10 @@ def scenario_of(spec: Spec):
             "safety": {"current_limit": 15.0},
             "fault": [spec.entry] if spec.entry else [],
             "stand": {"galil": {"data_record_samples": 8}}}
-    sc = scenario_from_dict(data, f"<campaign {spec.index}>")
+    return _watched_accelerometer_only(scenario_from_dict(data, f"<campaign {spec.index}>"))
+
+
+def _watched_accelerometer_only(sc):
     # the 20 kHz card samples only the watched actuator's nut: the other accelerometer is
     # read by nothing in a campaign, and it was half of the card's 1 600 CAN frames a second
     high = sc.stand["daq"]["high"]
@@ -330,8 +374,15 @@ def _confusion_png(s: dict, path: str) -> None:
 # -- the nominal training set -------------------------------------------------------------------
 
 
+#: Seeds of the synthetic flights in the nominal training set; flight campaigns and the
+#: false-alarm checks draw theirs from 5000 up.
+FIT_FLIGHT_SEEDS = range(200, 216)
+
+
 def nominal_specs() -> list[Spec]:
-    """Every shape under five loads, plus two long runs that heat the housing."""
+    """Every shape under five loads, two long runs that heat the housing, and synthetic
+    flights (manoeuvres, turbulence, regime changes, a varying load): the spread of every
+    test must hold what the diagnoser will see in flight as well as in the lab."""
     specs = []
     loads = (-70.0, -35.0, 0.0, 35.0, 70.0)
     k = 0
@@ -344,6 +395,10 @@ def nominal_specs() -> list[Spec]:
     for load in (60.0, -60.0):
         specs.append(Spec(k, "nominal", "sine", load, 0.04, 0.0,
                           FIT_SEEDS[k % len(FIT_SEEDS)], None, duration=240.0))
+        k += 1
+    for seed in FIT_FLIGHT_SEEDS:
+        specs.append(Spec(k, "nominal", "flight", 0.0, 0.0, 0.0, seed, None,
+                          duration=FLIGHT_SECONDS))
         k += 1
     return specs
 

@@ -104,20 +104,21 @@ def _replay(args: argparse.Namespace) -> int:
 
     from drivers.mavlink import MavlinkSourceError
 
-    from .replay import replay_scenario
+    from .config import ConfigError
+    from .replay import replay_scenario, report_lines
     from .session import execute, parse_speed
 
     try:
         speed = parse_speed(args.speed)
-        scenario, extra, report = replay_scenario(args.flight)
+        scenario, inputs = replay_scenario(args.flight, injections=args.faults or None)
+    except ConfigError as exc:
+        return _invalid(exc)
     except (MavlinkSourceError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"{args.flight}: {report['messages']} messages, {report['bad_data']} BAD_DATA, "
-          f"{report['recovered_messages']} recovered"
-          + "".join(f"\n  note: {n}" for n in report["notes"]))
+    print("\n".join(report_lines(inputs.results["flight_log"])))
     return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None,
-                   extra_blocks=extra, extra_properties={"flight_log": report})
+                   inputs=inputs)
 
 
 def _fly(args: argparse.Namespace) -> int:
@@ -125,13 +126,17 @@ def _fly(args: argparse.Namespace) -> int:
 
     from drivers.mavlink import MavlinkSourceError
 
+    from .config import ConfigError
     from .replay import live_scenario
-    from .session import execute
+    from .session import Inputs, execute
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     try:
-        scenario, source = live_scenario(args.mavlink, out / "hil-fly.tlog", args.duration)
+        scenario, source = live_scenario(args.mavlink, out / "hil-fly.tlog", args.duration,
+                                         injections=args.faults or None)
+    except ConfigError as exc:
+        return _invalid(exc)
     except MavlinkSourceError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -142,7 +147,7 @@ def _fly(args: argparse.Namespace) -> int:
 
     try:
         return execute(scenario, 1.0, out, Path(args.json) if args.json else None,
-                       after_run=flight_blocks)
+                       inputs=Inputs(after_run=flight_blocks))
     finally:
         source.close()
 
@@ -263,7 +268,18 @@ def _campaign(args: argparse.Namespace) -> int:
                 return 2
             counts[kind] = int(n)
         counts = {k: counts.get(k, 0) for k in campaign.MIX[args.model]}
-    specs = campaign.make_mix(args.model, args.seed, counts, args.scale)
+    flights = None
+    if args.flights == "synthetic":
+        flights = [""]
+    elif args.flights:
+        folder = Path(args.flights)
+        flights = sorted(str(p) for p in folder.glob("*")
+                         if p.suffix.lower() in (".tlog", ".bin", ".log", ".ulg"))
+        if not flights:
+            print(f"error: {folder}: no flight logs (.tlog, .bin, .log, .ulg) in it",
+                  file=sys.stderr)
+            return 2
+    specs = campaign.make_mix(args.model, args.seed, counts, args.scale, flights)
     try:
         executor = campaign.executor_for(args.scheduler or None, args.workers)
     except (RuntimeError, OSError) as exc:
@@ -280,7 +296,8 @@ def _campaign(args: argparse.Namespace) -> int:
     s = campaign.score(results, args.model)
     s["wall_seconds"] = wall
     s["seed"] = args.seed
-    paths = campaign.write_outputs(s, Path(args.out), f"campaign-model{args.model}-seed{args.seed}")
+    stem = f"campaign-model{args.model}-seed{args.seed}" + ("-flights" if flights else "")
+    paths = campaign.write_outputs(s, Path(args.out), stem)
     print(campaign.table_text(s))
     print(f"{len(specs)} scenarios in {wall:.0f} s; table {paths['csv']}, confusion {paths['png']}")
     if args.json:
@@ -323,8 +340,12 @@ def build_parser() -> argparse.ArgumentParser:
     run_options(run)
     run.set_defaults(func=_run)
 
-    replay = sub.add_parser("replay", help="drive the stand with a logged flight (.tlog or .bin)")
-    replay.add_argument("flight", help="a MAVLink telemetry log (.tlog) or DataFlash log (.bin)")
+    replay = sub.add_parser("replay", help="drive the stand with a logged flight")
+    replay.add_argument("flight", help="a flight log: MAVLink .tlog, DataFlash .bin or text "
+                                       ".log, PX4 .ulg; or synthetic[:SEED[:SECONDS]]")
+    replay.add_argument("--faults", default="", metavar="FILE|NAME",
+                        help="inject faults and load switches from this file ([[fault]], "
+                             "[[coupling]], [safety]); shipped: flight_jam")
     run_options(replay)
     replay.set_defaults(func=_replay)
 
@@ -332,6 +353,8 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--mavlink", default="udpin:127.0.0.1:14550",
                      help="pymavlink connection string (default udpin:127.0.0.1:14550)")
     fly.add_argument("--duration", type=float, default=600.0, help="seconds to fly")
+    fly.add_argument("--faults", default="", metavar="FILE|NAME",
+                     help="inject faults and load switches from this file (as hil replay)")
     fly.add_argument("--out", default=".", help="folder for the recording, tlog and report")
     fly.add_argument("--json", default="", help="also write the results to this JSON file")
     fly.set_defaults(func=_fly)
@@ -379,6 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs)")
     camp.add_argument("--scheduler", default="",
                       help="tcp://HOST:PORT of a Dask scheduler (needs 'distributed')")
+    camp.add_argument("--flights", default="", metavar="synthetic|DIR",
+                      help="a flight campaign: the same faults injected while flights replay "
+                           "(synthetic: 60 s seeded flights; DIR: the logs in it, in turn)")
     camp.add_argument("--nominal-model", default="", help="nominal model (.json)")
     camp.add_argument("--out", default=".", help="folder for the table, CSV and PNG")
     camp.add_argument("--json", default="", help="also write every result to this JSON file")

@@ -155,6 +155,10 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
                      "load cell reads and the load axis can command")
     if profile.shape == "sweep" and profile.frequency_end <= profile.frequency:
         problems.add("profile.frequency_end", "a sweep must end above its start frequency")
+    for n, entry in enumerate(data.get("fault", []), 1):
+        if float(entry.get("onset", 0.0)) >= profile.duration:
+            problems.add(f"fault[{n}].onset", f"{entry['onset']:g} s is after the run's "
+                         f"{profile.duration:g} s: the fault would never act")
     for n, entry in enumerate(data.get("coupling", []), 1):
         if entry["at"] >= profile.duration:
             problems.add(f"coupling[{n}].at", f"{entry['at']:g} s is after the run's "
@@ -226,6 +230,48 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
     return scenario_from_dict(data, source)
+
+
+@dataclass
+class Injections:
+    """What a flight replay takes from an injection file: faults, load switches, limits."""
+
+    faults: list[dict]
+    coupling: list[tuple[float, str]]
+    safety: SafetyLimits
+    seed: int
+    source: str
+
+
+def load_injections(name_or_path: str | Path, duration: float) -> Injections:
+    """An injection file by path, or a shipped one by name (``flight_jam``): a scenario's
+    ``[[fault]]``, ``[[coupling]]``, ``[safety]`` and ``seed`` without its ``[profile]`` (the
+    flight is the profile). It is checked by the scenario's own schema and cross-checks,
+    with the flight's ``duration`` standing in for the profile's."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" and path.exists():
+        text, source = path.read_text(), str(path)
+    else:
+        ref = resources.files("hil").joinpath(f"data/injections/{name_or_path}.toml")
+        if not ref.is_file():
+            shipped = sorted(p.name[:-5] for p in
+                             resources.files("hil").joinpath("data/injections").iterdir()
+                             if p.name.endswith(".toml"))
+            raise ConfigError(f"no injection file {name_or_path!r}: give a .toml file or one "
+                              f"of {shipped}")
+        text, source = ref.read_text(), f"{name_or_path} (shipped)"
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    unknown = sorted(set(data) - {"fault", "coupling", "safety", "seed", "name"})
+    if unknown:
+        raise ConfigError(f"{source}: {', '.join(unknown)}: an injection file holds fault, "
+                          "coupling, safety and seed (the flight is the profile)")
+    # the lab profile only carries the flight's duration into the checks
+    sc = scenario_from_dict({**data, "profile": {"shape": "sine", "amplitude": 0.0,
+                                                 "duration": duration}}, source)
+    return Injections(sc.faults, sc.coupling, sc.safety, sc.seed, source)
 
 
 def shipped_scenarios() -> list[str]:

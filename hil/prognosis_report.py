@@ -189,3 +189,45 @@ def write_rtf_outputs(predictions: list[Prediction], blocks, channel: str, thres
     plot(predictions, t, (th, yh), threshold, paths["fig11"], paths["fig12"])
     t["files"] = {k: str(v) for k, v in paths.items()}
     return t
+
+
+def flight_plot(predictions: list[Prediction], housing: tuple[np.ndarray, np.ndarray],
+                onset: float, threshold: float, path: Path) -> None:
+    """The paper's Fig. 16 for a flight: the housing temperature as the flight went, the
+    prognoser's onset and the flight's abort, each prediction's EOL (mean and 90 % band)
+    at its t_p, and the predicted trajectories of the first, middle and last prediction."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    th, yh = housing
+    eol = true_end_of_life(th, yh, threshold)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    top.plot(th / 60, yh, color="0.3", lw=0.9, label="housing temperature")
+    top.axhline(onset, color="0.5", lw=0.7, ls=":", label=f"prognosis onset {onset:g} °C")
+    top.axhline(threshold, color="r", lw=0.8, label=f"stop {threshold:g} °C")
+    finite = [p for p in predictions if np.isfinite(p.eol_mean)]
+    picks = finite if len(finite) <= 3 else [finite[0], finite[len(finite) // 2], finite[-1]]
+    for p in picks:
+        top.plot(p.grid / 60, p.mean, lw=0.8, label=f"predicted, t_p {p.t_p / 60:.1f} min")
+    top.set_ylabel("°C")
+    top.legend(fontsize=7)
+    top.grid(alpha=0.3)
+    if finite:
+        tp = np.array([p.t_p for p in finite]) / 60
+        means = np.array([p.eol_mean for p in finite]) / 60
+        bounds = np.array([p.eol_bounds for p in finite]) / 60
+        bottom.fill_between(tp, bounds[:, 0], bounds[:, 1], color="b", alpha=0.15,
+                            label="EOL 90 % band")
+        bottom.plot(tp, means, "bo-", ms=3, lw=0.8, label="EOL mean")
+    if eol is not None:
+        bottom.axhline(eol / 60, color="r", lw=0.8, ls="--",
+                       label=f"{threshold:g} °C reached ({eol / 60:.2f} min)")
+    bottom.set_xlabel("time (min)")
+    bottom.set_ylabel(f"predicted time of {threshold:g} °C (min)")
+    bottom.legend(fontsize=7)
+    bottom.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

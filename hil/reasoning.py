@@ -1,9 +1,14 @@
 """Diagnosis and prognosis riding along a run: both see every block the loop keeps.
 
-The diagnoser (Model 1) watches the scenario's test actuator; when its ambiguity set has
-narrowed to progressing faults only (a jam), the prognoser is armed and, once the housing
-crosses its onset temperature, predicts the end of life on its worker thread. Events go to
-the console, the recording and the status line.
+The diagnoser (Model 1) watches the test actuator the load is coupled to. A ``[[coupling]]``
+switch moves the load and the profile to the other actuator: the diagnoser of the first is
+then finished where it stood (its result is kept as a segment) and a new one, with its
+observers started afresh on the newly coupled actuator's own readings, watches from the
+switch on — handing the old observer state over would start the new actuator's residuals
+from another article's temperatures and position. When the ambiguity set has narrowed to
+progressing faults only (a jam), the prognoser is armed and, once the housing crosses its
+onset temperature, predicts the end of life on its worker thread; it keeps watching the
+scenario's first actuator. Events go to the console, the recording and the status line.
 """
 
 from __future__ import annotations
@@ -24,15 +29,42 @@ class Reasoning:
         self.say = say or (lambda text: None)
         self.config = config or PrognosisConfig(threshold=sc.safety.temperature_abort,
                                                 period=sc.profile.duty_period)
-        self.diagnosis = OnlineDiagnosis(sc.stand, sc.actuator, (1,), recorder=recorder,
-                                         show=self._diagnosis_event)
+        self.stand = sc.stand
+        self.recorder = recorder
+        self.watched = sc.actuator
+        self.diagnosis = self._diagnoser(sc.actuator)
+        self._switches = list(sc.coupling)  # (stand time, actuator), in time order
+        self._start: float | None = None
+        #: the diagnoses of the actuators watched before a coupling switch
+        self.segments: list[dict] = []
         self.prognosis = OnlinePrognosis(f"tc_housing_{sc.actuator}", self.config,
                                          Schedule(keep_all=lockstep), recorder,
                                          self._prediction)
 
+    def _diagnoser(self, actuator: str) -> OnlineDiagnosis:
+        return OnlineDiagnosis(self.stand, actuator, (1,), recorder=self.recorder,
+                               show=self._diagnosis_event)
+
     def __call__(self, block: SampleBlock) -> None:
+        if self._start is None:
+            self._start = block.t0
+        if self._switches and block.t0 >= self._start + self._switches[0][0]:
+            at, actuator = self._switches.pop(0)
+            self._follow(actuator, self._start + at)
         self.diagnosis(block)
         self.prognosis(block)
+
+    def _follow(self, actuator: str, t: float) -> None:
+        """The load moved to ``actuator`` at stand time ``t``: watch it from now on."""
+        self.diagnosis.finish(cut_short=True)
+        self.segments.append({"actuator": self.watched, "until": t,
+                              **self._diagnosis_of(self.diagnosis)})
+        self.watched = actuator
+        self.diagnosis = self._diagnoser(actuator)
+        text = f"the diagnoser now watches the {actuator} actuator (observers restarted)"
+        if self.recorder is not None:
+            self.recorder.event(t, "diagnosis.follow", text)
+        self.say(f"[cyan]diagnosis[/] t {t:7.1f} s: {text}")
 
     def _diagnosis_event(self, model: int, e) -> None:
         if e.kind in ("detection", "ambiguity", "feature", "diagnosis"):
@@ -64,11 +96,18 @@ class Reasoning:
     def summary(self) -> list[str]:
         d = self.diagnosis.result(1)
         lines = []
+        for seg in self.segments:
+            found = ("no fault detected" if seg["detected_at"] is None else
+                     f"detected at {seg['detected_at']:.1f} s; ambiguity set "
+                     f"{{{', '.join(seg['candidates'])}}}")
+            lines.append(f"diagnosis of the {seg['actuator']} actuator until "
+                         f"{seg['until']:.1f} s: {found}")
+        whose = f" of the {self.watched} actuator" if self.segments else ""
         if d.detected_at is None:
-            lines.append("diagnosis: no fault detected")
+            lines.append(f"diagnosis{whose}: no fault detected")
         else:
-            lines.append(f"diagnosis: detected at {d.detected_at:.1f} s; final ambiguity set "
-                         f"{{{', '.join(d.candidates)}}}")
+            lines.append(f"diagnosis{whose}: detected at {d.detected_at:.1f} s; final ambiguity "
+                         f"set {{{', '.join(d.candidates)}}}")
         preds = self.prognosis.predictions
         if preds:
             last = preds[-1]
@@ -81,9 +120,14 @@ class Reasoning:
         return lines
 
     def diagnosis_dict(self) -> dict:
-        d = self.diagnosis.result(1).as_dict()
-        d["events"] = [{"t": e.t, "kind": e.kind, "text": e.text}
-                       for _, e in self.diagnosis.events]
+        """The diagnosis of the actuator watched last, with those watched before it."""
+        return {**self._diagnosis_of(self.diagnosis), "actuator": self.watched,
+                "segments": self.segments}
+
+    @staticmethod
+    def _diagnosis_of(online: OnlineDiagnosis) -> dict:
+        d = online.result(1).as_dict()
+        d["events"] = [{"t": e.t, "kind": e.kind, "text": e.text} for _, e in online.events]
         return d
 
     def prognosis_dict(self) -> dict:

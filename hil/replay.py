@@ -9,32 +9,141 @@ defaults to 60 °C, as in the paper's flight experiments.
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
+import numpy as np
+
 from drivers.mavlink import AircraftLog, read_log
 
-from .aircraft import AircraftAdapter, FlightProfile, ServoCalibration, load_config
-from .config import SafetyLimits, Scenario, embedded_stand
+from .aircraft import (
+    BOUND_EVENTS,
+    REGIMES,
+    AircraftAdapter,
+    FlightProfile,
+    ServoCalibration,
+    load_config,
+)
+from .config import SafetyLimits, Scenario, embedded_stand, load_injections
+from .session import Inputs
 
 
 def flight_scenario(log: AircraftLog, name: str, control_rate: float = 100.0,
-                    seed: int = 0) -> tuple[Scenario, list]:
-    """A scenario playing ``log``; also returns the blocks to record beside the stand's."""
+                    seed: int = 0, injections: str | None = None) -> tuple[Scenario, Inputs]:
+    """A scenario playing ``log``, and what its recording and results take from the flight;
+    ``injections`` names an injection file (:func:`hil.config.load_injections`): the faults,
+    load switches and limits the flight is flown with."""
     if log.state is None:
         raise ValueError(f"{log.report.source}: no servo outputs in the log, nothing to replay")
-    adapter = AircraftAdapter(load_config(), log.params)
+    cfg = load_config()
+    channel = cfg["stand"]["servo_channel"]
+    if log.report.servo_channels and channel not in log.report.servo_channels:
+        raise ValueError(f"{log.report.source}: servo output {channel} (the test actuator's, "
+                         f"aircraft.toml [stand] servo_channel) carries nothing; the log has "
+                         f"{', '.join(map(str, log.report.servo_channels))}")
+    adapter = AircraftAdapter(cfg, log.params)
     setpoints = adapter.setpoints(log.state, control_rate)
     sc = Scenario(name=name, seed=seed, actuator="faulty", profile=FlightProfile(setpoints),
                   safety=SafetyLimits(temperature_abort=60.0), control_rate=control_rate,
                   stand=embedded_stand(), source=log.report.source)
-    return sc, [log.state, setpoints]
+    if injections:
+        inj = load_injections(injections, sc.profile.duration)
+        sc.faults, sc.coupling, sc.safety, sc.seed = inj.faults, inj.coupling, inj.safety, inj.seed
+        sc.source = f"{sc.source} with {inj.source}"
+    report = read_report(log, setpoints, cfg)
+    return sc, Inputs(blocks=[log.state, setpoints], properties={"flight_log": report},
+                      events=bound_events(setpoints), results={"flight_log": report})
 
 
-def replay_scenario(path: str | Path, control_rate: float = 100.0) -> tuple[Scenario, list, dict]:
-    log = read_log(path)
-    sc, extra = flight_scenario(log, f"replay-{Path(path).stem}", control_rate)
-    return sc, extra, log.report.as_dict()
+#: What the adapter assumes for an input a log does not have (the read report's warnings).
+ASSUMED = {"airspeed": "no airspeed in the log: {missing_airspeed_kt:g} KIAS assumed throughout",
+           "press_abs": "no static pressure in the log: density fixed at {fixed_density:g} "
+                        "kg/m³",
+           "nz": "no accelerometer in the log: 1 g assumed throughout (no pull-ups)"}
+
+
+def read_report(log: AircraftLog, setpoints, cfg: dict) -> dict:
+    """The read report of a flight: what was read, what was missing and assumed instead, and
+    what the adapter made of it (ERITS range, time in each regime, bounds that acted)."""
+    report = log.report.as_dict()
+    report["warnings"] = [ASSUMED[m].format(**cfg["mapping"]) for m in log.report.missing]
+    if log.report.other_heartbeats:
+        report["notes"] = [*report["notes"], f"{log.report.other_heartbeats} heartbeat(s) from "
+                           "components other than the autopilot left out of the flight mode"]
+    value = setpoints.column("erits")
+    regime = setpoints.column("regime")
+    flags = setpoints.column("flags").astype(np.int64)
+    rate = setpoints.rate or 100.0
+    report["erits_ft_s"] = [float(value.min()), float(value.max())]
+    report["regimes_s"] = {r: float(np.sum(regime == k) / rate) for k, r in enumerate(REGIMES)}
+    report["bounds_s"] = {text: float(np.sum((flags & bit) != 0) / rate)
+                          for bit, text in BOUND_EVENTS.items() if np.any(flags & bit)}
+    state_flags = log.state.column("flags").astype(np.int64)
+    report["flagged_samples"] = int(np.count_nonzero(state_flags))
+    return report
+
+
+def report_lines(report: dict) -> list[str]:
+    """The read report for the console: one summary line, then notes and warnings."""
+    lines = [f"{report['source']}: {report['messages']} messages, {report['bad_data']} "
+             f"BAD_DATA, {report['recovered_messages']} recovered; servo outputs "
+             f"{', '.join(map(str, report['servo_channels'])) or 'none'}; ERITS "
+             f"{report['erits_ft_s'][0]:.0f}–{report['erits_ft_s'][1]:.0f} ft/s; "
+             + ", ".join(f"{r} {s:.1f} s" for r, s in report["regimes_s"].items())]
+    lines += [f"  note: {n}" for n in report["notes"]]
+    lines += [f"  warning: {w}" for w in report["warnings"]]
+    lines += [f"  bound: {text} for {s:.1f} s" for text, s in report["bounds_s"].items()]
+    return lines
+
+
+def bound_events(setpoints) -> list[tuple[float, str, str]]:
+    """One event wherever one of the adapter's bounds starts to act (``aircraft.bound``)."""
+    flags = setpoints.column("flags").astype(np.int64)
+    times = setpoints.times()
+    events = []
+    for bit, text in BOUND_EVENTS.items():
+        on = (flags & bit) != 0
+        starts = np.flatnonzero(on & ~np.concatenate([[False], on[:-1]]))
+        events += [(float(times[i]), "aircraft.bound", text) for i in starts]
+    return sorted(events)
+
+
+#: ``synthetic[:SEED[:SECONDS]]``: the seeded synthetic flight instead of a log.
+SYNTHETIC = "synthetic"
+
+
+def read_flight(source: str | Path) -> tuple[AircraftLog, str]:
+    """A flight log by path, or ``synthetic[:SEED[:SECONDS]]`` (a seeded flight with
+    manoeuvres, turbulence and pull-ups, written as a tlog and read like any other); also
+    its short name for the recording."""
+    text = str(source)
+    if not text.startswith(SYNTHETIC) or Path(text).exists():
+        return read_log(text), Path(text).stem
+    parts = text.split(":")
+    try:
+        seed = int(parts[1]) if len(parts) > 1 else 0
+        seconds = float(parts[2]) if len(parts) > 2 else 600.0
+    except ValueError:
+        raise ValueError(f"{text}: a synthetic flight is synthetic[:SEED[:SECONDS]]") from None
+    if len(parts) > 3 or seed < 0 or not 1.0 <= seconds <= 24 * 3600:
+        raise ValueError(f"{text}: a synthetic flight is synthetic[:SEED[:SECONDS]], "
+                         "1 s to 24 h")
+    import tempfile
+
+    from drivers.mavlink.synthetic import make_flight
+
+    with tempfile.TemporaryDirectory(prefix="hil-flight-") as folder:
+        log = read_log(make_flight(Path(folder) / f"synthetic-{seed}.tlog", seconds, seed))
+    log.report.source = text
+    return log, f"synthetic-{seed}"
+
+
+def replay_scenario(path: str | Path, control_rate: float = 100.0,
+                    injections: str | None = None) -> tuple[Scenario, Inputs]:
+    log, stem = read_flight(path)
+    name = f"replay-{stem}" + (f"-{Path(injections).stem}" if injections else "")
+    return flight_scenario(log, name, control_rate, injections=injections)
 
 
 class LiveFlightProfile:
@@ -46,14 +155,16 @@ class LiveFlightProfile:
     #: stand seconds a run waits for the first message, and the silence that ends a flight
     FIRST_MESSAGE = 10.0
     SILENCE = 2.0
+    CYCLE = 0.01  # s, the bridge's control cycle (a live flight runs at 100 Hz)
 
     def __init__(self, source, adapter: AircraftAdapter, duration: float) -> None:
         self.source = source
         self.adapter = adapter
         self.duration = duration
-        self._last = (0.0, 0.0)
+        self._last = (0.0, 0.0, 0.0)  # position, load mean, load amplitude
         self._params_seen = 0
         self._x = 0.0  # the slewed position (the stand starts at mid-stroke)
+        self._f = 0.0  # the slewed load setpoint (the stand starts unloaded)
         self._t_last: float | None = None
 
     def fault(self, t: float) -> str | None:
@@ -73,7 +184,7 @@ class LiveFlightProfile:
         state = self.source.latest()
         if state is not None:
             mapped = self.adapter.map_sample(state["t"], state)
-            self._last = (mapped[0], mapped[1])
+            self._last = (mapped[0], mapped[8], mapped[9])
         return self._last  # the last good setpoint is held while nothing new arrives
 
     def _calibrate(self) -> None:
@@ -91,27 +202,38 @@ class LiveFlightProfile:
         """The servo's position, slewed as a replay's is: the actuator cannot step."""
         target = self._now()[0]
         dt = max(0.0, t - self._t_last) if self._t_last is not None else 0.0
-        step = self.adapter.cfg["stand"]["max_speed"] * (dt if dt > 0 else 0.01)
+        step = self.adapter.cfg["stand"]["max_speed"] * (dt if dt > 0 else self.CYCLE)
         self._x = self._x + max(-step, min(step, target - self._x))
         self._t_last = t
         return self._x
 
     def force(self, t: float) -> float:
-        return self._now()[1]
+        """The regime's mean and variation at the cycle's own time, as a replay's grid has
+        it (k / rate, not k · dt: the two differ in the last bit)."""
+        _, mean, amplitude = self._now()
+        rate = 1.0 / self.CYCLE
+        target = self.adapter.force_at(math.floor(t * rate + 1e-6) / rate, mean, amplitude)
+        step = self.adapter.cfg["stand"]["force_slew"] * self.CYCLE
+        self._f = self._f + max(-step, min(step, target - self._f))
+        return self._f
 
     def moving(self, t: float) -> bool:
         return True
 
 
 def live_scenario(connection: str, tlog: Path, duration: float,
-                  control_rate: float = 100.0):
+                  control_rate: float = 100.0, injections: str | None = None):
     """A real-time scenario flying a live link; returns it and the live source."""
     from drivers.mavlink.live import LiveSource
 
+    inj = load_injections(injections, duration) if injections else None
     source = LiveSource(connection, tlog=tlog)
     adapter = AircraftAdapter(load_config(), {})
     sc = Scenario(name="fly", actuator="faulty",
                   profile=LiveFlightProfile(source, adapter, duration),
                   safety=SafetyLimits(temperature_abort=60.0), control_rate=control_rate,
                   stand=embedded_stand(), source=connection)
+    if inj is not None:
+        sc.faults, sc.coupling, sc.safety, sc.seed = inj.faults, inj.coupling, inj.safety, inj.seed
+        sc.source = f"{connection} with {inj.source}"
     return sc, source

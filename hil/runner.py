@@ -232,6 +232,8 @@ class StandRun:
         last_status = -1.0
         switches = list(sc.coupling)
         heartbeat = HEARTBEAT
+        load_range = float(self.scales["load_range"])
+        beyond = False  # the measured load is outside the stand's range (one event each time)
         #: a profile fed from outside (a live flight) says when its source has failed
         source_fault = getattr(prof, "fault", None)
         for k in range(1, n_cycles + 1):
@@ -287,6 +289,11 @@ class StandRun:
                 force = means[0] / cell
                 if f_set:
                     force_err.append(force - f_set)
+                if (abs(force) > load_range) != beyond:
+                    beyond = not beyond
+                    if beyond and self.recorder is not None:
+                        self.recorder.event(t, "load.range", f"measured load {force:+.0f} N "
+                                            f"is beyond the stand's ±{load_range:g} N")
                 housings["tc_housing_nominal"], housings["tc_housing_faulty"] = means[1:]
             trip = self.supervisor.check(t, currents, housings, positions)
             if trip is None and stop_code is not None:
@@ -383,20 +390,26 @@ def _means(block: SampleBlock, channels: tuple[str, ...]) -> list[float]:
     return means
 
 
-def tracking_error(blocks: dict[str, list[SampleBlock]], axis: str, counts_per_m: float,
-                   start: float = 1.0) -> tuple[float, float]:
-    """RMS and max of (measured − commanded) test-axis position, from recorded streams."""
+def tracking_error(blocks: dict[str, list[SampleBlock]], axis: str | list[tuple[float, str]],
+                   counts_per_m: float, start: float = 1.0) -> tuple[float, float]:
+    """RMS and max of (measured − commanded) position of the driven test axis, from recorded
+    streams. ``axis`` is one axis, or the driven axis from each stand time on (a
+    ``[[coupling]]`` switch moves the profile to the other actuator); each stretch is judged
+    from ``start`` seconds after it begins, the new actuator's own settling."""
     from drivers.streams import concatenate
 
     rec = concatenate(blocks[Stream.DATA_RECORD])
     sp = concatenate(blocks[Stream.SETPOINTS])
     t = rec.times()
-    x = rec.column(f"{axis}.motor_position") / counts_per_m
     cmd = np.interp(t, sp.times(), sp.column("position_setpoint"))
-    keep = t > t[0] + start
-    if not keep.any():  # a run shorter than the settling time: nothing to judge
+    schedule = [(0.0, axis)] if isinstance(axis, str) else sorted(axis)
+    errors = []
+    for n, (t_from, name) in enumerate(schedule):
+        t_to = schedule[n + 1][0] if n + 1 < len(schedule) else np.inf
+        keep = (t > t[0] + t_from + start) & (t < t[0] + t_to)
+        x = rec.column(f"{name}.motor_position")[keep] / counts_per_m
+        errors.append(x - cmd[keep])
+    err = np.concatenate(errors)
+    if not err.size:  # a run shorter than the settling time: nothing to judge
         return float("nan"), float("nan")
-    err = x[keep] - cmd[keep]
     return float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err)))
-
-

@@ -8,7 +8,8 @@ exit status (non-zero when a safety trip ended the run, unless that trip is its 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, is_dataclass
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 
 from rich.console import Console
@@ -18,7 +19,7 @@ from drivers.streams import Stream
 
 from .assembly import assemble
 from .config import ConfigError, Scenario
-from .prognosis_report import table_text, write_rtf_outputs
+from .prognosis_report import flight_plot, housing_series, table_text, write_rtf_outputs
 from .reasoning import Reasoning
 from .recording import Recorder
 from .report import write_report
@@ -59,23 +60,32 @@ def _properties(sc: Scenario) -> dict[str, object]:
     }
 
 
+@dataclass
+class Inputs:
+    """What a run's source adds to its recording and results beside the stand's own (a
+    flight: the aircraft state, the adapter's setpoints, its bound events, its read report)."""
+
+    blocks: list = field(default_factory=list)  # recorded before the run starts
+    properties: dict = field(default_factory=dict)  # the recording's file properties
+    events: list[tuple[float, str, str]] = field(default_factory=list)  # (t, kind, text)
+    results: dict = field(default_factory=dict)  # added to the JSON answer
+    after_run: Callable[[], list] | None = None  # blocks known only at the end
+
+
 def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None = None,
-            console: Console | None = None, extra_blocks: list | None = None,
-            extra_properties: dict | None = None, after_run=None) -> int:
+            console: Console | None = None, inputs: Inputs | None = None) -> int:
     """Run ``sc`` and answer with the exit status of :mod:`hil.stop`, whatever happens."""
     console = console or Console()
     with StopGuard(say=lambda text: console.print(f"[yellow]{text}[/]")) as guard:
         try:
-            return _execute(sc, speed, out_dir, json_path, console, extra_blocks,
-                            extra_properties, after_run, guard)
+            return _execute(sc, speed, out_dir, json_path, console, inputs or Inputs(), guard)
         except StopRequested as stop:  # before the stand was armed, or after it was safe
             console.print(f"[red]operator[/]: {stop}")
             return EXIT_OPERATOR
 
 
 def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None,
-             console: Console, extra_blocks: list | None, extra_properties: dict | None,
-             after_run, guard: StopGuard) -> int:
+             console: Console, inputs: Inputs, guard: StopGuard) -> int:
     tdms = out_dir / f"hil-{sc.name}.tdms"
     clock = "lockstep (as fast as the CPU allows)" if speed is None else f"real time ×{speed:g}"
     console.print(f"[bold]{sc.name}[/]: {sc.profile.shape} profile, {sc.profile.duration:g} s, "
@@ -91,10 +101,12 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
     try:
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
-            recorder = Recorder(tdms, {**_properties(sc), **(extra_properties or {})},
+            recorder = Recorder(tdms, {**_properties(sc), **inputs.properties},
                                 min_free_mb=float(sc.stand["recording"]["min_free_mb"]))
-            for block in extra_blocks or []:  # the flight's own streams, beside the stand's
+            for block in inputs.blocks:  # the flight's own streams, beside the stand's
                 recorder.add(block)
+            for t, kind, text in inputs.events:
+                recorder.event(t, kind, text)
         except Exception as exc:  # nothing has moved; say why in one line
             console.print(f"[red]fault[/]: the recording could not start: {exc}")
             return EXIT_FAULT
@@ -123,7 +135,7 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
                     bench.close()
                 try:
                     _conclude(sc, run, result, reasoning, recorder, tdms, out_dir, json_path,
-                              console, after_run)
+                              console, inputs)
                 except Exception as exc:  # the stand is stopped; say what was lost
                     console.print(f"[red]fault[/]: after the stand stopped, "
                                   f"{type(exc).__name__}: {exc}")
@@ -135,7 +147,7 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
 
 def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorder: Recorder,
               tdms: Path, out_dir: Path, json_path: Path | None, console: Console,
-              after_run) -> None:
+              inputs: Inputs) -> None:
     """Close the recording, report, and answer on the console (the stand is stopped)."""
     style = "green" if result.exit_code == 0 else "red"
     console.print(f"[{style}]{result.end}[/]: {result.reason} at t = {result.t_end:.1f} s "
@@ -144,14 +156,16 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
         console.print(f"[yellow]degraded[/]: {result.degraded}; the results below are not "
                       "those of a run that kept real time")
     reasoning.finish(cut_short=result.exit_code != 0)
-    for block in (after_run() if after_run else []):  # streams known only at the end
+    for block in (inputs.after_run() if inputs.after_run else []):  # streams known only at the end
         recorder.add(block)
     recorder.close({"end": result.end, "reason": result.reason,
                     "exit_code": result.exit_code, "degraded": result.degraded})
     counts_per_m = float(sc.stand["scales"]["counts_per_metre"])
     if run.blocks.get(Stream.DATA_RECORD) and run.blocks.get(Stream.SETPOINTS):
-        result.tracking_rms_m, result.tracking_max_m = tracking_error(
-            run.blocks, sc.stand["axes"][sc.actuator], counts_per_m)
+        axes = sc.stand["axes"]
+        driven = [(0.0, axes[sc.actuator])] + [(t, axes[a]) for t, a in sc.coupling]
+        result.tracking_rms_m, result.tracking_max_m = tracking_error(run.blocks, driven,
+                                                                      counts_per_m)
     report = write_report(tdms, out_dir)
     console.print(f"tracking error RMS {result.tracking_rms_m * 1e3:.2f} mm, "
                   f"max {result.tracking_max_m * 1e3:.2f} mm; force error RMS "
@@ -163,6 +177,14 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
     for line in reasoning.summary():
         console.print(line)
     prognosis = reasoning.prognosis_dict()
+    if "flight" in sc.profile.shape and reasoning.prognosis.predictions:
+        path = out_dir / f"hil-{sc.name}-fig16-flight-prognosis.png"
+        flight_plot(reasoning.prognosis.predictions,
+                    housing_series(run.blocks.get(Stream.DAQ_LOW, []),
+                                   f"tc_housing_{sc.actuator}"),
+                    reasoning.config.onset, sc.safety.temperature_abort, path)
+        prognosis["fig16"] = str(path)
+        console.print(f"flight prognosis: {path}")
     if sc.safety.temperature_is_end and reasoning.prognosis.predictions:
         table = write_rtf_outputs(reasoning.prognosis.predictions,
                                   run.blocks.get(Stream.DAQ_LOW, []), f"tc_housing_{sc.actuator}",
@@ -172,5 +194,6 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
             prognosis["table8"] = table
     if json_path is not None:
         payload = {"result": result.as_dict(), "report": report,
-                   "diagnosis": reasoning.diagnosis_dict(), "prognosis": prognosis}
+                   "diagnosis": reasoning.diagnosis_dict(), "prognosis": prognosis,
+                   **inputs.results}
         json_path.write_text(json.dumps(payload, indent=2, default=float))

@@ -4,6 +4,7 @@ public flight logs (skipped when that folder is absent)."""
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +27,16 @@ def test_erits_and_load_against_hand_computed_values(tmp_path) -> None:
     v_fts = 150 * 0.514444 / 0.3048
     expected_erits = (27.0 * 26.83 * 1.0 - v_fts) * 1.0  # = 471.24 ft/s
     assert last["erits"] == pytest.approx(expected_erits, rel=1e-3)
-    # level-flight table: 800 lb at 450 ft/s, 720 lb at 500 → 766.0 lb → 76.60 N on the stand
-    expected_load = 800 - (expected_erits - 450) / 50 * 80
-    assert last["force_setpoint"] == pytest.approx(expected_load * 0.1, rel=1e-3)
+    # level-flight table: 800 lb peak to peak at 450 ft/s, 720 lb at 500 → 766.0 lb → ±38.30 N
+    # on the stand; mean 600 lb at 450, 580 at 500 → 591.5 lb → 59.15 N
+    expected_p2p = 800 - (expected_erits - 450) / 50 * 80
+    expected_mean = 600 - (expected_erits - 450) / 50 * 20
+    assert last["load_amplitude"] == pytest.approx(expected_p2p * 0.1 / 2, rel=1e-3)
+    assert last["load_mean"] == pytest.approx(expected_mean * 0.1, rel=1e-3)
+    # delivered as the mean plus the variation at 0.4 Hz, on the stand's own time k / rate
+    t_last = (sp.n_samples - 1) / 100.0
+    assert last["force_setpoint"] == pytest.approx(
+        last["load_mean"] + last["load_amplitude"] * math.sin(2 * math.pi * 0.4 * t_last))
     # PWM 1700 with MIN/TRIM/MAX 1100/1500/1900 → +0.5 → 20 mm
     assert last["position_setpoint"] == pytest.approx(0.020, abs=1e-6)
     assert last["regime"] == 0 and last["flags"] == 0
@@ -43,8 +51,44 @@ def test_pull_up_regime_with_hysteresis(tmp_path) -> None:
     assert regime[(t > 5.5) & (t < 6.9)].min() == 1  # pull-up once Nz has held high
     assert regime[t > 9.0].max() == 0  # back to level after
     # the pull-up table lies above the level one
-    level = sp.column("force_setpoint")[t < 3.0].mean()
-    assert sp.column("force_setpoint")[(t > 5.5) & (t < 6.9)].mean() > level
+    level = sp.column("load_mean")[t < 3.0].mean()
+    assert sp.column("load_mean")[(t > 5.5) & (t < 6.9)].mean() > level
+    assert (sp.column("load_amplitude")[(t > 5.5) & (t < 6.9)]
+            > sp.column("load_amplitude")[t < 3.0].max()).all()
+
+
+def test_bounds_act_with_flags_and_the_load_stays_in_range(tmp_path) -> None:
+    """A push-over (Nz ≤ 0) once gave 22 333 ft/s; ERITS is now taken at the Nz floor, the
+    load stays inside the stand's range with a slope the force loop can follow, and every
+    bound that acted is flagged."""
+    from hil.aircraft import FLAG_ERITS_BOUND
+
+    cfg = load_config()
+    adapter = AircraftAdapter(cfg, {})
+    for nz in (0.0, -1.0, 0.1):
+        out = dict(zip(("x", "f", "erits", "regime", "nz", "kt", "rho", "flags", "mean", "amp"),
+                       adapter.map_sample(0.0, {"airspeed": 25.0, "nz": nz,
+                                                "press_abs": 1013.25}), strict=True))
+        assert math.isfinite(out["erits"]) and out["erits"] < 2000.0
+        assert int(out["flags"]) & FLAG_ERITS_BOUND
+    log = read_log(make_tlog(tmp_path / "pull.tlog", seconds=12, pull_up=(4.0, 7.0)))
+    sp = AircraftAdapter(cfg, log.params).setpoints(log.state, 100.0)
+    force = sp.column("force_setpoint")
+    assert np.abs(force).max() <= cfg["stand"]["max_force"] + 1e-9
+    assert np.abs(np.diff(force)).max() * 100.0 <= cfg["stand"]["force_slew"]
+
+
+def test_profile_indexing_is_exact() -> None:
+    """The loop asks for k / rate; every sample of the block is played once, none skipped."""
+    from drivers.streams import SampleBlock
+    from hil.aircraft import OUT_CHANNELS, OUT_UNITS, FlightProfile
+
+    n = 1000
+    data = np.zeros((n, len(OUT_CHANNELS)))
+    data[:, 0] = np.arange(n)
+    profile = FlightProfile(SampleBlock("s", 0.0, 100.0, OUT_CHANNELS, OUT_UNITS, data))
+    played = [profile.position(k * 0.01) for k in range(n)]
+    assert played == list(range(n))
 
 
 def test_lookups_clamp_never_extrapolate() -> None:
@@ -108,20 +152,35 @@ def test_unreadable_log_is_a_clear_error(tmp_path) -> None:
         read_log(tmp_path / "missing.tlog")
     bad = tmp_path / "not-a-log.bin"
     bad.write_bytes(b"\x00" * 100)
-    with pytest.raises(MavlinkSourceError, match="no DataFlash messages in its 100 bytes"):
+    with pytest.raises(MavlinkSourceError, match="no MAVLink, DataFlash or ULog messages in its "
+                                                 "100 bytes"):
         read_log(bad)  # no crash, and no empty result that looks like a flight
 
 
 @pytest.mark.skipif(not FLIGHTLOGS.is_dir(), reason="shared/data/flightlogs is not here")
-@pytest.mark.parametrize("name", ["vtol.tlog", "pymavlink_test.BIN"])
-def test_shared_flight_logs_replay_to_the_end(tmp_path, name: str) -> None:
-    from hil.cli import main
+@pytest.mark.parametrize("name", ["vtol.tlog", "pymavlink_test.BIN", "px4_sample_log_small.ulg"])
+def test_shared_flight_logs_replay_to_the_end_without_an_alarm(tmp_path, name: str) -> None:
+    """Public logs nobody here wrote, of three formats, replay to the end; the stand is
+    healthy, and the diagnoser says so (every replay of vtol.tlog once ended in a false
+    "motor current sensor scaling")."""
+    import json
+    import subprocess
+    import sys
 
-    code = main(["replay", str(FLIGHTLOGS / name), "--out", str(tmp_path)])
-    assert code == 0
+    run = subprocess.run([sys.executable, "-m", "hil.cli", "replay", str(FLIGHTLOGS / name),
+                          "--out", str(tmp_path), "--json", str(tmp_path / "r.json")],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
     stem = f"hil-replay-{Path(name).stem}"
     assert (tmp_path / f"{stem}.png").stat().st_size > 10_000
     assert (tmp_path / f"{stem}.tdms").exists()
+    answer = json.loads((tmp_path / "r.json").read_text())
+    assert answer["result"]["end"] == "complete"
+    assert answer["diagnosis"]["detected_at"] is None, answer["diagnosis"]["events"][:3]
+    report = answer["flight_log"]
+    assert report["messages"] > 0 and report["servo_channels"]
+    if name.endswith(".ulg"):  # a bench log: no airspeed, and the console says so
+        assert "warning: no airspeed in the log" in " ".join(run.stdout.split())
 
 
 @pytest.mark.skipif(not FLIGHTLOGS.is_dir(), reason="shared/data/flightlogs is not here")
@@ -214,9 +273,12 @@ def test_a_tlog_with_a_preamble_reads_as_without(tmp_path) -> None:
 
 @pytest.mark.parametrize(("name", "content", "says"), [
     ("empty.tlog", b"", "the file is empty"),
-    ("random.bin", bytes(range(256)) * 20, "no DataFlash messages in its 5120 bytes"),
-    ("notes.tlog", b"take-off at noon\n" * 50, "no MAVLink messages in its 850 bytes"),
+    ("random.bin", bytes(range(256)) * 20, "DataFlash or ULog messages in its 5120 bytes"),
+    ("notes.tlog", b"take-off at noon\n" * 50, "in its 850 bytes: not a flight log (it is text)"),
     ("folder.tlog", None, "a folder, not a log file"),
+    ("missing.ulg", "missing", "no such log file"),
+    ("header.bin", b"\xa3\x95" + bytes(300), "a DataFlash header, then no readable message"),
+    ("truncated.ulg", "ulog-head", "a PX4 ULog corrupt before its first data"),
 ])
 def test_what_is_not_a_flight_log_says_what_it_is(tmp_path, name, content, says) -> None:
     import subprocess
@@ -225,10 +287,86 @@ def test_what_is_not_a_flight_log_says_what_it_is(tmp_path, name, content, says)
     path = tmp_path / name
     if content is None:
         path.mkdir()
-    else:
+    elif content == "ulog-head":  # a ULog cut off inside its definitions
+        path.write_bytes(b"ULog\x01\x12\x35\x01" + bytes(8) + b"\x20\x00B")
+    elif content != "missing":
         path.write_bytes(content)
-    with pytest.raises(MavlinkSourceError, match=says):
+    with pytest.raises(MavlinkSourceError, match=re.escape(says)):
         read_log(path)
     run = subprocess.run([sys.executable, "-m", "hil.cli", "replay", str(path), "--out",
                           str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and says in run.stderr and "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize("generation", ["old", "new"])
+def test_dataflash_text_logs_read_as_their_binary_twin(tmp_path, generation) -> None:
+    """A DataFlash text log (Mission Planner's .log export) reads as the binary log of the
+    same flight, to the float32 rounding the binary log stores."""
+    from drivers.mavlink.synthetic import make_dataflash, make_dataflash_text
+
+    text = read_log(make_dataflash_text(tmp_path / f"{generation}.log", generation, 3.0))
+    binary = read_log(make_dataflash(tmp_path / f"{generation}.bin", generation, 3.0))
+    assert text.report.notes == [] and text.state.n_samples == binary.state.n_samples == 60
+    np.testing.assert_allclose(text.state.data, binary.state.data, rtol=1e-6, equal_nan=True)
+    np.testing.assert_allclose(text.state.times(), binary.state.times())
+    assert text.params == binary.params
+
+
+def test_a_log_without_airspeed_warns_what_was_assumed(tmp_path) -> None:
+    from hil.replay import flight_scenario, report_lines
+
+    path = make_tlog(tmp_path / "f.tlog", seconds=3.0)
+    stripped = tmp_path / "no-airspeed.tlog"
+    from pymavlink import mavutil
+
+    from drivers.mavlink.reader import write_tlog_record
+
+    log = mavutil.mavlogfile(str(path))
+    with stripped.open("wb") as f:
+        while (msg := log.recv_match(blocking=False)) is not None:
+            if msg.get_type() != "VFR_HUD":
+                write_tlog_record(f, msg, msg._timestamp)
+    _, inputs = flight_scenario(read_log(stripped), "no-airspeed")
+    report = inputs.results["flight_log"]
+    assert report["missing"] == ["airspeed"]
+    assert report["warnings"] == ["no airspeed in the log: 0 KIAS assumed throughout"]
+    assert any("warning: no airspeed" in line for line in report_lines(report))
+
+
+def test_only_the_autopilot_heartbeat_sets_the_flight_mode(tmp_path) -> None:
+    """A ground station's and a camera's heartbeats (524 mode flips on one ArduSub log) are
+    not the vehicle's flight mode."""
+    import struct
+
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from drivers.mavlink.synthetic import _Sink
+
+    records = []
+    autopilot = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
+    gcs = mavlink.MAVLink(_Sink(), srcSystem=255, srcComponent=190)
+    camera = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=100)
+    def put(mav, msg, t: float) -> None:
+        records.append(struct.pack(">Q", int(t * 1e6)) + msg.pack(mav))
+
+    for k in range(40):
+        t = 1.7e9 + k * 0.05
+        put(autopilot, autopilot.heartbeat_encode(1, 3, 0, 10, 4), t)  # AUTO (10)
+        put(gcs, gcs.heartbeat_encode(6, 8, 0, 0, 4), t)  # a GCS: MAV_AUTOPILOT_INVALID
+        put(camera, camera.heartbeat_encode(30, 3, 0, 2, 4), t)  # a camera, its own mode
+        put(autopilot, autopilot.servo_output_raw_encode(int(k * 5e4), 0, 1500, 1500, 1500,
+                                                         1500, 1500, 1500, 1500, 1500), t)
+    path = tmp_path / "crowded.tlog"
+    path.write_bytes(b"".join(records))
+    log = read_log(path)
+    assert set(log.state.column("mode")) == {10.0}
+    assert log.report.other_heartbeats == 80
+
+
+@pytest.mark.skipif(not FLIGHTLOGS.is_dir(), reason="shared/data/flightlogs is not here")
+def test_the_shared_px4_ulog_reads_through_pyulog() -> None:
+    log = read_log(FLIGHTLOGS / "px4_sample_log_small.ulg")
+    assert log.state.n_samples == 65 and log.report.servo_channels == list(range(1, 9))
+    assert log.report.missing == ["airspeed"]  # on the bench: no airspeed sensor reading
+    assert log.params["SERVO3_MIN"] == 950.0  # PWM_MAIN_MIN3 carried over
+    assert log.report.notes == ["1 logging dropout(s), 30 ms in all"]

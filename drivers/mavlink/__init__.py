@@ -1,6 +1,8 @@
-"""MAVLink in: tlogs, ArduPilot DataFlash logs and live UDP, as an aircraft-state stream."""
+"""Flights in: MAVLink tlogs, ArduPilot DataFlash logs (binary and text), PX4 ULogs and live
+MAVLink over UDP, as one aircraft-state stream."""
 
-from .reader import AircraftLog, LogReport, MavlinkSourceError, read_log
+from .log import AircraftLog, LogReport, MavlinkSourceError
+from .reader import read_log
 from .state import STATE_CHANNELS
 
 __all__ = ["STATE_CHANNELS", "AircraftLog", "LogReport", "MavlinkSourceError", "read_log"]

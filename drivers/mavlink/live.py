@@ -11,7 +11,8 @@ import threading
 import time
 from pathlib import Path
 
-from .reader import AircraftLog, LogReport, MavlinkSourceError, _state_block, write_tlog_record
+from .log import AircraftLog, LogReport, MavlinkSourceError, state_block
+from .reader import write_tlog_record
 from .state import StateBuilder, apply_mavlink
 
 
@@ -81,8 +82,8 @@ class LiveSource:
 
     def result(self) -> AircraftLog:
         with self.lock:
-            self.report.range_failures = dict(self.builder.range_failures)
-            return AircraftLog(_state_block(self.builder, self.stream),
+            self.report.conclude(self.builder)
+            return AircraftLog(state_block(self.builder, self.stream),
                                dict(self.builder.params), self.report)
 
     def close(self) -> None:

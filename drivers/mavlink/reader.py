@@ -1,4 +1,7 @@
-"""Reading a flight: tlog, DataFlash ``.bin``, or live UDP, into an aircraft-state stream.
+"""Reading a flight into an aircraft-state stream: a MAVLink tlog (with or without a
+preamble), an ArduPilot DataFlash log of any generation (binary ``.bin`` or text ``.log``), a
+PX4 ULog (``.ulg``, through pyulog), or live UDP (:mod:`.live`). The format is told from the
+file's first bytes, not its name.
 
 What pymavlink does on damaged logs (shared/reference/mavlink-erits.md §1.5) is handled here:
 BAD_DATA messages are counted and reported; the tlog reader's silent early stop after a
@@ -13,44 +16,14 @@ from __future__ import annotations
 import contextlib
 import os
 import struct
-from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
-from ..errors import StandError
-from ..streams import SampleBlock
-from .state import STATE_CHANNELS, STATE_UNITS, StateBuilder, apply_dataflash, apply_mavlink
+from .log import AircraftLog, LogReport, MavlinkSourceError, state_block
+from .state import StateBuilder, apply_dataflash, apply_mavlink
 
 TLOG_TYPES = ["SERVO_OUTPUT_RAW", "VFR_HUD", "SCALED_PRESSURE", "RAW_IMU", "SCALED_IMU",
               "ATTITUDE", "RPM", "HEARTBEAT", "PARAM_VALUE", "BAD_DATA"]
 DATAFLASH_TYPES = ["RCOU", "ARSP", "BARO", "IMU", "ATT", "RPM", "HELI", "MODE", "PARM"]
-
-
-class MavlinkSourceError(StandError):
-    """A log or link that cannot be read at all; the message names it and says why."""
-
-
-@dataclass
-class LogReport:
-    source: str
-    messages: int = 0
-    bad_data: int = 0
-    bytes_read: int = 0
-    size: int = 0
-    recovered_messages: int = 0
-    notes: list[str] = field(default_factory=list)
-    range_failures: dict[str, int] = field(default_factory=dict)
-
-    def as_dict(self) -> dict:
-        return dict(self.__dict__)
-
-
-@dataclass
-class AircraftLog:
-    state: SampleBlock | None
-    params: dict[str, float]
-    report: LogReport
 
 
 @contextlib.contextmanager
@@ -70,15 +43,6 @@ def _quiet_stderr():
             os.close(saved)
 
 
-def _state_block(sb: StateBuilder, stream: str) -> SampleBlock | None:
-    if not sb.rows:
-        return None
-    rows = sorted(sb.rows, key=lambda r: r[0])  # vehicle time, not arrival order
-    t = np.array([r[0] for r in rows])
-    data = np.array([r[1] for r in rows], dtype=float)
-    return SampleBlock(stream, float(t[0]), None, STATE_CHANNELS, STATE_UNITS, data, t)
-
-
 def read_log(path: str | Path, stream: str = "aircraft") -> AircraftLog:
     """Read a whole ``.tlog`` or ``.bin`` log into an aircraft-state block and a report."""
     path = Path(path)
@@ -89,14 +53,49 @@ def read_log(path: str | Path, stream: str = "aircraft") -> AircraftLog:
     size = path.stat().st_size
     if size == 0:
         raise MavlinkSourceError(f"{path}: the file is empty")
-    dataflash = path.suffix.lower() in (".bin", ".px4log")
-    log = _read_dataflash(path, stream) if dataflash else _read_tlog(path, stream)
+    kind = log_format(path)
+    if kind == "ulog":
+        from .ulog import read_ulog
+
+        return read_ulog(path, stream)
+    log = _read_tlog(path, stream) if kind == "tlog" else _read_dataflash(path, stream, kind)
     real = log.report.messages - log.report.bad_data + log.report.recovered_messages
     if real <= 0:
-        kind = "DataFlash" if dataflash else "MAVLink"
-        raise MavlinkSourceError(f"{path}: no {kind} messages in its {size} bytes: not a "
-                                 f"{'DataFlash log' if dataflash else 'telemetry log'}")
+        if kind == "tlog":
+            text = " (it is text)" if _is_text(path) else ""
+            raise MavlinkSourceError(f"{path}: no MAVLink, DataFlash or ULog messages in its "
+                                     f"{size} bytes: not a flight log{text}")
+        raise MavlinkSourceError(f"{path}: a DataFlash header, then no readable message in "
+                                 f"its {size} bytes")
     return log
+
+
+#: A file's first bytes → its format.
+_ULOG_MAGIC = b"ULog\x01\x12\x35"
+_DATAFLASH_MAGIC = b"\xa3\x95"
+
+
+def log_format(path: Path) -> str:
+    """``ulog``, ``dataflash`` (binary), ``dataflash-text`` or ``tlog``, from the content."""
+    with path.open("rb") as f:
+        head = f.read(64)
+    if head.startswith(_ULOG_MAGIC):
+        return "ulog"
+    if head.startswith(_DATAFLASH_MAGIC):
+        return "dataflash"
+    if head.lstrip().startswith(b"FMT,"):
+        return "dataflash-text"
+    return "tlog"
+
+
+def _is_text(path: Path) -> bool:
+    with path.open("rb") as f:
+        head = f.read(4096)
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return True
 
 
 #: A tlog record's timestamp is µs since 1970; one between 2000 and 2100 followed by a
@@ -169,8 +168,8 @@ def _read_tlog(path: Path, stream: str) -> AircraftLog:
     elif report.bytes_read < report.size:
         report.notes.append(f"the log ends mid-record: {report.size - report.bytes_read} bytes "
                             "after the last whole message (a truncated file)")
-    report.range_failures = dict(sb.range_failures)
-    return AircraftLog(_state_block(sb, stream), sb.params, report)
+    report.conclude(sb)
+    return AircraftLog(state_block(sb, stream), sb.params, report)
 
 
 def _recover_tail(path: Path, report: LogReport, sb: StateBuilder) -> None:
@@ -193,14 +192,15 @@ def _recover_tail(path: Path, report: LogReport, sb: StateBuilder) -> None:
                 apply_mavlink(sb, msg)
 
 
-def _read_dataflash(path: Path, stream: str) -> AircraftLog:
-    from pymavlink import mavutil
+def _read_dataflash(path: Path, stream: str, kind: str = "dataflash") -> AircraftLog:
+    from pymavlink import DFReader
 
     report = LogReport(str(path), size=path.stat().st_size)
     sb = StateBuilder()
+    reader = DFReader.DFReader_text if kind == "dataflash-text" else DFReader.DFReader_binary
     try:
         with _quiet_stderr():
-            log = mavutil.mavlink_connection(str(path), zero_time_base=True)
+            log = reader(str(path), zero_time_base=True)
     except Exception as exc:
         raise MavlinkSourceError(
             f"{path}: pymavlink cannot open it as a DataFlash log "
@@ -233,8 +233,8 @@ def _read_dataflash(path: Path, stream: str) -> AircraftLog:
     if report.bytes_read < report.size:
         report.notes.append(f"the log ends mid-record: {report.size - report.bytes_read} "
                             f"bytes after the last whole message (a truncated file)")
-    report.range_failures = dict(sb.range_failures)
-    return AircraftLog(_state_block(sb, stream), sb.params, report)
+    report.conclude(sb)
+    return AircraftLog(state_block(sb, stream), sb.params, report)
 
 
 def write_tlog_record(f, msg, timestamp: float) -> None:

@@ -29,6 +29,10 @@ FLAG_AFTER_BAD_DATA = 1 << 7  # the first sample after a BAD_DATA burst
 
 RANGES = {"pwm": (800.0, 2200.0), "airspeed": (0.0, 150.0), "press_abs": (300.0, 1100.0),
           "nz": (-5.0, 5.0), "rpm": (0.0, 100_000.0)}
+#: MAVLink's MAV_AUTOPILOT_INVALID (a heartbeat of something that is not an autopilot) and
+#: MAV_COMP_ID_AUTOPILOT1 (the component an autopilot sends from).
+MAV_AUTOPILOT_INVALID = 8
+MAV_COMP_AUTOPILOT = 1
 #: Nz low-pass: multicopter vibration and landings give ±4 g spikes; 2 Hz keeps manoeuvres.
 NZ_CUTOFF_HZ = 2.0
 
@@ -51,6 +55,7 @@ class StateBuilder:
         self.rows: list[tuple[float, list[float]]] = []
         self.range_failures: dict[str, int] = {}
         self.params: dict[str, float] = {}
+        self.other_heartbeats = 0  # heartbeats not from the autopilot (not the flight mode)
 
     def _fail(self, what: str) -> None:
         self.range_failures[what] = self.range_failures.get(what, 0) + 1
@@ -133,7 +138,12 @@ def apply_mavlink(sb: StateBuilder, msg) -> None:
     elif kind == "RPM":
         sb.set_rpm(float(msg.rpm1))
     elif kind == "HEARTBEAT":
-        sb.mode = float(msg.custom_mode)
+        # the flight mode is the autopilot's own: ground stations, cameras, gimbals and
+        # companion computers send heartbeats too (MAV_AUTOPILOT_INVALID, other components)
+        if msg.autopilot != MAV_AUTOPILOT_INVALID and msg.get_srcComponent() == MAV_COMP_AUTOPILOT:
+            sb.mode = float(msg.custom_mode)
+        else:
+            sb.other_heartbeats += 1
     elif kind == "PARAM_VALUE":
         sb.params[str(msg.param_id).rstrip("\x00")] = float(msg.param_value)
 

@@ -79,7 +79,10 @@ class Diagnoser:
             chans, {c: model.sigma.get(key[c], 0.0) for c in chans},
             {c: model.slope_sigma.get(key[c], 0.0) for c in chans}, settings,
             {c: model.sigma.get(f"{key[c]}.centre", 0.0) for c in chans},
-            {c: model.sigma.get(f"{key[c]}.per_newton", 0.0) for c in chans})
+            {c: model.sigma.get(f"{key[c]}.per_newton", 0.0) for c in chans},
+            {c: (model.sigma[f"{key[c]}.centre_per_agility"],
+                 model.sigma.get(f"{key[c]}.per_agility", 0.0))
+             for c in chans if f"{key[c]}.centre_per_agility" in model.sigma})
         self.lazy = lazy
         self.result = Diagnosis()
         self.events: list[DiagnosisEvent] = []

@@ -17,7 +17,7 @@ from scipy.optimize import minimize
 from drivers.streams import SampleBlock
 
 from .frames import FrameBuilder, Frames, Wiring
-from .models import NominalModel, fit_current, fit_thermal, fit_vibration, kinematics
+from .models import NominalModel, fit_current, fit_thermal, fit_vibration, force_rate, kinematics
 from .residuals import CHANNELS, ResidualGenerator
 from .ztest import DetectionSettings
 
@@ -46,7 +46,7 @@ def fit(runs: list[Run], settings: DetectionSettings | None = None,
     predicted, measured = [], []
     for fr in frames:
         v, a = kinematics(fr["position"], dt)
-        predicted.append(model.predict_current(v, a, fr["load"]))
+        predicted.append(model.predict_current(v, a, fr["load"], force_rate(fr["load"], dt)))
         measured.append(fr["current"])
     model.thermal = fit_thermal(frames, dt, predicted)
     model.thermal_measured = fit_thermal(frames, dt, measured, model.thermal)
@@ -63,20 +63,29 @@ def fit(runs: list[Run], settings: DetectionSettings | None = None,
 #: (0.032 A) a 0.04 A offset at a light load, a 30 % gain error on the 0.14 A that holds
 #: 3 lb, passed unseen.
 LOAD_SCALED = ("current_offset",)
+#: Channels whose centre and spread are fitted against the window's agility (its RMS
+#: acceleration, ``Window.agility``): the current residual's unexplained energy, which on
+#: nominal lab windows (0.1–0.2 m/s²) sat at 0.12 A and on nominal flight windows (up to
+#: 1 m/s²) reached 0.22 A — 12 σ of the lab's spread, a false "motor current sensor scaling"
+#: on every healthy flight.
+AGILITY_SCALED = ("current_shape",)
 
 
 def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSettings) -> None:
     values: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
     loads: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
+    agility: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
     slopes: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
     for fr in frames:
         windows = ResidualGenerator(model, which, float(np.median(np.diff(fr.t)))).add(fr)
         t = np.array([w.t1 for w in windows])
         load = np.array([w.load for w in windows])
+        agile = np.array([w.agility for w in windows])
         for c in CHANNELS[which]:
             v = np.array([w.values.get(c, np.nan) for w in windows])
             values[c] += list(v[np.isfinite(v)])
             loads[c] += list(load[np.isfinite(v)])
+            agility[c] += list(agile[np.isfinite(v)])
             n = round(s.slope_window / 0.5) + 1
             for k in range(0, max(0, len(v) - n), 2):
                 seg, ts = v[k:k + n], t[k:k + n]
@@ -91,13 +100,23 @@ def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSe
                 sigma, per_newton = load_spread(arr - np.mean(arr), np.asarray(loads[c]))
                 model.sigma[f"m{which}.{c}"] = sigma
                 model.sigma[f"m{which}.{c}.per_newton"] = per_newton
+            if c in AGILITY_SCALED:
+                a = np.asarray(agility[c])
+                X = np.column_stack([np.ones_like(a), a])
+                (c0, c1), *_ = np.linalg.lstsq(X, arr, rcond=None)
+                sigma, kappa = load_spread(arr - X @ np.array([c0, c1]), a)
+                model.sigma[f"m{which}.{c}.centre"] = float(c0)
+                model.sigma[f"m{which}.{c}.centre_per_agility"] = float(c1)
+                model.sigma[f"m{which}.{c}"] = sigma
+                model.sigma[f"m{which}.{c}.per_agility"] = kappa
         if slopes[c]:
             model.slope_sigma[f"m{which}.{c}"] = float(np.std(slopes[c]))
 
 
 def load_spread(deviation: np.ndarray, load: np.ndarray) -> tuple[float, float]:
-    """σ₀ and κ of a spread σ² = σ₀² + (κ·|F|)² by maximum likelihood on nominal windows'
-    deviations from their centre and their mean loads (N)."""
+    """σ₀ and κ of a spread σ² = σ₀² + (κ·x)² by maximum likelihood on nominal windows'
+    deviations from their centre and what the spread grows with (their mean load |F| in N,
+    or their agility in m/s²)."""
     d2, f2 = deviation ** 2, load ** 2
 
     def nll(theta: np.ndarray) -> float:

@@ -6,7 +6,12 @@ housing temperature:
 * current (eq. 4 rearranged for the current): ``K_t i = J θ̈ + B θ̇ + τ_c sgn θ̇ + τ_L``, with the
   load torque through the screw taken with one efficiency when the motor drives the load and
   another when the load back-drives it. Written per metre of nut travel it is linear in its
-  parameters: ``i = c_a ẍ + c_v ẋ + c_c sgn ẋ + c_d F⁺ + c_b F⁻ + c_0``.
+  parameters: ``i = c_a ẍ + c_v ẋ + c_c sgn ẋ + c_d F⁺ + c_b F⁻ + c_0 + c_r Ḟ``. The last
+  term is the load's rate: the motor's torque reaches the load cell through the coupling's
+  compliance, and the card and the controller sample on their own clocks, so a load that
+  changes shows in the current ahead of the cell. Lab profiles hold the load still and
+  leave c_r near zero; a flight's load varies, and without it the current residual of a
+  healthy flight followed Ḟ (correlation 0.65) and read as a fault.
 * temperature (eq. 5, two nodes so the housing lags the winding):
   ``Ṫ_w = a_cu i² − b_wh (T_w − T_h)``, ``Ṫ_h = b_hw (T_w − T_h) + a_f |F ẋ| − b_ha (T_h − T_a)``,
   driven by the *predicted* current, so a current-sensor fault does not leak into the
@@ -49,10 +54,17 @@ def kinematics(position: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]
     return v, a
 
 
-def current_regressors(v: np.ndarray, a: np.ndarray, force: np.ndarray) -> np.ndarray:
+def force_rate(force: np.ndarray, dt: float) -> np.ndarray:
+    """Ḟ by central differences, the same delay as :func:`kinematics`."""
+    return np.gradient(force, dt) if force.size > 1 else np.zeros_like(force)
+
+
+def current_regressors(v: np.ndarray, a: np.ndarray, force: np.ndarray,
+                       rate: np.ndarray | None = None) -> np.ndarray:
     drive = force * v >= 0
+    rate = np.zeros_like(v) if rate is None else rate
     return np.column_stack([a, v, np.tanh(v / SIGN_SPEED), np.where(drive, force, 0.0),
-                            np.where(drive, 0.0, force), np.ones_like(v)])
+                            np.where(drive, 0.0, force), np.ones_like(v), rate])
 
 
 @dataclass
@@ -102,7 +114,8 @@ class ThermalObserver:
 class NominalModel:
     """Everything fitted from nominal data: both models and the residual noise levels."""
 
-    current: list[float] = field(default_factory=lambda: [0.2, 2.8, 0.1, 0.014, 0.012, 0.0])
+    current: list[float] = field(
+        default_factory=lambda: [0.2, 2.8, 0.1, 0.014, 0.012, 0.0, 0.0])
     thermal: ThermalParameters = field(default_factory=ThermalParameters)
     #: Model 2's thermal model (driven by the measured current) may differ a little
     thermal_measured: ThermalParameters = field(default_factory=ThermalParameters)
@@ -121,7 +134,10 @@ class NominalModel:
     def load(cls, path: str | Path) -> NominalModel:
         try:
             data = json.loads(Path(path).read_text())
-            return cls(current=list(data["current"]),
+            current = list(data["current"])
+            # a model fitted before the load-rate term had six parameters: its c_r is zero
+            current += [0.0] * (7 - len(current))
+            return cls(current=current,
                        thermal=ThermalParameters(**data["thermal"]),
                        thermal_measured=ThermalParameters(**data["thermal_measured"]),
                        vibration=list(data["vibration"]), sigma=dict(data["sigma"]),
@@ -129,8 +145,9 @@ class NominalModel:
         except (OSError, KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: not a nominal-model file ({exc})") from None
 
-    def predict_current(self, v: np.ndarray, a: np.ndarray, force: np.ndarray) -> np.ndarray:
-        return current_regressors(v, a, force) @ np.asarray(self.current)
+    def predict_current(self, v: np.ndarray, a: np.ndarray, force: np.ndarray,
+                        rate: np.ndarray | None = None) -> np.ndarray:
+        return current_regressors(v, a, force, rate) @ np.asarray(self.current)
 
 
 def fit_current(runs: list[Frames], dt: float, settle: float = 1.0) -> np.ndarray:
@@ -139,7 +156,7 @@ def fit_current(runs: list[Frames], dt: float, settle: float = 1.0) -> np.ndarra
     rows, targets = [], []
     for fr in runs:
         v, a = kinematics(fr["position"], dt)
-        X = current_regressors(v, a, fr["load"])
+        X = current_regressors(v, a, fr["load"], force_rate(fr["load"], dt))
         keep = (np.isfinite(X).all(axis=1) & np.isfinite(fr["current"])
                 & (fr.t > fr.t[0] + settle) & (np.abs(v) >= MOVING_SPEED))
         rows.append(X[keep])

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .frames import Frames
-from .models import MOVING_SPEED, SIGN_SPEED, NominalModel, ThermalObserver, kinematics
+from .models import MOVING_SPEED, SIGN_SPEED, NominalModel, ThermalObserver, force_rate, kinematics
 
 WINDOW = 4.0  # s of residuals kept for each test
 HOP = 0.5  # s between tests
@@ -70,6 +70,10 @@ class Window:
     flat: dict[str, bool]  # sensor readings that did not change at all (stuck candidates)
     moving: bool  # the position command moved during the window
     load: float = 0.0  # N, mean |load| over the current window (the offset's spread scales)
+    #: m/s², RMS acceleration of the nut over the current window's moving frames: what the
+    #: model leaves unexplained (stiction at reversals, the servo's own transients) grows
+    #: with it, and a flight's motion has four to seven times a lab profile's
+    agility: float = 0.0
 
 
 class ResidualGenerator:
@@ -112,7 +116,9 @@ class ResidualGenerator:
             v_cmd, _ = kinematics(fr["command"], self.dt)
             out["sgn"] = np.tanh(v / SIGN_SPEED)
             out["heading"] = heading(v, v_cmd[part])
-            i_hat = self.model.predict_current(v, a, F)
+            out["acceleration"] = a
+            i_hat = self.model.predict_current(v, a, F,
+                                               force_rate(fr["load"], self.dt)[part])
             out["r_current"] = i_meas - i_hat
             heat_current = i_hat
         else:
@@ -126,7 +132,7 @@ class ResidualGenerator:
         """Model 2's mechanics driven by the measured current, corrected by the measured
         position (a Luenberger observer with poles near 6 rad/s, so a sensor that stops
         following the motion shows as a growing innovation, not a drifting estimate)."""
-        c_a, c_v, c_c, c_d, c_b, c_0 = self.model.current
+        c_a, c_v, c_c, c_d, c_b, c_0 = self.model.current[:6]
         dt = self.dt
         l1, l2 = 12.0, 36.0
         if self._x_hat is None:
@@ -210,6 +216,7 @@ class ResidualGenerator:
             return t >= t1 - seconds - 1e-9
 
         values: dict[str, float] = {}
+        agility = 0.0
         if self.which == 1:
             r, sgn, way = w["r_current"], w["sgn"], w["heading"]
             good = np.isfinite(r) & np.isfinite(sgn) & (way != 0)
@@ -225,6 +232,8 @@ class ResidualGenerator:
                 values["current_offset"] = float(coef[0])
                 values["current_friction"] = float(coef[1])
                 values["current_shape"] = float(np.sqrt(np.mean((r[good] - X @ coef) ** 2)))
+                if "acceleration" in w:  # (a window built by hand may not carry it)
+                    agility = float(np.sqrt(np.mean(w["acceleration"][good] ** 2)))
             else:
                 values.update(current_offset=np.nan, current_friction=np.nan,
                               current_shape=np.nan)
@@ -246,5 +255,5 @@ class ResidualGenerator:
         moving = bool(np.isfinite(cmd).any() and np.nanmax(cmd) - np.nanmin(cmd) > 5e-4)
         F = np.abs(w["load"])
         load = float(np.nanmean(F)) if np.isfinite(F).any() else 0.0
-        return Window(t1, values, flat, moving, load)
+        return Window(t1, values, flat, moving, load, agility)
 

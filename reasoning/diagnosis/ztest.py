@@ -56,13 +56,17 @@ class SymbolGenerator:
     def __init__(self, channels: tuple[str, ...], sigma: dict[str, float],
                  slope_sigma: dict[str, float], settings: DetectionSettings | None = None,
                  centre: dict[str, float] | None = None,
-                 per_newton: dict[str, float] | None = None) -> None:
+                 per_newton: dict[str, float] | None = None,
+                 agile: dict[str, tuple[float, float]] | None = None) -> None:
         self.channels = channels
         self.sigma = sigma
         self.slope_sigma = slope_sigma
         self.centre = centre or {}
         #: a channel's spread that grows with the window's load: σ² = σ₀² + (κ·|F|)²
         self.per_newton = per_newton or {}
+        #: a channel whose centre and spread grow with the window's agility (m/s² RMS):
+        #: centre c₀ + c₁·a, spread σ² = σ_F² + (κ·a)²; (c₁, κ) by channel
+        self.agile = agile or {}
         self.s = settings or DetectionSettings()
         self.detected: tuple[float, str, str] | None = None  # (t, channel, mark)
         self.symbols: dict[str, Symbol] = {}
@@ -70,11 +74,17 @@ class SymbolGenerator:
         self._streak: dict[str, tuple[str, int]] = {}
         self._last: dict[str, str] = {}  # each channel's mark in the latest window
 
-    def z_score(self, channel: str, value: float, load: float = 0.0) -> float:
+    def z_score(self, channel: str, value: float, load: float = 0.0,
+                agility: float = 0.0) -> float:
         sigma = spread(self.sigma.get(channel, 0.0), self.per_newton.get(channel, 0.0), load)
+        centre = self.centre.get(channel, 0.0)
+        if channel in self.agile:
+            slope, kappa = self.agile[channel]
+            centre += slope * agility
+            sigma = float(np.hypot(sigma, kappa * agility))
         if not np.isfinite(value) or sigma <= 0:
             return 0.0
-        return (value - self.centre.get(channel, 0.0)) / sigma
+        return (value - centre) / sigma
 
     def _mark(self, channel: str, z: float) -> str:
         if channel in ENERGY:
@@ -95,7 +105,7 @@ class SymbolGenerator:
                         sym.slope = self._slope(c, sym)
                         news.append(("slope", sym))
                 continue
-            z = self.z_score(c, value, w.load)
+            z = self.z_score(c, value, w.load, w.agility)
             mark = self._mark(c, z)
             self._last[c] = mark
             if self.detected is not None and w.t1 < self.detected[0] + LENGTH.get(c, 1.0):
