@@ -133,8 +133,10 @@ def _fly(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     try:
+        if not 0.1 <= args.quiet <= 60.0:
+            raise ConfigError(f"--quiet {args.quiet:g}: between 0.1 and 60 s")
         scenario, source = live_scenario(args.mavlink, out / "hil-fly.tlog", args.duration,
-                                         injections=args.faults or None)
+                                         injections=args.faults or None, quiet=args.quiet)
     except ConfigError as exc:
         return _invalid(exc)
     except MavlinkSourceError as exc:
@@ -353,6 +355,8 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--mavlink", default="udpin:127.0.0.1:14550",
                      help="pymavlink connection string (default udpin:127.0.0.1:14550)")
     fly.add_argument("--duration", type=float, default=600.0, help="seconds to fly")
+    fly.add_argument("--quiet", type=float, default=2.0, metavar="SECONDS",
+                     help="end the flight (safe stop, exit 1) when the link is quiet this long")
     fly.add_argument("--faults", default="", metavar="FILE|NAME",
                      help="inject faults and load switches from this file (as hil replay)")
     fly.add_argument("--out", default=".", help="folder for the recording, tlog and report")

@@ -9,6 +9,7 @@ defaults to 60 °C, as in the paper's flight experiments.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from pathlib import Path
@@ -60,7 +61,9 @@ def flight_scenario(log: AircraftLog, name: str, control_rate: float = 100.0,
 ASSUMED = {"airspeed": "no airspeed in the log: {missing_airspeed_kt:g} KIAS assumed throughout",
            "press_abs": "no static pressure in the log: density fixed at {fixed_density:g} "
                         "kg/m³",
-           "nz": "no accelerometer in the log: 1 g assumed throughout (no pull-ups)"}
+           "nz": "no accelerometer in the log: 1 g assumed throughout (no pull-ups)",
+           "servo calibration": "the vehicle never sent its servo calibration: SERVOn_MIN/"
+                                "TRIM/MAX 1100/1500/1900 µs assumed"}
 
 
 def read_report(log: AircraftLog, setpoints, cfg: dict) -> dict:
@@ -147,25 +150,44 @@ def replay_scenario(path: str | Path, control_rate: float = 100.0,
 
 
 class LiveFlightProfile:
-    """Stand setpoints from a live link: the newest state sample, mapped when asked."""
+    """Stand setpoints from a live link, played as a replay of the same bytes would play them.
+
+    The flight runs :attr:`LATENCY` behind the vehicle, on vehicle time: from the cycle the
+    first state sample arrives, plus the latency, stand cycle k plays the state at vehicle
+    time ``t0 + i / rate`` (i cycles into the flight), mapped, held, slewed and loaded
+    exactly as :meth:`~hil.aircraft.AircraftAdapter.setpoints` does for a file. Every sample
+    is mapped once, in order (the regime classifier has memory), just before it is played,
+    so the vehicle's SERVOn_* parameters, sent at the start, are in hand. A sample that
+    arrives later than the latency is played late, not skipped; until the first one the
+    stand holds mid-stroke and no load.
+    """
 
     shape = "live flight"
     #: a flight has no duty cycle for the prognoser's covariance to repeat
     duty_period: float | None = None
     #: stand seconds a run waits for the first message, and the silence that ends a flight
+    #: (``hil fly --quiet``)
     FIRST_MESSAGE = 10.0
-    SILENCE = 2.0
+    QUIET = 2.0
     CYCLE = 0.01  # s, the bridge's control cycle (a live flight runs at 100 Hz)
+    LATENCY = 0.5  # s the stand plays behind the vehicle (the link's jitter fits in it)
 
-    def __init__(self, source, adapter: AircraftAdapter, duration: float) -> None:
+    def __init__(self, source, adapter: AircraftAdapter, duration: float,
+                 quiet: float | None = None) -> None:
         self.source = source
         self.adapter = adapter
         self.duration = duration
-        self._last = (0.0, 0.0, 0.0)  # position, load mean, load amplitude
+        self.quiet = self.QUIET if quiet is None else quiet
+        self.rate = 1.0 / self.CYCLE
         self._params_seen = 0
+        self._times: list[float] = []  # vehicle times of the mapped samples
+        self._mapped: list[tuple[float, ...]] = []
+        self._start: int | None = None  # the stand cycle the flight's first sample plays at
+        self._t0 = 0.0  # vehicle time of the first sample
+        self._cycle = -1
+        self._setpoint = (0.0, 0.0)  # (position, force) of the current cycle
         self._x = 0.0  # the slewed position (the stand starts at mid-stroke)
         self._f = 0.0  # the slewed load setpoint (the stand starts unloaded)
-        self._t_last: float | None = None
 
     def fault(self, t: float) -> str | None:
         """Why the aircraft can no longer give setpoints (None while it can): holding the
@@ -175,62 +197,88 @@ class LiveFlightProfile:
             if t > self.FIRST_MESSAGE:
                 return f"no MAVLink message in the first {t:.0f} s of the run"
             return None
-        if silent > self.SILENCE:
-            return f"the aircraft link has been silent for {silent:.1f} s"
+        if silent > self.quiet:
+            return (f"link quiet: nothing from the aircraft for {silent:.1f} s "
+                    f"(limit {self.quiet:g} s)")
         return None
 
-    def _now(self) -> tuple[float, float]:
-        self._calibrate()
-        state = self.source.latest()
-        if state is not None:
-            mapped = self.adapter.map_sample(state["t"], state)
-            self._last = (mapped[0], mapped[8], mapped[9])
-        return self._last  # the last good setpoint is held while nothing new arrives
-
-    def _calibrate(self) -> None:
-        """The vehicle's SERVOn_MIN/TRIM/MAX/REVERSED, as they arrive on the link: the same
+    def _calibrate(self, params: dict[str, float]) -> None:
+        """The vehicle's SERVOn_MIN/TRIM/MAX/REVERSED as they have arrived on the link: the
         calibration a replay of the same bytes takes from the log."""
-        with self.source.lock:
-            if len(self.source.builder.params) == self._params_seen:
-                return
-            params = dict(self.source.builder.params)
+        if len(params) == self._params_seen:
+            return
         self._params_seen = len(params)
         channel = self.adapter.cfg["stand"]["servo_channel"]
         self.adapter.servo = ServoCalibration.from_params(params, channel)
 
+    def _map_up_to(self, target: float) -> None:
+        """Map every arrived sample up to vehicle time ``target`` (and the one after it, so
+        the held one is known to be the last at or before it)."""
+        from drivers.mavlink import STATE_CHANNELS
+
+        with self.source.lock:
+            rows = self.source.builder.rows[len(self._mapped):]
+            rows = rows[:next((n + 1 for n, (tv, _) in enumerate(rows) if tv > target),
+                              len(rows))]
+            params = dict(self.source.builder.params)
+        self._calibrate(params)
+        for tv, values in rows:
+            state = dict(zip(STATE_CHANNELS, values, strict=True))
+            self._times.append(tv)
+            self._mapped.append(self.adapter.map_sample(tv, state))
+
+    def _play(self, k: int) -> tuple[float, float]:
+        if k == self._cycle:
+            return self._setpoint
+        self._cycle = k
+        if self._start is None:
+            with self.source.lock:
+                first = self.source.builder.rows[0][0] if self.source.builder.rows else None
+            if first is None:
+                return self._setpoint  # nothing heard yet: at rest, unloaded
+            self._t0 = first
+            self._start = k + round(self.LATENCY * self.rate)
+        i = k - self._start
+        if i < 0:
+            return self._setpoint
+        target = self._t0 + i / self.rate
+        self._map_up_to(target)
+        n = max(0, min(len(self._times) - 1, bisect.bisect_right(self._times, target) - 1))
+        mapped = self._mapped[n]
+        stand = self.adapter.cfg["stand"]
+        step = stand["max_speed"] / self.rate
+        self._x = self._x + max(-step, min(step, mapped[0] - self._x))
+        f_step = stand["force_slew"] / self.rate
+        goal = self.adapter.force_at(i / self.rate, mapped[8], mapped[9])
+        self._f = self._f + max(-f_step, min(f_step, goal - self._f))
+        self._setpoint = (self._x, self._f)
+        return self._setpoint
+
+    def _k(self, t: float) -> int:
+        return math.floor(t * self.rate + 1e-6)
+
     def position(self, t: float) -> float:
-        """The servo's position, slewed as a replay's is: the actuator cannot step."""
-        target = self._now()[0]
-        dt = max(0.0, t - self._t_last) if self._t_last is not None else 0.0
-        step = self.adapter.cfg["stand"]["max_speed"] * (dt if dt > 0 else self.CYCLE)
-        self._x = self._x + max(-step, min(step, target - self._x))
-        self._t_last = t
-        return self._x
+        return self._play(self._k(t))[0]
 
     def force(self, t: float) -> float:
-        """The regime's mean and variation at the cycle's own time, as a replay's grid has
-        it (k / rate, not k · dt: the two differ in the last bit)."""
-        _, mean, amplitude = self._now()
-        rate = 1.0 / self.CYCLE
-        target = self.adapter.force_at(math.floor(t * rate + 1e-6) / rate, mean, amplitude)
-        step = self.adapter.cfg["stand"]["force_slew"] * self.CYCLE
-        self._f = self._f + max(-step, min(step, target - self._f))
-        return self._f
+        return self._play(self._k(t))[1]
 
     def moving(self, t: float) -> bool:
         return True
 
 
 def live_scenario(connection: str, tlog: Path, duration: float,
-                  control_rate: float = 100.0, injections: str | None = None):
+                  control_rate: float = 100.0, injections: str | None = None,
+                  quiet: float | None = None):
     """A real-time scenario flying a live link; returns it and the live source."""
     from drivers.mavlink.live import LiveSource
 
     inj = load_injections(injections, duration) if injections else None
-    source = LiveSource(connection, tlog=tlog)
-    adapter = AircraftAdapter(load_config(), {})
+    cfg = load_config()
+    source = LiveSource(connection, tlog=tlog, servo_channel=cfg["stand"]["servo_channel"])
+    adapter = AircraftAdapter(cfg, {})
     sc = Scenario(name="fly", actuator="faulty",
-                  profile=LiveFlightProfile(source, adapter, duration),
+                  profile=LiveFlightProfile(source, adapter, duration, quiet),
                   safety=SafetyLimits(temperature_abort=60.0), control_rate=control_rate,
                   stand=embedded_stand(), source=connection)
     if inj is not None:

@@ -57,8 +57,9 @@ def test_hil_fly_trips_when_the_aircraft_goes_silent(tmp_path) -> None:
     flight = make_tlog(tmp_path / "flight.tlog", seconds=3.0, pwm=1700)
     port = free_udp_port()
     fly = subprocess.Popen([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
-                            f"udpin:127.0.0.1:{port}", "--duration", "120", "--out",
-                            str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            f"udpin:127.0.0.1:{port}", "--duration", "120", "--quiet", "1.5",
+                            "--out", str(tmp_path)], stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT,
                            text=True)
 
     def send_once() -> None:  # until the bridge has heard something, then three seconds
@@ -78,7 +79,8 @@ def test_hil_fly_trips_when_the_aircraft_goes_silent(tmp_path) -> None:
     sender.join(timeout=10)
     flat = " ".join(out.split())
     assert fly.returncode == 1, out
-    assert "aircraft: aircraft link: the aircraft link has been silent for" in flat
+    assert "aircraft: aircraft link: link quiet: nothing from the aircraft for" in flat
+    assert "(limit 1.5 s)" in flat
 
 
 def test_hil_fly_trips_when_nothing_is_ever_heard(tmp_path) -> None:
@@ -119,3 +121,93 @@ def test_a_live_flight_takes_the_vehicle_calibration_and_slews(tmp_path) -> None
     amplitude, speed = cfg["stand"]["stroke_amplitude"], cfg["stand"]["max_speed"]
     assert positions[-1] == pytest.approx(0.5 * amplitude)  # MAX 2300, not the default 1900
     assert max(np.abs(np.diff([0.0, *positions]))) <= speed * 0.01 + 1e-12
+
+
+def test_live_and_replay_of_the_same_bytes_give_the_same_setpoints(tmp_path) -> None:
+    """A pymavlink sender streams a synthetic flight (manoeuvres, pull-ups, a varying load);
+    the live profile, LATENCY behind the vehicle, plays bit for bit the setpoints a replay
+    of the same bytes plays — position and load, cycle for cycle."""
+    from drivers.mavlink import read_log
+    from drivers.mavlink.live import LiveSource
+    from drivers.mavlink.synthetic import make_flight
+    from hil.aircraft import AircraftAdapter, FlightProfile, load_config
+    from hil.replay import LiveFlightProfile
+
+    flight = make_flight(tmp_path / "flight.tlog", seconds=20.0, seed=11)
+    port = free_udp_port()
+    source = LiveSource(f"udpin:127.0.0.1:{port}", tlog=tmp_path / "live.tlog")
+    try:
+        tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")
+        log = mavutil.mavlogfile(str(flight))
+        while (msg := log.recv_match(blocking=False)) is not None:
+            tx.write(msg.get_msgbuf())
+            time.sleep(0.0002)
+        tx.close()
+        source.wait_idle(idle=0.5, timeout=20)
+        live = LiveFlightProfile(source, AircraftAdapter(load_config(), {}), 30.0)
+        cycles = range(2500)
+        played = [(live.position(k / 100), live.force(k / 100)) for k in cycles]
+    finally:
+        source.close()
+    for path in (flight, tmp_path / "live.tlog"):
+        replayed = read_log(path)
+        setpoints = AircraftAdapter(load_config(), replayed.params).setpoints(replayed.state, 100.0)
+        replay = FlightProfile(setpoints)
+        lag = round(LiveFlightProfile.LATENCY * 100)
+        n = setpoints.n_samples
+        expected = [(replay.position(i / 100), replay.force(i / 100)) for i in range(n)]
+        assert played[:lag] == [(0.0, 0.0)] * lag
+        assert played[lag:lag + n] == expected
+
+
+def test_a_live_flight_asks_the_vehicle_for_its_servo_calibration(tmp_path) -> None:
+    """A vehicle that streams servo outputs but never sends SERVO1_* (its ground station
+    fetched them, not us) is asked with PARAM_REQUEST_READ; its answers calibrate the live
+    mapping as a replay's log parameters would."""
+    import threading
+
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from drivers.mavlink.live import LiveSource
+    from hil.aircraft import AircraftAdapter, load_config
+    from hil.replay import LiveFlightProfile
+
+    port = free_udp_port()
+    source = LiveSource(f"udpin:127.0.0.1:{port}", servo_channel=1)
+    calibration = {"SERVO1_MIN": 1100.0, "SERVO1_TRIM": 1500.0, "SERVO1_MAX": 2300.0,
+                   "SERVO1_REVERSED": 0.0}
+    asked: list[str] = []
+    stop = threading.Event()
+
+    def vehicle() -> None:
+        tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
+                                        source_component=1)
+        k = 0
+        while not stop.is_set() and k < 1000:
+            tx.mav.heartbeat_send(1, 3, 0, 10, 4)
+            tx.mav.servo_output_raw_send(1000 * (1000 + 20 * k), 0, 1900, *([1500] * 7))
+            while (req := tx.recv_match(type="PARAM_REQUEST_READ", blocking=False)) is not None:
+                name = req.param_id.rstrip("\x00")
+                asked.append(name)
+                tx.mav.param_value_send(name.encode(), calibration[name],
+                                        mavlink.MAV_PARAM_TYPE_REAL32, 4, 0)
+            k += 1
+            time.sleep(0.02)
+        tx.close()
+
+    sender = threading.Thread(target=vehicle)
+    sender.start()
+    try:
+        deadline = time.monotonic() + 15
+        while len(source.builder.params) < 4 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        cfg = load_config()
+        profile = LiveFlightProfile(source, AircraftAdapter(cfg, {}), 10.0)
+        positions = [profile.position(k * 0.01) for k in range(200)]
+    finally:
+        stop.set()
+        sender.join(timeout=10)
+        source.close()
+    assert sorted(set(asked)) == sorted(calibration)
+    assert source.builder.params == calibration
+    assert positions[-1] == pytest.approx(0.5 * cfg["stand"]["stroke_amplitude"])

@@ -27,12 +27,12 @@ def test_erits_and_load_against_hand_computed_values(tmp_path) -> None:
     v_fts = 150 * 0.514444 / 0.3048
     expected_erits = (27.0 * 26.83 * 1.0 - v_fts) * 1.0  # = 471.24 ft/s
     assert last["erits"] == pytest.approx(expected_erits, rel=1e-3)
-    # level-flight table: 800 lb peak to peak at 450 ft/s, 720 lb at 500 → 766.0 lb → ±38.30 N
-    # on the stand; mean 600 lb at 450, 580 at 500 → 591.5 lb → 59.15 N
+    # level-flight table: 800 lb peak to peak at 450 ft/s, 720 lb at 500 → 766.0 lb → ±19.15 N
+    # on the stand (0.05 N per lb); mean 600 lb at 450, 580 at 500 → 591.5 lb → 29.58 N
     expected_p2p = 800 - (expected_erits - 450) / 50 * 80
     expected_mean = 600 - (expected_erits - 450) / 50 * 20
-    assert last["load_amplitude"] == pytest.approx(expected_p2p * 0.1 / 2, rel=1e-3)
-    assert last["load_mean"] == pytest.approx(expected_mean * 0.1, rel=1e-3)
+    assert last["load_amplitude"] == pytest.approx(expected_p2p * 0.05 / 2, rel=1e-3)
+    assert last["load_mean"] == pytest.approx(expected_mean * 0.05, rel=1e-3)
     # delivered as the mean plus the variation at 0.4 Hz, on the stand's own time k / rate
     t_last = (sp.n_samples - 1) / 100.0
     assert last["force_setpoint"] == pytest.approx(
@@ -247,13 +247,15 @@ def test_dataflash_logs_of_either_generation(tmp_path, generation) -> None:
     assert log.params["SERVO1_TRIM"] == 1500.0
 
 
-def test_an_older_dataflash_log_replays(tmp_path) -> None:
+@pytest.mark.parametrize("kind", ["binary", "text"])
+def test_an_older_dataflash_log_replays(tmp_path, kind) -> None:
     import subprocess
     import sys
 
-    from drivers.mavlink.synthetic import make_dataflash
+    from drivers.mavlink.synthetic import make_dataflash, make_dataflash_text
 
-    path = make_dataflash(tmp_path / "old.bin", "old", seconds=3.0)
+    path = (make_dataflash(tmp_path / "old.bin", "old", seconds=3.0) if kind == "binary"
+            else make_dataflash_text(tmp_path / "old.log", "old", seconds=3.0))
     run = subprocess.run([sys.executable, "-m", "hil.cli", "replay", str(path), "--out",
                           str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr

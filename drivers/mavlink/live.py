@@ -3,6 +3,11 @@
 pymavlink does not write a tlog for UDP links (its ``mavudp.recv_msg`` skips the log), so
 this source writes one itself, record for record as pymavlink's own tlogs are written, and
 the state it builds is on vehicle time exactly as a replay of that tlog would give.
+
+A vehicle that streams its servo outputs without having sent the servo's calibration
+(SERVOn_MIN/TRIM/MAX/REVERSED: a ground station usually fetches the parameters at connect,
+so a bridge listening on its own link may never see them) is asked for it with
+PARAM_REQUEST_READ, a few times; what it never answers is a warning in the report.
 """
 
 from __future__ import annotations
@@ -19,8 +24,12 @@ from .state import StateBuilder, apply_mavlink
 class LiveSource:
     """Receive a live link on a thread; fold it into the state; keep a tlog of it."""
 
+    #: s after the first message before the servo calibration is asked for, and between asks
+    PARAM_WAIT = 1.0
+    PARAM_ASKS = 3
+
     def __init__(self, connection: str, tlog: str | Path | None = None,
-                 stream: str = "aircraft") -> None:
+                 stream: str = "aircraft", servo_channel: int | None = None) -> None:
         from pymavlink import mavutil
 
         if not connection.startswith(("udpin:", "udpout:", "udp:")):
@@ -39,6 +48,11 @@ class LiveSource:
         self.lock = threading.Lock()
         self.last_receive = time.monotonic()
         self._tlog = open(tlog, "wb") if tlog else None  # noqa: SIM115 - closed in close()
+        self._wanted = ([f"SERVO{servo_channel}_{p}" for p in ("MIN", "TRIM", "MAX", "REVERSED")]
+                        if servo_channel else [])
+        self._asks = 0
+        self._first: float | None = None  # when the first message came
+        self._vehicle: tuple[int, int] | None = None  # (system, component) of the autopilot
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="mavlink-live", daemon=True)
         self._thread.start()
@@ -50,9 +64,14 @@ class LiveSource:
             except Exception as exc:  # a dropped link ends the stream with a note
                 self.report.notes.append(f"link error: {exc}")
                 return
+            self._ask_for_calibration()
             if msg is None:
                 continue
             self.last_receive = time.monotonic()
+            if self._first is None:
+                self._first = self.last_receive
+            if msg.get_type() == "HEARTBEAT" and msg.autopilot != 8 and self._vehicle is None:
+                self._vehicle = (msg.get_srcSystem(), msg.get_srcComponent())
             with self.lock:
                 self.report.messages += 1
                 if msg.get_type() == "BAD_DATA":
@@ -61,6 +80,32 @@ class LiveSource:
                 if self._tlog is not None:
                     write_tlog_record(self._tlog, msg, msg._timestamp)
                 apply_mavlink(self.builder, msg)
+
+    def _ask_for_calibration(self) -> None:
+        """PARAM_REQUEST_READ for the servo's calibration parameters not yet received."""
+        if not self._wanted or self._first is None or self._asks > self.PARAM_ASKS:
+            return
+        with self.lock:
+            missing = [n for n in self._wanted if n not in self.builder.params]
+        if not missing:
+            self._asks = self.PARAM_ASKS + 1
+            return
+        if time.monotonic() - self._first < self.PARAM_WAIT * (self._asks + 1):
+            return
+        self._asks += 1
+        if self._asks > self.PARAM_ASKS:
+            with self.lock:
+                self.report.missing.append("servo calibration")
+                self.report.notes.append(f"the vehicle did not answer for {', '.join(missing)} "
+                                         f"({self.PARAM_ASKS} requests)")
+            return
+        system, component = self._vehicle or (1, 1)
+        for name in missing:
+            try:
+                self.link.mav.param_request_read_send(system, component, name.encode(), -1)
+            except OSError as exc:  # the sender's address may not be known yet
+                self.report.notes.append(f"parameter request failed: {exc}")
+                return
 
     def latest(self) -> dict[str, float] | None:
         """The newest state sample (for live control), or None before the first one."""

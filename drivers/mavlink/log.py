@@ -43,9 +43,9 @@ class LogReport:
         data = np.array([r[1] for r in sb.rows], dtype=float)
         self.servo_channels = [i + 1 for i in range(N_SERVOS)
                                if np.isfinite(data[:, i]).any()]
-        for name in ("airspeed", "press_abs", "nz"):
-            if not np.isfinite(data[:, STATE_CHANNELS.index(name)]).any():
-                self.missing.append(name)
+        inputs = ("airspeed", "press_abs", "nz")
+        self.missing = [m for m in self.missing if m not in inputs] + [
+            name for name in inputs if not np.isfinite(data[:, STATE_CHANNELS.index(name)]).any()]
 
 
 @dataclass

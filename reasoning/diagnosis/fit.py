@@ -63,12 +63,13 @@ def fit(runs: list[Run], settings: DetectionSettings | None = None,
 #: (0.032 A) a 0.04 A offset at a light load, a 30 % gain error on the 0.14 A that holds
 #: 3 lb, passed unseen.
 LOAD_SCALED = ("current_offset",)
-#: Channels whose centre and spread are fitted against the window's agility (its RMS
+#: Channels whose centre and spread are also fitted against the window's agility (its RMS
 #: acceleration, ``Window.agility``): the current residual's unexplained energy, which on
 #: nominal lab windows (0.1–0.2 m/s²) sat at 0.12 A and on nominal flight windows (up to
 #: 1 m/s²) reached 0.22 A — 12 σ of the lab's spread, a false "motor current sensor scaling"
-#: on every healthy flight.
-AGILITY_SCALED = ("current_shape",)
+#: on every healthy flight; and its offset and friction parts, which a hard manoeuvre moves
+#: by 5 σ of their lab spread (one healthy flight in 60).
+AGILITY_SCALED = ("current_offset", "current_friction", "current_shape")
 
 
 def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSettings) -> None:
@@ -96,35 +97,49 @@ def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSe
         if arr.size:
             model.sigma[f"m{which}.{c}.centre"] = float(np.mean(arr))
             model.sigma[f"m{which}.{c}"] = float(np.std(arr))
-            if c in LOAD_SCALED:
-                sigma, per_newton = load_spread(arr - np.mean(arr), np.asarray(loads[c]))
-                model.sigma[f"m{which}.{c}"] = sigma
-                model.sigma[f"m{which}.{c}.per_newton"] = per_newton
+            deviation = arr - np.mean(arr)
+            factors = []
             if c in AGILITY_SCALED:
                 a = np.asarray(agility[c])
                 X = np.column_stack([np.ones_like(a), a])
                 (c0, c1), *_ = np.linalg.lstsq(X, arr, rcond=None)
-                sigma, kappa = load_spread(arr - X @ np.array([c0, c1]), a)
                 model.sigma[f"m{which}.{c}.centre"] = float(c0)
                 model.sigma[f"m{which}.{c}.centre_per_agility"] = float(c1)
+                deviation = arr - X @ np.array([c0, c1])
+            if c in LOAD_SCALED:
+                factors.append(("per_newton", np.asarray(loads[c])))
+            if c in AGILITY_SCALED:
+                factors.append(("per_agility", np.asarray(agility[c])))
+            if factors:
+                sigma, kappas = scaled_spread(deviation, [f for _, f in factors])
                 model.sigma[f"m{which}.{c}"] = sigma
-                model.sigma[f"m{which}.{c}.per_agility"] = kappa
+                for (name, _), kappa in zip(factors, kappas, strict=True):
+                    model.sigma[f"m{which}.{c}.{name}"] = kappa
         if slopes[c]:
             model.slope_sigma[f"m{which}.{c}"] = float(np.std(slopes[c]))
 
 
 def load_spread(deviation: np.ndarray, load: np.ndarray) -> tuple[float, float]:
-    """σ₀ and κ of a spread σ² = σ₀² + (κ·x)² by maximum likelihood on nominal windows'
+    """σ₀ and κ of a spread σ² = σ₀² + (κ·|F|)² (see :func:`scaled_spread`)."""
+    sigma, (kappa,) = scaled_spread(deviation, [load])
+    return sigma, kappa
+
+
+def scaled_spread(deviation: np.ndarray, factors: list[np.ndarray]) -> tuple[float, list[float]]:
+    """σ₀ and κ₁… of a spread σ² = σ₀² + Σ (κⱼ·xⱼ)² by maximum likelihood on nominal windows'
     deviations from their centre and what the spread grows with (their mean load |F| in N,
-    or their agility in m/s²)."""
-    d2, f2 = deviation ** 2, load ** 2
+    their agility in m/s²), each independent of the others."""
+    d2 = deviation ** 2
+    x2 = [f ** 2 for f in factors]
 
     def nll(theta: np.ndarray) -> float:
-        var = np.exp(2 * theta[0]) + np.exp(2 * theta[1]) * f2
+        var = np.exp(2 * theta[0]) + sum(np.exp(2 * t) * x for t, x in
+                                          zip(theta[1:], x2, strict=True))
         return float(np.sum(np.log(var) + d2 / var))
 
     scale = float(np.sqrt(np.mean(d2))) or 1e-9
-    start = np.log([scale, scale / max(float(np.mean(load)), 1.0)])
-    fit = minimize(nll, start, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6})
-    sigma, per_newton = np.exp(fit.x)
-    return float(sigma), float(per_newton)
+    start = np.log([scale, *(scale / max(float(np.mean(np.abs(f))), 1e-3) for f in factors)])
+    fit = minimize(nll, start, method="Nelder-Mead",
+                   options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 2000})
+    sigma, *kappas = np.exp(fit.x)
+    return float(sigma), [float(k) for k in kappas]
