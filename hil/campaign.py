@@ -8,17 +8,14 @@ pool by default, a Dask cluster when given a scheduler address. A diagnosis is c
 the true fault is in the final ambiguity set (the paper's rule); the singleton-only rate is
 reported beside it.
 
-``python -m hil.campaign fit`` runs the nominal training set (its own seeds) and writes the
-shipped nominal model.
+``hil campaign fit`` runs the nominal training set (its own seeds) and writes a nominal
+model; the shipped one is its output with the defaults.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
-import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -403,31 +400,18 @@ def nominal_specs() -> list[Spec]:
     return specs
 
 
-def fit_nominal(executor: Executor, out: Path) -> Path:
+def fit_nominal(executor: Executor, out: Path, scale: float = 1.0) -> Path:
+    """Run the nominal training set (every ``1/scale``-th of it) and fit a model to ``out``."""
     from reasoning.diagnosis.fit import fit
 
     specs = nominal_specs()
+    if scale < 1.0:
+        step = max(1, round(1.0 / max(scale, 1e-3)))
+        specs = specs[::step]
     futures = [executor.submit(run_scenario, s, None, True) for s in specs]
     runs = [f.result()["run"] for f in futures]
     model = fit(runs, source=[f"{s.shape} {s.load_lb:+.0f} lb {s.duration:.0f} s seed {s.seed}"
                               for s in specs])
+    out.parent.mkdir(parents=True, exist_ok=True)
     model.save(out)
     return out
-
-
-def main(argv: Iterable[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hil.campaign")
-    ap.add_argument("what", choices=["fit"])
-    shipped = Path(__file__).parent / "data" / "flea_nominal_model.json"
-    ap.add_argument("--out", default=str(shipped),
-                    help="where the nominal model goes (default: the shipped one)")
-    ap.add_argument("--workers", type=int, default=None)
-    args = ap.parse_args(list(argv) if argv is not None else None)
-    with ProcessPoolExecutor(args.workers) as ex:
-        path = fit_nominal(ex, Path(args.out))
-    print(json.dumps({"nominal_model": str(path)}))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -259,6 +259,8 @@ def _campaign(args: argparse.Namespace) -> int:
 
     from . import campaign
 
+    if args.what == "fit":
+        return _campaign_fit(args)
     counts = None
     if args.count:
         counts = {}
@@ -305,6 +307,27 @@ def _campaign(args: argparse.Namespace) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps({**s, "files": paths, "results": results},
                                               indent=2, default=float))
+    return 0
+
+
+def _campaign_fit(args: argparse.Namespace) -> int:
+    """``hil campaign fit``: the nominal training set on the emulated stand, fitted."""
+    import json
+    from concurrent.futures import ProcessPoolExecutor
+    from pathlib import Path
+
+    from . import campaign
+
+    out = Path(args.out) / "flea_nominal_model.json"
+    if not 0.0 < args.scale <= 1.0:
+        print("error: --scale must be in (0, 1] for fit", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    with ProcessPoolExecutor(args.workers) as ex:
+        path = campaign.fit_nominal(ex, out, args.scale)
+    print(f"nominal model fitted in {time.perf_counter() - start:.0f} s: {path}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"nominal_model": str(path)}))
     return 0
 
 
@@ -394,13 +417,17 @@ def build_parser() -> argparse.ArgumentParser:
     prog.add_argument("--json", default="", help="also write the results to this JSON file")
     prog.set_defaults(func=_prognose)
 
-    camp = sub.add_parser("campaign", help="diagnosis campaigns (the paper's Tables 5 and 7)")
-    camp.add_argument("what", choices=("diagnosis",))
+    camp = sub.add_parser("campaign", help="diagnosis campaigns (the paper's Tables 5 and 7), "
+                                           "and the nominal model's fit")
+    camp.add_argument("what", choices=("diagnosis", "fit"),
+                      help="diagnosis: run a campaign; fit: run the nominal training set and "
+                           "write OUT/flea_nominal_model.json (the shipped one: --out hil/data)")
     camp.add_argument("--model", type=int, choices=(1, 2), default=1,
                       help="1: the Table 5 mix (320 scenarios); 2: the Table 7 mix (200)")
     camp.add_argument("--seed", type=int, default=1, help="draws profiles, loads, magnitudes")
     camp.add_argument("--scale", type=float, default=1.0,
-                      help="shrink every scenario count by this factor (at least one each)")
+                      help="shrink every scenario count by this factor (at least one each); "
+                           "for fit, take every 1/F-th training run")
     camp.add_argument("--count", action="append", default=[], metavar="KIND=N",
                       help="run this mix instead (repeat; kinds not named get 0)")
     camp.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs)")

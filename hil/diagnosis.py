@@ -11,7 +11,7 @@ from reasoning.diagnosis.diagnoser import Diagnoser, DiagnosisEvent
 from reasoning.diagnosis.frames import Wiring, wiring_for
 from reasoning.diagnosis.models import NominalModel
 
-#: The FLEA stand's nominal model, fitted by ``python -m hil.campaign fit`` on nominal runs
+#: The FLEA stand's nominal model, fitted by ``hil campaign fit`` on nominal runs
 #: of the emulated stand (seeds the campaigns do not use).
 NOMINAL_MODEL = "flea_nominal_model.json"
 

@@ -23,7 +23,6 @@ seconds of stand time (its host died) may be taken by another session.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -94,30 +93,6 @@ def parse_status(data: bytes) -> tuple[int, int, int, float]:
 
 def scans_per_frame(n_channels: int) -> int:
     return max(1, CODES_PER_FRAME // n_channels)
-
-
-@dataclass(frozen=True)
-class DataFrame:
-    seq: int
-    first_scan: int
-    codes: np.ndarray  # (scans, channels) int16
-
-    def pack(self) -> bytes:
-        scans, channels = self.codes.shape
-        body = DATA_HEADER.pack(self.seq & 0xFFFF, self.first_scan & 0xFFFFFFFF, scans, channels)
-        return (body + self.codes.astype("<i2").tobytes()).ljust(FRAME_BYTES, b"\0")
-
-
-def parse_data(data: bytes) -> DataFrame:
-    """Decode a data frame; raises ValueError on a frame that cannot be one."""
-    if len(data) < DATA_HEADER.size:
-        raise ValueError(f"data frame too short ({len(data)} bytes)")
-    seq, first, scans, channels = DATA_HEADER.unpack_from(data)
-    if channels == 0 or scans * channels > CODES_PER_FRAME:
-        raise ValueError(f"data frame claims {scans} scans of {channels} channels")
-    n = scans * channels
-    codes = np.frombuffer(bytes(data), dtype="<i2", count=n, offset=DATA_HEADER.size)
-    return DataFrame(seq, first, codes.reshape(scans, channels))
 
 
 #: A data frame as a numpy record (for packing and parsing many frames at once).
