@@ -411,7 +411,8 @@ def fit_nominal(executor: Executor, out: Path, scale: float = 1.0) -> Path:
     futures = [executor.submit(run_scenario, s, None, True) for s in specs]
     runs = [f.result()["run"] for f in futures]
     model = fit(runs, source=[f"{s.shape} {s.load_lb:+.0f} lb {s.duration:.0f} s seed {s.seed}"
-                              for s in specs])
+                              for s in specs],
+                groups=["flight" if s.shape == "flight" else "lab" for s in specs])
     out.parent.mkdir(parents=True, exist_ok=True)
     model.save(out)
     return out

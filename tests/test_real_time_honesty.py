@@ -59,8 +59,10 @@ def test_a_late_loop_on_real_links_trips(tmp_path, slow_script) -> None:
 
 def test_a_late_loop_on_an_emulated_stand_is_marked_degraded(tmp_path, slow_script) -> None:
     scenario = tmp_path / "short.toml"
+    # the controller's watchdog is the subject of other tests: here a loaded machine's
+    # 100 ms stall would fire it and end the run before the degraded mark is judged
     scenario.write_text('name = "short"\n[profile]\nshape = "sine"\nmotion = 0.0\n'
-                        'duration = 4.0\n')
+                        'duration = 4.0\n[stand.galil]\nwatchdog_ms = 2000.0\n')
     run = subprocess.run([sys.executable, str(slow_script), "run", str(scenario), "--speed", "1",
                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=180)
     assert run.returncode == 0, run.stdout + run.stderr

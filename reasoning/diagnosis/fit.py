@@ -35,7 +35,12 @@ def frames_of(blocks: Iterable[SampleBlock], wiring: Wiring | None = None) -> Ru
 
 
 def fit(runs: list[Run], settings: DetectionSettings | None = None,
-        source: list[str] | None = None) -> NominalModel:
+        source: list[str] | None = None, groups: list[str] | None = None) -> NominalModel:
+    """A nominal model from nominal runs. ``groups`` labels each run's kind (``lab``,
+    ``flight``): a channel's spread is then the widest of the groups' (each group's RMS
+    deviation from the pooled centre), since pooled, the many quiet windows of one kind
+    narrowed the spread the other kind needs — the temperature slopes of slowly heating
+    flights narrowed the lab's by 15 %, and a lab thermocouple bias read as a drift."""
     if not runs:
         raise ValueError("fit needs at least one nominal run")
     s = settings or DetectionSettings()
@@ -52,7 +57,7 @@ def fit(runs: list[Run], settings: DetectionSettings | None = None,
     model.thermal_measured = fit_thermal(frames, dt, measured, model.thermal)
     model.vibration = fit_vibration(frames, [acc for _, acc in runs])
     for which in (1, 2):
-        _noise(model, which, frames, s)
+        _noise(model, which, frames, s, groups or ["all"] * len(frames))
     return model
 
 
@@ -72,12 +77,22 @@ LOAD_SCALED = ("current_offset",)
 AGILITY_SCALED = ("current_offset", "current_friction", "current_shape")
 
 
-def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSettings) -> None:
+def _widest(values: np.ndarray, labels: np.ndarray, centre: float) -> float:
+    """The widest group's RMS deviation from ``centre`` (groups of at least 20 values)."""
+    spreads = [float(np.sqrt(np.mean((values[labels == g] - centre) ** 2)))
+               for g in np.unique(labels) if np.sum(labels == g) >= 20]
+    return max(spreads) if spreads else float(np.sqrt(np.mean((values - centre) ** 2)))
+
+
+def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSettings,
+           groups: list[str]) -> None:
     values: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
+    labels: dict[str, list[str]] = {c: [] for c in CHANNELS[which]}
+    slope_labels: dict[str, list[str]] = {c: [] for c in CHANNELS[which]}
     loads: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
     agility: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
     slopes: dict[str, list[float]] = {c: [] for c in CHANNELS[which]}
-    for fr in frames:
+    for fr, group in zip(frames, groups, strict=True):
         windows = ResidualGenerator(model, which, float(np.median(np.diff(fr.t)))).add(fr)
         t = np.array([w.t1 for w in windows])
         load = np.array([w.load for w in windows])
@@ -85,6 +100,7 @@ def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSe
         for c in CHANNELS[which]:
             v = np.array([w.values.get(c, np.nan) for w in windows])
             values[c] += list(v[np.isfinite(v)])
+            labels[c] += [group] * int(np.isfinite(v).sum())
             loads[c] += list(load[np.isfinite(v)])
             agility[c] += list(agile[np.isfinite(v)])
             n = round(s.slope_window / 0.5) + 1
@@ -92,11 +108,12 @@ def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSe
                 seg, ts = v[k:k + n], t[k:k + n]
                 if np.isfinite(seg).all():
                     slopes[c].append(float(np.polyfit(ts - ts[0], seg, 1)[0]))
+                    slope_labels[c].append(group)
     for c in CHANNELS[which]:
         arr = np.asarray(values[c])
         if arr.size:
             model.sigma[f"m{which}.{c}.centre"] = float(np.mean(arr))
-            model.sigma[f"m{which}.{c}"] = float(np.std(arr))
+            model.sigma[f"m{which}.{c}"] = _widest(arr, np.asarray(labels[c]), float(np.mean(arr)))
             deviation = arr - np.mean(arr)
             factors = []
             if c in AGILITY_SCALED:
@@ -116,7 +133,9 @@ def _noise(model: NominalModel, which: int, frames: list[Frames], s: DetectionSe
                 for (name, _), kappa in zip(factors, kappas, strict=True):
                     model.sigma[f"m{which}.{c}.{name}"] = kappa
         if slopes[c]:
-            model.slope_sigma[f"m{which}.{c}"] = float(np.std(slopes[c]))
+            sl = np.asarray(slopes[c])
+            model.slope_sigma[f"m{which}.{c}"] = _widest(sl, np.asarray(slope_labels[c]),
+                                                         float(np.mean(sl)))
 
 
 def load_spread(deviation: np.ndarray, load: np.ndarray) -> tuple[float, float]:
