@@ -211,3 +211,17 @@ def test_a_live_flight_asks_the_vehicle_for_its_servo_calibration(tmp_path) -> N
     assert sorted(set(asked)) == sorted(calibration)
     assert source.builder.params == calibration
     assert positions[-1] == pytest.approx(0.5 * cfg["stand"]["stroke_amplitude"])
+
+
+@pytest.mark.parametrize(("args", "says"), [
+    (["--faults", "no_such_injection"], "no injection file 'no_such_injection'"),
+    (["--quiet", "0"], "--quiet 0: between 0.1 and 60 s"),
+])
+def test_hil_fly_refuses_bad_options_before_listening(tmp_path, args, says) -> None:
+    port = free_udp_port()
+    fly = subprocess.run([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
+                          f"udpin:127.0.0.1:{port}", "--duration", "5", "--out", str(tmp_path),
+                          *args], capture_output=True, text=True, timeout=60)
+    assert fly.returncode == 2, fly.stdout + fly.stderr
+    assert says in fly.stderr and "Traceback" not in fly.stderr
+    assert not list(tmp_path.glob("*.tdms"))
