@@ -194,9 +194,14 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
         except ConfigError as exc:
             problems.add("stand.links.daq", str(exc))
     faults = data.get("fault", [])
-    if faults and not all(emulated):
-        problems.add("fault", "faults are injected into an emulated stand only; this stand's "
-                     "links are real")
+    if not all(emulated):
+        # on real links the physics is real: sensor faults go into the host's data path
+        # (hil.injection), component faults cannot be made
+        for n, entry in enumerate(faults, 1):
+            if entry.get("kind") in plant_faults.COMPONENT_KINDS:
+                problems.add(f"fault[{n}]", f"a {entry['kind']}: a component fault cannot be "
+                             "injected on real links (the physics is real); only sensor faults "
+                             "are, in the host's data path")
     for n, entry in enumerate(faults, 1):
         where = f"fault[{n}]"
         if entry["kind"] in plant_faults.COMPONENT_KINDS:

@@ -94,6 +94,8 @@ class StandRun:
         self.keep_blocks = False  # tests keep the live blocks to compare with the recording
         #: every measured block also goes here (the online diagnoser); it must be quick
         self.on_block: Callable[[SampleBlock], None] | None = None
+        #: on real links, the scenario's sensor faults for what is recorded and reasoned on
+        self.injector = None
 
     # -- setup ------------------------------------------------------------------------------
 
@@ -180,14 +182,21 @@ class StandRun:
     # -- the loop -----------------------------------------------------------------------------
 
     def _keep(self, block: SampleBlock | None) -> SampleBlock | None:
+        """Record, keep and hand on ``block``; the loop gets it back as the sensors gave it.
+        On real links a scenario's sensor faults are applied to what is recorded and
+        reasoned on (:mod:`hil.injection`), never to what the loop and the supervisor act on."""
         if block is None or block.n_samples == 0:
             return None
+        shown = block
+        if self.injector is not None:
+            event = self.recorder.event if self.recorder is not None else None
+            shown = self.injector.apply(block, event)
         if self.recorder is not None:
-            self.recorder.add(block)
+            self.recorder.add(shown)
         if self.keep_blocks:
-            self.blocks.setdefault(block.stream, []).append(block)
+            self.blocks.setdefault(shown.stream, []).append(shown)
         if self.on_block is not None:
-            self.on_block(block)
+            self.on_block(shown)
         return block
 
     def run(self, guard: StopGuard | None = None) -> RunResult:

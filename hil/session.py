@@ -8,6 +8,7 @@ exit status (non-zero when a safety trip ended the run, unless that trip is its 
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
@@ -19,12 +20,13 @@ from drivers.streams import Stream
 
 from .assembly import assemble
 from .config import ConfigError, Scenario
+from .injection import HostInjector
 from .prognosis_report import flight_plot, housing_series, table_text, write_rtf_outputs
 from .reasoning import Reasoning
 from .recording import Recorder
 from .report import write_report
 from .runner import StandRun, tracking_error
-from .stop import EXIT_FAULT, EXIT_OPERATOR, StopGuard, StopRequested
+from .stop import EXIT_FAULT, EXIT_INVALID, EXIT_OPERATOR, StopGuard, StopRequested
 
 
 def parse_speed(text: str) -> float | None:
@@ -52,6 +54,9 @@ def _properties(sc: Scenario) -> dict[str, object]:
         "profile": profile,
         "safety": asdict(sc.safety),
         "faults": sc.faults,
+        # on real links the sensor faults are in the host's data path, not in the sensors
+        "faults_injected_in": ("host data path" if sc.faults and "emulated" not in (
+            sc.stand["links"]["galil"], sc.stand["links"]["daq"]) else "plant"),
         "stand": sc.stand,
         "config": {"counts_per_metre": scales["counts_per_metre"],
                    "load_cell_volts_per_newton": scales["load_cell_volts_per_newton"],
@@ -82,6 +87,10 @@ def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | 
         except StopRequested as stop:  # before the stand was armed, or after it was safe
             console.print(f"[red]operator[/]: {stop}")
             return EXIT_OPERATOR
+        except ConfigError as exc:  # found before anything moved: say so, exit 2
+            for line in str(exc).splitlines():
+                print(f"error: {line}", file=sys.stderr)
+            return EXIT_INVALID
 
 
 def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None,
@@ -90,6 +99,13 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
     clock = "lockstep (as fast as the CPU allows)" if speed is None else f"real time ×{speed:g}"
     console.print(f"[bold]{sc.name}[/]: {sc.profile.shape} profile, {sc.profile.duration:g} s, "
                   f"{sc.actuator} actuator, {clock}; recording {tdms}")
+    links = sc.stand["links"]
+    injector = None
+    if sc.faults and "emulated" not in (links["galil"], links["daq"]):
+        try:  # real links: the plant is real, sensor faults go into the host's data path
+            injector = HostInjector.from_scenario(sc.faults, sc.stand)
+        except (ValueError, KeyError) as exc:
+            raise ConfigError(f"{sc.source}: {exc}") from None
     try:
         bench = assemble(sc, speed)
     except ConfigError:
@@ -126,6 +142,7 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
 
             reasoning = Reasoning(sc, recorder, progress.console.print, speed is None)
             run = StandRun(sc, bench, recorder, status)
+            run.injector = injector
             run.keep_blocks = True
             run.on_block = reasoning
             with guard.arming():  # from here to the recording's close a signal only asks

@@ -109,7 +109,7 @@ CASES = [
      [("+", None, '[[coupling]]\nat = 100.0\nactuator = "nominal"\n')]),
     ("coupling to the load", "coupling[1].actuator",
      [("+", None, '[[coupling]]\nat = 10.0\nactuator = "load"\n')]),
-    ("fault on a real stand", "fault",
+    ("a component fault on a real stand", "fault[1]",
      [("+", None, '[[fault]]\nkind = "jam"\nactuator = "faulty"\n')]),
 ]
 #: Faults are for an emulated stand, so these run on one (and must not start it).
