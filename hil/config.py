@@ -219,21 +219,32 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
                                  "no " + key)
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A scenario file by path, or a shipped one by name (``demo``, ``sine_60s``, …)."""
+def _shipped(folder: str) -> list[str]:
+    ref = resources.files("hil").joinpath(f"data/{folder}")
+    return sorted(p.name[:-5] for p in ref.iterdir() if p.name.endswith(".toml"))
+
+
+def _read_toml(name_or_path: str | Path, folder: str, what: str) -> tuple[dict, str]:
+    """A ``.toml`` file by path, or a shipped one by name from ``hil/data/<folder>``; its
+    table and the source name every error gives."""
     path = Path(name_or_path)
     if path.suffix == ".toml" and path.exists():
         text, source = path.read_text(), str(path)
     else:
-        ref = resources.files("hil").joinpath(f"data/scenarios/{name_or_path}.toml")
+        ref = resources.files("hil").joinpath(f"data/{folder}/{name_or_path}.toml")
         if not ref.is_file():
-            raise ConfigError(f"no scenario {name_or_path!r}: give a .toml file or one of "
-                              f"{shipped_scenarios()}")
+            raise ConfigError(f"no {what} {name_or_path!r}: give a .toml file or one of "
+                              f"{_shipped(folder)}")
         text, source = ref.read_text(), f"{name_or_path} (shipped)"
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A scenario file by path, or a shipped one by name (``demo``, ``sine_60s``, …)."""
+    data, source = _read_toml(name_or_path, "scenarios", "scenario")
     return scenario_from_dict(data, source)
 
 
@@ -253,22 +264,7 @@ def load_injections(name_or_path: str | Path, duration: float) -> Injections:
     ``[[fault]]``, ``[[coupling]]``, ``[safety]`` and ``seed`` without its ``[profile]`` (the
     flight is the profile). It is checked by the scenario's own schema and cross-checks,
     with the flight's ``duration`` standing in for the profile's."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" and path.exists():
-        text, source = path.read_text(), str(path)
-    else:
-        ref = resources.files("hil").joinpath(f"data/injections/{name_or_path}.toml")
-        if not ref.is_file():
-            shipped = sorted(p.name[:-5] for p in
-                             resources.files("hil").joinpath("data/injections").iterdir()
-                             if p.name.endswith(".toml"))
-            raise ConfigError(f"no injection file {name_or_path!r}: give a .toml file or one "
-                              f"of {shipped}")
-        text, source = ref.read_text(), f"{name_or_path} (shipped)"
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    data, source = _read_toml(name_or_path, "injections", "injection file")
     unknown = sorted(set(data) - {"fault", "coupling", "safety", "seed", "name"})
     if unknown:
         raise ConfigError(f"{source}: {', '.join(unknown)}: an injection file holds fault, "
@@ -280,5 +276,4 @@ def load_injections(name_or_path: str | Path, duration: float) -> Injections:
 
 
 def shipped_scenarios() -> list[str]:
-    folder = resources.files("hil").joinpath("data/scenarios")
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return _shipped("scenarios")
