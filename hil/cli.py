@@ -126,6 +126,7 @@ def _fly(args: argparse.Namespace) -> int:
 
     from drivers.mavlink import MavlinkSourceError
 
+    from .aircraft import AircraftAdapter
     from .config import ConfigError
     from .replay import live_scenario
     from .session import Inputs, execute
@@ -144,8 +145,13 @@ def _fly(args: argparse.Namespace) -> int:
         return 2
 
     def flight_blocks() -> list:
+        """The flight as received, and the adapter's setpoints of it (flags included): a
+        live flight plays exactly these, 0.5 s behind the vehicle."""
         log = source.result()
-        return [log.state] if log.state is not None else []
+        if log.state is None:
+            return []
+        adapter = AircraftAdapter(scenario.profile.adapter.cfg, log.params)
+        return [log.state, adapter.setpoints(log.state, scenario.control_rate)]
 
     try:
         return execute(scenario, 1.0, out, Path(args.json) if args.json else None,

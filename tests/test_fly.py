@@ -45,9 +45,10 @@ def test_hil_fly_follows_a_live_link(tmp_path) -> None:
         sender.join(timeout=10)
     assert fly.returncode == 0, out
     assert "Traceback" not in out
-    setpoints = np.concatenate([b.data[:, 0] for b in
-                                read_blocks(tmp_path / "hil-fly.tdms")["setpoints"]])
+    streams = read_blocks(tmp_path / "hil-fly.tdms")
+    setpoints = np.concatenate([b.data[:, 0] for b in streams["setpoints"]])
     assert setpoints.max() > 0.005  # the servo output above trim moved the test actuator
+    assert streams["aircraft"] and streams["aircraft.setpoints"]  # the flight, as flown
     assert (tmp_path / "hil-fly.tlog").stat().st_size > 0
 
 
