@@ -87,6 +87,7 @@ class Spec:
     models: tuple[int, ...] = (1,)
     duration: float = DURATION
     flight: str = ""  # shape "flight": a log to replay; "" for the synthetic flight of seed
+    start: float = 0.0  # s into the log where the flight's segment starts
 
 
 def make_mix(model: int, seed: int = 1, counts: dict[str, int] | None = None,
@@ -94,8 +95,9 @@ def make_mix(model: int, seed: int = 1, counts: dict[str, int] | None = None,
     """The campaign's scenarios; ``scale`` shrinks every count (at least one each).
 
     ``flights`` makes it a flight campaign: each scenario replays a flight instead of a lab
-    shape — ``[""]`` the synthetic flights of the scenarios' seeds (60 s each), or logs,
-    taken in turn — with the same faults at the same kind of onsets.
+    shape — ``[("", 0.0)]`` the synthetic flights of the scenarios' seeds (60 s each), or
+    segments of logs (:func:`flight_segments`), taken in turn — with the same faults at the
+    same kind of onsets.
     """
     rng = np.random.default_rng(seed)
     mix = counts or MIX[model]
@@ -108,8 +110,9 @@ def make_mix(model: int, seed: int = 1, counts: dict[str, int] | None = None,
                 rng.uniform(0.025, 0.04))
             entry = fault_entry(kind, onset, rng)
             if flights:
+                path, start = flights[k % len(flights)]
                 specs.append(Spec(k, kind, "flight", 0.0, 0.0, onset, 1000 + seed * 10000 + k,
-                                  entry, (model,), FLIGHT_SECONDS, flights[k % len(flights)]))
+                                  entry, (model,), FLIGHT_SECONDS, path, start))
             else:
                 specs.append(Spec(k, kind, SHAPES[k % len(SHAPES)], load, amplitude, onset,
                                   1000 + seed * 10000 + k, entry, (model,)))
@@ -118,6 +121,39 @@ def make_mix(model: int, seed: int = 1, counts: dict[str, int] | None = None,
 
 #: Seconds of a synthetic flight in the nominal training set and the flight campaigns.
 FLIGHT_SECONDS = 60.0
+
+
+def flight_segments(paths: list[str], seconds: float = FLIGHT_SECONDS
+                    ) -> tuple[list[tuple[str, float]], list[str]]:
+    """Each log cut into whole ``seconds``-long segments (a shorter log is one segment), and
+    one line for each log that cannot be read."""
+    from drivers.mavlink import MavlinkSourceError, read_log
+
+    segments, problems = [], []
+    for path in paths:
+        try:
+            log = read_log(path)
+        except MavlinkSourceError as exc:
+            problems.append(str(exc))
+            continue
+        if log.state is None:
+            problems.append(f"{path}: no servo outputs in the log")
+            continue
+        span = float(log.state.times()[-1] - log.state.times()[0])
+        segments += [(path, k * seconds) for k in range(max(1, int(span // seconds)))]
+    return segments, problems
+
+
+def _segment(log, start: float, seconds: float):
+    """``log`` cut to the ``seconds`` of its flight from ``start`` (vehicle time from its
+    first state sample)."""
+    from dataclasses import replace
+
+    t = log.state.times()
+    keep = (t >= t[0] + start) & (t < t[0] + start + seconds)
+    state = replace(log.state, t0=float(t[keep][0]), data=log.state.data[keep],
+                    timestamps=t[keep])
+    return replace(log, state=state)
 
 
 def flight_of(spec: Spec):
@@ -131,8 +167,8 @@ def flight_of(spec: Spec):
     from .replay import flight_scenario
 
     if spec.flight:
-        sc, _ = flight_scenario(read_log(spec.flight), f"{spec.fault}-{spec.index}",
-                                seed=spec.seed)
+        log = _segment(read_log(spec.flight), spec.start, spec.duration)
+        sc, _ = flight_scenario(log, f"{spec.fault}-{spec.index}", seed=spec.seed)
         return sc
     with tempfile.TemporaryDirectory(prefix="hil-flight-") as folder:
         path = make_flight(Path(folder) / f"flight-{spec.seed}.tlog", spec.duration, spec.seed)

@@ -280,15 +280,20 @@ def _campaign(args: argparse.Namespace) -> int:
         counts = {k: counts.get(k, 0) for k in campaign.MIX[args.model]}
     flights = None
     if args.flights == "synthetic":
-        flights = [""]
+        flights = [("", 0.0)]
     elif args.flights:
         folder = Path(args.flights)
-        flights = sorted(str(p) for p in folder.glob("*")
-                         if p.suffix.lower() in (".tlog", ".bin", ".log", ".ulg"))
+        logs = sorted(str(p) for p in folder.glob("*")
+                      if p.suffix.lower() in (".tlog", ".bin", ".log", ".ulg"))
+        flights, problems = campaign.flight_segments(logs)
+        for line in problems:
+            print(f"warning: left out: {line}", file=sys.stderr)
         if not flights:
-            print(f"error: {folder}: no flight logs (.tlog, .bin, .log, .ulg) in it",
+            print(f"error: {folder}: no readable flight logs (.tlog, .bin, .log, .ulg) in it",
                   file=sys.stderr)
             return 2
+        print(f"{len(flights)} flight segments of {campaign.FLIGHT_SECONDS:g} s from "
+              f"{len(logs)} log(s)")
     specs = campaign.make_mix(args.model, args.seed, counts, args.scale, flights)
     try:
         executor = campaign.executor_for(args.scheduler or None, args.workers)
@@ -441,7 +446,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="tcp://HOST:PORT of a Dask scheduler (needs 'distributed')")
     camp.add_argument("--flights", default="", metavar="synthetic|DIR",
                       help="a flight campaign: the same faults injected while flights replay "
-                           "(synthetic: 60 s seeded flights; DIR: the logs in it, in turn)")
+                           "(synthetic: 60 s seeded flights; DIR: its logs cut into 60 s "
+                           "segments, in turn)")
     camp.add_argument("--nominal-model", default="", help="nominal model (.json)")
     camp.add_argument("--out", default=".", help="folder for the table, CSV and PNG")
     camp.add_argument("--json", default="", help="also write every result to this JSON file")

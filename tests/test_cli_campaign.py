@@ -27,7 +27,26 @@ def test_a_flight_campaign_runs_and_scores(tmp_path) -> None:
 
 def test_a_flight_campaign_over_a_folder_without_logs_is_refused(tmp_path) -> None:
     run = _hil("campaign", "diagnosis", "--flights", str(tmp_path))
-    assert run.returncode == 2 and "no flight logs" in run.stderr
+    assert run.returncode == 2 and "no readable flight logs" in run.stderr
+
+
+def test_a_flight_campaign_over_logs_cuts_them_into_segments(tmp_path) -> None:
+    """A folder of logs: each is cut into 60 s segments taken in turn; an unreadable one is
+    left out with a warning, not the campaign's end."""
+    from drivers.mavlink.synthetic import make_flight
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    make_flight(logs / "long.tlog", seconds=130.0, seed=77)
+    (logs / "junk.tlog").write_bytes(b"not a log" * 40)
+    run = _hil("campaign", "diagnosis", "--flights", str(logs), "--count", "nominal=2",
+               "--workers", "2", "--out", str(tmp_path), "--json", str(tmp_path / "c.json"))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "warning: left out:" in run.stderr and "junk.tlog" in run.stderr
+    assert "2 flight segments of 60 s from 2 log(s)" in run.stdout
+    answer = json.loads((tmp_path / "c.json").read_text())
+    assert sorted(r["spec"]["start"] for r in answer["results"]) == [0.0, 60.0]
+    assert answer["rows"]["nominal"]["correct"] == 2 and not answer["errors"]
 
 
 def test_the_nominal_fit_writes_a_model_the_diagnoser_loads(tmp_path) -> None:
