@@ -126,6 +126,9 @@ def test_travel_limit_trips(tmp_path) -> None:
 
 def test_real_time_twenty_seconds(tmp_path) -> None:
     sc = short("sine_60s", 20.0)
+    # the controller's watchdog has tests of its own; on a shared CI machine one stall of the
+    # test process past 100 ms fired it and ended this run about the cards (stop code 7)
+    sc.stand["galil"]["watchdog_ms"] = 1000.0
     run, result, _ = run_scenario(sc, tmp_path, speed=1.0)
     assert result.end == "complete", result.reason
     for task in run.tasks:
