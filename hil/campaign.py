@@ -157,22 +157,17 @@ def _segment(log, start: float, seconds: float):
 
 
 def flight_of(spec: Spec):
-    """The synthetic flight of ``spec.seed`` (``drivers.mavlink.synthetic.make_flight``),
-    written as a tlog and read back through the reader a user's log goes through."""
-    import tempfile
-
+    """The flight of ``spec``: its segment of a log, or the synthetic flight of its seed
+    (``hil.replay.read_flight``: written as a tlog, read back as a user's log is)."""
     from drivers.mavlink import read_log
-    from drivers.mavlink.synthetic import make_flight
 
-    from .replay import flight_scenario
+    from .replay import flight_scenario, read_flight
 
     if spec.flight:
         log = _segment(read_log(spec.flight), spec.start, spec.duration)
-        sc, _ = flight_scenario(log, f"{spec.fault}-{spec.index}", seed=spec.seed)
-        return sc
-    with tempfile.TemporaryDirectory(prefix="hil-flight-") as folder:
-        path = make_flight(Path(folder) / f"flight-{spec.seed}.tlog", spec.duration, spec.seed)
-        sc, _ = flight_scenario(read_log(path), f"{spec.fault}-{spec.index}", seed=spec.seed)
+    else:
+        log, _ = read_flight(f"synthetic:{spec.seed}:{spec.duration:g}")
+    sc, _ = flight_scenario(log, f"{spec.fault}-{spec.index}", seed=spec.seed)
     return sc
 
 

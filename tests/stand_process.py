@@ -198,3 +198,20 @@ class Leftovers:
 
 def assert_stopped(state: dict[str, float]) -> None:
     assert state == {"off_A": 1.0, "off_B": 1.0, "off_C": 1.0, "torque_C": 0.0}, state
+
+
+def send_tlog(port: int, path: Path, pause: float, stop=None) -> None:
+    """Every message of the tlog ``path`` once, to UDP 127.0.0.1:``port``, ``pause`` seconds
+    apart (a pymavlink sender, as a ground station relays a vehicle); ``stop``, an Event,
+    ends it early."""
+    from pymavlink import mavutil
+
+    tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")
+    try:
+        log = mavutil.mavlogfile(str(path))
+        while (stop is None or not stop.is_set()) and (
+                msg := log.recv_match(blocking=False)) is not None:
+            tx.write(msg.get_msgbuf())
+            time.sleep(pause)
+    finally:
+        tx.close()

@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 from pymavlink import mavutil
-from stand_process import free_udp_port
+from stand_process import free_udp_port, send_tlog
 
 from drivers.mavlink.synthetic import make_tlog
 from hil.recording import read_blocks
@@ -64,15 +64,10 @@ def test_hil_fly_trips_when_the_aircraft_goes_silent(tmp_path) -> None:
                            text=True)
 
     def send_once() -> None:  # until the bridge has heard something, then three seconds
-        tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not (tmp_path / "hil-fly.tdms").exists():
             time.sleep(0.1)
-        log = mavutil.mavlogfile(str(flight))
-        while (msg := log.recv_match(blocking=False)) is not None:
-            tx.write(msg.get_msgbuf())
-            time.sleep(0.01)
-        tx.close()
+        send_tlog(port, flight, 0.01)
 
     sender = threading.Thread(target=send_once)
     sender.start()
@@ -138,12 +133,7 @@ def test_live_and_replay_of_the_same_bytes_give_the_same_setpoints(tmp_path) -> 
     port = free_udp_port()
     source = LiveSource(f"udpin:127.0.0.1:{port}", tlog=tmp_path / "live.tlog")
     try:
-        tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")
-        log = mavutil.mavlogfile(str(flight))
-        while (msg := log.recv_match(blocking=False)) is not None:
-            tx.write(msg.get_msgbuf())
-            time.sleep(0.0002)
-        tx.close()
+        send_tlog(port, flight, 0.0002)
         source.wait_idle(idle=0.5, timeout=20)
         live = LiveFlightProfile(source, AircraftAdapter(load_config(), {}), 30.0)
         cycles = range(2500)

@@ -201,8 +201,7 @@ def test_live_udp_equals_the_replayed_file(tmp_path) -> None:
     the live link equals the output from the file, and the live tlog replays the same."""
     import threading
 
-    from pymavlink import mavutil
-    from stand_process import free_udp_port
+    from stand_process import free_udp_port, send_tlog
 
     from drivers.mavlink.live import LiveSource
 
@@ -210,17 +209,7 @@ def test_live_udp_equals_the_replayed_file(tmp_path) -> None:
     port = free_udp_port()
     live = LiveSource(f"udpin:127.0.0.1:{port}", tlog=tmp_path / "live.tlog")
     try:
-        def send() -> None:
-            tx = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")
-            log = mavutil.mavlogfile(str(flight))
-            while (msg := log.recv_match(blocking=False)) is not None:
-                tx.write(msg.get_msgbuf())
-                time.sleep(0.0005)
-            tx.close()
-
-        import time
-
-        sender = threading.Thread(target=send)
+        sender = threading.Thread(target=send_tlog, args=(port, flight, 0.0005))
         sender.start()
         sender.join(timeout=30)
         live.wait_idle(idle=0.5, timeout=10)
