@@ -289,7 +289,9 @@ def _position_set(ctl: Controller, name: str, a: Axis, value: float) -> None:
         a.next_mode = "PA"
         if a.pt == 1:
             a.target = float(v)
-            if not a.profiling:
+            # a motor turned off (MO, or off-on-error past ER) does not track: its stop
+            # code keeps saying why it stopped until SH turns it back on
+            if not a.profiling and not a.motor_off:
                 start_tracking(a)
                 a.target = float(v)
     elif name == "PR":
