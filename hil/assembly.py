@@ -74,7 +74,8 @@ def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Ca
         [sys.executable, "-m", "hil.cli", "emulate", "stand", "--listen", "127.0.0.1:0",
          "--can-listen", "127.0.0.1:0", "--seed", str(scenario.seed), "--speed", str(speed),
          "--faults-json", json.dumps(scenario.faults), "--lifeline",
-         "--token", secrets.token_urlsafe(16)],  # only this bridge reaches its cards
+         # only this bridge reaches its cards; "=" because a token may begin with "-"
+         f"--token={secrets.token_urlsafe(16)}"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE,
         start_new_session=True)  # a terminal's Ctrl-C reaches the bridge, not its stand
     assert proc.stdout is not None
