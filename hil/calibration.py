@@ -17,15 +17,20 @@ same control the bridge drives over its links, without the link cost.
 from __future__ import annotations
 
 import sys
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from emulators.plant import FaultSchedule, Stand, load_parameters
 
+from .config import embedded_stand
 from .force_loop import ForceLoop
 from .profiles import Profile
+from .supply import torque_limits
 
 LB = 4.4482216  # N per pound-force
 SETPOINT_RATE = 100.0  # Hz
+CURRENT_WINDOW = 0.1  # s, the supervisor's averaging window (hil.config.SafetyLimits)
 MOTION, COOLDOWN = 30.0, 15.0  # s
 AMPLITUDE = 0.040  # m (80 mm peak to peak)
 FREQUENCY = 0.25  # Hz
@@ -43,12 +48,19 @@ class RunResult:
     housing_at_end: float
     nominal_housing: float  # the uncoupled-at-the-time nominal actuator, last cycle mean
     cycles: list[tuple[float, float, float]] = field(default_factory=list)  # t, T_h, T_w
+    #: the combined current of the three motors, largest over the supervisor's 0.1 s
+    #: window, A (the paper's supply: 6 A), and largest at any control cycle
+    peak_current: float = 0.0
+    peak_current_instant: float = 0.0
+    tracking_max: float = 0.0  # m, the driven actuator's largest position error
 
 
 def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty",
                    jam: dict | None = None, max_minutes: float = 40.0,
-                   stand: Stand | None = None) -> RunResult:
-    """Drive ``actuator`` through the run-to-failure profile under ``load_lb`` until failure."""
+                   stand: Stand | None = None,
+                   on_cycle: Callable[[float, Stand], None] | None = None) -> RunResult:
+    """Drive ``actuator`` through the run-to-failure profile under ``load_lb`` until failure;
+    ``on_cycle(t, stand)`` after every control cycle (a prognoser fed as the DAQ would)."""
     from emulators.galil import LocalLink
     from emulators.stand import EmulatedStand
 
@@ -61,31 +73,45 @@ def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty
     axis = "A" if actuator == "nominal" else "B"
     counts_per_m = stand.params.faulty.counts_per_rev / stand.params.faulty.lead
     send = link.command
-    send("KPA=12;KDA=80;KIA=0.5;KPB=12;KDB=80;KIB=0.5")
-    send("ACA=4000000;DCA=4000000;SPA=400000;ACB=4000000;DCB=4000000;SPB=400000")
+    galil = embedded_stand()["galil"]
+    send(galil["gains"])
+    send(galil["profiler"])
+    send(torque_limits(galil))
     send("KPC=0;KDC=0;KIC=0;SH;PTA=1;PTB=1")
     coupling = stand.params.coupling
     send(f"SB {coupling.nominal_output if axis == 'A' else coupling.faulty_output}")
-    load = stand.load
-    volts_per_newton = load.metres_per_rad / (load.p.efficiency * load.p.torque_constant
-                                              * load.p.amplifier_gain)
+    scales = embedded_stand()["scales"]
     dt = 1.0 / SETPOINT_RATE
     profile = Profile("sine", AMPLITUDE, FREQUENCY, motion=MOTION, cooldown=COOLDOWN,
                       load=load_lb * LB, duration=max_minutes * 60.0)
-    loop = ForceLoop(volts_per_newton, dt)
+    loop = ForceLoop(scales["load_volts_per_newton"], dt,
+                     efficiency=scales["load_screw_efficiency"], friction=scales["load_friction"])
+    x_before = 0.0
     t = 0.0
     result = RunResult(None, stand.params.ambient_temperature, 0.0, 0.0)
     test = stand.actuators[0 if axis == "A" else 1]
+    window: deque[float] = deque(maxlen=round(CURRENT_WINDOW / dt))
     while t < profile.duration:
         phase = t % (MOTION + COOLDOWN)
-        send(f"PA{axis}={round(profile.position(t) * counts_per_m)}")
-        send(f"OFC={loop.command(profile.force(t), stand.force):.4f}")
+        x = profile.position(t)
+        send(f"PA{axis}={round(x * counts_per_m)}")
+        send(f"OFC={loop.command(profile.force(t), stand.force, (x - x_before) / dt):.4f}")
+        x_before = x
         t += dt
         ctl.advance_to(t)
         if abs(phase - (MOTION + COOLDOWN - dt)) < dt / 2:
             result.cycles.append((t, test.t_housing, test.t_winding))
             result.nominal_housing = stand.nominal.t_housing
         result.housing_peak = max(result.housing_peak, test.t_housing)
+        combined = sum(abs(a.current) for a in stand.actuators)
+        window.append(combined)
+        result.peak_current_instant = max(result.peak_current_instant, combined)
+        result.peak_current = max(result.peak_current, sum(window) / len(window))
+        if on_cycle is not None:
+            on_cycle(t, stand)
+        if not test.motor_failed:
+            result.tracking_max = max(result.tracking_max,
+                                      abs(test.angle * test.metres_per_rad - x))
         if test.motor_failed:
             result.failed_at = t
             break

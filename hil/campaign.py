@@ -177,16 +177,15 @@ def scenario_of(spec: Spec):
     if spec.shape == "flight":
         sc = flight_of(spec)
         sc.faults = [spec.entry] if spec.entry else []
-        sc.safety = SafetyLimits(current_limit=15.0, temperature_abort=60.0)
+        sc.safety = SafetyLimits(temperature_abort=60.0)
         sc.stand["galil"]["data_record_samples"] = 8
         return _watched_accelerometer_only(sc)
     data = {"name": f"{spec.fault}-{spec.index}", "seed": spec.seed, "actuator": "faulty",
             "profile": {"shape": spec.shape, "amplitude": spec.amplitude, "frequency": 0.25,
                         "frequency_end": 0.5, "sweep_period": 20.0, "motion": 0.0,
                         "load": spec.load_lb * LB, "duration": spec.duration},
-            # a failed motor or a stuck sensor must be observed, not cut short by the
-            # 6 A supply limit; the travel and temperature limits still guard the stand
-            "safety": {"current_limit": 15.0},
+            # the paper's 6 A supply limit, as every run: the controller's torque limits
+            # keep a jammed or failed motor within it
             "fault": [spec.entry] if spec.entry else [],
             "stand": {"galil": {"data_record_samples": 8}}}
     return _watched_accelerometer_only(scenario_from_dict(data, f"<campaign {spec.index}>"))

@@ -161,9 +161,9 @@ def _fly(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    import json
     from pathlib import Path
 
+    from . import jsonout
     from .report import format_summary, write_report
 
     path = Path(args.recording)
@@ -182,15 +182,15 @@ def _report(args: argparse.Namespace) -> int:
     print(format_summary(summary), end="")
     print(f"report: {summary['png']}")
     if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=2, default=float))
+        Path(args.json).write_text(jsonout.dumps(summary, indent=2))
     return 0
 
 
 def _diagnose(args: argparse.Namespace) -> int:
-    import json
     import logging
     from pathlib import Path
 
+    from . import jsonout
     from .offline import diagnose_recording, fit_recordings
 
     logging.getLogger("nptdms").setLevel(logging.ERROR)
@@ -216,16 +216,16 @@ def _diagnose(args: argparse.Namespace) -> int:
             if e["kind"] != "symbol":
                 print(f"  t {e['t']:8.2f} s  {e['kind']:10s} {e['text']}")
     if args.json:
-        Path(args.json).write_text(json.dumps(results if len(results) > 1 else results[0],
-                                              indent=2, default=float))
+        Path(args.json).write_text(jsonout.dumps(results if len(results) > 1 else results[0],
+                                                 indent=2))
     return 0
 
 
 def _prognose(args: argparse.Namespace) -> int:
-    import json
     import logging
     from pathlib import Path
 
+    from . import jsonout
     from .offline import prognose_recording
     from .prognosis_report import table_text, write_rtf_outputs
 
@@ -253,20 +253,21 @@ def _prognose(args: argparse.Namespace) -> int:
         print(table_text(table, f"{path.stem} (Table 8)"))
         payload = table
     if args.json:
-        Path(args.json).write_text(json.dumps(payload, indent=2, default=float))
+        Path(args.json).write_text(jsonout.dumps(payload, indent=2))
     return 0
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    import json
     from pathlib import Path
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from . import campaign
+    from . import campaign, jsonout
 
     if args.what == "fit":
         return _campaign_fit(args)
+    if args.what == "prognosis":
+        return _campaign_prognosis(args)
     counts = None
     if args.count:
         counts = {}
@@ -316,18 +317,50 @@ def _campaign(args: argparse.Namespace) -> int:
     print(campaign.table_text(s))
     print(f"{len(specs)} scenarios in {wall:.0f} s; table {paths['csv']}, confusion {paths['png']}")
     if args.json:
-        Path(args.json).write_text(json.dumps({**s, "files": paths, "results": results},
-                                              indent=2, default=float))
+        Path(args.json).write_text(jsonout.dumps({**s, "files": paths, "results": results},
+                                                 indent=2))
+    return 0
+
+
+def _campaign_prognosis(args: argparse.Namespace) -> int:
+    """``hil campaign prognosis``: the paper's three runs to failure on ``--runs`` articles
+    each, predicted all the way; how often the 90 % EOL band held the actual failure."""
+    from concurrent.futures import ProcessPoolExecutor
+    from pathlib import Path
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from . import jsonout
+    from . import prognosis_campaign as pc
+
+    if args.runs < 1:
+        print("error: --runs must be at least 1", file=sys.stderr)
+        return 2
+    todo = pc.cases(args.runs, args.seed)
+    start = time.perf_counter()
+    results = []
+    with Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn()) as progress, ProcessPoolExecutor(args.workers) as pool:
+        task = progress.add_task("runs to failure", total=len(todo))
+        for r in pool.map(pc.run_case, todo):
+            results.append(r)
+            progress.advance(task)
+    s = pc.summarise(results)
+    s["wall_seconds"] = time.perf_counter() - start
+    print(pc.summary_text(s))
+    print(f"{len(todo)} runs to failure (seeds {args.seed}–{args.seed + args.runs - 1}) in "
+          f"{s['wall_seconds']:.0f} s")
+    if args.json:
+        Path(args.json).write_text(jsonout.dumps({**s, "results": results}, indent=2))
     return 0
 
 
 def _campaign_fit(args: argparse.Namespace) -> int:
     """``hil campaign fit``: the nominal training set on the emulated stand, fitted."""
-    import json
     from concurrent.futures import ProcessPoolExecutor
     from pathlib import Path
 
-    from . import campaign
+    from . import campaign, jsonout
 
     out = Path(args.out) / "flea_nominal_model.json"
     if not 0.0 < args.scale <= 1.0:
@@ -338,7 +371,7 @@ def _campaign_fit(args: argparse.Namespace) -> int:
         path = campaign.fit_nominal(ex, out, args.scale)
     print(f"nominal model fitted in {time.perf_counter() - start:.0f} s: {path}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"nominal_model": str(path)}))
+        Path(args.json).write_text(jsonout.dumps({"nominal_model": str(path)}))
     return 0
 
 
@@ -429,10 +462,14 @@ def build_parser() -> argparse.ArgumentParser:
     prog.set_defaults(func=_prognose)
 
     camp = sub.add_parser("campaign", help="diagnosis campaigns (the paper's Tables 5 and 7), "
-                                           "and the nominal model's fit")
-    camp.add_argument("what", choices=("diagnosis", "fit"),
+                                           "prognosis campaigns and the nominal model's fit")
+    camp.add_argument("what", choices=("diagnosis", "fit", "prognosis"),
                       help="diagnosis: run a campaign; fit: run the nominal training set and "
-                           "write OUT/flea_nominal_model.json (the shipped one: --out hil/data)")
+                           "write OUT/flea_nominal_model.json (the shipped one: --out hil/data); "
+                           "prognosis: the three runs to failure on --runs articles each, and "
+                           "how often the prognoser's 90 %% band held the actual failure")
+    camp.add_argument("--runs", type=int, default=20,
+                      help="prognosis: articles (seeds from --seed) per load (default 20)")
     camp.add_argument("--model", type=int, choices=(1, 2), default=1,
                       help="1: the Table 5 mix (320 scenarios); 2: the Table 7 mix (200)")
     camp.add_argument("--seed", type=int, default=1, help="draws profiles, loads, magnitudes")

@@ -33,7 +33,10 @@ class SafetyLimits:
     temperature_abort: float = 60.0  # °C on either housing thermocouple
     travel_limit: float = 0.048  # m from mid-stroke, either test actuator
     stall_timeout: float = 1.0  # s of stand time without new samples on a stream
-    temperature_is_end: bool = False  # reaching it is the run's planned end (run to failure)
+    temperature_is_end: bool = False  # reaching it is the run's planned end
+    #: the test actuator's failure is the run's planned end (a run to failure): the motor
+    #: no longer makes torque, and the controller's off-on-error stops the axis
+    failure_is_end: bool = False
     late_limit: float = 0.005  # s a real-time cycle may be late (half a 100 Hz cycle)
     late_fraction: float = 0.05  # of one second's cycles that may be later than late_limit
 
@@ -132,6 +135,26 @@ def _safe_name(stem: str) -> str:
     return "".join(c if c.isalnum() or c in "._+-" else "_" for c in stem)[:64] or "run"
 
 
+def _supply_checks(stand: dict, safety: SafetyLimits, problems) -> None:
+    """The paper's supply rule: the controller's torque limits keep the driven test actuator
+    and the load actuator together within the supply's current, so the supervisor's trip is
+    the backstop, not the limit; and an abort above the failure temperature only where the
+    failure itself is the run's end."""
+    from .validation import MOTOR_FAILURE_C
+
+    galil = stand["galil"]
+    limit = galil.get("torque_limit") or {}
+    if {"test", "load"} <= limit.keys() and limit["test"] + limit["load"] > safety.current_limit:
+        problems.add("stand.galil.torque_limit", f"test {limit['test']:g} A + load "
+                     f"{limit['load']:g} A may draw more than the {safety.current_limit:g} A "
+                     "supply limit (safety.current_limit): the controller would let the "
+                     "motors trip the run")
+    if safety.temperature_abort > MOTOR_FAILURE_C and not safety.failure_is_end:
+        problems.add("safety.temperature_abort", f"{safety.temperature_abort:g} °C is past "
+                     f"the motor's failure at about {MOTOR_FAILURE_C:g} °C: only a run to "
+                     "failure (safety.failure_is_end) sets its abort above it")
+
+
 def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimits,
                   problems) -> None:
     """The rules that tie one value to another: the stand's figures bound the scenario's."""
@@ -153,6 +176,7 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
     if abs(profile.load) > max_load:
         problems.add("profile.load", f"{profile.load:g} N is beyond the ±{max_load:.0f} N the "
                      "load cell reads and the load axis can command")
+    _supply_checks(stand, safety, problems)
     if profile.shape == "sweep" and profile.frequency_end <= profile.frequency:
         problems.add("profile.frequency_end", "a sweep must end above its start frequency")
     for n, entry in enumerate(data.get("fault", []), 1):

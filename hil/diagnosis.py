@@ -7,7 +7,7 @@ from importlib import resources
 from pathlib import Path
 
 from drivers.streams import SampleBlock, coalesce
-from reasoning.diagnosis.diagnoser import Diagnoser, DiagnosisEvent
+from reasoning.diagnosis.diagnoser import SATURATION_CURRENT, Diagnoser, DiagnosisEvent
 from reasoning.diagnosis.frames import Wiring, wiring_for
 from reasoning.diagnosis.models import NominalModel
 
@@ -32,6 +32,17 @@ def stand_wiring(stand: dict, actuator: str) -> Wiring:
                       1.0 / float(daq["high"]["accelerometer_volts_per_g"]))
 
 
+def saturation_current(stand: dict) -> float:
+    """A, where the watched motor's current counts as saturated: 90 % of the test axes'
+    torque limit on a stand whose controller shares the supply (``[galil] torque_limit``),
+    else the diagnoser's own default (90 % of the amplifiers' 10 A)."""
+    galil = stand.get("galil", {})
+    limit = galil.get("torque_limit")
+    if limit is None:
+        return SATURATION_CURRENT
+    return 0.9 * float(limit["test"])
+
+
 #: Stand seconds of blocks gathered before the diagnoser sees them. The diagnoser decides on
 #: its 0.5 s window hops whatever the blocks' size (its events carry the stand time of the
 #: window, not of the delivery), but its cost is mostly per block: fed the loop's 10 ms
@@ -49,7 +60,9 @@ class OnlineDiagnosis:
                  span: float = FEED_SPAN) -> None:
         nominal = model or nominal_model()
         wiring = stand_wiring(stand, actuator)
-        self.diagnosers = {m: Diagnoser(nominal, m, wiring) for m in models}
+        self.diagnosers = {m: Diagnoser(nominal, m, wiring,
+                                        saturation_current=saturation_current(stand))
+                           for m in models}
         self.recorder = recorder
         self.show = show
         self.span = span

@@ -16,7 +16,7 @@ from reasoning.diagnosis.fit import fit, frames_of
 from reasoning.prognosis import PrognosisConfig
 
 from .config import embedded_stand
-from .diagnosis import nominal_model, stand_wiring
+from .diagnosis import nominal_model, saturation_current, stand_wiring
 from .profiles import duty_period
 from .prognosis import OnlinePrognosis, Schedule
 from .recording import RecordingError, read_blocks, read_properties
@@ -69,7 +69,8 @@ def recording_context(path: Path, needs: tuple[str, ...] = ()) -> Recording:
 def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None) -> dict:
     blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])
     result, events = diagnose(blocks, nominal_model(nominal), model,
-                              stand_wiring(stand, actuator))
+                              stand_wiring(stand, actuator),
+                              saturation_current=saturation_current(stand))
     return {"recording": str(path), "model": model, "actuator": actuator,
             "diagnosis": result.as_dict(),
             "events": [{"t": e.t, "kind": e.kind, "text": e.text,

@@ -38,10 +38,12 @@ def table8(predictions: list[Prediction], true_eol: float) -> dict:
         r = ps.true_rul(i)
         lam = (p.t_p - ps.t_p) / (true_eol - ps.t_p)
         inside = _mass_inside(ps.rul(i), (1 - ALPHA) * r, (1 + ALPHA) * r) >= BETA
+        lo, hi = p.eol_bounds
         rows.append({"t_p": p.t_p, "lambda": lam, "alpha_lambda": bool(inside),
                      "ra": relative_accuracy(ps, i=i), "eol_mean": p.eol_mean,
                      "rul_mean": p.rul_mean, "true_rul": r,
-                     "crossing_fraction": p.crossing_fraction})
+                     "crossing_fraction": p.crossing_fraction,
+                     "eol_lower": lo, "eol_upper": hi, "covered": bool(lo <= true_eol <= hi)})
     late = [row for row in rows if row["lambda"] >= 0.5]
     return {
         "true_eol": true_eol,
@@ -56,6 +58,10 @@ def table8(predictions: list[Prediction], true_eol: float) -> dict:
         if any(np.isfinite(r["ra"]) for r in rows) else float("nan"),
         "convergence": _convergence(preds, true_eol),
         "no_crossing": sum(1 for p in preds if not np.isfinite(p.eol_mean)),
+        # how often the 90 % EOL interval held the actual failure, from λ = 0.5 on: an
+        # honest band holds it about 90 % of the time
+        "coverage_from_half": float(np.mean([row["covered"] for row in late]))
+        if late else float("nan"),
     }
 
 
@@ -84,13 +90,24 @@ def table_text(t: dict, title: str = "") -> str:
         lines.append(f"{r['t_p'] / 60:9.2f} {r['lambda']:6.2f} "
                      f"{'inside' if r['alpha_lambda'] else 'outside':>12s} {100 * r['ra']:7.1f} "
                      f"{r['eol_mean'] / 60:9.2f} {r['rul_mean'] / 60:9.2f}")
-    lines.append(f"PH {t['prognostic_horizon'] / 60:.2f} min; inside the α cone at "
+    lines.append(f"PH {_minutes(t['prognostic_horizon'])}; inside the α cone at "
                  f"{100 * t['alpha_lambda_share']:.0f} % of predictions; RA ≥ 90 % from λ 0.5: "
-                 f"{'yes' if t['ra_ge_90_from_half'] else 'no'}; CRA {100 * t['cra']:.1f} % "
-                 f"({100 * t['cra_crossed']:.1f} % over the {len(t['rows']) - t['no_crossing']} "
-                 f"predictions that crossed); "
-                 f"convergence {t['convergence'] / 60:.2f} min")
+                 f"{'yes' if t['ra_ge_90_from_half'] else 'no'}; CRA {_percent(t['cra'])} "
+                 f"({_percent(t['cra_crossed'])} over the "
+                 f"{len(t['rows']) - t['no_crossing']} predictions that crossed); "
+                 f"convergence {_minutes(t['convergence'])}; the 90 % band held the "
+                 f"failure in {_percent(t['coverage_from_half'], 0)} of predictions from λ 0.5")
     return "\n".join(lines)
+
+
+def _percent(value: float, digits: int = 1) -> str:
+    """A fraction as a percentage, or "n/a" where it could not be computed (a CRA over a
+    prediction that never crossed is −∞: the mean has no meaning)."""
+    return f"{100 * value:.{digits}f} %" if np.isfinite(value) else "n/a"
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.2f} min" if np.isfinite(seconds) else "n/a"
 
 
 def write_csv(t: dict, path: Path) -> None:
@@ -174,10 +191,14 @@ def true_end_of_life(t: np.ndarray, y: np.ndarray, threshold: float) -> float | 
 
 
 def write_rtf_outputs(predictions: list[Prediction], blocks, channel: str, threshold: float,
-                      out_dir: Path, stem: str) -> dict | None:
-    """Table 8 (text, CSV) and Figs. 11–12 (PNG) of one run to failure; None without an EOL."""
+                      out_dir: Path, stem: str, failure_time: float | None = None) -> dict | None:
+    """Table 8 (text, CSV) and Figs. 11–12 (PNG) of one run to failure; None without an EOL.
+
+    The true end of life is the actuator's failure where the run reached it (the paper
+    compares its predictions with the actual failure times); a run stopped at a temperature
+    has only the crossing of ``threshold`` to go by."""
     th, yh = housing_series(blocks, channel)
-    eol = true_end_of_life(th, yh, threshold)
+    eol = failure_time if failure_time is not None else true_end_of_life(th, yh, threshold)
     if eol is None or not predictions:
         return None
     t = table8(predictions, eol)

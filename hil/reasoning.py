@@ -23,12 +23,22 @@ from .diagnosis import OnlineDiagnosis
 from .prognosis import OnlinePrognosis, Schedule
 
 
+def prognosis_config(sc: Scenario) -> PrognosisConfig:
+    """What the prognoser predicts: in a run to failure the crossing of the failure
+    temperature, with the article spread of that temperature (:class:`PrognosisConfig`'s
+    defaults, the stand's); otherwise the crossing of the run's own stop temperature (a
+    flight stopped at 60 °C), which is a set figure with no spread."""
+    if sc.safety.failure_is_end:
+        return PrognosisConfig(period=sc.profile.duty_period)
+    return PrognosisConfig(threshold=sc.safety.temperature_abort, threshold_spread=0.0,
+                           period=sc.profile.duty_period)
+
+
 class Reasoning:
     def __init__(self, sc: Scenario, recorder=None, say: Callable[[str], None] | None = None,
                  lockstep: bool = True, config: PrognosisConfig | None = None) -> None:
         self.say = say or (lambda text: None)
-        self.config = config or PrognosisConfig(threshold=sc.safety.temperature_abort,
-                                                period=sc.profile.duty_period)
+        self.config = config or prognosis_config(sc)
         self.stand = sc.stand
         self.recorder = recorder
         self.watched = sc.actuator

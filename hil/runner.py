@@ -35,12 +35,32 @@ from .force_loop import ForceLoop
 from .recording import Recorder
 from .safety import Supervisor, Trip
 from .stop import EXIT_COMPLETE, StopGuard, safe_stop
+from .supply import torque_limits
 from .watchdog import HEARTBEAT, Watchdog
 
 log = logging.getLogger(__name__)
 
 SETPOINT_CHANNELS = ("position_setpoint", "force_setpoint", "load_command")
 SETPOINT_UNITS = ("m", "N", "V")
+
+
+#: Before a run the driven actuator goes to the profile's first position at this speed
+#: (counts/s: 10 mm/s), unless it is already within the tolerance (counts: 0.1 mm) ...
+START_SPEED = 20000
+START_TOLERANCE = 200
+#: ... polling the controller this often (s), and giving up this long (s) after the move
+#: should have ended
+START_POLL = 0.05
+START_GRACE = 5.0
+
+
+class StartMoveTimeout(RuntimeError):
+    """The driven actuator did not reach the profile's start: the stand is not as it should be."""
+
+
+#: Setpoints below this are not judged for the load's relative error (a few newtons of
+#: load-cell noise would be a large fraction of them).
+FORCE_JUDGED_N = 20.0
 
 
 @dataclass
@@ -55,6 +75,9 @@ class RunResult:
     tracking_rms_m: float = float("nan")
     tracking_max_m: float = float("nan")
     force_rms_n: float = float("nan")
+    #: the load's largest error at a held setpoint, as a fraction of it (the paper's load
+    #: profiles hold a force through every stroke reversal)
+    force_peak_fraction: float = float("nan")
     peak_current: float = 0.0
     peak_housing: float = float("nan")
     loop_jitter_ms: dict[str, float] = field(default_factory=dict)
@@ -63,6 +86,8 @@ class RunResult:
     degraded: str = ""
     #: the traceback of a failure of the bridge itself ("" otherwise)
     detail: str = ""
+    #: stand time the test actuator failed at, in a run to failure that reached it
+    failure_time: float | None = None
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -107,6 +132,8 @@ class StandRun:
         g.command("MO")
         g.command(cfg["gains"])
         g.command(cfg["profiler"])
+        g.command(torque_limits(cfg, "".join(self.axes[r]
+                                             for r in ("nominal", "faulty", "load"))))
         # the load axis holds force, not position: no servo gains, its command is OF
         g.command(f"KP{load}=0;KD{load}=0;KI{load}=0;OF{load}=0")
         # the controller's own protection before any motor is on (see hil.watchdog). The
@@ -122,6 +149,7 @@ class StandRun:
         if guard.requested is not None:
             return  # the loop answers it before anything moves
         g.command("SH")
+        self._to_start(guard)
         g.command(f"PT{self.axes['nominal']}=1;PT{self.axes['faulty']}=1")
         self._couple(self.sc.actuator)
         daq = self.sc.stand["daq"]
@@ -160,6 +188,38 @@ class StandRun:
             task.start()
             if clock.realtime:
                 task.align((before + clock.now()) / 2)
+
+    def _to_start(self, guard: StopGuard) -> None:
+        """The driven actuator to the profile's first position, slowly, before the load is
+        coupled and before the run's clock starts.
+
+        Why: a stand is left where its last run stopped — mid-stroke after a trip, a
+        signal or the watchdog — and position tracking would take the profile's first
+        target as a step. Profiled at the controller's full speed with the torque limit's
+        share of the supply, that step lags by nearly ER and, with a load on, past it: the
+        run would end at its first cycle with an off-on-error.
+        """
+        g, clock = self.bench.galil, self.bench.clock
+        axis = self.test_axis
+        target = round(self.sc.profile.position(0.0) * float(self.scales["counts_per_metre"]))
+        distance = abs(target - g.number(f"MG _TP{axis}"))
+        if distance <= START_TOLERANCE:
+            return
+        g.command(f"SP{axis}={START_SPEED};PA{axis}={target};BG{axis}")
+        deadline = clock.now() + distance / START_SPEED + START_GRACE
+        k = 0
+        while guard.requested is None:
+            k += 1
+            clock.sleep_until(clock.now() + START_POLL)
+            g.command(f"{HEARTBEAT}={-k}")  # the controller's watchdog sees the host alive
+            if not g.number(f"MG _BG{axis}"):
+                break
+            if clock.now() > deadline:
+                allowed = distance / START_SPEED + START_GRACE
+                raise StartMoveTimeout(f"axis {axis} did not reach the profile's start "
+                                       f"({target} counts) in {allowed:.1f} s")
+        g.command(self.sc.stand["galil"]["profiler"])  # the profile's own speed again
+        self._loop_state.start = clock.now()
 
     def _couple(self, actuator: str) -> None:
         """Move the load to ``actuator``: electromagnet off, then on at the other one."""
@@ -216,6 +276,8 @@ class StandRun:
             except (ConnectionLost, DeviceTimeout) as exc:  # worth a reconnect to stop it
                 what = "during setup" if not self._armed else "lost"
                 trip = Trip("link", f"Galil link {what}: {exc}")
+            except StartMoveTimeout as exc:
+                trip = Trip("controller", str(exc))
             except GalilError as exc:  # the controller answered, and refused
                 trip = Trip("controller", f"the controller refused a command: {exc}")
             except BaseException as exc:  # every end goes through the stop
@@ -234,7 +296,9 @@ class StandRun:
         dt = 1.0 / sc.control_rate
         n_cycles = round(prof.duration * sc.control_rate)
         samples, force_err, lateness = st.samples, st.force_err, st.lateness
-        loop = ForceLoop(vpn, dt)
+        loop = ForceLoop(vpn, dt, efficiency=float(self.scales.get("load_screw_efficiency", 1.0)),
+                         friction=float(self.scales.get("load_friction", 0.0)))
+        x_before = prof.position(0.0)
         force = 0.0
         housings: dict[str, float] = {}
         start = st.start
@@ -260,8 +324,15 @@ class StandRun:
                     self.recorder.event(t_cmd, "coupling", f"load coupled to the {actuator} "
                                         f"actuator (axis {self.test_axis})")
             x = prof.position(t_cmd - start)
-            volts = loop.command(prof.force(t_cmd - start), force)
+            # the commanded velocity, from the last cycle: a live profile plays each sample
+            # once, in order, and cannot be asked ahead
+            target = prof.force(t_cmd - start)
+            volts = loop.command(target, force, (x - x_before) / dt)
+            x_before = x
             f_set = loop.setpoint
+            # a held setpoint (not slewing toward a new load) is what the load error is
+            # judged on: the stroke reversals, where the load actuator changes direction
+            held = f_set == target and abs(f_set) >= FORCE_JUDGED_N
             g.command(f"PA{self.test_axis}={round(x * counts_per_m)};"
                       f"OF{self.load_axis}={volts:.4f};{heartbeat}={k % 1000000}")
             self._keep(SampleBlock(Stream.SETPOINTS, t_cmd, None, SETPOINT_CHANNELS, SETPOINT_UNITS,
@@ -298,6 +369,8 @@ class StandRun:
                 force = means[0] / cell
                 if f_set:
                     force_err.append(force - f_set)
+                if held:
+                    st.force_peak = max(st.force_peak, abs(force - f_set) / abs(f_set))
                 if (abs(force) > load_range) != beyond:
                     beyond = not beyond
                     if beyond and self.recorder is not None:
@@ -347,9 +420,12 @@ class StandRun:
                            peak_housing=self.supervisor.peak_temperature,
                            wall_seconds=time.perf_counter() - st.t0_wall,
                            degraded=self.supervisor.degraded,
-                           detail=trip.detail if trip is not None else "")
+                           detail=trip.detail if trip is not None else "",
+                           failure_time=now if trip is not None and trip.kind == "failure"
+                           else None)
         if st.force_err:
             result.force_rms_n = float(np.sqrt(np.mean(np.square(st.force_err))))
+            result.force_peak_fraction = st.force_peak
         if st.lateness:
             ms = np.array(st.lateness) * 1e3
             result.loop_jitter_ms = {p: float(np.percentile(ms, q))
@@ -379,6 +455,7 @@ class _LoopState:
     t: float | None = None
     samples: dict[str, int] = field(default_factory=dict)
     force_err: list[float] = field(default_factory=list)
+    force_peak: float = 0.0  # largest |F − F_set| / |F_set| at a held setpoint
     lateness: list[float] = field(default_factory=list)
 
 

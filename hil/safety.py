@@ -21,6 +21,7 @@ from .stop import EXIT_COMPLETE, EXIT_FAULT, EXIT_OPERATOR, EXIT_TRIP, EXIT_UNSA
 #: Stop codes by which the controller says it stopped the axis itself (DMC-40x0 SC).
 CONTROLLER_STOPS = {7: "abort (the watchdog thread, AB or the abort input)",
                     8: "off-on-error (position error beyond ER)"}
+OFF_ON_ERROR = 8
 #: Real-time lateness is judged over this many seconds of cycles.
 LATENESS_WINDOW = 1.0
 
@@ -30,8 +31,8 @@ class Trip:
     """Why a run ended other than by completing its profile."""
 
     #: "current", "temperature", "travel", "link", "stall", "lateness", "controller" (the
-    #: supervisor's trips); "aircraft" (a live flight's link failed); "operator" (a
-    #: signal); "fault" (the bridge failed)
+    #: supervisor's trips); "failure" (a run to failure's test actuator failed); "aircraft"
+    #: (a live flight's link failed); "operator" (a signal); "fault" (the bridge failed)
     kind: str
     reason: str
     planned: bool = False  # the run's intended end, not a fault
@@ -85,12 +86,19 @@ class Supervisor:
             self.degraded = f"degraded at t = {now:.1f} s: {text}"
         return None
 
-    @staticmethod
-    def controller_stopped(axis: str, stop_code: int) -> Trip | None:
-        """The data record says the controller stopped the test axis on its own."""
+    def controller_stopped(self, axis: str, stop_code: int) -> Trip | None:
+        """The data record says the controller stopped the test axis on its own.
+
+        In a run to failure (``failure_is_end``) an off-on-error is the failure the run
+        was for: a motor that no longer makes torque cannot follow its profile, and its
+        position error passes ER — the way a real stand sees a burnt winding.
+        """
         why = CONTROLLER_STOPS.get(stop_code)
         if why is None:
             return None
+        if stop_code == OFF_ON_ERROR and self.limits.failure_is_end:
+            return Trip("failure", f"the test actuator on axis {axis} failed: it no longer "
+                        f"follows its profile (stop code {stop_code}, {why})", planned=True)
         return Trip("controller", f"the controller stopped axis {axis} itself: stop code "
                     f"{stop_code}, {why}")
 

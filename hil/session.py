@@ -7,7 +7,6 @@ exit status (non-zero when a safety trip ended the run, unless that trip is its 
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, is_dataclass
@@ -18,6 +17,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from drivers.streams import Stream
 
+from . import jsonout
 from .assembly import assemble
 from .config import ConfigError, Scenario
 from .injection import HostInjector
@@ -184,9 +184,11 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
         result.tracking_rms_m, result.tracking_max_m = tracking_error(run.blocks, driven,
                                                                       counts_per_m)
     report = write_report(tdms, out_dir)
-    console.print(f"tracking error RMS {result.tracking_rms_m * 1e3:.2f} mm, "
-                  f"max {result.tracking_max_m * 1e3:.2f} mm; force error RMS "
-                  f"{result.force_rms_n:.1f} N; peak current {result.peak_current:.2f} A")
+    console.print(f"tracking error RMS {_figure(result.tracking_rms_m * 1e3, '.2f', ' mm')}, "
+                  f"max {_figure(result.tracking_max_m * 1e3, '.2f', ' mm')}; force error RMS "
+                  f"{_figure(result.force_rms_n, '.1f', ' N')}, peak "
+                  f"{_figure(result.force_peak_fraction * 100, '.0f', ' %')} of the setpoint; "
+                  f"peak current {result.peak_current:.2f} A")
     if result.loop_jitter_ms:
         console.print("loop lateness " + ", ".join(f"{k} {v:.2f} ms"
                                                    for k, v in result.loop_jitter_ms.items()))
@@ -202,10 +204,12 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
                     reasoning.config.onset, sc.safety.temperature_abort, path)
         prognosis["fig16"] = str(path)
         console.print(f"flight prognosis: {path}")
-    if sc.safety.temperature_is_end and reasoning.prognosis.predictions:
+    rtf = sc.safety.failure_is_end or sc.safety.temperature_is_end
+    if rtf and reasoning.prognosis.predictions:
         table = write_rtf_outputs(reasoning.prognosis.predictions,
                                   run.blocks.get(Stream.DAQ_LOW, []), f"tc_housing_{sc.actuator}",
-                                  sc.safety.temperature_abort, out_dir, f"hil-{sc.name}")
+                                  reasoning.config.threshold, out_dir, f"hil-{sc.name}",
+                                  failure_time=result.failure_time)
         if table is not None:
             console.print(table_text(table, f"prognosis of {sc.name} (Table 8)"))
             prognosis["table8"] = table
@@ -213,4 +217,10 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
         payload = {"result": result.as_dict(), "report": report,
                    "diagnosis": reasoning.diagnosis_dict(), "prognosis": prognosis,
                    **inputs.results}
-        json_path.write_text(json.dumps(payload, indent=2, default=float))
+        json_path.write_text(jsonout.dumps(payload, indent=2))
+
+
+def _figure(value: float, spec: str, unit: str) -> str:
+    """A run's figure, or "n/a" where the run gave nothing to compute it from (a run
+    shorter than the tracking's settling, a run with no load)."""
+    return f"{value:{spec}}{unit}" if value == value and abs(value) != float("inf") else "n/a"

@@ -28,8 +28,11 @@ MAX_LINE = 80
 #: NI-6259 input ranges (±V) and its aggregate sample rate.
 AI_RANGES = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
 MAX_AGGREGATE_RATE = 1.0e6
-#: Above this housing temperature the paper's motors had failed: an abort past it never acts.
+#: The paper's motors failed with the housing at about this temperature ...
 MOTOR_FAILURE_C = 85.0
+#: ... and every article of the emulated stand's spread has failed below this one: an abort
+#: past it never acts. A run to failure sets its abort between the two, as a backstop.
+MAX_ABORT_C = 100.0
 #: Three amplifiers of 10 A each: a current trip above their sum could never act.
 AMPLIFIERS_A = 30.0
 #: The load axis's torque command (OF) is clamped to ±9.99 V; the load cell reads ±10 V.
@@ -176,7 +179,9 @@ STAND = Table({
                      "load_volts_per_newton": _positive(),
                      "load_cell_volts_per_newton": _positive(),
                      "current_monitor_volts_per_amp": _positive(),
-                     "load_range": _positive(5000.0)},
+                     "load_range": _positive(5000.0),
+                     "load_screw_efficiency": Value(float, 0.0, 1.0, open_lo=True),
+                     "load_friction": Value(float, 0.0, 1000.0)},
                     required=("counts_per_metre", "stroke", "load_volts_per_newton",
                               "load_cell_volts_per_newton", "current_monitor_volts_per_amp",
                               "load_range")),
@@ -184,7 +189,11 @@ STAND = Table({
                     "profiler": Value(str, check=_command_line),
                     "data_record_samples": Value(int, 2, 30000),
                     "error_limit": Value(int, 1, 2147483647),
-                    "watchdog_ms": Value(float, 10.0, 10000.0)},
+                    "watchdog_ms": Value(float, 10.0, 10000.0),
+                    "torque_limit": Table({"test": Value(float, 0.0, 10.0, open_lo=True),
+                                           "load": Value(float, 0.0, 10.0, open_lo=True)},
+                                          required=("test", "load")),
+                    "amplifier_amps_per_volt": Value(float, 0.1, 10.0)},
                    required=("gains", "profiler", "data_record_samples")),
     "recording": Table({"min_free_mb": Value(float, 0.0)}),
     "daq": Table({
@@ -223,10 +232,11 @@ def profile_schema(shapes: tuple[str, ...]) -> Table:
 SAFETY = Table({
     "current_limit": Value(float, 0.0, AMPLIFIERS_A, open_lo=True),
     "current_window": Value(float, 0.0, 1.0, open_lo=True),
-    "temperature_abort": Value(float, 0.0, MOTOR_FAILURE_C, open_lo=True),
+    "temperature_abort": Value(float, 0.0, MAX_ABORT_C, open_lo=True),
     "travel_limit": _positive(),
     "stall_timeout": Value(float, 0.0, 10.0, open_lo=True),
     "temperature_is_end": Value(bool),
+    "failure_is_end": Value(bool),
     "late_limit": Value(float, 0.0, 1.0, open_lo=True),
     "late_fraction": Value(float, 0.0, 1.0),
 })

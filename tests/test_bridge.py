@@ -61,10 +61,30 @@ def test_over_temperature_trips(tmp_path) -> None:
     assert any(kind == "safety.temperature" for _, kind, _ in events)
 
 
-def test_planned_end_of_a_run_to_failure(tmp_path) -> None:
-    sc = short("demo", 120.0, temperature_abort=27.0)  # temperature_is_end stays true
+def test_a_planned_temperature_end(tmp_path) -> None:
+    sc = short("demo", 120.0, temperature_abort=27.0, temperature_is_end=True,
+               failure_is_end=False)
     _, result, _ = run_scenario(sc, tmp_path)
     assert result.end == "temperature" and result.exit_code == 0
+
+
+def test_a_run_to_failure_ends_at_the_failure(tmp_path) -> None:
+    """The demo runs to the motor's failure: a winding that gives out 20 s in (a motor
+    failure fault, standing in for the jam's hour of heating) leaves an axis that no longer
+    follows; the controller's off-on-error stops it and that is the run's planned end, with
+    its time recorded as the failure time."""
+    sc = short("demo", 120.0)
+    assert sc.safety.failure_is_end
+    sc.faults = [*sc.faults, {"kind": "motor_failure", "actuator": "faulty", "onset": 20.0,
+                              "magnitude": 1.0}]
+    _, result, bench = run_scenario(sc, tmp_path)
+    assert result.end == "failure" and result.exit_code == 0, result.reason
+    assert 20.0 < result.t_end < 40.0  # within a stroke of the failure (cooldown from 30 s)
+    assert result.failure_time is not None
+    assert result.peak_current <= 6.0
+    assert bench.emulators["controller"].axes[1].motor_off
+    events = read_events(tmp_path / "demo.tdms")
+    assert any(kind == "safety.failure" for _, kind, _ in events)
 
 
 def test_over_current_trips(tmp_path) -> None:

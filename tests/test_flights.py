@@ -43,7 +43,10 @@ def test_a_load_switch_in_flight_is_followed_by_the_diagnoser(tmp_path) -> None:
     assert d["actuator"] == "nominal" and d["detected_at"] is None, d["events"][:3]
     (before,) = d["segments"]
     assert before["actuator"] == "faulty" and before["detected_at"] is None
-    assert before["until"] == pytest.approx(20.0, abs=0.1)
+    # the switch is 20 s into the run; stand time began when the actuator had reached the
+    # flight's first position, so the coupling event says where that is
+    (switch,) = [e for e in answer["report"]["events"] if e["kind"] == "coupling"]
+    assert before["until"] == pytest.approx(switch["t"], abs=0.1)
     kinds = [e["kind"] for e in answer["report"]["events"]]
     assert "coupling" in kinds and "diagnosis.follow" in kinds
     # tracking is judged on the axis that is driven: a few mm, not the 40 mm stroke

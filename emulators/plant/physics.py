@@ -76,6 +76,7 @@ STAND_STATE = np.dtype([
     ("ticks", np.int64),
     ("stiffness", np.float64), ("damping", np.float64), ("per_turn", np.float64),
     ("jam_asymmetry", np.float64), ("jam_friction", np.float64), ("jam_preload", np.float64),
+    ("jam_reference", np.float64), ("jam_exponent", np.float64),
     ("spall_friction", np.float64),
 ])
 
@@ -183,6 +184,19 @@ def _has(faults, kind: int, actuator: int) -> bool:
 
 
 @njit(cache=True)
+def jam_friction(s, press: float) -> float:
+    """Friction at the nut of a unit jam with ``press`` N on the ball train.
+
+    The jammed balls skid under the preload plus the external load; the skid friction grows
+    as a power of that contact load (``jam_exponent``, 1 for Coulomb's law), normalised at
+    ``jam_reference`` newtons so ``jam_friction`` keeps its meaning of friction per newton
+    there.
+    """
+    contact = s.jam_preload + press
+    return s.jam_friction * s.jam_reference * (contact / s.jam_reference) ** s.jam_exponent
+
+
+@njit(cache=True)
 def _mechanical_faults(acts, s, faults, t: float, force: float) -> None:
     """Jam friction, spall drag and dead motors at time ``t`` (before the step)."""
     k = s.coupled
@@ -200,7 +214,7 @@ def _mechanical_faults(acts, s, faults, t: float, force: float) -> None:
             level = level_sum(faults, JAM, n, t)
             sign = 1 if on > 0 else -1 if on < 0 else 0
             press = abs(on) * (1.0 + s.jam_asymmetry * sign)
-            act.jam_force = level * s.jam_friction * (s.jam_preload + press)
+            act.jam_force = level * jam_friction(s, press)
         if _has(faults, SPALL, n):
             drag = s.spall_friction * level_sum(faults, SPALL, n, t)
             act.jam_force = (act.jam_force if jammed else 0.0) + drag

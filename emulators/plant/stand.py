@@ -59,6 +59,9 @@ class Stand:
         s["per_turn"] = p.vibration.balls_per_turn / TWO_PI
         s["jam_asymmetry"], s["jam_friction"] = jam["asymmetry"], jam["friction"]
         s["jam_preload"] = jam["preload"]
+        # a table without the power law's constants has Coulomb's law (exponent 1)
+        s["jam_reference"] = jam.get("reference", 100.0)
+        s["jam_exponent"] = jam.get("exponent", 1.0)
         s["spall_friction"] = p.vibration.spall_friction
         self.outputs = 0
         #: the component faults as the compiled physics reads them: kind, actuator, onset,

@@ -28,7 +28,10 @@ ISOLATION_TIME = 10.0  # s
 HISTORY_BEFORE_DETECTION = 5.0  # s of frames kept while no fault is detected
 MODE_TIME = 2.0  # s after detection whose load decides the operating mode
 FEATURE_WINDOW = 4.0  # s of 20 kHz data after detection the features are computed on
-SATURATION_CURRENT = 9.0  # A: the stand's amplifiers limit at 10 A
+#: A: where a motor current counts as saturated, without a stand's torque limit to go by
+#: (90 % of the amplifiers' 10 A); a stand whose controller limits the torque passes 90 % of
+#: that limit (:func:`hil.diagnosis.saturation_current`)
+SATURATION_CURRENT = 9.0
 
 
 @dataclass(frozen=True)
@@ -63,8 +66,11 @@ class Diagnoser:
 
     def __init__(self, model: NominalModel, which: int = 1, wiring: Wiring | None = None,
                  table: SignatureTable | None = None, features: FeatureTable | None = None,
-                 settings: DetectionSettings | None = None, lazy: bool = True) -> None:
+                 settings: DetectionSettings | None = None, lazy: bool = True,
+                 saturation_current: float = SATURATION_CURRENT) -> None:
         self.model = model
+        #: A: a motor that makes no torque has its servo hold the current here
+        self.saturation_current = saturation_current
         self.which = which
         self.table = table or SignatureTable.shipped(which)
         if tuple(self.table.channels) != CHANNELS[which]:
@@ -233,7 +239,7 @@ class Diagnoser:
         if feature == "vibration_energy":
             return self.vibration_ratio()
         if feature == "current_saturation":
-            return self.current_saturation()
+            return self.current_saturation(self.saturation_current)
         raise KeyError(f"no extractor for feature {feature!r}")
 
     def current_saturation(self, amps: float = SATURATION_CURRENT) -> float | None:
@@ -277,7 +283,8 @@ class Diagnoser:
 
 
 def diagnose(blocks: list[SampleBlock], model: NominalModel, which: int = 1,
-             wiring: Wiring | None = None, chunk: float = 2.0
+             wiring: Wiring | None = None, chunk: float = 2.0,
+             saturation_current: float = SATURATION_CURRENT
              ) -> tuple[Diagnosis, list[DiagnosisEvent]]:
     """Offline: every block of a recording in time order through one diagnoser.
 
@@ -285,7 +292,7 @@ def diagnose(blocks: list[SampleBlock], model: NominalModel, which: int = 1,
     decides on its 0.5 s hops, whatever the blocks' size, and its cost is mostly per block.
     ``chunk=0`` feeds them as recorded.
     """
-    d = Diagnoser(model, which, wiring)
+    d = Diagnoser(model, which, wiring, saturation_current=saturation_current)
     feed = coalesce(blocks, chunk) if chunk > 0 else sorted(blocks, key=lambda b: b.t_last)
     for block in feed:
         d.add(block)

@@ -7,6 +7,12 @@ fits one GP per subset by marginal likelihood (:class:`~reasoning.prognosis.gp.G
 warm-started from the previous prediction), samples trajectories from every GP's posterior
 and takes their first crossings of the failure threshold (85 °C) as samples of the end of
 life; RUL = EOL − t. Trajectories that never cross within the horizon count as "beyond it".
+
+The failure threshold is not one number: articles of one design fail at housing temperatures
+spread around it (the paper's Fig. 11). Each sampled trajectory gets its own threshold drawn
+from that spread (``threshold_spread``), so the EOL distribution carries the uncertainty of
+the failure temperature as well as the trajectory's, and its bands can contain the actual
+failure as often as they claim to.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from .gp import GPBatch, time_like
 class PrognosisConfig:
     onset: float = 40.0  # °C, health-feature value that starts prognosis
     threshold: float = 85.0  # °C, failure
+    threshold_spread: float = 0.0  # °C, 1σ of the failure temperature from article to article
     fault_kinds: tuple[str, ...] = ("jam",)  # confirmed faults that trigger it
     q: int = 50  # GPs per prediction
     k: int = 100  # points per GP
@@ -153,18 +160,23 @@ class GPPrognoser:
         spread = np.sqrt(np.maximum((stds ** 2 + means ** 2).mean(axis=0) - mean ** 2, 0.0))
         band = np.stack([mean - 2.0 * spread, mean + 2.0 * spread])
         times = self.onset_time + scan * span
-        above_early = np.flatnonzero((means + 3.0 * stds).max(axis=0) >= cfg.threshold)
+        lowest = cfg.threshold - 3.0 * cfg.threshold_spread
+        highest = cfg.threshold + 3.0 * cfg.threshold_spread
+        above_early = np.flatnonzero((means + 3.0 * stds).max(axis=0) >= lowest)
         if not above_early.size:  # no GP gets near the threshold within the horizon
             return Prediction(t_p, np.full(cfg.q * cfg.samples_per_gp, np.inf), times, mean,
                               band)
-        above_late = np.flatnonzero((means - 3.0 * stds).min(axis=0) >= cfg.threshold)
+        above_late = np.flatnonzero((means - 3.0 * stds).min(axis=0) >= highest)
         lo = scan[max(above_early[0] - 1, 0)]
         hi = scan[min(above_late[0] + 1, scan.size - 1)] if above_late.size else scan[-1]
         xs = np.linspace(lo, hi, cfg.grid)
         draws = batch.sample(xs, cfg.samples_per_gp, self.rng)  # (q, n, m)
         trajectories = draws.reshape(-1, xs.size)
         window = self.onset_time + xs * span
-        crossed = trajectories >= cfg.threshold
+        limits = cfg.threshold + cfg.threshold_spread * self.rng.standard_normal(
+            trajectories.shape[0]) if cfg.threshold_spread else np.full(
+            trajectories.shape[0], cfg.threshold)
+        crossed = trajectories >= limits[:, None]
         first = np.argmax(crossed, axis=1)
         any_crossing = crossed.any(axis=1)
         # beyond the window: beyond the horizon if the window reaches it, else (a
@@ -175,7 +187,7 @@ class GPPrognoser:
         i = np.clip(first, 1, xs.size - 1)
         rows = np.arange(trajectories.shape[0])
         y0, y1 = trajectories[rows, i - 1], trajectories[rows, i]
-        frac = np.clip((cfg.threshold - y0) / np.where(y1 != y0, y1 - y0, 1.0), 0.0, 1.0)
+        frac = np.clip((limits - y0) / np.where(y1 != y0, y1 - y0, 1.0), 0.0, 1.0)
         refined = window[i - 1] + frac * (window[i] - window[i - 1])
         eol = np.where(any_crossing & (first > 0), refined, eol)
         return Prediction(t_p, eol, times, mean, band)

@@ -1,0 +1,131 @@
+"""The prognoser over many runs to failure: are its end-of-life bands honest?
+
+The paper's Table 8 scores one run per load, and one run cannot say whether a 90 % band
+holds the failure nine times in ten. This runs the three run-to-failure loads on many
+articles (seeds) of the stand's physics and servo — :func:`hil.calibration.run_to_failure`,
+the bridge's profile, force loop and torque limits on the in-process controller, without
+the links, so a 25-minute run takes seconds — and feeds the prognoser the faulty housing
+thermocouple as the bridge does: one block mean per 10 ms control cycle, with the mean's
+share of the thermocouple's noise. The jam is taken as diagnosed from the start (the demo's
+diagnoser confirms it within seconds, long before the 40 °C onset). Predictions come every
+``interval`` seconds from the onset to the failure; each run is scored as Table 8 is, against
+its actual failure time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from reasoning.prognosis import GPPrognoser, PrognosisConfig
+
+from .calibration import COOLDOWN, MOTION, PAPER_FAILURE_MIN, run_to_failure
+from .prognosis_report import table8
+
+#: The 1 kHz card's samples in one control cycle's block: the prognoser sees their mean.
+SAMPLES_PER_BLOCK = 10
+
+
+@dataclass(frozen=True)
+class Case:
+    load_lb: float
+    seed: int
+    interval: float = 30.0  # s between predictions
+
+
+def run_case(case: Case) -> dict:
+    """One article run to failure under ``case.load_lb``, predicted all the way; a plain
+    dict (picklable) with its Table 8 figures and its band coverage from λ = 0.5."""
+    from emulators.plant import load_parameters
+
+    noise = load_parameters(seed=case.seed).noise.thermocouple / math.sqrt(SAMPLES_PER_BLOCK)
+    rng = np.random.default_rng(case.seed + 7_000_003)
+    times: list[float] = []
+    values: list[float] = []
+
+    def feed(t: float, stand) -> None:
+        times.append(t)
+        values.append(stand.faulty.t_housing + noise * rng.standard_normal())
+
+    r = run_to_failure(case.load_lb, seed=case.seed, on_cycle=feed,
+                       max_minutes=PAPER_FAILURE_MIN[case.load_lb] * 2.0)
+    out = {"load_lb": case.load_lb, "seed": case.seed, "failed": r.failed_at is not None,
+           "failure_s": r.failed_at, "housing_at_failure": r.housing_at_end}
+    if r.failed_at is None:
+        return out
+    prognoser = GPPrognoser(PrognosisConfig(period=MOTION + COOLDOWN, seed=case.seed))
+    prognoser.confirm_fault("jam")
+    prognoser.add(np.array(times), np.array(values))
+    if prognoser.onset_time is None:
+        return out
+    predictions = []
+    t_p = prognoser.onset_time + case.interval
+    while t_p < r.failed_at:
+        p = prognoser.predict(t_p)
+        if p is not None:
+            predictions.append(p)
+        t_p += case.interval
+    table = table8(predictions, r.failed_at)
+    late = [row for row in table["rows"] if row["lambda"] >= 0.5]
+    out.update(predictions=len(predictions), late=len(late),
+               covered=sum(row["covered"] for row in late),
+               prognostic_horizon=table.get("prognostic_horizon"),
+               cra=table.get("cra_crossed"), alpha_lambda_share=table.get("alpha_lambda_share"),
+               band_width_from_half=float(np.median([row["eol_upper"] - row["eol_lower"]
+                                                     for row in late])) if late else None)
+    return out
+
+
+def summarise(results: list[dict]) -> dict:
+    """Coverage per load and over all: the share of predictions from λ = 0.5 whose 90 %
+    EOL interval held the actual failure (the issue's target: 80–97 %)."""
+    by_load: dict[str, dict] = {}
+    for load_lb in sorted({r["load_lb"] for r in results}):
+        rows = [r for r in results if r["load_lb"] == load_lb]
+        done = [r for r in rows if r.get("late")]
+        late = sum(r["late"] for r in done)
+        failures = [r["failure_s"] / 60 for r in rows if r["failed"]]
+        by_load[f"{load_lb:+g} lb"] = {
+            "runs": len(rows), "failed": len(failures),
+            "failure_min_mean": float(np.mean(failures)) if failures else None,
+            "failure_min_sd": float(np.std(failures)) if failures else None,
+            "paper_min": PAPER_FAILURE_MIN.get(load_lb),
+            "housing_at_failure_mean": float(np.mean([r["housing_at_failure"] for r in rows])),
+            "housing_at_failure_sd": float(np.std([r["housing_at_failure"] for r in rows])),
+            "predictions_from_half": late,
+            "coverage_from_half": sum(r["covered"] for r in done) / late if late else None,
+            "band_width_min": float(np.median([r["band_width_from_half"] for r in done])) / 60
+            if done else None,
+        }
+    late = sum(r.get("late", 0) for r in results)
+    covered = sum(r.get("covered", 0) for r in results)
+    return {"by_load": by_load, "predictions_from_half": late,
+            "coverage_from_half": covered / late if late else None}
+
+
+def summary_text(s: dict) -> str:
+    lines = [f"{'load':>7s} {'runs':>4s} {'failure (min)':>14s} {'paper':>6s} "
+             f"{'housing at failure':>19s} {'90 % band held it':>18s} {'band (min)':>10s}"]
+    for name, row in s["by_load"].items():
+        fail = (f"{row['failure_min_mean']:6.2f} ± {row['failure_min_sd']:4.2f}"
+                if row["failure_min_mean"] is not None else "none")
+        cov = (f"{100 * row['coverage_from_half']:5.1f} % of {row['predictions_from_half']}"
+               if row["coverage_from_half"] is not None else "-")
+        band = f"{row['band_width_min']:.2f}" if row["band_width_min"] is not None else "-"
+        housing = f"{row['housing_at_failure_mean']:.1f} ± {row['housing_at_failure_sd']:.1f} °C"
+        lines.append(f"{name:>7s} {row['runs']:4d} {fail:>14s} {row['paper_min']:6.2f} "
+                     f"{housing:>19s} {cov:>18s} {band:>10s}")
+    if s["coverage_from_half"] is not None:
+        lines.append(f"all: the 90 % EOL band held the failure in "
+                     f"{100 * s['coverage_from_half']:.1f} % of {s['predictions_from_half']} "
+                     "predictions from λ = 0.5")
+    return "\n".join(lines)
+
+
+def cases(runs: int, first_seed: int, loads: tuple[float, ...] | None = None,
+          interval: float = 30.0) -> list[Case]:
+    return [Case(load, seed, interval) for seed in range(first_seed, first_seed + runs)
+            for load in (loads or tuple(PAPER_FAILURE_MIN))]
+
