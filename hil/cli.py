@@ -336,7 +336,17 @@ def _campaign_prognosis(args: argparse.Namespace) -> int:
     if args.runs < 1:
         print("error: --runs must be at least 1", file=sys.stderr)
         return 2
-    todo = pc.cases(args.runs, args.seed)
+    loads = None
+    if args.load:
+        try:
+            loads = tuple(float(v.removesuffix("lb")) for v in args.load)
+        except ValueError:
+            loads = ()
+        if not loads or any(v not in pc.PAPER_FAILURE_MIN for v in loads):
+            print(f"error: --load takes the paper's loads: "
+                  f"{', '.join(f'{v:+g}lb' for v in pc.PAPER_FAILURE_MIN)}", file=sys.stderr)
+            return 2
+    todo = pc.cases(args.runs, args.seed, loads)
     start = time.perf_counter()
     results = []
     with Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
@@ -470,6 +480,8 @@ def build_parser() -> argparse.ArgumentParser:
                            "how often the prognoser's 90 %% band held the actual failure")
     camp.add_argument("--runs", type=int, default=20,
                       help="prognosis: articles (seeds from --seed) per load (default 20)")
+    camp.add_argument("--load", action="append", default=[], metavar="+50lb",
+                      help="prognosis: only this load of the paper's three (repeat)")
     camp.add_argument("--model", type=int, choices=(1, 2), default=1,
                       help="1: the Table 5 mix (320 scenarios); 2: the Table 7 mix (200)")
     camp.add_argument("--seed", type=int, default=1, help="draws profiles, loads, magnitudes")

@@ -22,6 +22,8 @@ import numpy as np
 from reasoning.prognosis import GPPrognoser, PrognosisConfig
 
 from .calibration import COOLDOWN, MOTION, PAPER_FAILURE_MIN, run_to_failure
+
+__all__ = ["PAPER_FAILURE_MIN", "Case", "cases", "run_case", "summarise", "summary_text"]
 from .prognosis_report import table8
 
 #: The 1 kHz card's samples in one control cycle's block: the prognoser sees their mean.

@@ -28,7 +28,7 @@ from .gp import GPBatch, time_like
 class PrognosisConfig:
     onset: float = 40.0  # °C, health-feature value that starts prognosis
     threshold: float = 85.0  # °C, failure
-    threshold_spread: float = 0.0  # °C, 1σ of the failure temperature from article to article
+    threshold_spread: float = 1.5  # °C, 1σ of the failure temperature from article to article
     fault_kinds: tuple[str, ...] = ("jam",)  # confirmed faults that trigger it
     q: int = 50  # GPs per prediction
     k: int = 100  # points per GP
