@@ -245,9 +245,13 @@ def flight_plot(predictions: list[Prediction], housing: tuple[np.ndarray, np.nda
     if eol is not None:
         bottom.axhline(eol / 60, color="r", lw=0.8, ls="--",
                        label=f"{threshold:g} °C reached ({eol / 60:.2f} min)")
+    if not finite:
+        bottom.text(0.5, 0.5, f"no prediction reached {threshold:g} °C within its horizon",
+                    transform=bottom.transAxes, ha="center", va="center", fontsize=8)
     bottom.set_xlabel("time (min)")
     bottom.set_ylabel(f"predicted time of {threshold:g} °C (min)")
-    bottom.legend(fontsize=7)
+    if bottom.get_legend_handles_labels()[0]:
+        bottom.legend(fontsize=7)
     bottom.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -53,6 +53,21 @@ def test_a_load_switch_in_flight_is_followed_by_the_diagnoser(tmp_path) -> None:
     assert answer["result"]["tracking_max_m"] < 0.01
 
 
+def test_the_flight_experiment_heats_diagnoses_and_predicts_within_6_a(tmp_path) -> None:
+    """The paper's flight experiment from one command (``--faults flight_jam``), its first 14
+    minutes: the jam is isolated in flight, the housing passes the 40 °C onset and the
+    prognoser predicts the 60 °C stop, all inside the paper's 6 A (the whole flight to the
+    stop, 45 minutes of stand time, is in docs/performance.md)."""
+    run, answer = _replay(tmp_path, "synthetic:0:840", "--faults", "flight_jam")
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert answer["diagnosis"]["candidates"] == ["jam"], answer["diagnosis"]
+    assert answer["result"]["peak_current"] <= 6.0
+    prognosis = answer["prognosis"]
+    assert prognosis["onset_time"] is not None and prognosis["onset_time"] < 800.0
+    assert prognosis["predictions"], prognosis
+    assert (tmp_path / "hil-replay-synthetic-0-flight_jam-fig16-flight-prognosis.png").exists()
+
+
 @pytest.mark.parametrize(("text", "says"), [
     ("[[fault]]\nkind = \"jam\"\nactuator = \"faulty\"\nonset = 900.0\n", "onset"),
     ("[profile]\nshape = \"sine\"\n", "the flight is the profile"),

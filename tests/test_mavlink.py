@@ -27,12 +27,12 @@ def test_erits_and_load_against_hand_computed_values(tmp_path) -> None:
     v_fts = 150 * 0.514444 / 0.3048
     expected_erits = (27.0 * 26.83 * 1.0 - v_fts) * 1.0  # = 471.24 ft/s
     assert last["erits"] == pytest.approx(expected_erits, rel=1e-3)
-    # level-flight table: 800 lb peak to peak at 450 ft/s, 720 lb at 500 → 766.0 lb → ±19.15 N
-    # on the stand (0.05 N per lb); mean 600 lb at 450, 580 at 500 → 591.5 lb → 29.58 N
+    # level-flight table: 800 lb peak to peak at 450 ft/s, 720 lb at 500 → 766.0 lb → ±38.3 N
+    # on the stand (0.1 N per lb); mean 600 lb at 450, 580 at 500 → 591.5 lb → 59.15 N
     expected_p2p = 800 - (expected_erits - 450) / 50 * 80
     expected_mean = 600 - (expected_erits - 450) / 50 * 20
-    assert last["load_amplitude"] == pytest.approx(expected_p2p * 0.05 / 2, rel=1e-3)
-    assert last["load_mean"] == pytest.approx(expected_mean * 0.05, rel=1e-3)
+    assert last["load_amplitude"] == pytest.approx(expected_p2p * 0.10 / 2, rel=1e-3)
+    assert last["load_mean"] == pytest.approx(expected_mean * 0.10, rel=1e-3)
     # delivered as the mean plus the variation at 0.4 Hz, on the stand's own time k / rate
     t_last = (sp.n_samples - 1) / 100.0
     assert last["force_setpoint"] == pytest.approx(
