@@ -357,7 +357,12 @@ def _campaign_prognosis(args: argparse.Namespace) -> int:
             progress.advance(task)
     s = pc.summarise(results)
     s["wall_seconds"] = time.perf_counter() - start
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    s["fig11"] = str(out / f"prognosis-campaign-seed{args.seed}-fig11-temperature.png")
+    pc.fig11(results, s["fig11"])
     print(pc.summary_text(s))
+    print(f"Fig. 11 (temperature to failure): {s['fig11']}")
     print(f"{len(todo)} runs to failure (seeds {args.seed}–{args.seed + args.runs - 1}) in "
           f"{s['wall_seconds']:.0f} s")
     if args.json:

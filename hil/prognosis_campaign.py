@@ -21,13 +21,15 @@ import numpy as np
 
 from reasoning.prognosis import GPPrognoser, PrognosisConfig
 
-from .calibration import COOLDOWN, MOTION, PAPER_FAILURE_MIN, run_to_failure
+from .calibration import COOLDOWN, MOTION, PAPER_FAILURE_MIN, SETPOINT_RATE, run_to_failure
 
 __all__ = ["PAPER_FAILURE_MIN", "Case", "cases", "run_case", "summarise", "summary_text"]
 from .prognosis_report import table8
 
 #: The 1 kHz card's samples in one control cycle's block: the prognoser sees their mean.
 SAMPLES_PER_BLOCK = 10
+#: s between the points of each run's housing curve kept for Fig. 11
+CURVE_STEP = 5.0
 
 
 @dataclass(frozen=True)
@@ -53,8 +55,10 @@ def run_case(case: Case) -> dict:
 
     r = run_to_failure(case.load_lb, seed=case.seed, on_cycle=feed,
                        max_minutes=PAPER_FAILURE_MIN[case.load_lb] * 2.0)
+    step = round(CURVE_STEP * SETPOINT_RATE)
     out = {"load_lb": case.load_lb, "seed": case.seed, "failed": r.failed_at is not None,
-           "failure_s": r.failed_at, "housing_at_failure": r.housing_at_end}
+           "failure_s": r.failed_at, "housing_at_failure": r.housing_at_end,
+           "housing_curve": [times[::step], values[::step]]}
     if r.failed_at is None:
         return out
     prognoser = GPPrognoser(PrognosisConfig(period=MOTION + COOLDOWN, seed=case.seed))
@@ -131,3 +135,31 @@ def cases(runs: int, first_seed: int, loads: tuple[float, ...] | None = None,
     return [Case(load, seed, interval) for seed in range(first_seed, first_seed + runs)
             for load in (loads or tuple(PAPER_FAILURE_MIN))]
 
+
+def fig11(results: list[dict], path) -> None:
+    """The paper's Fig. 11: the housing temperature to failure of the three runs to failure
+    (the first article of each load), with where each failed and the 85 °C the paper gives."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    shown = set()
+    for r in sorted(results, key=lambda r: (r["load_lb"], r["seed"])):
+        if r["load_lb"] in shown or not r["failed"]:
+            continue
+        shown.add(r["load_lb"])
+        t, y = (np.asarray(v, dtype=float) for v in r["housing_curve"])
+        line, = ax.plot(t / 60, y, lw=1, label=f"{r['load_lb']:+g} lb (seed {r['seed']}): "
+                        f"failed at {r['failure_s'] / 60:.2f} min, "
+                        f"paper {PAPER_FAILURE_MIN[r['load_lb']]} min")
+        ax.plot(r["failure_s"] / 60, r["housing_at_failure"], "x", color=line.get_color())
+    ax.axhline(85.0, color="r", lw=0.8, ls="--", label="85 °C (the paper's failure)")
+    ax.set_xlabel("time (min)")
+    ax.set_ylabel("faulty housing (°C)")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -25,6 +25,8 @@ from reasoning.prognosis.metrics import _mass_inside
 
 ALPHA = 0.1
 BETA = 0.5
+#: The paper's Fig. 12 shows the predicted trajectories at these fractions of the life.
+TRAJECTORY_LAMBDAS = (0.5, 0.7, 0.85)
 
 
 def table8(predictions: list[Prediction], true_eol: float) -> dict:
@@ -125,7 +127,9 @@ def write_csv(t: dict, path: Path) -> None:
 
 def plot(predictions: list[Prediction], t: dict, housing: tuple[np.ndarray, np.ndarray],
          threshold: float, path_rul: Path, path_traj: Path) -> None:
-    """Fig. 11 (RUL against time in the α cone) and Fig. 12 (trajectories at four t_p)."""
+    """The paper's Fig. 12 for one run: the RUL against time in the α cone, and the predicted
+    trajectories at 50, 70 and 85 % of the life from the first prediction (λ = 0.5, 0.7,
+    0.85; the prediction at or just before each)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -153,12 +157,11 @@ def plot(predictions: list[Prediction], t: dict, housing: tuple[np.ndarray, np.n
     fig.savefig(path_rul, dpi=110)
     plt.close(fig)
 
-    picks = preds if len(preds) <= 4 else [preds[round(k * (len(preds) - 1) / 3)]
-                                           for k in range(4)]
+    picks = _at_lambdas(preds, eol, TRAJECTORY_LAMBDAS)
     fig, axes = plt.subplots(1, max(1, len(picks)), figsize=(3.2 * max(1, len(picks)), 3.2),
                              sharey=True, squeeze=False)
     th, yh = housing
-    for ax, p in zip(axes[0], picks, strict=False):
+    for ax, (lam, p) in zip(axes[0], picks, strict=False):
         ax.plot(th / 60, yh, color="0.6", lw=0.8, label="housing")
         ax.plot(p.grid / 60, p.mean, "b-", lw=1, label="predicted mean")
         ax.fill_between(p.grid / 60, p.band[0], p.band[1], color="b", alpha=0.15,
@@ -166,13 +169,27 @@ def plot(predictions: list[Prediction], t: dict, housing: tuple[np.ndarray, np.n
         ax.axhline(threshold, color="r", lw=0.8)
         ax.axvline(p.t_p / 60, color="k", lw=0.6, ls=":")
         ax.axvline(eol / 60, color="r", lw=0.6, ls="--")
-        ax.set_title(f"t_p = {p.t_p / 60:.1f} min", fontsize=9)
+        ax.set_title(f"λ = {lam:g}: t_p = {p.t_p / 60:.1f} min", fontsize=9)
         ax.set_xlabel("time (min)")
     axes[0][0].set_ylabel("°C")
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path_traj, dpi=110)
     plt.close(fig)
+
+
+def _at_lambdas(preds: list[Prediction], eol: float,
+                lambdas: tuple[float, ...]) -> list[tuple[float, Prediction]]:
+    """For each λ, the last prediction made at or before t_P + λ (EOL − t_P)."""
+    if not preds:
+        return []
+    first = preds[0].t_p
+    picks = []
+    for lam in lambdas:
+        at = first + lam * (eol - first)
+        before = [p for p in preds if p.t_p <= at]
+        picks.append((lam, before[-1] if before else preds[0]))
+    return picks
 
 
 def housing_series(blocks, channel: str) -> tuple[np.ndarray, np.ndarray]:
@@ -203,11 +220,11 @@ def write_rtf_outputs(predictions: list[Prediction], blocks, channel: str, thres
         return None
     t = table8(predictions, eol)
     paths = {"text": out_dir / f"{stem}-table8.txt", "csv": out_dir / f"{stem}-table8.csv",
-             "fig11": out_dir / f"{stem}-fig11-rul.png",
-             "fig12": out_dir / f"{stem}-fig12-trajectories.png"}
+             "fig12_rul": out_dir / f"{stem}-fig12-rul.png",
+             "fig12_trajectories": out_dir / f"{stem}-fig12-trajectories.png"}
     paths["text"].write_text(table_text(t, stem) + "\n")
     write_csv(t, paths["csv"])
-    plot(predictions, t, (th, yh), threshold, paths["fig11"], paths["fig12"])
+    plot(predictions, t, (th, yh), threshold, paths["fig12_rul"], paths["fig12_trajectories"])
     t["files"] = {k: str(v) for k, v in paths.items()}
     return t
 

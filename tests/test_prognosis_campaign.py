@@ -13,7 +13,8 @@ def test_a_prognosis_campaign_scores_band_coverage(tmp_path) -> None:
     out = tmp_path / "p.json"
     run = subprocess.run([sys.executable, "-m", "hil.cli", "campaign", "prognosis", "--runs", "2",
                           "--seed", "300", "--load", "+50lb", "--workers", "2",
-                          "--json", str(out)], capture_output=True, text=True, timeout=300)
+                          "--out", str(tmp_path), "--json", str(out)],
+                         capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "the 90 % EOL band held the failure" in " ".join(run.stdout.split())
     s = json.loads(out.read_text())
@@ -27,6 +28,7 @@ def test_a_prognosis_campaign_scores_band_coverage(tmp_path) -> None:
     assert 0.5 <= s["coverage_from_half"] <= 1.0
     for r in s["results"]:
         assert r["band_width_from_half"] > 10.0  # s: the failure temperature's spread
+    assert (tmp_path / "prognosis-campaign-seed300-fig11-temperature.png").exists()
 
 
 def test_a_load_the_paper_did_not_run_is_refused() -> None:
