@@ -235,7 +235,7 @@ def _prognose(args: argparse.Namespace) -> int:
         print(f"error: no recording {path}", file=sys.stderr)
         return 2
     try:
-        preds, blocks, channel, threshold = prognose_recording(
+        preds, blocks, channel, threshold, failure = prognose_recording(
             path, args.fault, args.onset, args.threshold, args.interval)
     except (ValueError, KeyError, OSError) as exc:
         print(f"error: {exc}" if str(path) in str(exc) else f"error: cannot read {path}: {exc}",
@@ -244,7 +244,8 @@ def _prognose(args: argparse.Namespace) -> int:
     _warn_damage(path)
     out = Path(args.out) if args.out else path.parent
     out.mkdir(parents=True, exist_ok=True)
-    table = write_rtf_outputs(preds, blocks, channel, threshold, out, path.stem)
+    table = write_rtf_outputs(preds, blocks, channel, threshold, out, path.stem,
+                              failure_time=failure)
     if table is None:
         print(f"{path}: {len(preds)} predictions; the housing never reached {threshold:g} °C, "
               "so there is no end of life to score them against")
@@ -470,7 +471,8 @@ def build_parser() -> argparse.ArgumentParser:
     prog.add_argument("--fault", default="jam", help="the progressing fault (default jam)")
     prog.add_argument("--onset", type=float, default=40.0, help="onset temperature, °C")
     prog.add_argument("--threshold", type=float, default=None,
-                      help="failure threshold, °C (default: the run's temperature abort)")
+                      help="failure threshold, °C (default: 85 °C with its article spread "
+                           "for a run to failure, else the run's temperature abort)")
     prog.add_argument("--interval", type=float, default=30.0, help="s between predictions")
     prog.add_argument("--out", default="", help="folder for the outputs (default: beside it)")
     prog.add_argument("--json", default="", help="also write the results to this JSON file")

@@ -19,7 +19,7 @@ from .config import embedded_stand
 from .diagnosis import nominal_model, saturation_current, stand_wiring
 from .profiles import duty_period
 from .prognosis import OnlinePrognosis, Schedule
-from .recording import RecordingError, read_blocks, read_properties
+from .recording import RecordingError, read_blocks, read_events, read_properties
 
 #: The streams each offline command reads; a recording without them is refused by name.
 NEEDS = {"diagnose": (Stream.DATA_RECORD, Stream.DAQ_LOW), "prognose": (Stream.DAQ_LOW,)}
@@ -90,17 +90,31 @@ def prognose_recording(path: Path, fault: str = "jam", onset: float = 40.0,
                        threshold: float | None = None, interval: float = 30.0):
     """Predictions every ``interval`` s of the recording, armed from the start by ``fault``
     (the diagnosis of the run, or the user's word for it); the recorded profile's duty
-    cycle, if it has one, is the covariance's period."""
+    cycle, if it has one, is the covariance's period.
+
+    A run to failure (``failure_is_end``) is predicted as it was online: the crossing of
+    the failure temperature with its article spread, scored against the failure the run
+    ended at; another run against the crossing of its own stop temperature. The fifth
+    value is that failure's stand time (None without one).
+    """
     blocks, _, actuator, props = recording_context(path, NEEDS["prognose"])
     safety = _json(props.get("safety"), {})
-    threshold = float(threshold if threshold is not None else safety.get("temperature_abort", 85.0))
+    to_failure = bool(safety.get("failure_is_end"))
+    default = PrognosisConfig()
+    if threshold is None:
+        threshold = default.threshold if to_failure else safety.get("temperature_abort", 85.0)
+        spread = default.threshold_spread if to_failure else 0.0
+    else:
+        spread = 0.0  # the user's threshold is a set figure
+    threshold = float(threshold)
     profile = _json(props.get("profile"), {})
     period = duty_period(float(profile.get("motion", 0.0)), float(profile.get("cooldown", 0.0)))
-    config = PrognosisConfig(onset=onset, threshold=threshold, fault_kinds=(fault,),
-                             period=period)
+    config = PrognosisConfig(onset=onset, threshold=threshold, threshold_spread=spread,
+                             fault_kinds=(fault,), period=period)
     online = OnlinePrognosis(f"tc_housing_{actuator}", config, Schedule(interval, True))
     online.confirm(fault, 0.0)
     low = [b for b in blocks if b.stream == Stream.DAQ_LOW]
     for b in low:
         online(b)
-    return online.finish(), low, f"tc_housing_{actuator}", threshold
+    failure = next((t for t, kind, _ in read_events(path) if kind == "safety.failure"), None)
+    return online.finish(), low, f"tc_housing_{actuator}", threshold, failure

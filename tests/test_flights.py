@@ -66,6 +66,14 @@ def test_the_flight_experiment_heats_diagnoses_and_predicts_within_6_a(tmp_path)
     assert prognosis["onset_time"] is not None and prognosis["onset_time"] < 800.0
     assert prognosis["predictions"], prognosis
     assert (tmp_path / "hil-replay-synthetic-0-flight_jam-fig16-flight-prognosis.png").exists()
+    # the same prognosis offline, from the recording: the flight's 60 °C stop is its threshold,
+    # and a flight that has not reached it has nothing to be scored against
+    recording = tmp_path / "hil-replay-synthetic-0-flight_jam.tdms"
+    offline = subprocess.run([sys.executable, "-m", "hil.cli", "prognose", str(recording),
+                              "--out", str(tmp_path / "offline")],
+                             capture_output=True, text=True, timeout=300)
+    assert offline.returncode == 0, offline.stdout + offline.stderr
+    assert "predictions; the housing never reached 60 °C" in " ".join(offline.stdout.split())
 
 
 @pytest.mark.parametrize(("text", "says"), [

@@ -72,7 +72,8 @@ def test_duty_cycle_puts_the_crossing_inside_the_alpha_band() -> None:
     true_eol = float(t[np.argmax(y >= 85.0)])
     onset = float(t[np.argmax(y >= 40.0)])
     t_p = onset + 0.8 * (true_eol - onset)
-    p = GPPrognoser(PrognosisConfig(q=20, k=100, seed=1, period=45.0))
+    # this housing fails at exactly 85 °C: no article spread in the threshold
+    p = GPPrognoser(PrognosisConfig(q=20, k=100, seed=1, period=45.0, threshold_spread=0.0))
     p.confirm_fault("jam")
     p.add(t[t <= t_p], y[t <= t_p])
     prediction = p.predict(t_p)
@@ -81,3 +82,29 @@ def test_duty_cycle_puts_the_crossing_inside_the_alpha_band() -> None:
     assert prediction.crossing_fraction > 0.95
     inside = np.mean(np.abs(rul - true_rul) <= 0.1 * true_rul)
     assert inside >= 0.5  # the α-λ criterion with β = 0.5
+
+
+def test_the_failure_temperature_spread_widens_the_eol_band() -> None:
+    """Articles fail at housing temperatures spread around 85 °C: drawn into every
+    trajectory's threshold, that spread widens the EOL band by about its own width over
+    the housing's slope there, and its middle stays where the 85 °C crossing is."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 3000.0, 0.5)
+    y = duty_cycle_housing(t, rng)
+    onset = float(t[np.argmax(y >= 40.0)])
+    true_eol = float(t[np.argmax(y >= 85.0)])
+    t_p = onset + 0.6 * (true_eol - onset)
+    widths, middles = [], []
+    for spread in (0.0, 2.0):
+        p = GPPrognoser(PrognosisConfig(q=20, k=100, seed=1, period=45.0,
+                                        threshold_spread=spread))
+        p.confirm_fault("jam")
+        p.add(t[t <= t_p], y[t <= t_p])
+        prediction = p.predict(t_p)
+        lo, hi = prediction.eol_bounds
+        widths.append(hi - lo)
+        middles.append(float(np.median(prediction.finite)))
+    slope = float(np.polyfit(t[(t > true_eol - 300) & (t < true_eol)],
+                             y[(t > true_eol - 300) & (t < true_eol)], 1)[0])  # K/s
+    assert widths[1] > widths[0] + 0.5 * (2 * 1.645 * 2.0) / slope
+    assert abs(middles[1] - middles[0]) < 0.25 * widths[1]
