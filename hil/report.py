@@ -127,17 +127,10 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
             ax.plot(t, rms[:, j], lw=0.8, label=name)
     ax.set_ylabel("vibration RMS, V")
     _legend(ax, "upper right")
-    ax = axes[5]
-    t_end = low.times()[-1] if low is not None else 0.0
-    for i, e in enumerate(summary["events"]):
-        ax.axvline(e["t"], color="r" if e["kind"].startswith("safety") else "g", lw=1)
-        late = e["t"] > 0.6 * t_end  # write late events to the left of their line
-        ax.text(e["t"], 0.9 - 0.15 * (i % 6), f" {e['kind']}: {e['text']} ", fontsize=7,
-                ha="right" if late else "left", transform=ax.get_xaxis_transform())
-    ax.set_yticks([])
-    ax.set_ylabel("events")
-    ax.set_xlabel("stand time, s")
-    fig.suptitle(f"{path.name} — {summary.get('scenario')}: {summary.get('reason', '')}")
+    _events_panel(axes[5], summary["events"], low.times()[-1] if low is not None else 0.0)
+    axes[5].set_xlabel("stand time, s")
+    title = f"{path.name} — {summary.get('scenario')}: {summary.get('reason', '')}"
+    fig.suptitle(title if len(title) <= TITLE else title[:TITLE - 1] + "…", fontsize=10)
     fig.tight_layout()
     png = out_dir / f"{path.stem}.png"
     fig.savefig(png, dpi=90)
@@ -147,6 +140,35 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     summary["png"] = str(png)
     summary["text"] = str(txt)
     return summary
+
+
+#: Characters of the figure's title (the run's end in full is in the summary file) ...
+TITLE = 110
+#: ... and of an event's text shown in the plot (the whole text is in the .txt summary).
+EVENT_TEXT = 60
+
+
+def _events_panel(ax, events: list[dict], t_end: float) -> None:
+    """One lane per kind of event, in the order the kinds first happened, a tick at each
+    event and the text of the last one of its kind: readable with five events or five
+    hundred (a run's prognosis alone writes one every 30 s), where one label per event ran
+    into the next. Every event's full text is in the summary file."""
+    kinds = list(dict.fromkeys(e["kind"] for e in events))
+    lane = {k: n for n, k in enumerate(kinds)}
+    for kind in kinds:
+        mine = [e for e in events if e["kind"] == kind]
+        color = "r" if kind.startswith("safety") else "g"
+        ax.plot([e["t"] for e in mine], [lane[kind]] * len(mine), "|", color=color, ms=8)
+        last = mine[-1]
+        text = last["text"] if len(last["text"]) <= EVENT_TEXT else (
+            last["text"][:EVENT_TEXT - 1] + "…")
+        late = last["t"] > 0.6 * t_end  # written to the left of a late event
+        ax.text(last["t"], lane[kind], f"  {text}  ", fontsize=6, va="center",
+                ha="right" if late else "left")
+    ax.set_yticks(range(len(kinds)))
+    ax.set_yticklabels(kinds, fontsize=6)
+    ax.set_ylim(-0.7, max(len(kinds), 1) - 0.3)
+    ax.set_ylabel("events")
 
 
 def format_summary(summary: dict) -> str:
