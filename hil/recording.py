@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import io
-import json
 import logging
 import pickle
 import shutil
@@ -34,6 +33,7 @@ from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
 
 from drivers.streams import SampleBlock
 
+from . import jsonout
 from .one_core import unpinned
 
 EVENTS = "events"
@@ -240,7 +240,7 @@ class SegmentWriter:
         self._kinds: dict[tuple[str, str], tuple[str, float | None]] = {}
         self._written: dict[str, int] = {}
         self.start_time = datetime.now(timezone.utc)
-        root = {k: (json.dumps(v) if isinstance(v, dict | list) else v)
+        root = {k: (jsonout.dumps(v) if isinstance(v, dict | list) else v)
                 for k, v in properties.items()}
         root["datetime"] = np.datetime64(self.start_time.replace(tzinfo=None), "us")
         self._writer.write_segment([RootObject(root)])
@@ -320,7 +320,7 @@ class SegmentWriter:
             return
         if properties:
             self._writer.write_segment([RootObject(
-                {k: (json.dumps(v) if isinstance(v, dict | list) else v)
+                {k: (jsonout.dumps(v) if isinstance(v, dict | list) else v)
                  for k, v in properties.items()})])
         self._writer.__exit__(None, None, None)
         self.closed = True
