@@ -73,14 +73,15 @@ def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty
     axis = "A" if actuator == "nominal" else "B"
     counts_per_m = stand.params.faulty.counts_per_rev / stand.params.faulty.lead
     send = link.command
-    galil = embedded_stand()["galil"]
+    bridge = embedded_stand()  # the bridge's own settings: gains, profiler, TL, scales
+    galil = bridge["galil"]
     send(galil["gains"])
     send(galil["profiler"])
     send(torque_limits(galil))
     send("KPC=0;KDC=0;KIC=0;SH;PTA=1;PTB=1")
     coupling = stand.params.coupling
     send(f"SB {coupling.nominal_output if axis == 'A' else coupling.faulty_output}")
-    scales = embedded_stand()["scales"]
+    scales = bridge["scales"]
     dt = 1.0 / SETPOINT_RATE
     profile = Profile("sine", AMPLITUDE, FREQUENCY, motion=MOTION, cooldown=COOLDOWN,
                       load=load_lb * LB, duration=max_minutes * 60.0)
