@@ -154,6 +154,14 @@ class Galil:
                     raise GalilCommandError(code, message, text)
             return "\r\n".join(r.text.strip() for r in replies if r.text)
 
+    def replies(self, text: str, timeout: float | None = None) -> list:
+        """Send a command line and return its :class:`~.protocol.Reply` objects, one per
+        instruction, ``?`` included, without asking ``TC1`` (which would clear the code a
+        caller such as a gclib-style script asks for itself)."""
+        timeout = self.timeout if timeout is None else timeout
+        with self._lock:
+            return self._exchange(text, timeout)
+
     def _why(self, timeout: float) -> tuple[int, str]:
         replies = self._exchange("TC1", timeout)
         text = replies[0].text.strip() if replies and replies[0].ok else ""

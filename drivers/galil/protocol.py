@@ -1,6 +1,7 @@
 """The Galil ASCII wire format, shared by the driver and the emulator (one definition).
 
-Host → controller: ASCII commands ending in CR; ``;`` chains several on one line.
+Host → controller: ASCII instructions, each ended by ``;`` or CR (the manuals: "a semicolon or
+carriage return terminates the instruction"); LF is ignored, so CR LF ends one instruction.
 Controller → host, per command: ``:`` (accepted), ``?`` (rejected, ask ``TC1``), or data then
 ``\\r\\n:``. Unsolicited output (program ``MG``, program errors) carries the high bit of every
 byte when ``CW1`` is set, which is how a host tells it apart from replies on the same socket.
@@ -37,8 +38,13 @@ TC_MESSAGES: dict[int, str] = _load_codes()
 
 
 def split_commands(line: str) -> list[str]:
-    """Split one command line on ``;`` outside double quotes (``MG "a;b"`` stays whole)."""
-    if '"' not in line:
+    """Split one command line into its instructions, the way the controller cuts them.
+
+    A ``;`` ends an instruction, except inside double quotes (``MG "a;b"`` stays whole) and
+    in a ``'`` comment, which runs to the end of the line. Empty instructions are kept:
+    the controller answers each one (``TPA;`` then CR is two instructions, two replies).
+    """
+    if '"' not in line and "'" not in line:
         return line.split(";")
     parts: list[str] = []
     start = 0
@@ -46,7 +52,11 @@ def split_commands(line: str) -> list[str]:
     for i, ch in enumerate(line):
         if ch == '"':
             quoted = not quoted
-        elif ch == ";" and not quoted:
+        elif quoted:
+            continue
+        elif ch == "'" and not line[start:i].strip():
+            break  # a comment: the rest of the line is this one instruction
+        elif ch == ";":
             parts.append(line[start:i])
             start = i + 1
     parts.append(line[start:])
@@ -54,12 +64,13 @@ def split_commands(line: str) -> list[str]:
 
 
 def count_replies(line: str) -> int:
-    """How many terminators (``:`` or ``?``) a command line earns: one per command.
+    """How many terminators (``:`` or ``?``) a command line ended by CR earns.
 
-    A trailing ``;`` and a ``'comment`` after ``;`` earn none.
+    One per instruction, empty ones included: every ``;`` and the CR each end one, so
+    ``TPA;`` earns two (its data, then the ``:`` of the empty instruction before the CR),
+    which is the count EPICS's driver keeps (``;`` + 1).
     """
-    parts = split_commands(line)
-    return sum(1 for p in parts if p.strip() and not p.lstrip().startswith("'")) or 1
+    return len(split_commands(line))
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,14 @@ class Axis:
         for attr, value in parameters.items():
             setattr(self, attr, value)
         self.jg = 25000.0
+        self.gr = 0.0  # GR: no gearing until GA names a master and GR a ratio
+        self.ga = -1
+        self.ga_commanded = False
+        #: PA was set since the last move ended (else PA? reads where a stop left it)
+        self.pa_fresh = False
+        self.brushless = False  # BA: sine commutation by the controller
+        self.commutated = False  # BZ has found the magnetic zero
+        self.bz = 0.0
         self.pa = 0
         self.pr = 0
         self.next_mode = "PR"
@@ -70,7 +78,8 @@ class Axis:
 
     def begin(self, mode: str) -> None:
         """Start a profile; the controller has already checked the BG rules."""
-        self.mode = mode
+        self.mode = "HM" if mode == "FI" else mode
+        self.pa_fresh = False
         self.profiling = True
         self.stopping = False
         self.profile_done = False
@@ -82,6 +91,10 @@ class Axis:
             self.target = self.ref + self.pr
         elif mode == "HM":
             self.hm_phase = 1
+        elif mode == "FI":  # the index search alone, at HV, the way JG's sign points
+            self.hm_phase = 4
+            self.hm_dir = -1 if self.jg < 0 else 1
+            self.index_prev = self.tp - self.offset
 
     def stop(self, code: int = SC_STOP, decel: float | None = None) -> None:
         """Decelerated stop (ST, limit switches); at DC unless told otherwise."""

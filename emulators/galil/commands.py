@@ -16,12 +16,13 @@ from typing import TYPE_CHECKING
 
 from drivers.galil.protocol import TC_MESSAGES
 
-from . import numfmt
+from . import configuration, numfmt
+from .arguments import fields
 from .axis import SC_RUNNING, SC_STOP, Axis
 from .errors import CommandRejected
 from .expression import evaluate
 from .message import render
-from .model import AXES, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, Port
+from .model import COMMAND_SET, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, Port
 from .operands import Operands
 
 if TYPE_CHECKING:
@@ -30,8 +31,8 @@ if TYPE_CHECKING:
 Handler = Callable[["Controller", str, Port], "str | bytes | None"]
 HANDLERS: dict[str, Handler] = {}
 
-_ASSIGN_AXIS = re.compile(r"^([A-H*])\s*=\s*(.*)$")
 _VARIABLE = re.compile(r"^([A-Za-z][A-Za-z0-9]{0,7})\s*(?:\[(.+)\])?\s*=\s*(.*)$")
+_MNEMONIC = re.compile(r"[A-Z][A-Z]")
 _DM = re.compile(r"^([A-Za-z][A-Za-z0-9]{0,7})\s*\[\s*(\d+)\s*\]$")
 
 
@@ -45,15 +46,23 @@ def command(*names: str) -> Callable[[Handler], Handler]:
 
 
 def execute(ctl: Controller, text: str, port: Port) -> str | bytes | None:
-    """Run one command (no ``;``) and return its reply data."""
+    """Run one instruction (no ``;``) and return its reply data.
+
+    Two capital letters make a command, never a variable: a mnemonic the table does not
+    carry out is refused (``AUA=9`` must not quietly become a variable that a later
+    ``AUA=?`` reads back). Anything else of the form ``name=expr`` is a variable.
+    """
     if text[0] in "_#":
         raise CommandRejected(1)
     mnemonic, rest = text[:2], text[2:]
-    handler = HANDLERS.get(mnemonic)
-    if handler is not None:
-        return handler(ctl, rest, port)
-    if mnemonic in PARAMETERS:
-        return axis_parameter(ctl, mnemonic, rest)
+    if _MNEMONIC.match(mnemonic):
+        handler = HANDLERS.get(mnemonic)
+        if handler is not None:
+            return handler(ctl, rest, port)
+        if mnemonic in PARAMETERS:
+            return axis_parameter(ctl, mnemonic, rest)
+        raise CommandRejected(2 if COMMAND_SET.get(mnemonic, {}).get("status") == "program"
+                              else 1)
     m = _VARIABLE.match(text)
     if m:
         return assign(ctl, m.group(1), m.group(2), m.group(3))
@@ -61,23 +70,6 @@ def execute(ctl: Controller, text: str, port: Port) -> str | bytes | None:
 
 
 # -- argument forms -------------------------------------------------------------------------
-
-
-def fields(rest: str) -> list[tuple[int, str]]:
-    """``A=expr``, ``*=expr``, or positional ``e1,e2,e3``: (axis index, text) pairs."""
-    rest = rest.strip()
-    m = _ASSIGN_AXIS.match(rest)
-    if m:
-        letter, value = m.groups()
-        if letter == "*":
-            return [(k, value) for k in range(N_AXES)]
-        if letter not in AXES:
-            raise CommandRejected(4)
-        return [(AXES.index(letter), value)]
-    parts = rest.split(",") if rest else []
-    if len(parts) > N_AXES:
-        raise CommandRejected(4)
-    return [(k, p.strip()) for k, p in enumerate(parts) if p.strip()]
 
 
 def axis_parameter(ctl: Controller, name: str, rest: str) -> str | None:
@@ -104,6 +96,8 @@ def format_parameter(ctl: Controller, spec: dict, value: float) -> str:
         return numfmt.gain(value)
     if kind == "volts":
         return numfmt.volts(value)
+    if kind == "fixed4":
+        return numfmt.decimal(value, 10, 4)
     if kind == "position":
         return ctl.format_position(value)
     if kind == "mt":
@@ -256,8 +250,14 @@ def _position_command(name: str) -> Handler:
     return handler
 
 
+#: Stop codes of a move that ended before its target: ST, AB, limits, off-on-error.
+_STOPPED_SHORT = frozenset({2, 3, 4, 6, 7, 8})
+
+
 def _position_query(ctl: Controller, name: str, a: Axis) -> str:
     if name == "PA":
+        if not a.profiling and not a.pa_fresh and a.stop_code in _STOPPED_SHORT:
+            return ctl.format_position(round(a.rp))  # where the stop left the profiler
         return ctl.format_position(a.pa)
     if name == "PR":
         return ctl.format_position(a.pr)
@@ -286,6 +286,7 @@ def _position_set(ctl: Controller, name: str, a: Axis, value: float) -> None:
         if a.profiling and a.pt != 1:
             raise CommandRejected(7)
         a.pa = v
+        a.pa_fresh = True
         a.next_mode = "PA"
         if a.pt == 1:
             a.target = float(v)
@@ -315,6 +316,7 @@ def _position_set(ctl: Controller, name: str, a: Axis, value: float) -> None:
 
 for _name in ("PA", "PR", "JG", "DP", "DE"):
     HANDLERS[_name] = _position_command(_name)
+HANDLERS.update(configuration.HANDLERS)
 
 
 @command("HM")

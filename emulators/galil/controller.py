@@ -19,11 +19,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from drivers.galil.protocol import MAX_LINE, REVISION_REQUEST, split_commands
+from drivers.galil.protocol import MAX_LINE, REVISION_REQUEST
 from drivers.galil.record import AxisRecord, DataRecord
 
 from . import numfmt, records, servo
 from .axis import Axis
+from .configuration import VECTOR_DEFAULTS
 from .errors import CommandRejected
 from .model import AXES, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, Port
 from .plant import AxisPlant, BuiltinAxisPlant
@@ -31,9 +32,12 @@ from .program import Threads
 
 log = logging.getLogger(__name__)
 
-_USER_VARIABLE = tuple(f"ZA{a}" for a in "ABCDEFGH")  # the record's user variable of each axis
 #: The DMC-4030's program memory, in lines of at most MAX_LINE characters.
 PROGRAM_LINES = 2000
+#: The bytes that end or quote an instruction on the command line: CR, ``;``, ``"``, ``'``.
+_SPECIAL = re.compile(rb"[\r;\"']")
+_CR, _SEMICOLON, _QUOTE, _APOSTROPHE = b"\r;\"'"
+_REVISION_TEXT = REVISION_REQUEST.decode("ascii")
 #: What ends a program download: a backslash, or ^Z, ^Q, ^D.
 _DL_ENDS = (b"\\", b"\x1a", b"\x11", b"\x04")
 #: How a command line's commands are carried out: ``execute(controller, text, port)`` gives
@@ -79,7 +83,13 @@ class Controller:
         """Power-up state (RS): factory defaults, motors off, positions zero."""
         with self.lock:
             defaults = {spec["attr"]: spec["default"] for spec in PARAMETERS.values()}
+            # RS clears the position counters, as at power-up: TP and RP read 0 where the
+            # motors stand (the encoders keep counting, so the offsets absorb their counts)
+            old = getattr(self, "axis_state", None)
             self.axis_state, self.axis_history = servo.new_axes(N_AXES)
+            if old is not None:
+                self.axis_state["offset"] = old["offset"] - old["tp"]
+                self.axis_state["aux_offset"] = old["aux_offset"] - old["td"]
             self.axes = [Axis(i, defaults, self.axis_state[i], self.axis_history[i])
                          for i in range(N_AXES)]
             self.tm = 1000.0
@@ -100,6 +110,10 @@ class Controller:
             self.dr_samples = 0
             self.dr_handle: int | None = None
             self.program: list[str] = []
+            self.za = [0] * N_AXES  # ZA: the user variable of each axis's record block
+            self.vector = {name: [value, value] for name, value in VECTOR_DEFAULTS.items()}
+            self.ip_address = [127, 0, 0, 1]
+            self.bz_time, self.bz_volts = 0, 0.0
             self.threads = Threads(self)
             self.plant.set_outputs(self.outputs)
 
@@ -218,28 +232,56 @@ class Controller:
     # -- bytes in, bytes out ----------------------------------------------------------------
 
     def receive(self, data: bytes, port: Port) -> bytes:
-        """Feed bytes from a link; return the reply bytes for every completed line."""
+        """Feed bytes from a link; return the reply bytes for every instruction they end.
+
+        An instruction ends at ``;`` or CR (outside a ``"`` string or a ``'`` comment) and is
+        carried out at once, so ``TPA;`` with no CR is answered. Every instruction, an empty
+        one included, earns one ``:``/``?``: ``TPA;`` then CR is ``<data>\\r\\n::``, the
+        second colon that clients sending ``cmd;\\r`` drain. LF is ignored, so CR LF ends one
+        instruction. A program download (after ``DL``) takes whole CR-ended lines.
+        """
         out = bytearray()
         with self.lock:
             if port.echo and port.kind == "serial":
                 out += data
-            start = 0
-            while True:
-                cr = data.find(b"\r", start)
-                chunk = data[start:] if cr < 0 else data[start:cr]
-                self._collect(chunk, port)
-                if cr < 0:
-                    break
-                start = cr + 1
-                line = bytes(port.buffer)
-                port.buffer.clear()
-                if port.overflow:
-                    port.overflow = False
-                    self.tc = 5
-                    out += b"?"
+            pos, size = 0, len(data)
+            while pos < size:
+                if port.download is not None:
+                    cr = data.find(b"\r", pos)
+                    self._collect(data[pos:] if cr < 0 else data[pos:cr], port)
+                    if cr < 0:
+                        break
+                    pos = cr + 1
+                    out += self._end_instruction(port)
                     continue
-                out += self._line(line, port)
+                m = _SPECIAL.search(data, pos)
+                if m is None:
+                    self._collect(data[pos:], port)
+                    break
+                at = m.start()
+                ch = data[at]
+                if ch == _CR or (ch == _SEMICOLON and not (port.quoted or port.comment)):
+                    self._collect(data[pos:at], port)
+                    pos = at + 1
+                    out += self._end_instruction(port)
+                    continue
+                if ch == _QUOTE and not port.comment:
+                    port.quoted = not port.quoted
+                elif ch == _APOSTROPHE and not (port.quoted or port.comment):
+                    port.comment = not (bytes(port.buffer) + data[pos:at]).strip()
+                self._collect(data[pos:at + 1], port)
+                pos = at + 1
         return bytes(out)
+
+    def _end_instruction(self, port: Port) -> bytes:
+        raw = bytes(port.buffer)
+        port.buffer.clear()
+        port.quoted = port.comment = False
+        if port.overflow:
+            port.overflow = False
+            self.tc = 5
+            return b"?"
+        return self._instruction(raw, port)
 
     @staticmethod
     def _collect(chunk: bytes, port: Port) -> None:
@@ -265,45 +307,35 @@ class Controller:
             if end >= 0:  # keep the terminator: the download ends when this line does
                 port.buffer += chunk[end:end + 1]
 
-    def _line(self, raw: bytes, port: Port) -> bytes:
+    def _instruction(self, raw: bytes, port: Port) -> bytes:
+        """Carry out one instruction and give its reply: ``:``, ``?`` or data then ``\\r\\n:``."""
         if port.download is not None:
             return self._download_line(raw, port)
         if not raw.isascii():
             self.tc = 1
             return b"?"
-        text = raw.decode("ascii")
-        if text.strip() == "":
+        s = raw.decode("ascii").strip()
+        if not s or s[0] == "'":  # an empty instruction, or NO's ' form
             return b":"
-        out = bytearray()
-        execute = self.execute
-        for command in split_commands(text):
-            s = command.strip()
-            if not s or s.startswith("'"):
-                continue
-            if s.startswith(REVISION_REQUEST.decode()):
-                out += f"{MODEL} {FIRMWARE}\r\n:".encode()
-                continue
-            try:
-                reply = execute(self, s, port)
-            except CommandRejected as exc:
-                self.tc = exc.code
-                out += b"?"
-                continue
-            except Exception:  # an emulator bug must not take the link down with it
-                log.exception("internal error on %r", s)
-                self.internal_errors += 1
-                self.tc = 1
-                out += b"?"
-                continue
-            if reply is NO_REPLY:
-                return bytes(out)
-            if reply is None:
-                out += b":"
-            elif isinstance(reply, bytes):
-                out += reply + b":"
-            else:
-                out += reply.encode("ascii", "replace") + b"\r\n:"
-        return bytes(out) or b":"
+        if s.startswith(_REVISION_TEXT):
+            return f"{MODEL} {FIRMWARE}\r\n:".encode()
+        try:
+            reply = self.execute(self, s, port)
+        except CommandRejected as exc:
+            self.tc = exc.code
+            return b"?"
+        except Exception:  # an emulator bug must not take the link down with it
+            log.exception("internal error on %r", s)
+            self.internal_errors += 1
+            self.tc = 1
+            return b"?"
+        if reply is NO_REPLY:
+            return b""
+        if reply is None:
+            return b":"
+        if isinstance(reply, bytes):
+            return reply + b":"
+        return reply.encode("ascii", "replace") + b"\r\n:"
 
     def _download_line(self, raw: bytes, port: Port) -> bytes:
         assert port.download is not None
@@ -366,8 +398,7 @@ class Controller:
             if len(self._record_bases) > 64:  # a program toggling outputs: keep it small
                 self._record_bases.clear()
             base = self._record_bases[held] = records.template(*held)
-        user = np.array([int(self.variables.get(_USER_VARIABLE[k], 0))
-                         for k in range(N_AXES)], dtype=np.int64)
+        user = np.array(self.za, dtype=np.int64)
         out = np.empty((numbers.size, records.SIZE), np.uint8)
         records.pack(base, numbers, rows, analog_volts, user, records.AXIS_OFFSETS,
                      records.AXIS_WIDTHS, out)
@@ -404,7 +435,7 @@ class Controller:
                 velocity_x64=int(axis.tv * 64),
                 torque_code=max(-32768, min(32767, round(axis.tt * 3276.8))),
                 analog_code=max(-32768, min(32767, round(plant.analog_input(k + 1) * 3276.8))),
-                user_variable=int(self.variables.get(f"ZA{axis.letter}", 0)),
+                user_variable=self.za[k],
             )
         return rec
 

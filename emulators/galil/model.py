@@ -32,6 +32,15 @@ def load_parameters() -> dict[str, dict]:
 PARAMETERS = load_parameters()
 
 
+def load_command_set() -> dict[str, dict]:
+    """The DMC-40x0 mnemonics and how the emulator treats each (``command_set.toml``)."""
+    text = resources.files("emulators.galil").joinpath("command_set.toml").read_text("utf-8")
+    return tomllib.loads(text)["commands"]
+
+
+COMMAND_SET = load_command_set()
+
+
 @dataclass(eq=False)
 class Port:
     """One way into the controller: an Ethernet handle, the serial port, or in-process.
@@ -48,6 +57,10 @@ class Port:
     echo: bool = False
     buffer: bytearray = field(default_factory=bytearray)
     overflow: bool = False
+    #: the instruction being assembled is inside a ``"`` string, or is a ``'`` comment:
+    #: a ``;`` there is text, not a terminator
+    quoted: bool = False
+    comment: bool = False
     download: list[str] | None = None  # lines of a DL in progress
     download_error: int = 0  # the TC code a DL in progress will end with (0: none yet)
     closed: bool = False

@@ -19,7 +19,8 @@ _AXIS_ATTRS = {
     "SP": "sp", "AC": "ac", "DC": "dc", "ER": "er", "OE": "oe", "TL": "tl", "TK": "tk",
     "KP": "kp", "KI": "ki", "KD": "kd", "MT": "mt", "LD": "ld", "FL": "fl", "BL": "bl",
     "SD": "sd", "HV": "hv", "IT": "it", "PA": "pa", "PR": "pr", "PT": "pt", "IL": "il",
-    "OF": "of", "AG": "ag",
+    "OF": "of", "AG": "ag", "AU": "au", "BR": "br", "CE": "ce", "BM": "bm", "GR": "gr",
+    "BZ": "bz",
 }
 
 
@@ -37,6 +38,8 @@ class Operands:
             axis = ctl.axes["ABC".index(letter)]
             if key in _AXIS_ATTRS:
                 return float(getattr(axis, _AXIS_ATTRS[key]))
+            if key == "ZA":
+                return float(ctl.za[axis.index])
             return float(_AXIS_DERIVED[key](axis))
         getter = _GLOBAL.get(key)
         if getter is None:
@@ -70,8 +73,8 @@ class Operands:
 
     def array_element(self, name: str, index: float) -> float:
         array = self.ctl.arrays.get(name)
-        if array is None:
-            raise CommandRejected(82)
+        if array is None:  # reading an array never dimensioned: "Bad function or array"
+            raise CommandRejected(57)
         i = int(index)
         if i == -1:
             return float(len(array))
@@ -94,7 +97,9 @@ _AXIS_DERIVED = {
     "HM": lambda a: int(a.home_active),
     "DP": lambda a: a.tp,
     "DE": lambda a: a.td,
-    "ZA": lambda a: 0,
+    "ZA": lambda a: 0,  # read from the controller's ZA list (operand() above)
+    "GA": lambda a: a.ga,
+    "BA": lambda a: int(a.brushless),
 }
 
 
@@ -134,7 +139,12 @@ _GLOBAL = {
     "LZ": lambda c, s: int(c.lz),
     "IH": _handle_status,
     "IA": lambda c, s: {"2": 8 - len(c.handles)}.get(s, 0),
-    "CN": lambda c, s: c.cn[int(s)] if s.isdigit() and int(s) < 5 else 0,
+    "CN": lambda c, s: c.cn[int(s or 0)] if (s or "0").isdigit() and int(s or 0) < 5 else 0,
+    "HX": lambda c, s: 1.0 if (s or "0").isdigit() and int(s or "0") in c.threads.threads else 0.0,
+    "AB": lambda c, s: 1.0,  # the abort input is not wired: inactive (high)
+    "VS": lambda c, s: c.vector["VS"][1 if s == "T" else 0],
+    "VA": lambda c, s: c.vector["VA"][1 if s == "T" else 0],
+    "VD": lambda c, s: c.vector["VD"][1 if s == "T" else 0],
     "UL": lambda c, s: 510 - len(c.variables),
     "DA": lambda c, s: 30 - len(c.arrays),
     "DM": lambda c, s: 24000 - sum(len(a) for a in c.arrays.values()),

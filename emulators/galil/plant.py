@@ -81,6 +81,7 @@ def _run_builtin(plant, axes, axis_history, n, dt, first_sample, record_every, r
     volts = np.zeros(plant.size)
     m = 0
     for j in range(n):
+        servo.gear(axes)
         for k in range(plant.size):
             p = plant[k]
             c = p.angle * p.counts_per_rev / (2 * math.pi)

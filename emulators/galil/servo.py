@@ -27,6 +27,8 @@ from drivers.galil import record as rec
 DAC_VOLTS = 20.0 / 65536.0
 #: TV is a moving average over about 0.25 s (256 samples at TM 1000).
 TV_WINDOW = 256
+#: Counts between encoder index pulses: a 1000-line encoder in quadrature, once a turn.
+INDEX_COUNTS = 4000
 #: TK's peak torque is allowed for about this many samples of saturation.
 PEAK_SAMPLES = 1000
 
@@ -51,7 +53,10 @@ PARAMETER_FIELDS = (
     ("oe", np.int64), ("mt", np.float64), ("ld", np.int64), ("fl", np.float64),
     ("bl", np.float64), ("sd", np.float64), ("ac", np.float64), ("dc", np.float64),
     ("sp", np.float64), ("hv", np.float64), ("it", np.float64), ("pt", np.int64),
-    ("jg", np.float64),
+    ("jg", np.float64), ("gr", np.float64),
+    #: GA: the master axis of an electronic gear (−1: none), and whether the follower
+    #: takes the master's commanded position (``GA CA``) rather than its encoder (``GA A``)
+    ("ga", np.int64), ("ga_commanded", np.bool_),
 )
 #: The servo's own state, which only the servo and the motion commands change.
 STATE_FIELDS = (
@@ -65,6 +70,10 @@ STATE_FIELDS = (
     ("aux_offset", np.int64), ("peak_count", np.int64), ("hm_phase", np.int64),
     ("hm_dir", np.int64), ("stop_code", np.int64), ("pending_code", np.int64),
     ("hist_i", np.int64),
+    ("gear_prev", np.float64),  # the master's position at the last sample (GA/GR)
+    #: encoder counts between index pulses (once a revolution), and the raw count at the
+    #: last sample of an index search (FI, HM's last phase)
+    ("index_counts", np.int64), ("index_prev", np.int64),
     #: counts between the position the servo closes on and the one the host reads: a
     #: position-sensor fault injected in software, as the FLEA stand injects its sensor
     #: faults, leaves the servo on the true encoder
@@ -86,6 +95,8 @@ def new_axes(n_axes: int) -> tuple[np.ndarray, np.ndarray]:
     """Power-up state of ``n_axes`` axes and their TV histories."""
     axes = np.zeros(n_axes, AXIS_STATE)
     axes["jg"] = 25000.0
+    axes["ga"] = -1
+    axes["index_counts"] = INDEX_COUNTS
     axes["motor_off"] = True  # safe power-up: the host must SH before moving
     axes["pending_code"] = SC_DONE
     axes["stop_code"] = SC_DONE
@@ -168,9 +179,10 @@ def _ramp(a, goal: float, dt: float) -> None:
 
 @njit(cache=True)
 def _home(a, dt: float) -> None:
-    # Phase 1: toward the home-switch edge at SP (forward when the input is active);
-    # phase 2: decelerate past it; phase 3: creep back at HV; at the edge the position
-    # is defined as 0 and the stop code is 10.
+    # HM — phase 1: toward the home-switch edge at SP (forward when the input is active);
+    # phase 2: decelerate past it; phase 3: creep back at HV to the edge; phase 4 (also
+    # where FI starts): on at HV to the encoder's index pulse, whose position becomes 0
+    # and the stop code 10.
     if a.hm_phase == 1:
         if not a.hm_dir:
             a.hm_dir = 1 if a.home_active else -1
@@ -183,14 +195,27 @@ def _home(a, dt: float) -> None:
         if a.vel == 0.0:
             a.hm_phase = 3
             a.hm_state = a.home_active
-    else:
+    elif a.hm_phase == 3:
         a.vel = -a.hm_dir * a.hv
         a.ref += a.vel * dt
         if a.home_active != a.hm_state:
-            a.offset -= a.tp
-            a.ref = a.ref - a.tp
-            a.rp = a.ref
-            a.tp = 0
+            a.hm_dir = -a.hm_dir
+            a.hm_phase = 4
+            a.index_prev = a.tp - a.offset
+    else:
+        a.vel = a.hm_dir * a.hv
+        a.ref += a.vel * dt
+        raw = a.tp - a.offset
+        n = a.index_counts
+        before, now = a.index_prev // n, raw // n
+        a.index_prev = raw
+        if before != now:
+            index = max(before, now) * n  # the pulse between the two samples
+            shift = a.tp - (raw - index)
+            a.offset = -index
+            a.tp = raw - index
+            a.ref -= shift
+            a.rp -= shift
             a.vel = 0.0
             a.hm_phase = 0
             a.hm_dir = 0
@@ -204,7 +229,15 @@ def _profile(a, dt: float) -> None:
     if a.stopping:
         dv = a.stop_decel * dt
         v = 0.0 if abs(v) <= dv else v - math.copysign(dv, v)
-        a.ref += v * dt
+        step = v * dt
+        d = a.target - a.ref
+        if (a.mode == MODE_PA or a.mode == MODE_PR) and step * d > 0 and abs(step) >= abs(d):
+            # a stop in the final slow-down of a move ends where the move would have:
+            # ST never carries the axis past the target it was already stopping at
+            a.ref = a.target
+            v = 0.0
+        else:
+            a.ref += step
         a.vel = v
         if v == 0.0:
             a.profile_done = True
@@ -258,6 +291,23 @@ def _check_limits(a) -> None:
 
 
 # -- one servo sample -------------------------------------------------------------------------
+
+@njit(cache=True)
+def gear(axes) -> None:
+    """Electronic gearing (GA/GR), once per sample before the axes' servo samples: each
+    follower's reference moves by GR times its master's step since the last sample."""
+    for k in range(axes.size):
+        a = axes[k]
+        if a.ga < 0:
+            continue
+        m = axes[a.ga]
+        now = m.rp if a.ga_commanded else float(m.tp)
+        step = now - a.gear_prev
+        a.gear_prev = now
+        if a.gr and not a.motor_off:
+            a.ref += a.gr * step
+            a.rp += a.gr * step
+
 
 @njit(cache=True)
 def sample(a, history, dt: float, encoder: int, aux: int, forward: bool, reverse: bool,

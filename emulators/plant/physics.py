@@ -278,6 +278,7 @@ def run_samples(acts, s, faults, history, axes, axis_history, n: int, dt: float,
     volts = np.zeros(3)
     m = 0
     for j in range(n):
+        servo.gear(axes)
         for k in range(3):
             a = acts[k]
             raw = encoder(a)
