@@ -532,6 +532,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="exit when stdin closes (the bridge that spawned it has ended)")
     st.add_argument("--seed", type=int, default=0)
     st.add_argument("--speed", type=float, default=1.0, help="stand time per wall second")
+    st.add_argument("--grpc", default="", metavar="HOST:PORT",
+                    help="also serve the cards to nidaqmx as NI's gRPC Device Server does")
     st.set_defaults(func=_emulate("stand"))
 
     d = what.add_parser("daq", help="both NI-6259 cards on a CAN bus, sampling the stand")
@@ -541,6 +543,9 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--channel", default="", help="CAN channel (socketcan: can0)")
     d.add_argument("--seed", type=int, default=0, help="article spread and sensor noise")
     d.add_argument("--token", default="", help="serve the CAN websocket only at /TOKEN")
+    d.add_argument("--grpc", default="", metavar="HOST:PORT",
+                   help="also serve the cards to nidaqmx as NI's gRPC Device Server does "
+                        "(port 0: a free one)")
     d.set_defaults(func=_emulate("daq"))
 
     term = sub.add_parser("galil", help="send commands to a Galil and print the replies")

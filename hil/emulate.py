@@ -82,7 +82,29 @@ def daq(args: argparse.Namespace) -> int:
     else:
         print(f"NI-6259 Dev1 and Dev2 on {args.bus} CAN channel {stand.channel}", flush=True)
     stand.start_realtime(RealTimeClock())
-    return serve_until_stopped(stand.close)
+    close = _with_grpc(stand, args.grpc, "virtual" if remote else args.bus)
+    return serve_until_stopped(close)
+
+
+def _with_grpc(stand, address: str, bus: str) -> Callable[[], None]:
+    """Serve the stand's cards to nidaqmx on ``address`` (NI's gRPC Device Server protocol)
+    when asked; the closer stops the service, then the stand."""
+    if not address:
+        return stand.close
+    from drivers.ni6259.grpc_server import DaqmxGrpcServer
+    from drivers.ni6259.system import CanDevices, open_bus
+
+    host, _, port = address.rpartition(":")
+    devices = CanDevices(open_bus(bus, stand.channel))
+    server = DaqmxGrpcServer(devices, host or "127.0.0.1", int(port or 0))
+    print(f"NI-DAQmx gRPC service on {server.address}", flush=True)
+
+    def close() -> None:
+        for part in (server.close, devices.close, stand.close):
+            with contextlib.suppress(Exception):
+                part()
+
+    return close
 
 
 def stand(args: argparse.Namespace) -> int:
@@ -107,4 +129,5 @@ def stand(args: argparse.Namespace) -> int:
     emulated.start_realtime(RealTimeClock(args.speed))
     print(f"Galil DMC-4030 on {emulated.galil_url} (UDP on the same port)", flush=True)
     print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {emulated.bus_url}", flush=True)
-    return serve_until_stopped(emulated.close, lifeline=args.lifeline)
+    close = _with_grpc(emulated, args.grpc, "virtual")
+    return serve_until_stopped(close, lifeline=args.lifeline)

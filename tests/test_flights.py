@@ -53,6 +53,7 @@ def test_a_load_switch_in_flight_is_followed_by_the_diagnoser(tmp_path) -> None:
     assert answer["result"]["tracking_max_m"] < 0.01
 
 
+@pytest.mark.timeout(400)  # fourteen minutes of flight in lockstep, then offline
 def test_the_flight_experiment_heats_diagnoses_and_predicts_within_6_a(tmp_path) -> None:
     """The paper's flight experiment from one command (``--faults flight_jam``), its first 14
     minutes: the jam is isolated in flight, the housing passes the 40 °C onset and the

@@ -51,6 +51,16 @@ _STATUS_ERRORS = {
 }
 
 
+#: On-demand (software-timed) reads, a task with no sample clock: the card samples at this
+#: rate behind the task and every read returns the scans taken after the call, so a read
+#: gives the current value, as DAQmx's on-demand timing does.
+ON_DEMAND_RATE = 1000.0
+#: DAQmx -200278, "Attempted to read a sample beyond the final sample acquired".
+_BEYOND_FINAL = ("Attempted to read a sample beyond the final sample acquired. The acquisition "
+                 "has stopped, therefore the sample specified by the combination of position "
+                 "and offset will never be available.")
+
+
 def default_buffer(rate: float) -> int:
     """DAQmx's automatic input buffer size for a continuous task, per channel."""
     if rate <= 100:
@@ -261,6 +271,7 @@ class Task:
         self.timing = Timing(self)
         self.in_stream = InStream(self)
         self._running = False
+        self._implicit = False  # started by a read, not by start()
         self._done = False
         self._ring: np.ndarray | None = None
         self._filled: np.ndarray | None = None
@@ -294,9 +305,16 @@ class Task:
     def _check_idle(self) -> None:
         if self._closed:
             raise DaqError("the task is closed", DAQmxErrors.INVALID_TASK, self.name)
+        if self._running and self._implicit:
+            self.stop()  # a read started it; DAQmx goes back to the configured state
         if self._running:
             raise DaqError("stop the task before changing it", DAQmxErrors.INVALID_TASK,
                            self.name)
+
+    @property
+    def on_demand(self) -> bool:
+        """No sample clock configured: every read is software-timed (DAQmx on-demand)."""
+        return not self.timing.configured
 
     def _request(self, payload: bytes, timeout: float = 2.0) -> float:
         dev = self.device
@@ -334,10 +352,10 @@ class Task:
         self._request(frames.config(frames.RESET, session=self._session))
         for c in self.ai_channels:
             self._request(frames.add_ai(c.ai, c.range_index, c.terminal, self._session))
-        finite = timing.samp_quant_samp_mode == AcquisitionType.FINITE
+        finite = timing.samp_quant_samp_mode == AcquisitionType.FINITE and not self.on_demand
         samples = timing.samp_quant_samp_per_chan if finite else 0
-        self.actual_rate = self._request(frames.timing(timing.samp_clk_rate, samples,
-                                                         self._session))
+        rate = ON_DEMAND_RATE if self.on_demand else timing.samp_clk_rate
+        self.actual_rate = self._request(frames.timing(rate, samples, self._session))
         size = samples if finite else max(timing.samp_quant_samp_per_chan,
                                           default_buffer(self.actual_rate))
         self.in_stream.input_buf_size = size
@@ -362,6 +380,7 @@ class Task:
         self._devices.data[self.device].clear()
         self.t_start = self._request(frames.config(frames.START, session=self._session))
         self._running = True
+        self._implicit = False
 
     def stop(self) -> None:
         if self._running:
@@ -458,9 +477,20 @@ class Task:
             raise DaqError("the task is closed", DAQmxErrors.INVALID_TASK, self.name)
         if not self._running:
             self.start()
+            self._implicit = True
         deadline = None if timeout == WAIT_INFINITELY else time.monotonic() + timeout
-        finite = self.timing.samp_quant_samp_mode == AcquisitionType.FINITE
+        on_demand = self.on_demand
+        finite = self.timing.samp_quant_samp_mode == AcquisitionType.FINITE and not on_demand
         total = self.timing.samp_quant_samp_per_chan if finite else None
+        if on_demand:  # the scans taken from now on: a software-timed read is current
+            self._collect()
+            self._overwritten = False
+            self.in_stream.curr_read_pos = max(self.in_stream.curr_read_pos, self._highest)
+            n = 1 if n == READ_ALL_AVAILABLE else n
+        elif finite and n != READ_ALL_AVAILABLE and n > 0 and (
+                self.in_stream.curr_read_pos >= total):
+            raise DaqReadError(_BEYOND_FINAL, DAQmxErrors.READ_BEYOND_FINAL_SAMPLE, 0,
+                               self.name)
         while True:
             self._collect()
             if self._card_overflow:

@@ -1,0 +1,453 @@
+"""NI's gRPC Device Server, NI-DAQmx service, for the cards this driver reaches.
+
+nidaqmx reaches remote hardware through NI's gRPC Device Server (``Task(grpc_options=
+GrpcSessionOptions(channel, name))``). This module serves that service — the servicer that
+ships with nidaqmx (``nidaqmx._stubs.nidaqmx_pb2_grpc.NiDAQmxServicer``), on grpcio — over
+the project's own :class:`~drivers.ni6259.task.Task`, so NI's unmodified client reads the
+emulated NI-6259 cards (``hil emulate daq --grpc HOST:PORT``) with the same samples the
+project's driver reads. DAQmx errors travel as NI's server sends them: the code in the
+``ni-error`` trailing metadata, the message as the status details.
+
+What a 6259's analog inputs do is served: tasks, voltage and thermocouple channels, sample
+clock timing (finite, continuous; no clock = on-demand), start/stop/control, reads of
+doubles (array and scalar), done/wait, Every-N-samples and Done events, and the task,
+channel, timing and read attributes NI's examples get. The rest answers UNIMPLEMENTED, which
+nidaqmx reports as "not supported by the NI gRPC Device Server being used".
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import logging
+import threading
+import time
+from collections.abc import Callable
+from concurrent import futures
+
+from .constants import (
+    READ_ALL_AVAILABLE,
+    AcquisitionType,
+    CJCSource,
+    DAQmxErrors,
+    TerminalConfiguration,
+    ThermocoupleType,
+)
+from .errors import DaqError, DaqReadError
+from .system import CanDevices
+from .task import Task
+
+log = logging.getLogger(__name__)
+
+try:  # the service definition ships with nidaqmx; grpcio serves it
+    import grpc
+    import session_pb2  # nidaqmx's stubs import it at top level, as NI generates them
+    from nidaqmx._stubs import nidaqmx_pb2 as pb
+    from nidaqmx._stubs import nidaqmx_pb2_grpc as pb_grpc
+except ImportError as exc:  # pragma: no cover - the extra is part of the test install
+    raise ImportError("the gRPC device server needs nidaqmx[grpc] "
+                      "(pip install 'flea-hil-bridge[grpc]')") from exc
+
+#: NI-DAQmx 23.0, as the service reports its driver version (nidaqmx asks it first).
+DRIVER_VERSION = {0x1272: 23, 0x1923: 0, 0x2F22: 0}
+PRODUCT_TYPE = "PCI-6259"
+#: nidaqmx's enumeration values the service reads and answers.
+VOLTS, DEG_C = 10348, 10143
+CHAN_TYPE_AI = 10100
+MEAS_VOLTAGE, MEAS_THERMOCOUPLE = 10322, 10303
+SAMPLE_CLOCK_TIMING, ON_DEMAND_TIMING = 10388, 10390
+GROUP_BY_SCAN_NUMBER = 1
+TASK_START, TASK_STOP, TASK_VERIFY, TASK_COMMIT, TASK_RESERVE, TASK_UNRESERVE, TASK_ABORT = range(7)
+ACQUIRED_INTO_BUFFER = 1
+#: DAQmx's texts for the codes the service raises itself (GetErrorString gives them back).
+MESSAGES = {
+    DAQmxErrors.INVALID_TASK: "Task specified is invalid or does not exist.",
+    -200089: "Task name specified conflicts with an existing task name.",
+    DAQmxErrors.INVALID_ATTRIBUTE_VALUE: "Requested value is not a supported value for this "
+                                         "property.",
+    DAQmxErrors.SAMPLES_NOT_YET_AVAILABLE: "Some or all of the samples requested have not yet "
+                                           "been acquired.",
+    DAQmxErrors.SAMPLES_NO_LONGER_AVAILABLE: "The application is not able to keep up with the "
+                                             "hardware acquisition.",
+    DAQmxErrors.READ_BEYOND_FINAL_SAMPLE: "Attempted to read a sample beyond the final sample "
+                                          "acquired.",
+    -200983: "You only can get the specified property while the task is reserved, committed "
+             "or while the task is running.",
+    -200452: "Specified property is not supported by the device or is not applicable to the "
+             "task.",
+    -200229: "Buffer is too small to fit read data.",
+    DAQmxErrors.RESOURCE_RESERVED: "The specified resource is reserved. The operation could not "
+                                   "be completed as specified.",
+}
+
+
+class _Abort(Exception):
+    def __init__(self, code: int, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def _daqmx(method: Callable) -> Callable:
+    """Run a service call under the server's lock; a DaqError becomes NI's error reply."""
+
+    @functools.wraps(method)
+    def call(self: DaqmxService, request, context):
+        try:
+            with self.lock:
+                return method(self, request, context)
+        except (DaqError, _Abort) as exc:
+            code = exc.error_code if isinstance(exc, DaqError) else exc.code
+            metadata = [("ni-error", str(int(code)))]
+            if isinstance(exc, DaqReadError):
+                metadata.append(("ni-samps-per-chan-read", str(exc.samps_per_chan_read)))
+            context.set_trailing_metadata(metadata)
+            context.abort(grpc.StatusCode.UNKNOWN, str(exc).split("\nTask Name")[0])
+
+    return call
+
+
+def _raw(request, name: str) -> int:
+    """An enum argument as nidaqmx sends it: the ``_raw`` twin, else the enum field."""
+    raw = getattr(request, f"{name}_raw", 0)
+    return int(raw) if raw else int(getattr(request, name, 0))
+
+
+class DaqmxService(pb_grpc.NiDAQmxServicer):
+    """The NI-DAQmx service over :class:`Task` objects on one CAN system."""
+
+    def __init__(self, devices: CanDevices) -> None:
+        self.devices = devices
+        self.tasks: dict[str, Task] = {}
+        #: one call at a time: tasks share the bus pump and a read may wait on it
+        self.lock = threading.RLock()
+        self._names = itertools.count()
+
+    def _task(self, request) -> Task:
+        task = self.tasks.get(request.task.name)
+        if task is None:
+            raise _Abort(DAQmxErrors.INVALID_TASK, MESSAGES[DAQmxErrors.INVALID_TASK])
+        return task
+
+    # -- the system -------------------------------------------------------------------------
+
+    @_daqmx
+    def GetSystemInfoAttributeUInt32(self, request, context):  # noqa: N802 - NI's names
+        value = DRIVER_VERSION.get(_raw(request, "attribute"))
+        if value is None:
+            raise _Abort(-200452, MESSAGES[-200452])
+        return pb.GetSystemInfoAttributeUInt32Response(value=value)
+
+    @_daqmx
+    def GetSystemInfoAttributeString(self, request, context):  # noqa: N802
+        if _raw(request, "attribute") == 0x193B:  # DevNames
+            return pb.GetSystemInfoAttributeStringResponse(value=", ".join(self.devices.devices))
+        raise _Abort(-200452, MESSAGES[-200452])
+
+    @_daqmx
+    def GetDeviceAttributeString(self, request, context):  # noqa: N802
+        if request.device_name not in self.devices.devices:
+            raise _Abort(DAQmxErrors.INVALID_DEVICE_ID, f"Device {request.device_name} "
+                         "does not exist.")
+        attribute = _raw(request, "attribute")
+        if attribute == 0x0631:  # ProductType
+            return pb.GetDeviceAttributeStringResponse(value=PRODUCT_TYPE)
+        if attribute == 0x231E:  # AI_PhysicalChans
+            chans = ", ".join(f"{request.device_name}/ai{i}" for i in range(32))
+            return pb.GetDeviceAttributeStringResponse(value=chans)
+        raise _Abort(-200452, MESSAGES[-200452])
+
+    @_daqmx
+    def GetErrorString(self, request, context):  # noqa: N802
+        text = MESSAGES.get(request.error_code, f"DAQmx error {request.error_code}.")
+        return pb.GetErrorStringResponse(error_string=text)
+
+    # -- tasks ------------------------------------------------------------------------------
+
+    @_daqmx
+    def CreateTask(self, request, context):  # noqa: N802
+        name = request.session_name or f"_unnamedTask<{next(self._names)}>"
+        if name in self.tasks:
+            raise _Abort(-200089, MESSAGES[-200089])
+        self.tasks[name] = Task(name, devices=self.devices)
+        return pb.CreateTaskResponse(task=session_pb2.Session(name=name),
+                                     new_session_initialized=True)
+
+    @_daqmx
+    def ClearTask(self, request, context):  # noqa: N802
+        task = self.tasks.pop(request.task.name, None)
+        if task is not None:
+            task.close()
+        return pb.ClearTaskResponse()
+
+    @_daqmx
+    def StartTask(self, request, context):  # noqa: N802
+        self._task(request).start()
+        return pb.StartTaskResponse()
+
+    @_daqmx
+    def StopTask(self, request, context):  # noqa: N802
+        self._task(request).stop()
+        return pb.StopTaskResponse()
+
+    @_daqmx
+    def TaskControl(self, request, context):  # noqa: N802
+        task, action = self._task(request), _raw(request, "action")
+        if action == TASK_START:
+            task.start()
+        elif action in (TASK_STOP, TASK_ABORT, TASK_UNRESERVE):
+            task.stop()
+        return pb.TaskControlResponse()
+
+    @_daqmx
+    def IsTaskDone(self, request, context):  # noqa: N802
+        return pb.IsTaskDoneResponse(is_task_done=_done(self._task(request)))
+
+    def WaitUntilTaskDone(self, request, context):  # noqa: N802
+        """Wait outside the lock (other calls go on); a finite task ends at its count."""
+        deadline = (None if request.time_to_wait < 0
+                    else time.monotonic() + request.time_to_wait)
+        while True:
+            with self.lock:
+                task = self.tasks.get(request.task.name)
+                if task is None:
+                    return self._abort(context, DAQmxErrors.INVALID_TASK)
+                if _done(task):
+                    return pb.WaitUntilTaskDoneResponse()
+            if deadline is not None and time.monotonic() > deadline:
+                return self._abort(context, DAQmxErrors.OPERATION_TIMED_OUT,
+                                   "Wait Until Done did not indicate that the task was done "
+                                   "within the specified timeout.")
+            time.sleep(0.002)
+
+    @staticmethod
+    def _abort(context, code: int, message: str | None = None):
+        context.set_trailing_metadata([("ni-error", str(int(code)))])
+        context.abort(grpc.StatusCode.UNKNOWN, message or MESSAGES.get(code, ""))
+
+    # -- channels and timing ----------------------------------------------------------------
+
+    @_daqmx
+    def CreateAIVoltageChan(self, request, context):  # noqa: N802
+        units = _raw(request, "units")
+        if units not in (0, VOLTS) or request.custom_scale_name:
+            raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "Custom scales are not "
+                         "available on this device server: use volts.")
+        terminal = _raw(request, "terminal_config")
+        self._task(request).ai_channels.add_ai_voltage_chan(
+            request.physical_channel, request.name_to_assign_to_channel,
+            TerminalConfiguration(terminal if terminal else -1),
+            request.min_val, request.max_val)
+        return pb.CreateAIVoltageChanResponse()
+
+    @_daqmx
+    def CreateAIThrmcplChan(self, request, context):  # noqa: N802
+        if _raw(request, "units") not in (0, DEG_C):
+            raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "Only degrees C are served.")
+        self._task(request).ai_channels.add_ai_thrmcpl_chan(
+            request.physical_channel, request.name_to_assign_to_channel,
+            request.min_val, request.max_val,
+            thermocouple_type=ThermocoupleType(_raw(request, "thermocouple_type")),
+            cjc_source=CJCSource(_raw(request, "cjc_source")), cjc_val=request.cjc_val,
+            cjc_channel=request.cjc_channel)
+        return pb.CreateAIThrmcplChanResponse()
+
+    @_daqmx
+    def CfgSampClkTiming(self, request, context):  # noqa: N802
+        self._task(request).timing.cfg_samp_clk_timing(
+            request.rate, request.source,
+            sample_mode=AcquisitionType(_raw(request, "sample_mode")),
+            samps_per_chan=request.samps_per_chan)
+        return pb.CfgSampClkTimingResponse()
+
+    # -- reads --------------------------------------------------------------------------
+
+    @_daqmx
+    def ReadAnalogF64(self, request, context):  # noqa: N802
+        task = self._task(request)
+        n = request.num_samps_per_chan
+        data, _ = task._read_array(READ_ALL_AVAILABLE if n < 0 else n, request.timeout)
+        n_ch, got = data.shape
+        if got * n_ch > request.array_size_in_samps:
+            raise _Abort(-200229, MESSAGES[-200229])
+        flat = data.T.ravel() if _raw(request, "fill_mode") == GROUP_BY_SCAN_NUMBER else (
+            data.ravel())
+        return pb.ReadAnalogF64Response(read_array=flat.tolist(), samps_per_chan_read=got)
+
+    @_daqmx
+    def ReadAnalogScalarF64(self, request, context):  # noqa: N802
+        task = self._task(request)
+        data, _ = task._read_array(1, request.timeout)
+        return pb.ReadAnalogScalarF64Response(value=float(data[0, 0]))
+
+    # -- events -------------------------------------------------------------------------
+
+    def RegisterEveryNSamplesEvent(self, request, context):  # noqa: N802
+        """A stream: one response each time another ``n_samples`` scans are in the buffer."""
+        with self.lock:
+            task = self.tasks.get(request.task.name)
+        if task is None:
+            self._abort(context, DAQmxErrors.INVALID_TASK)
+        if _raw(request, "every_n_samples_event_type") != ACQUIRED_INTO_BUFFER:
+            self._abort(context, DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
+                        "Only acquired-into-buffer events exist on an input task.")
+        n = int(request.n_samples)
+        if n <= 0:
+            self._abort(context, DAQmxErrors.INVALID_ATTRIBUTE_VALUE)
+        context.send_initial_metadata(())
+        told = 0
+        while context.is_active() and request.task.name in self.tasks:
+            with self.lock:
+                acquired = task.in_stream.total_samp_per_chan_acquired
+                if task._running:
+                    task._collect()
+                    acquired = task.in_stream.total_samp_per_chan_acquired
+            while acquired - told >= n:
+                told += n
+                yield pb.RegisterEveryNSamplesEventResponse(
+                    every_n_samples_event_type_raw=ACQUIRED_INTO_BUFFER, n_samples=n)
+            time.sleep(0.002)
+
+    def RegisterDoneEvent(self, request, context):  # noqa: N802
+        """A stream with one response when a finite acquisition has taken its count."""
+        context.send_initial_metadata(())
+        while context.is_active():
+            with self.lock:
+                task = self.tasks.get(request.task.name)
+                if task is None:
+                    return
+                if task._running:
+                    task._collect()
+                done = task._running and _done(task)
+            if done:
+                yield pb.RegisterDoneEventResponse(status=0)
+                return
+            time.sleep(0.002)
+
+    # -- attributes -----------------------------------------------------------------------
+
+    def _attribute(self, kind: str, request) -> object:
+        task = self._task(request)
+        attribute = _raw(request, "attribute")
+        getter = _ATTRIBUTES.get((kind, attribute))
+        if getter is None:
+            raise _Abort(-200452, MESSAGES[-200452])
+        channel = getattr(request, "channel", "")
+        if kind == "chan":
+            names = [c.strip() for c in channel.split(",") if c.strip()] or task.channel_names
+            chans = [c for c in task.ai_channels if c.name in names]
+            if not chans:
+                raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
+                             f"Channel {channel!r} is not in the task.")
+            return getter(task, chans[0])
+        return getter(task)
+
+    def _getter(kind: str, response: str, field: str = "value"):  # noqa: N805
+        def call(self, request, context):
+            value = self._attribute(kind, request)
+            return getattr(pb, response)(**{field: value})
+
+        return _daqmx(call)
+
+    GetTaskAttributeString = _getter("task", "GetTaskAttributeStringResponse")
+    GetTaskAttributeUInt32 = _getter("task", "GetTaskAttributeUInt32Response")
+    GetTaskAttributeBool = _getter("task", "GetTaskAttributeBoolResponse")
+    GetChanAttributeString = _getter("chan", "GetChanAttributeStringResponse")
+    GetChanAttributeInt32 = _getter("chan", "GetChanAttributeInt32Response", "value_raw")
+    GetChanAttributeDouble = _getter("chan", "GetChanAttributeDoubleResponse")
+    GetTimingAttributeDouble = _getter("timing", "GetTimingAttributeDoubleResponse")
+    GetTimingAttributeInt32 = _getter("timing", "GetTimingAttributeInt32Response", "value_raw")
+    GetTimingAttributeUInt64 = _getter("timing", "GetTimingAttributeUInt64Response")
+    GetReadAttributeString = _getter("read", "GetReadAttributeStringResponse")
+    GetReadAttributeUInt32 = _getter("read", "GetReadAttributeUInt32Response")
+    GetReadAttributeUInt64 = _getter("read", "GetReadAttributeUInt64Response")
+    GetReadAttributeBool = _getter("read", "GetReadAttributeBoolResponse")
+    GetReadAttributeInt32 = _getter("read", "GetReadAttributeInt32Response", "value_raw")
+    GetBufferAttributeUInt32 = _getter("buffer", "GetBufferAttributeUInt32Response")
+    del _getter
+
+
+def _done(task: Task) -> bool:
+    """DAQmx's "task done": stopped, or a finite acquisition that has taken its count."""
+    if not task._running:
+        return True
+    timing = task.timing
+    if task.on_demand or timing.samp_quant_samp_mode != AcquisitionType.FINITE:
+        return False
+    task._collect()
+    return task.in_stream.total_samp_per_chan_acquired >= timing.samp_quant_samp_per_chan
+
+
+def _timing_type(task: Task) -> int:
+    return ON_DEMAND_TIMING if task.on_demand else SAMPLE_CLOCK_TIMING
+
+
+#: (attribute group, DAQmx attribute id) → value now, from the task (and channel).
+_ATTRIBUTES: dict[tuple[str, int], Callable] = {
+    ("task", 0x1276): lambda t: t.name,
+    ("task", 0x1273): lambda t: ", ".join(t.channel_names),
+    ("task", 0x2181): lambda t: t.number_of_channels,
+    ("task", 0x230E): lambda t: ", ".join(sorted({c.device for c in t.ai_channels})),
+    ("task", 0x1274): _done,
+    ("chan", 0x187F): lambda t, c: CHAN_TYPE_AI,
+    ("chan", 0x0695): lambda t, c: MEAS_THERMOCOUPLE if c.kind == "thermocouple"
+    else MEAS_VOLTAGE,
+    ("chan", 0x18F5): lambda t, c: c.physical_channel,
+    ("chan", 0x1926): lambda t, c: "",
+    ("chan", 0x17DD): lambda t, c: c.max_val,
+    ("chan", 0x17DE): lambda t, c: c.min_val,
+    ("chan", 0x1815): lambda t, c: c.span if c.kind == "voltage" else 0.1,
+    ("chan", 0x1816): lambda t, c: -c.span if c.kind == "voltage" else -0.1,
+    ("chan", 0x1097): lambda t, c: (TerminalConfiguration.RSE, TerminalConfiguration.NRSE,
+                                    TerminalConfiguration.DIFF)[c.terminal].value,
+    ("chan", 0x1094): lambda t, c: VOLTS,
+    ("chan", 0x1033): lambda t, c: DEG_C,
+    ("chan", 0x1050): lambda t, c: ThermocoupleType.T.value,
+    ("chan", 0x1035): lambda t, c: CJCSource.CONSTANT_USER_VALUE.value,
+    ("chan", 0x1036): lambda t, c: c.cjc,
+    ("timing", 0x1344): lambda t: t.actual_rate or t.timing.samp_clk_rate,
+    ("timing", 0x1300): lambda t: t.timing.samp_quant_samp_mode.value,
+    ("timing", 0x1310): lambda t: t.timing.samp_quant_samp_per_chan,
+    ("timing", 0x1347): _timing_type,
+    ("read", 0x1223): lambda t: t.in_stream.avail_samp_per_chan if t._running else 0,
+    ("read", 0x1221): lambda t: t.in_stream.curr_read_pos,
+    ("read", 0x192A): lambda t: t.in_stream.total_samp_per_chan_acquired,
+    ("read", 0x1823): lambda t: ", ".join(t.channel_names),
+    ("read", 0x217B): lambda t: t.number_of_channels,
+    ("read", 0x1215): lambda t: False,
+    ("read", 0x1826): lambda t: True,
+    ("read", 0x1211): lambda t: 10159,  # OverwriteMode: do not overwrite unread samples
+    ("buffer", 0x186C): lambda t: t.in_stream.input_buf_size,
+}
+
+
+class DaqmxGrpcServer:
+    """The service on a grpcio server at ``host:port`` (0: a free port), loopback by default."""
+
+    def __init__(self, devices: CanDevices, host: str = "127.0.0.1", port: int = 0,
+                 workers: int = 8) -> None:
+        self.service = DaqmxService(devices)
+        self.server = grpc.server(futures.ThreadPoolExecutor(max_workers=workers))
+        pb_grpc.add_NiDAQmxServicer_to_server(self.service, self.server)
+        self.port = self.server.add_insecure_port(f"{host}:{port}")
+        if not self.port:
+            raise OSError(f"cannot listen on {host}:{port} for the NI-DAQmx gRPC service")
+        self.host = host
+        self.server.start()
+
+    @property
+    def address(self) -> str:
+        return f"{self.host}:{self.port}"
+
+    def close(self) -> None:
+        self.server.stop(grace=0.5).wait(2.0)
+        with self.service.lock:
+            for task in self.service.tasks.values():
+                try:
+                    if task._running:
+                        task.stop()
+                except DaqError:
+                    pass
+            self.service.tasks.clear()
+
+
+__all__ = ["DaqmxGrpcServer", "DaqmxService"]

@@ -1,0 +1,105 @@
+"""NI's own nidaqmx, unmodified, reads the emulated NI-6259 cards through NI's gRPC Device
+Server protocol: NI-style example scripts run in another process against the service, and
+read what the project's driver reads from the same emulated stand."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("nidaqmx._stubs.nidaqmx_pb2_grpc", reason="needs nidaqmx[grpc]")
+
+from drivers.clock import RealTimeClock
+from drivers.ni6259 import DaqSystem, ThermocoupleType
+from drivers.ni6259.grpc_server import DaqmxGrpcServer
+from drivers.ni6259.system import CanDevices, open_bus
+from emulators.stand import EmulatedStand
+
+SCRIPTS = Path(__file__).parent / "data" / "nidaqmx_scripts"
+
+
+@pytest.fixture(scope="module")
+def served():
+    """One emulated stand (cards on a virtual CAN bus, real time) and the gRPC service."""
+    stand = EmulatedStand(0, galil=None)
+    stand.start_realtime(RealTimeClock())
+    devices = CanDevices(open_bus("virtual", stand.channel))
+    server = DaqmxGrpcServer(devices)
+    yield stand, server
+    server.close()
+    devices.close()
+    stand.close()
+
+
+def run_script(server: DaqmxGrpcServer, name: str) -> dict:
+    done = subprocess.run([sys.executable, str(SCRIPTS / name), server.address],
+                          cwd=SCRIPTS, capture_output=True, text=True, timeout=90)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_on_demand_samples(served) -> None:
+    stand, server = served
+    out = run_script(server, "voltage_sample.py")
+    assert isinstance(out["one"], float) and len(out["three"]) == 3
+    assert out["names"] == ["Dev1/ai1", "Dev1/ai2"]
+    # the same thermocouples through the project's driver: the stand at rest, 25 °C
+    with DaqSystem.open("can", channel=stand.channel) as daq:
+        task = daq.task("tc")
+        task.ai_channels.add_ai_thrmcpl_chan("Dev1/ai1:2", thermocouple_type=ThermocoupleType.T,
+                                             cjc_val=25.0)
+        ours = task.read()
+        task.close()
+    assert np.allclose(out["temperatures"], ours, atol=0.5), (out["temperatures"], ours)
+
+
+def test_continuous_acquisition(served) -> None:
+    out = run_script(served[1], "cont_voltage_acq.py")
+    assert out == {"total": 1000, "channels": [2] * 5, "rate": 1000.0, "mode": "CONTINUOUS",
+                   "acquired_at_least": True, "rest_is_list": True}
+
+
+def test_finite_acquisition_and_daqmx_errors(served) -> None:
+    out = run_script(served[1], "voltage_acq_finite.py")
+    assert out == {"n": 500, "done": True, "past_end": -200278, "bad_channel": -200170}
+
+
+def test_every_n_samples_callbacks(served) -> None:
+    out = run_script(served[1], "every_n_samples_event.py")
+    assert out == {"callbacks": True, "sizes": [100]}
+
+
+def test_hil_emulate_daq_serves_nidaqmx() -> None:
+    """``hil emulate daq --grpc 127.0.0.1:0`` in its own process; nidaqmx reads a housing
+    thermocouple from it here, and the stop leaves nothing running."""
+    import re
+
+    import grpc
+    import nidaqmx
+    from nidaqmx.constants import ThermocoupleType as NiThermocouple
+    from nidaqmx.grpc_session_options import GrpcSessionOptions
+
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "emulate", "daq", "--bus",
+                             "virtual", "--grpc", "127.0.0.1:0"], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        address = None
+        for _ in range(5):
+            m = re.search(r"gRPC service on (\S+)", proc.stdout.readline())
+            if m:
+                address = m.group(1)
+                break
+        assert address, "no gRPC address printed"
+        channel = grpc.insecure_channel(address)
+        with nidaqmx.Task(grpc_options=GrpcSessionOptions(channel, "")) as task:
+            task.ai_channels.add_ai_thrmcpl_chan("Dev1/ai2", thermocouple_type=NiThermocouple.T)
+            assert 20 < task.read() < 30  # a cold stand at ambient
+        channel.close()
+    finally:
+        proc.terminate()
+        assert proc.wait(timeout=10) == 0
