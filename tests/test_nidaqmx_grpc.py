@@ -36,11 +36,12 @@ def served():
     stand.close()
 
 
-def run_script(server: DaqmxGrpcServer, name: str) -> dict:
+def run_script(server: DaqmxGrpcServer, name: str, line: int = 0) -> dict:
+    """One of the JSON lines the script printed (the first by default)."""
     done = subprocess.run([sys.executable, str(SCRIPTS / name), server.address],
                           cwd=SCRIPTS, capture_output=True, text=True, timeout=90)
     assert done.returncode == 0, done.stdout + done.stderr
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    return json.loads(done.stdout.strip().splitlines()[line])
 
 
 def test_on_demand_samples(served) -> None:
@@ -56,6 +57,25 @@ def test_on_demand_samples(served) -> None:
         ours = task.read()
         task.close()
     assert np.allclose(out["temperatures"], ours, atol=0.5), (out["temperatures"], ours)
+
+
+def test_thermocouple_types_and_units(served) -> None:
+    """A type T pair read as type K in °F: the K function of the T pair's EMF, as DAQmx."""
+    from drivers.ni6259 import thermocouple
+
+    out = run_script(served[1], "voltage_sample.py", line=-1)
+    assert out["kind"] == "K" and out["unit"] == "DEG_F"
+    with DaqSystem.open("can", channel=served[0].channel) as daq:
+        task = daq.task("tc")
+        task.ai_channels.add_ai_thrmcpl_chan("Dev1/ai1", thermocouple_type=ThermocoupleType.T,
+                                             cjc_val=25.0)
+        t_c = task.read()
+        task.close()
+    emf = thermocouple.emf(t_c) - thermocouple.emf(25.0)  # the T pair's volts at the card
+    expected_c = float(thermocouple.to_celsius(np.array([emf]),
+                                               thermocouple.cold_junction_emf(25.0, "K"),
+                                               "K")[0])
+    assert abs(out["as_k_in_f"] - (expected_c * 9 / 5 + 32)) < 1.0
 
 
 def test_continuous_acquisition(served) -> None:

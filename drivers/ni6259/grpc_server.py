@@ -9,7 +9,8 @@ project's driver reads. DAQmx errors travel as NI's server sends them: the code 
 ``ni-error`` trailing metadata, the message as the status details.
 
 What a 6259's analog inputs do is served: tasks, voltage and thermocouple channels, sample
-clock timing (finite, continuous; no clock = on-demand), start/stop/control, reads of
+clock timing (finite, continuous; no clock = on-demand), thermocouples of every type DAQmx
+offers in °C, °F, K or °R, start/stop/control, reads of
 doubles (array and scalar), done/wait, Every-N-samples and Done events, and the task,
 channel, timing and read attributes NI's examples get. The rest answers UNIMPLEMENTED, which
 nidaqmx reports as "not supported by the NI gRPC Device Server being used".
@@ -30,6 +31,7 @@ from .constants import (
     AcquisitionType,
     CJCSource,
     DAQmxErrors,
+    TemperatureUnits,
     TerminalConfiguration,
     ThermocoupleType,
 )
@@ -62,20 +64,19 @@ ACQUIRED_INTO_BUFFER = 1
 #: DAQmx's texts for the codes the service raises itself (GetErrorString gives them back).
 MESSAGES = {
     DAQmxErrors.INVALID_TASK: "Task specified is invalid or does not exist.",
-    -200089: "Task name specified conflicts with an existing task name.",
+    DAQmxErrors.DUPLICATE_TASK: "Task name specified conflicts with an existing task name.",
     DAQmxErrors.INVALID_ATTRIBUTE_VALUE: "Requested value is not a supported value for this "
                                          "property.",
     DAQmxErrors.SAMPLES_NOT_YET_AVAILABLE: "Some or all of the samples requested have not yet "
                                            "been acquired.",
     DAQmxErrors.SAMPLES_NO_LONGER_AVAILABLE: "The application is not able to keep up with the "
                                              "hardware acquisition.",
-    DAQmxErrors.READ_BEYOND_FINAL_SAMPLE: "Attempted to read a sample beyond the final sample "
-                                          "acquired.",
-    -200983: "You only can get the specified property while the task is reserved, committed "
-             "or while the task is running.",
-    -200452: "Specified property is not supported by the device or is not applicable to the "
-             "task.",
-    -200229: "Buffer is too small to fit read data.",
+    DAQmxErrors.SAMPLES_WILL_NEVER_BE_AVAILABLE: "Attempted to read a sample beyond the "
+                                                 "final sample acquired.",
+    DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT: "Specified property is not supported "
+                                                         "by the device or is not applicable "
+                                                         "to the task.",
+    DAQmxErrors.READ_BUFFER_TOO_SMALL: "Buffer is too small to fit read data.",
     DAQmxErrors.RESOURCE_RESERVED: "The specified resource is reserved. The operation could not "
                                    "be completed as specified.",
 }
@@ -85,6 +86,11 @@ class _Abort(Exception):
     def __init__(self, code: int, message: str) -> None:
         super().__init__(message)
         self.code = code
+
+    @classmethod
+    def of(cls, code: int) -> _Abort:
+        """The error with DAQmx's own text for it."""
+        return cls(code, MESSAGES[code])
 
 
 def _daqmx(method: Callable) -> Callable:
@@ -125,7 +131,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
     def _task(self, request) -> Task:
         task = self.tasks.get(request.task.name)
         if task is None:
-            raise _Abort(DAQmxErrors.INVALID_TASK, MESSAGES[DAQmxErrors.INVALID_TASK])
+            raise _Abort.of(DAQmxErrors.INVALID_TASK)
         return task
 
     # -- the system -------------------------------------------------------------------------
@@ -134,14 +140,14 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
     def GetSystemInfoAttributeUInt32(self, request, context):  # noqa: N802 - NI's names
         value = DRIVER_VERSION.get(_raw(request, "attribute"))
         if value is None:
-            raise _Abort(-200452, MESSAGES[-200452])
+            raise _Abort.of(DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT)
         return pb.GetSystemInfoAttributeUInt32Response(value=value)
 
     @_daqmx
     def GetSystemInfoAttributeString(self, request, context):  # noqa: N802
         if _raw(request, "attribute") == 0x193B:  # DevNames
             return pb.GetSystemInfoAttributeStringResponse(value=", ".join(self.devices.devices))
-        raise _Abort(-200452, MESSAGES[-200452])
+        raise _Abort.of(DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT)
 
     @_daqmx
     def GetDeviceAttributeString(self, request, context):  # noqa: N802
@@ -154,7 +160,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
         if attribute == 0x231E:  # AI_PhysicalChans
             chans = ", ".join(f"{request.device_name}/ai{i}" for i in range(32))
             return pb.GetDeviceAttributeStringResponse(value=chans)
-        raise _Abort(-200452, MESSAGES[-200452])
+        raise _Abort.of(DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT)
 
     @_daqmx
     def GetErrorString(self, request, context):  # noqa: N802
@@ -167,7 +173,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
     def CreateTask(self, request, context):  # noqa: N802
         name = request.session_name or f"_unnamedTask<{next(self._names)}>"
         if name in self.tasks:
-            raise _Abort(-200089, MESSAGES[-200089])
+            raise _Abort.of(DAQmxErrors.DUPLICATE_TASK)
         self.tasks[name] = Task(name, devices=self.devices)
         return pb.CreateTaskResponse(task=session_pb2.Session(name=name),
                                      new_session_initialized=True)
@@ -214,7 +220,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
                 if _done(task):
                     return pb.WaitUntilTaskDoneResponse()
             if deadline is not None and time.monotonic() > deadline:
-                return self._abort(context, DAQmxErrors.OPERATION_TIMED_OUT,
+                return self._abort(context, DAQmxErrors.WAIT_UNTIL_DONE_DOES_NOT_INDICATE_DONE,
                                    "Wait Until Done did not indicate that the task was done "
                                    "within the specified timeout.")
             time.sleep(0.002)
@@ -241,11 +247,12 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CreateAIThrmcplChan(self, request, context):  # noqa: N802
-        if _raw(request, "units") not in (0, DEG_C):
-            raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "Only degrees C are served.")
+        units = _raw(request, "units") or DEG_C
+        if units not in TemperatureUnits.__members__.values():
+            raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "Temperature units not valid.")
         self._task(request).ai_channels.add_ai_thrmcpl_chan(
             request.physical_channel, request.name_to_assign_to_channel,
-            request.min_val, request.max_val,
+            request.min_val, request.max_val, units=TemperatureUnits(units),
             thermocouple_type=ThermocoupleType(_raw(request, "thermocouple_type")),
             cjc_source=CJCSource(_raw(request, "cjc_source")), cjc_val=request.cjc_val,
             cjc_channel=request.cjc_channel)
@@ -268,7 +275,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
         data, _ = task._read_array(READ_ALL_AVAILABLE if n < 0 else n, request.timeout)
         n_ch, got = data.shape
         if got * n_ch > request.array_size_in_samps:
-            raise _Abort(-200229, MESSAGES[-200229])
+            raise _Abort.of(DAQmxErrors.READ_BUFFER_TOO_SMALL)
         flat = data.T.ravel() if _raw(request, "fill_mode") == GROUP_BY_SCAN_NUMBER else (
             data.ravel())
         return pb.ReadAnalogF64Response(read_array=flat.tolist(), samps_per_chan_read=got)
@@ -330,7 +337,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
         attribute = _raw(request, "attribute")
         getter = _ATTRIBUTES.get((kind, attribute))
         if getter is None:
-            raise _Abort(-200452, MESSAGES[-200452])
+            raise _Abort.of(DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT)
         channel = getattr(request, "channel", "")
         if kind == "chan":
             names = [c.strip() for c in channel.split(",") if c.strip()] or task.channel_names
@@ -400,8 +407,8 @@ _ATTRIBUTES: dict[tuple[str, int], Callable] = {
     ("chan", 0x1097): lambda t, c: (TerminalConfiguration.RSE, TerminalConfiguration.NRSE,
                                     TerminalConfiguration.DIFF)[c.terminal].value,
     ("chan", 0x1094): lambda t, c: VOLTS,
-    ("chan", 0x1033): lambda t, c: DEG_C,
-    ("chan", 0x1050): lambda t, c: ThermocoupleType.T.value,
+    ("chan", 0x1033): lambda t, c: c.temperature_units.value,
+    ("chan", 0x1050): lambda t, c: ThermocoupleType[c.thermocouple_type].value,
     ("chan", 0x1035): lambda t, c: CJCSource.CONSTANT_USER_VALUE.value,
     ("chan", 0x1036): lambda t, c: c.cjc,
     ("timing", 0x1344): lambda t: t.actual_rate or t.timing.samp_clk_rate,

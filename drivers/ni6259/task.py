@@ -27,11 +27,12 @@ from .constants import (
     AcquisitionType,
     CJCSource,
     DAQmxErrors,
+    TemperatureUnits,
     TerminalConfiguration,
     ThermocoupleType,
 )
 from .errors import DaqError, DaqGapWarning, DaqReadError
-from .system import CanDevices
+from .system import CanDevices, default_devices
 
 #: ``Dev1/ai0``, ``Dev1/ai1:4``; DAQmx also takes the terminal form with a leading slash
 _PHYSICAL = re.compile(r"^/?(?P<dev>[A-Za-z][A-Za-z0-9_]*)/ai(?P<a>\d+)(?::(?P<b>\d+))?$")
@@ -83,6 +84,9 @@ class AIChannel:
     cjc: float = 25.0
     min_val: float = -5.0
     max_val: float = 5.0
+    thermocouple_type: str = "T"
+    #: DAQmx's temperature units: readings are converted from °C on the way out
+    temperature_units: TemperatureUnits = TemperatureUnits.DEG_C
 
     @property
     def physical_channel(self) -> str:
@@ -90,7 +94,7 @@ class AIChannel:
 
     @property
     def unit(self) -> str:
-        return "degC" if self.kind == "thermocouple" else "V"
+        return _UNIT_TEXT[self.temperature_units] if self.kind == "thermocouple" else "V"
 
     @property
     def span(self) -> float:
@@ -182,21 +186,49 @@ class AIChannelCollection:
                             thermocouple_type: ThermocoupleType = ThermocoupleType.J,
                             cjc_source: CJCSource = CJCSource.CONSTANT_USER_VALUE,
                             cjc_val: float = 25.0, cjc_channel: str = "") -> AIChannel:
-        if ThermocoupleType(thermocouple_type) != ThermocoupleType.T:
-            raise DaqError("only type T thermocouples are wired to this stand",
-                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
+        kind = ThermocoupleType(thermocouple_type).name
+        units = TemperatureUnits(TemperatureUnits.DEG_C if units is None else units)
         if CJCSource(cjc_source) != CJCSource.CONSTANT_USER_VALUE:
-            raise DaqError("an NI 6259 has no built-in cold-junction sensor: use a constant",
+            raise DaqError("an NI 6259 has no built-in cold-junction sensor, and no channel of "
+                           "this stand reads one: use a constant (CONSTANT_USER_VALUE)",
                            DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
-        if not -270 <= min_val < max_val <= 400:
-            raise DaqError("type T covers -270 to 400 degC", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
-                           self._task.name)
+        low, high = thermocouple.temperature_range(kind)
+        lo_c, hi_c = _to_celsius(min_val, units), _to_celsius(max_val, units)
+        if not low <= lo_c < hi_c <= high:
+            raise DaqError(f"type {kind} covers {low:g} to {high:g} degC",
+                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
 
         def make(cname: str, dev: str, ai: int) -> AIChannel:
             return AIChannel(cname, dev, ai, len(frames.RANGES) - 1, 2 if ai < 8 else 0,
-                             kind="thermocouple", cjc=cjc_val, min_val=min_val, max_val=max_val)
+                             kind="thermocouple", cjc=_to_celsius(cjc_val, units),
+                             min_val=min_val, max_val=max_val, thermocouple_type=kind,
+                             temperature_units=units)
 
         return self._add(physical_channel, name_to_assign_to_channel, make)
+
+
+_UNIT_TEXT = {TemperatureUnits.DEG_C: "degC", TemperatureUnits.DEG_F: "degF",
+              TemperatureUnits.K: "K", TemperatureUnits.DEG_R: "degR"}
+
+
+def _to_celsius(value: float, units: TemperatureUnits) -> float:
+    if units == TemperatureUnits.DEG_F:
+        return (value - 32.0) * 5.0 / 9.0
+    if units == TemperatureUnits.K:
+        return value - 273.15
+    if units == TemperatureUnits.DEG_R:
+        return value * 5.0 / 9.0 - 273.15
+    return value
+
+
+def _from_celsius(values: np.ndarray, units: TemperatureUnits) -> np.ndarray:
+    if units == TemperatureUnits.DEG_F:
+        return values * 9.0 / 5.0 + 32.0
+    if units == TemperatureUnits.K:
+        return values + 273.15
+    if units == TemperatureUnits.DEG_R:
+        return (values + 273.15) * 9.0 / 5.0
+    return values
 
 
 def _coerce_range(min_val: float, max_val: float, task: str) -> int:
@@ -263,10 +295,11 @@ class InStream:
 class Task:
     """An analog-input task on one NI 6259 reached over CAN."""
 
-    def __init__(self, new_task_name: str = "", *, devices: CanDevices) -> None:
+    def __init__(self, new_task_name: str = "", *, devices: CanDevices | None = None) -> None:
         self._closed = True
         self.name = new_task_name or f"_unnamedTask<{id(self):x}>"
-        self._devices = devices
+        #: no system given: the default one, as nidaqmx's Task() uses the local system
+        self._devices = devices if devices is not None else default_devices()
         self.ai_channels = AIChannelCollection(self)
         self.timing = Timing(self)
         self.in_stream = InStream(self)
@@ -364,11 +397,19 @@ class Task:
         self._spans = np.array([c.span / 32768.0 for c in self.ai_channels])
         thermocouples = [(j, c) for j, c in enumerate(self.ai_channels)
                          if c.kind == "thermocouple"]
-        self._tc_rows = np.array([j for j, _ in thermocouples], dtype=np.int64)
+        # type T pairs (the stand's) go through the compiled scaling; other types and
+        # other units are finished afterwards, row by row
+        type_t = [(j, c) for j, c in thermocouples if c.thermocouple_type == "T"]
+        self._tc_rows = np.array([j for j, _ in type_t], dtype=np.int64)
         self._tc_junctions = np.array([thermocouple.cold_junction_emf(float(c.cjc))
-                                       for _, c in thermocouples])
+                                       for _, c in type_t])
         table_t, table_e = thermocouple.emf_table()
         self._tc_table = (table_e, table_t)  # volts → °C
+        self._tc_other = [(j, c.thermocouple_type,
+                           thermocouple.cold_junction_emf(float(c.cjc), c.thermocouple_type))
+                          for j, c in thermocouples if c.thermocouple_type != "T"]
+        self._tc_units = [(j, c.temperature_units) for j, c in thermocouples
+                          if c.temperature_units != TemperatureUnits.DEG_C]
         self._block_header = (tuple(self.channel_names),
                               tuple(c.unit for c in self.ai_channels),
                               tuple(c.span / 32768.0 if c.kind == "voltage" else None
@@ -462,6 +503,10 @@ class Task:
         out = np.empty((codes.shape[1], n))
         frames.scale_codes(codes, self._spans, self._tc_rows, self._tc_junctions,
                            *self._tc_table, out)
+        for row, kind, junction in self._tc_other:
+            out[row] = thermocouple.to_celsius(out[row], junction, kind)
+        for row, units in self._tc_units:
+            out[row] = _from_celsius(out[row], units)
         if not ok.all():
             missing = int((~ok).sum())
             self.in_stream.gaps += missing
@@ -489,7 +534,7 @@ class Task:
             n = 1 if n == READ_ALL_AVAILABLE else n
         elif finite and n != READ_ALL_AVAILABLE and n > 0 and (
                 self.in_stream.curr_read_pos >= total):
-            raise DaqReadError(_BEYOND_FINAL, DAQmxErrors.READ_BEYOND_FINAL_SAMPLE, 0,
+            raise DaqReadError(_BEYOND_FINAL, DAQmxErrors.SAMPLES_WILL_NEVER_BE_AVAILABLE, 0,
                                self.name)
         while True:
             self._collect()

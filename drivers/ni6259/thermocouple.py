@@ -1,56 +1,91 @@
-"""Type T thermocouple EMF (NIST ITS-90 reference functions, 0 to 400 °C and −270 to 0 °C).
+"""Thermocouple EMF for the types DAQmx offers (B, E, J, K, N, R, S, T), from the NIST ITS-90
+reference functions (``data/thermocouples_its90.toml``).
 
 The card measures volts; the driver turns a thermocouple channel's volts into °C with cold-
 junction compensation, as DAQmx does: E_measured + E(T_cjc) = E(T), solved for T in the
-table of :func:`emf_table` (:func:`drivers.ni6259.frames.scale_codes`; the card emulator
-goes the other way through the same table).
+table of :func:`emf_table` of the channel's type (:func:`drivers.ni6259.frames.scale_codes`
+for type T, the stand's wiring; the card emulator goes the other way through the same table).
+A channel configured as another type than the pair wired to it reads what DAQmx would read:
+the wired pair's EMF through the configured type's function.
 """
 
 from __future__ import annotations
 
+import sys
 from functools import lru_cache
+from importlib import resources
 
 import numpy as np
 
-# E(T) in µV, T in °C (ITS-90 type T, 0..400 °C)
-_POSITIVE = (0.0, 3.8748106364e1, 3.3292227880e-2, 2.0618243404e-4, -2.1882256846e-6,
-             1.0996880928e-8, -3.0815758772e-11, 4.5479135290e-14, -2.7512901673e-17)
-# −270..0 °C
-_NEGATIVE = (0.0, 3.8748106364e1, 4.4194434347e-2, 1.1844323105e-4, 2.0032973554e-5,
-             9.0138019559e-7, 2.2651156593e-8, 3.6071154205e-10, 3.8493939883e-12,
-             2.8213521925e-14, 1.4251594779e-16, 4.8768662286e-19, 1.0795539270e-21,
-             1.3945027062e-24, 7.9795153927e-28)
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
-_TABLE_T = np.linspace(-270.0, 400.0, 6701)
+TYPES = "BEJKNRST"
+#: The table step, °C: within 0.001 µV of the polynomials for type T (a thousandth of one
+#: code on the ±0.1 V range), at a fraction of their cost.
+STEP = 0.1
 
 
-def reference_emf(temperature) -> np.ndarray:
-    """Type T EMF in volts at ``temperature`` °C from the ITS-90 polynomials themselves."""
+@lru_cache(maxsize=1)
+def _functions() -> dict[str, list[dict]]:
+    text = resources.files("drivers.ni6259").joinpath("data/thermocouples_its90.toml")
+    data = tomllib.loads(text.read_text("utf-8"))
+    return {k: data[k] for k in TYPES}
+
+
+def temperature_range(kind: str = "T") -> tuple[float, float]:
+    """The span of a type's reference function, °C."""
+    pieces = _functions()[kind]
+    return pieces[0]["range"][0], pieces[-1]["range"][1]
+
+
+def reference_emf(temperature, kind: str = "T") -> np.ndarray:
+    """EMF in volts at ``temperature`` °C (reference junction at 0 °C), from the ITS-90
+    polynomials themselves; outside the type's range the nearest piece is extrapolated."""
     t = np.asarray(temperature, dtype=float)
-    pos = np.polynomial.polynomial.polyval(t, _POSITIVE)
-    neg = np.polynomial.polynomial.polyval(t, _NEGATIVE)
-    return np.where(t >= 0, pos, neg) * 1e-6
+    out = np.zeros_like(t)
+    pieces = _functions()[kind]
+    for i, piece in enumerate(pieces):
+        lo, hi = piece["range"]
+        mask = (t >= lo) if i == len(pieces) - 1 else (t < hi)
+        if i:
+            mask &= t >= lo
+        e = np.polynomial.polynomial.polyval(t, piece["coefficients"])
+        if "exponential" in piece:
+            a0, a1, a2 = piece["exponential"]
+            e = e + a0 * np.exp(a1 * (t - a2) ** 2)
+        out = np.where(mask, e, out)
+    return out * 1e-3
 
 
-def emf(temperature) -> np.ndarray:
-    """Type T EMF in volts at ``temperature`` °C (reference junction at 0 °C).
+@lru_cache(maxsize=len(TYPES))
+def emf_table(kind: str = "T") -> tuple[np.ndarray, np.ndarray]:
+    """A :data:`STEP` table of the type's reference function (°C, volts); read the other way,
+    volts to °C, it is the driver's inverse. Types B and R/S are not monotonic near 0 °C;
+    the table keeps the rising part, where the inverse is defined."""
+    lo, hi = temperature_range(kind)
+    t = np.arange(lo, hi + STEP / 2, STEP)
+    e = reference_emf(t, kind)
+    rising = np.concatenate(([True], np.diff(e) > 0))
+    start = int(np.flatnonzero(~rising)[-1]) + 1 if not rising.all() else 0
+    return t[start:], e[start:]
 
-    Interpolated in a 0.1 °C table of the reference functions: within 0.001 µV of them (a
-    thousandth of one code on the ±0.1 V range) at a fraction of the polynomials' cost.
-    """
-    return np.interp(np.asarray(temperature, dtype=float), _TABLE_T, _TABLE_E)
+
+def emf(temperature, kind: str = "T") -> np.ndarray:
+    """EMF in volts at ``temperature`` °C, interpolated in :func:`emf_table`."""
+    table_t, table_e = emf_table(kind)
+    return np.interp(np.asarray(temperature, dtype=float), table_t, table_e)
 
 
 @lru_cache(maxsize=64)
-def cold_junction_emf(temperature: float) -> float:
+def cold_junction_emf(temperature: float, kind: str = "T") -> float:
     """E(T_cjc), volts: what a pair loses to its cold junction (one per terminal block)."""
-    return float(emf(temperature))
+    return float(reference_emf(temperature, kind))
 
 
-_TABLE_E = reference_emf(_TABLE_T)
-
-
-def emf_table() -> tuple[np.ndarray, np.ndarray]:
-    """The 0.1 °C table :func:`emf` interpolates (°C, volts); read the other way, volts to
-    °C, it is the driver's inverse (well under 0.01 °C in range)."""
-    return _TABLE_T, _TABLE_E
+def to_celsius(volts: np.ndarray, junction_emf: float, kind: str = "T") -> np.ndarray:
+    """Measured volts of a ``kind`` pair to °C, cold-junction compensated."""
+    table_t, table_e = emf_table(kind)
+    return np.interp(volts + junction_emf, table_e, table_t)

@@ -19,3 +19,14 @@ with nidaqmx.Task(grpc_options=options) as task:
     names = task.channel_names
 
 print(json.dumps({"one": one, "three": three, "temperatures": temperatures, "names": names}))
+
+with nidaqmx.Task(grpc_options=options) as task:
+    # the stand's pairs are type T; read as type K in °F, as DAQmx would read a miswired one
+    task.ai_channels.add_ai_thrmcpl_chan(
+        "Dev1/ai1", units=TemperatureUnits.DEG_F, thermocouple_type=ThermocoupleType.K,
+        cjc_source=CJCSource.CONSTANT_USER_VALUE, cjc_val=77.0)
+    as_k_in_f = task.read()
+    kind = task.ai_channels[0].ai_thrmcpl_type.name
+    unit = task.ai_channels[0].ai_temp_units.name
+
+print(json.dumps({"as_k_in_f": as_k_in_f, "kind": kind, "unit": unit}))

@@ -1,0 +1,119 @@
+"""The NI-DAQmx gRPC path against the CAN path, on the same cards and the same samples.
+
+Dev2 (the 20 kHz card, both accelerometers) is acquired continuously in lockstep, the stand
+stepped as fast as it goes; the same seconds of samples are read in chunks of 2 000 scans
+once by the project's driver on the CAN bus and once by unmodified nidaqmx through the gRPC
+service (which reads them with that driver). Reported: samples per wall second each path
+delivers, the gRPC path as a ratio of the CAN path, and both as real-time factors of the 40 000
+samples a second the card makes. Prints a table and, last, one JSON line.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import grpc
+import nidaqmx
+from nidaqmx.constants import AcquisitionType
+from nidaqmx.grpc_session_options import GrpcSessionOptions
+
+from drivers.clock import LockstepClock
+from drivers.ni6259 import AcquisitionType as OurAcquisition
+from drivers.ni6259 import DaqSystem
+from drivers.ni6259.grpc_server import DaqmxGrpcServer
+from drivers.ni6259.system import CanDevices, open_bus
+from emulators.stand import EmulatedStand
+
+RATE = 20_000.0
+CHUNK = 2_000
+SECONDS = 5.0
+
+
+def _stepper(stand: EmulatedStand, clock: LockstepClock, stop: threading.Event) -> None:
+    """Advance the stand in 10 ms steps until told to stop (as fast as it goes)."""
+    while not stop.is_set():
+        clock.advance(0.01)
+        time.sleep(0)  # let the reader in
+
+
+def _stand() -> tuple[EmulatedStand, LockstepClock]:
+    stand = EmulatedStand(0, galil=None)
+    clock = LockstepClock()
+    stand.attach(clock)
+    return stand, clock
+
+
+def can_path() -> float:
+    stand, clock = _stand()
+    stop = threading.Event()
+    try:
+        with DaqSystem.open("can", channel=stand.channel) as daq:
+            task = daq.task("bench")
+            task.ai_channels.add_ai_voltage_chan("Dev2/ai0:1", min_val=-10, max_val=10)
+            task.timing.cfg_samp_clk_timing(RATE, sample_mode=OurAcquisition.CONTINUOUS,
+                                            samps_per_chan=200_000)
+            task.start()
+            thread = threading.Thread(target=_stepper, args=(stand, clock, stop), daemon=True)
+            thread.start()
+            n, t = 0, time.perf_counter()
+            while n < SECONDS * RATE:
+                n += len(task.read(CHUNK, timeout=30.0)[0])
+            elapsed = time.perf_counter() - t
+            stop.set()
+            thread.join()
+            task.close()
+        return 2 * n / elapsed
+    finally:
+        stop.set()
+        stand.close()
+
+
+def grpc_path() -> float:
+    stand, clock = _stand()
+    stop = threading.Event()
+    devices = CanDevices(open_bus("virtual", stand.channel))
+    server = DaqmxGrpcServer(devices)
+    channel = grpc.insecure_channel(server.address)
+    try:
+        with nidaqmx.Task(grpc_options=GrpcSessionOptions(channel, "")) as task:
+            task.ai_channels.add_ai_voltage_chan("Dev2/ai0:1", min_val=-10, max_val=10)
+            task.timing.cfg_samp_clk_timing(RATE, sample_mode=AcquisitionType.CONTINUOUS,
+                                            samps_per_chan=200_000)
+            task.start()
+            thread = threading.Thread(target=_stepper, args=(stand, clock, stop), daemon=True)
+            thread.start()
+            n, t = 0, time.perf_counter()
+            while n < SECONDS * RATE:
+                n += len(task.read(CHUNK, timeout=30.0)[0])
+            elapsed = time.perf_counter() - t
+            stop.set()
+            thread.join()
+            task.stop()
+        return 2 * n / elapsed
+    finally:
+        stop.set()
+        channel.close()
+        server.close()
+        devices.close()
+        stand.close()
+
+
+def main() -> None:
+    can_rate = can_path()
+    grpc_rate = grpc_path()
+    result = {
+        "can_samples_per_s": round(can_rate),
+        "grpc_samples_per_s": round(grpc_rate),
+        "grpc_to_can_ratio": round(grpc_rate / can_rate, 3),
+        "can_real_time_factor": round(can_rate / (2 * RATE), 2),
+        "grpc_real_time_factor": round(grpc_rate / (2 * RATE), 2),
+    }
+    for key, value in result.items():
+        print(f"{key:28s} {value}")
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
