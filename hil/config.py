@@ -73,12 +73,21 @@ def _merge(base: dict, over: dict) -> dict:
 
 
 def parse_daq_link(link: str) -> dict:
-    """``can:remote:ws://…``, ``can:socketcan:can0``, ``can:virtual:NAME`` or ``nidaqmx``."""
+    """``can:remote:ws://…``, ``can:socketcan:can0``, ``can:virtual:NAME``, ``nidaqmx`` (a
+    card in this PC) or ``nidaqmx-grpc://HOST:PORT`` (cards behind NI's gRPC Device Server,
+    e.g. a Windows PC in the lab, or ``hil emulate daq --grpc``)."""
     if link == "nidaqmx":
         return {"backend": "nidaqmx"}
+    if link.startswith("nidaqmx-grpc://"):
+        address = link[len("nidaqmx-grpc://"):].rstrip("/")
+        host, _, port = address.rpartition(":")
+        if not host or not port.isdigit():
+            raise ConfigError(f"daq link {link!r}: use nidaqmx-grpc://HOST:PORT")
+        return {"backend": "nidaqmx", "grpc": address}
     parts = link.split(":", 2)
     if parts[0] != "can" or len(parts) < 2:
-        raise ConfigError(f"daq link {link!r}: use emulated, nidaqmx or can:<bus>:<where>")
+        raise ConfigError(f"daq link {link!r}: use emulated, nidaqmx, nidaqmx-grpc://HOST:PORT "
+                          "or can:<bus>:<where>")
     bus = parts[1]
     where = parts[2] if len(parts) > 2 else ""
     if bus == "remote":

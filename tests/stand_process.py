@@ -52,6 +52,7 @@ class EmulatedStand:
     galil: str
     bus: str
     process: subprocess.Popen
+    grpc: str = ""
 
     def close(self) -> None:
         if self.process.poll() is None:
@@ -90,15 +91,18 @@ def read_lines(proc: subprocess.Popen, count: int, timeout: float) -> list[str]:
 
 
 def start_emulated_stand(*extra: str) -> EmulatedStand:
+    """``hil emulate stand`` in its own process; with ``--grpc``, its NI-DAQmx gRPC address
+    too (``EmulatedStand.grpc``)."""
     proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "emulate", "stand", *extra],
                             stdout=subprocess.PIPE, start_new_session=True)
-    lines = read_lines(proc, 2, 120.0)
+    lines = read_lines(proc, 3 if "--grpc" in extra else 2, 120.0)
     galil = re.search(r"(socket://\S+)", lines[0]) if lines else None
     bus = re.search(r"(ws://\S+)", lines[1]) if len(lines) > 1 else None
-    if not galil or not bus:
+    grpc = re.search(r"gRPC service on (\S+)", lines[2]) if len(lines) > 2 else None
+    if not galil or not bus or ("--grpc" in extra and not grpc):
         proc.kill()
         raise RuntimeError(f"hil emulate stand did not start: {lines!r}")
-    return EmulatedStand(galil.group(1), bus.group(1), proc)
+    return EmulatedStand(galil.group(1), bus.group(1), proc, grpc.group(1) if grpc else "")
 
 
 #: Most of these tests are about how runs end, not whether a loaded machine kept time.

@@ -123,3 +123,30 @@ def test_hil_emulate_daq_serves_nidaqmx() -> None:
     finally:
         proc.terminate()
         assert proc.wait(timeout=10) == 0
+
+
+def test_the_bridge_reads_its_cards_through_nidaqmx_over_grpc(tmp_path) -> None:
+    """The real-hardware path for cards in another PC: ``daq = "nidaqmx-grpc://HOST:PORT"``.
+    A run on a stand in its own process whose cards are reached only through NI's nidaqmx and
+    the gRPC service records temperatures and loads as over CAN."""
+    from stand_process import start_emulated_stand, write_scenario
+
+    from hil.recording import read_blocks
+
+    stand = start_emulated_stand("--grpc", "127.0.0.1:0")
+    try:
+        scenario = write_scenario(tmp_path, stand, name="grpc", duration=5.0)
+        text = scenario.read_text().replace(f'daq = "can:remote:{stand.bus}"',
+                                            f'daq = "nidaqmx-grpc://{stand.grpc}"')
+        scenario.write_text(text)
+        run = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(scenario), "--speed",
+                              "1", "--out", str(tmp_path)], capture_output=True, text=True,
+                             timeout=180)
+    finally:
+        stand.close()
+    assert run.returncode == 0, run.stdout + run.stderr
+    low = read_blocks(tmp_path / "hil-grpc.tdms")["daq_low"]
+    assert low and low[0].units[1] == "degC"
+    housing = np.concatenate([b.column("tc_housing_faulty") for b in low])
+    assert 20 < float(np.nanmean(housing)) < 30
+    assert sum(b.n_samples for b in low) > 3000  # five seconds at 1 kHz, and the ramp-in

@@ -36,6 +36,7 @@ def _nominal() -> object:
     return run_to_failure(50.0, seed=SEED, actuator="nominal", jam=never, max_minutes=40)
 
 
+@pytest.mark.timeout(400)  # five articles run to failure in lockstep
 def test_run_to_failure_matches_the_paper_within_its_supply() -> None:
     cases = [(load_lb, seed) for seed in HELD_SEEDS for load_lb in PAPER_FAILURE_MIN]
     with ProcessPoolExecutor(2) as pool:

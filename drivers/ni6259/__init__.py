@@ -25,27 +25,33 @@ class DaqSystem:
     ``DaqSystem.open("nidaqmx")`` a real card through NI's driver.
     """
 
-    def __init__(self, backend: str, devices: CanDevices | None = None) -> None:
+    def __init__(self, backend: str, devices: CanDevices | None = None,
+                 grpc: str | None = None) -> None:
         self.backend = backend
         self.devices = devices
+        #: ``HOST:PORT`` of NI's gRPC Device Server for the nidaqmx backend (None: local)
+        self.grpc = grpc
 
     @classmethod
     def open(cls, backend: str = "can", bus: str = "virtual", channel: str = "flea",
-             url: str | None = None, devices: dict[str, int] | None = None) -> DaqSystem:
+             url: str | None = None, devices: dict[str, int] | None = None,
+             grpc: str | None = None) -> DaqSystem:
+        """``grpc="HOST:PORT"`` with the nidaqmx backend reaches cards behind NI's gRPC
+        Device Server (no NI driver on this machine; ``nidaqmx[grpc]``)."""
         if backend == "can":
             return cls("can", CanDevices(open_bus(bus, channel, url), devices))
         if backend == "nidaqmx":
             from .nidaqmx_backend import _nidaqmx
 
-            _nidaqmx()  # fail now, with the install hint, not at the first task
-            return cls("nidaqmx")
+            _nidaqmx(grpc=grpc is not None)  # fail now, with the install hint
+            return cls("nidaqmx", grpc=grpc)
         raise ValueError(f"unknown DAQ backend {backend!r}: use 'can' or 'nidaqmx'")
 
     def task(self, name: str = "") -> DaqTask:
         if self.backend == "nidaqmx":
             from .nidaqmx_backend import NidaqmxTask
 
-            return NidaqmxTask(name)
+            return NidaqmxTask(name, grpc=self.grpc)
         return Task(name, devices=self.devices)
 
     def close(self) -> None:

@@ -15,24 +15,35 @@ from .constants import READ_ALL_AVAILABLE
 from .errors import DaqNotFoundError
 
 
-def _nidaqmx():
+def _nidaqmx(grpc: bool = False):
     try:
         import nidaqmx
+
+        if grpc:
+            import grpc as _grpc  # noqa: F401 - only to fail here with the hint
     except ImportError as exc:
-        raise DaqNotFoundError(
-            "the nidaqmx backend needs NI's Python package and the NI-DAQmx driver: "
-            "pip install 'flea-hil-bridge[ni]', then 'python -m nidaqmx installdriver'"
-        ) from exc
+        hint = ("pip install 'flea-hil-bridge[grpc]'" if grpc else
+                "pip install 'flea-hil-bridge[ni]', then 'python -m nidaqmx installdriver'")
+        raise DaqNotFoundError(f"the nidaqmx backend needs NI's Python package: {hint}") from exc
     return nidaqmx
 
 
 class NidaqmxTask:
     """nidaqmx.Task plus ``read_block``; everything else is delegated unchanged."""
 
-    def __init__(self, new_task_name: str = "") -> None:
-        nidaqmx = _nidaqmx()
+    def __init__(self, new_task_name: str = "", grpc: str | None = None) -> None:
+        nidaqmx = _nidaqmx(grpc=grpc is not None)
+        self._channel = None
         try:
-            self._task = nidaqmx.Task(new_task_name)
+            if grpc is None:
+                self._task = nidaqmx.Task(new_task_name)
+            else:  # cards behind NI's gRPC Device Server: the same nidaqmx, no local driver
+                import grpc as grpc_lib
+                from nidaqmx.grpc_session_options import GrpcSessionOptions
+
+                self._channel = grpc_lib.insecure_channel(grpc)
+                self._task = nidaqmx.Task(new_task_name, grpc_options=GrpcSessionOptions(
+                    self._channel, new_task_name))
         except nidaqmx.errors.DaqNotFoundError as exc:
             raise DaqNotFoundError(
                 "NI-DAQmx (the NI driver) is not installed on this machine: "
@@ -41,6 +52,7 @@ class NidaqmxTask:
         self._first = 0
         self._t_start: float | None = None
         self._t0 = 0.0  # the host time of the first sample (align)
+        self._unit_cache: tuple[str, ...] | None = None
 
     def __getattr__(self, name: str):
         # ai_channels, timing, start, read, in_stream... are nidaqmx's own. Our enums carry
@@ -51,7 +63,29 @@ class NidaqmxTask:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._task.close()
+        self.close()
+
+    def close(self) -> None:
+        try:
+            self._task.close()
+        finally:
+            if self._channel is not None:
+                self._channel.close()
+                self._channel = None
+
+    def _units(self) -> tuple[str, ...]:
+        """Each channel's unit as a SampleBlock names it: °C, °F, K, °R for thermocouples
+        (their temperature units), V for the rest."""
+        if self._unit_cache is None:
+            names = {10143: "degC", 10144: "degF", 10325: "K", 10145: "degR"}
+            units = []
+            for channel in self._task.ai_channels:
+                if channel.ai_meas_type.value == 10303:  # TEMPERATURE_THERMOCOUPLE
+                    units.append(names.get(channel.ai_temp_units.value, "degC"))
+                else:
+                    units.append("V")
+            self._unit_cache = tuple(units)
+        return self._unit_cache
 
     def align(self, host_time: float) -> None:
         """The task started at host time ``host_time``: its blocks count from there."""
@@ -66,7 +100,7 @@ class NidaqmxTask:
                             timeout=timeout), dtype=float))
         rate = float(self._task.timing.samp_clk_rate)
         names = tuple(self._task.channel_names)
-        units = tuple("V" for _ in names)
+        units = self._units()
         block = SampleBlock(self._task.name, self._t0 + self._first / rate, rate, names, units,
                             np.ascontiguousarray(data.T))
         self._first += data.shape[1]

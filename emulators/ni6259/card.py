@@ -298,18 +298,37 @@ class CardRack:
     def __init__(self, bus: can.BusABC, cards: list[NI6259Card]) -> None:
         self.bus = bus
         self.cards = cards
+        self._routing = False  # the notifier's thread is handing a frame over
         self._notifier = can.Notifier(bus, [self._route], timeout=0.05)
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
 
     def _route(self, msg: can.Message) -> None:
-        for card in self.cards:
-            card.on_message(msg)
+        self._routing = True
+        try:
+            for card in self.cards:
+                card.on_message(msg)
+        finally:
+            self._routing = False
 
     def card(self, device: str) -> NI6259Card:
         return next(c for c in self.cards if c.wiring.device == device)
 
+    def _settle(self) -> None:
+        """Lockstep: every frame already sent to the cards is handled before stand time
+        moves on. The notifier's thread hands frames over asynchronously; a lockstep clock
+        races through stand time, so a frame sent at stand second 1 (a lease renewal, a
+        stray STOP) could otherwise be judged at second 4."""
+        queue = getattr(self.bus, "queue", None)  # python-can's virtual bus
+        if queue is None:
+            return
+        deadline = time.monotonic() + 0.5
+        while (not queue.empty() or self._routing) and time.monotonic() < deadline:
+            time.sleep(0.0001)
+
     def advance_to(self, t: float) -> None:
+        if self._thread is None:
+            self._settle()
         for card in self.cards:
             card.advance_to(t)
 
