@@ -1,17 +1,17 @@
 """The NI-DAQmx gRPC path against the CAN path, on the same cards and the same samples.
 
-Dev2 (the 20 kHz card, both accelerometers) is acquired continuously in lockstep, the stand
-stepped as fast as it goes; the same seconds of samples are read in chunks of 2 000 scans
-once by the project's driver on the CAN bus and once by unmodified nidaqmx through the gRPC
-service (which reads them with that driver). Reported: samples per wall second each path
-delivers, the gRPC path as a ratio of the CAN path, and both as real-time factors of the 40 000
-samples a second the card makes. Prints a table and, last, one JSON line.
+Dev2 (the 20 kHz card, both accelerometers) is acquired continuously in lockstep: the stand is
+stepped by one chunk's time (2 000 scans, 0.1 s), then the chunk is read — once by the
+project's driver on the CAN bus and once by unmodified nidaqmx through the gRPC service (which
+reads it with that driver). Reported: samples per wall second each path delivers (stepping
+included, the same in both), the gRPC path as a ratio of the CAN path, and both as real-time
+factors of the 40 000 samples a second the card makes. Prints a table and, last, one JSON
+line.
 """
 
 from __future__ import annotations
 
 import json
-import threading
 import time
 
 import grpc
@@ -31,13 +31,6 @@ CHUNK = 2_000
 SECONDS = 5.0
 
 
-def _stepper(stand: EmulatedStand, clock: LockstepClock, stop: threading.Event) -> None:
-    """Advance the stand in 10 ms steps until told to stop (as fast as it goes)."""
-    while not stop.is_set():
-        clock.advance(0.01)
-        time.sleep(0)  # let the reader in
-
-
 def _stand() -> tuple[EmulatedStand, LockstepClock]:
     stand = EmulatedStand(0, galil=None)
     clock = LockstepClock()
@@ -47,7 +40,6 @@ def _stand() -> tuple[EmulatedStand, LockstepClock]:
 
 def can_path() -> float:
     stand, clock = _stand()
-    stop = threading.Event()
     try:
         with DaqSystem.open("can", channel=stand.channel) as daq:
             task = daq.task("bench")
@@ -55,24 +47,19 @@ def can_path() -> float:
             task.timing.cfg_samp_clk_timing(RATE, sample_mode=OurAcquisition.CONTINUOUS,
                                             samps_per_chan=200_000)
             task.start()
-            thread = threading.Thread(target=_stepper, args=(stand, clock, stop), daemon=True)
-            thread.start()
             n, t = 0, time.perf_counter()
             while n < SECONDS * RATE:
-                n += len(task.read(CHUNK, timeout=30.0)[0])
+                clock.advance(CHUNK / RATE)
+                n += len(task.read(-1, timeout=30.0)[0])  # READ_ALL_AVAILABLE
             elapsed = time.perf_counter() - t
-            stop.set()
-            thread.join()
             task.close()
         return 2 * n / elapsed
     finally:
-        stop.set()
         stand.close()
 
 
 def grpc_path() -> float:
     stand, clock = _stand()
-    stop = threading.Event()
     devices = CanDevices(open_bus("virtual", stand.channel))
     server = DaqmxGrpcServer(devices)
     channel = grpc.insecure_channel(server.address)
@@ -82,18 +69,14 @@ def grpc_path() -> float:
             task.timing.cfg_samp_clk_timing(RATE, sample_mode=AcquisitionType.CONTINUOUS,
                                             samps_per_chan=200_000)
             task.start()
-            thread = threading.Thread(target=_stepper, args=(stand, clock, stop), daemon=True)
-            thread.start()
             n, t = 0, time.perf_counter()
             while n < SECONDS * RATE:
-                n += len(task.read(CHUNK, timeout=30.0)[0])
+                clock.advance(CHUNK / RATE)
+                n += len(task.read(-1, timeout=30.0)[0])  # READ_ALL_AVAILABLE
             elapsed = time.perf_counter() - t
-            stop.set()
-            thread.join()
             task.stop()
         return 2 * n / elapsed
     finally:
-        stop.set()
         channel.close()
         server.close()
         devices.close()

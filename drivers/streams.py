@@ -104,7 +104,8 @@ class SampleBlock:
             other.units,
         ):
             return False
-        if self.data.dtype != other.data.dtype or not np.array_equal(self.data, other.data):
+        if self.data.dtype != other.data.dtype or not np.array_equal(self.data, other.data,
+                                                                     equal_nan=True):
             return False
         if (self.timestamps is None) != (other.timestamps is None):
             return False

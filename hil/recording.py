@@ -2,11 +2,17 @@
 
 Layout: one group per stream, one channel per stream channel, with NI's waveform properties
 (``wf_start_time``, ``wf_increment``, ``wf_start_offset``, ``wf_samples``, ``unit_string``,
-``NI_ChannelName``) so LabVIEW and DIAdem read it as waveforms; irregular streams add a
-``time`` channel. Two bookkeeping channels per group, ``block_t0`` and ``block_n``, keep the
-live block boundaries, so :func:`read_blocks` returns exactly the blocks the live run saw
-(bit for bit). Events (safety trips, scenario milestones, diagnoses) go to the ``events``
-group. The scenario and configuration are file properties.
+``NI_ChannelName``, ``NI_UnitDescription``) so LabVIEW, DIAdem and npTDMS's
+``as_dataframe(time_index=True)`` read every channel as a waveform on stand time. The
+bookkeeping that makes :func:`read_blocks` return exactly the blocks the live run saw (bit
+for bit) sits in a group of its own, ``STREAM.blocks``: the block boundaries
+(``block_t0``, ``block_n``) and an irregular stream's sample times.
+
+Discontinuities are shown as NI's tools show them: a sample lost on the way is NaN in its
+place on the time axis (a break in the plotted line, never a value); a time jump in a regular
+stream opens a new waveform group, ``STREAM~1``, with its own start. Events (safety trips,
+scenario milestones, diagnoses) go to the ``events`` group. The scenario and configuration
+are file properties.
 
 Data is written in segments, one per second of stand time, so a killed run keeps all but
 its last second.
@@ -229,6 +235,17 @@ def _writer_main(path: str, properties: dict[str, object], conn) -> None:
     writer.close({})
 
 
+#: The group beside each stream's that keeps its bookkeeping (block boundaries, the sample
+#: times of an irregular stream, gap positions), so the stream's own group holds waveforms
+#: only and NI's tools (and npTDMS's ``as_dataframe(time_index=True)``) index all of it.
+BLOCKS = ".blocks"
+#: A regular stream whose next block does not start where the last one ended (a clock
+#: step, a restart) goes on in a new waveform group ``stream~1``, ``stream~2``…: one
+#: waveform has one start and one increment, and a jump inside it would misplace every
+#: later sample in LabVIEW and DIAdem. :func:`read_blocks` joins the parts again.
+PART = "~"
+
+
 class SegmentWriter:
     """Turns batches of blocks into TDMS segments (the writer process's side)."""
 
@@ -239,6 +256,10 @@ class SegmentWriter:
         self._described: set[str] = set()
         self._kinds: dict[tuple[str, str], tuple[str, float | None]] = {}
         self._written: dict[str, int] = {}
+        #: per stream: its current part, the stand time its next block should start at
+        self._part: dict[str, int] = {}
+        self._next_t0: dict[str, float] = {}
+        self._first_t0: dict[str, float] = {}
         self.start_time = datetime.now(timezone.utc)
         root = {k: (jsonout.dumps(v) if isinstance(v, dict | list) else v)
                 for k, v in properties.items()}
@@ -249,48 +270,8 @@ class SegmentWriter:
     def write(self, batches: dict[str, Batch], events: list[tuple[float, str, str]]) -> None:
         objects: list = []
         for stream, batch in batches.items():
-            first = batch.header
-            group_props = {}
-            if stream not in self._described:
-                group_props = {"rate": first.rate or 0.0, "regular": first.rate is not None}
-                self._described.add(stream)
-            objects.append(GroupObject(stream, group_props))
-            data = batch.data
-            for j, (name, unit) in enumerate(zip(first.channels, first.units, strict=True)):
-                kind, scale = self._kind(stream, name, unit, first, j)
-                column = data[:, j]
-                props = {
-                    "unit_string": unit,
-                    "NI_ChannelName": name,
-                    "wf_start_offset": 0.0,
-                    "wf_start_time": np.datetime64(self.start_time.replace(tzinfo=None), "us"),
-                }
-                if first.rate:
-                    props["wf_increment"] = 1.0 / first.rate
-                if kind == "raw16":
-                    # the card's own 16-bit codes with NI's linear scaling: a quarter of the
-                    # float size, and LabVIEW, DIAdem and npTDMS read volts from it
-                    gaps = np.isnan(column)
-                    codes = np.rint(np.where(gaps, 0.0, column) / scale).astype(np.int16)
-                    props.update({"NI_Scaling_Status": "unscaled", "NI_Number_Of_Scales": 1,
-                                  "NI_Scale[0]_Scale_Type": "Linear",
-                                  "NI_Scale[0]_Linear_Slope": scale,
-                                  "NI_Scale[0]_Linear_Y_Intercept": 0.0})
-                    objects.append(ChannelObject(stream, name, codes, props))
-                    if gaps.any():
-                        offset = self._written.get(stream, 0)
-                        objects.append(ChannelObject(stream, f"{name}.gaps",
-                                                     np.flatnonzero(gaps) + offset))
-                elif kind == "int32":
-                    objects.append(ChannelObject(stream, name, column.astype(np.int32), props))
-                else:
-                    objects.append(ChannelObject(stream, name, np.ascontiguousarray(column),
-                                                 props))
-            self._written[stream] = self._written.get(stream, 0) + data.shape[0]
-            if batch.times is not None:
-                objects.append(ChannelObject(stream, "time", batch.times, {"unit_string": "s"}))
-            objects.append(ChannelObject(stream, "block_t0", batch.t0s))
-            objects.append(ChannelObject(stream, "block_n", batch.counts))
+            for part, piece in self._split_at_jumps(stream, batch):
+                objects += self._objects(stream, part, piece)
         if events:
             t, kind, text = zip(*events, strict=True)
             objects += [GroupObject(EVENTS, {}),
@@ -301,6 +282,84 @@ class SegmentWriter:
         if objects:
             self._writer.write_segment(objects)
 
+    def _split_at_jumps(self, stream: str, batch: Batch) -> list[tuple[int, Batch]]:
+        """The batch cut where a regular stream's time does not run on (a block that does
+        not start half a sample from where the last ended); each cut opens the next part."""
+        part = self._part.get(stream, 0)
+        rate = batch.header.rate
+        if not rate:
+            return [(part, batch)]
+        n = len(batch.counts)
+        starts = np.concatenate(([0], np.cumsum(batch.counts)))
+        ends = batch.t0s + batch.counts / rate
+        expected = np.concatenate(([self._next_t0.get(stream, batch.t0s[0])], ends[:-1]))
+        jump = np.abs(batch.t0s - expected) > 0.5 / rate
+        self._next_t0[stream] = float(ends[-1])
+        out: list[tuple[int, Batch]] = []
+        lo = 0
+        for k in range(1, n + 1):
+            if k < n and not jump[k]:
+                continue
+            piece = batch if (lo == 0 and k == n) else replace(
+                batch, data=batch.data[int(starts[lo]):int(starts[k])],
+                t0s=batch.t0s[lo:k], counts=batch.counts[lo:k])
+            if jump[lo]:
+                part += 1
+            out.append((part, piece))
+            lo = k
+        self._part[stream] = part
+        return out
+
+    def _objects(self, stream: str, part: int, batch: Batch) -> list:
+        group = stream if not part else f"{stream}{PART}{part}"
+        first = batch.header
+        objects: list = []
+        group_props = {}
+        if group not in self._described:
+            group_props = {"rate": first.rate or 0.0, "regular": first.rate is not None,
+                           "stream": stream, "part": part}
+            self._described.add(group)
+            self._first_t0[group] = float(batch.t0s[0])
+            self._written[group] = 0
+        objects.append(GroupObject(group, group_props))
+        data = batch.data
+        t0 = self._first_t0[group]
+        written = self._written[group] + data.shape[0]
+        for j, (name, unit) in enumerate(zip(first.channels, first.units, strict=True)):
+            kind, scale = self._kind(stream, name, unit, first, j)
+            column = data[:, j]
+            props = {
+                "unit_string": unit,
+                "NI_ChannelName": name,
+                "NI_UnitDescription": unit,
+                # the waveform: its first sample at stand time t0, ``wf_samples`` long so far
+                "wf_start_offset": t0,
+                "wf_start_time": np.datetime64(self.start_time.replace(tzinfo=None), "us")
+                + np.timedelta64(round(t0 * 1e6), "us"),
+                "wf_samples": written,
+            }
+            if first.rate:
+                props["wf_increment"] = 1.0 / first.rate
+            if kind == "volts32":
+                # the card's volts as float32: exact to the 16-bit code (the reader rounds
+                # back to it), half the float64 size, and a lost sample is NaN — no value —
+                # in LabVIEW, DIAdem and npTDMS, where an int16 code would have read 0 V
+                props["hil_raw_scale"] = scale
+                objects.append(ChannelObject(group, name, column.astype(np.float32), props))
+            elif kind == "int32":
+                objects.append(ChannelObject(group, name, column.astype(np.int32), props))
+            else:
+                objects.append(ChannelObject(group, name, np.ascontiguousarray(column),
+                                             props))
+        self._written[group] = written
+        books = group + BLOCKS
+        objects.append(GroupObject(books, {}))
+        if batch.times is not None:
+            objects.append(ChannelObject(books, "time", batch.times, {"unit_string": "s"}))
+        objects.append(ChannelObject(books, "block_t0", batch.t0s, {"unit_string": "s"}))
+        objects.append(ChannelObject(books, "block_n", batch.counts))
+        return objects
+
     def _kind(self, stream: str, name: str, unit: str, block: SampleBlock,
               j: int) -> tuple[str, float | None]:
         """How a channel is stored, decided once (TDMS keeps one type per channel)."""
@@ -308,7 +367,7 @@ class SegmentWriter:
         if key not in self._kinds:
             scales = block.meta.get("raw_scale")
             if scales and scales[j]:
-                self._kinds[key] = ("raw16", float(scales[j]))
+                self._kinds[key] = ("volts32", float(scales[j]))
             elif unit in INTEGER_UNITS:
                 self._kinds[key] = ("int32", None)
             else:
@@ -330,8 +389,12 @@ _BOOKKEEPING = {"block_t0", "block_n", "time"}
 
 
 def _column(channel) -> np.ndarray:
-    """A channel's values as the live run had them (raw codes scaled as the driver does)."""
+    """A channel's values as the live run had them (card volts back on their 16-bit code,
+    which is what the driver gave; older recordings kept the codes themselves)."""
     props = channel.properties
+    if "hil_raw_scale" in props:
+        scale = float(props["hil_raw_scale"])
+        return np.rint(np.asarray(channel[:], dtype=np.float64) / scale) * scale
     if props.get("NI_Scaling_Status") == "unscaled":
         raw = channel.read_data(scaled=False).astype(np.float64)
         return raw * float(props["NI_Scale[0]_Linear_Slope"])
@@ -411,44 +474,56 @@ def _whole_segments(data: bytes) -> tuple[list[bytes], list[str]]:
 
 
 def read_blocks(path: str | Path) -> dict[str, list[SampleBlock]]:
-    """Every recorded stream as the list of blocks the live run produced."""
+    """Every recorded stream as the list of blocks the live run produced (its parts, the
+    waveforms a time jump started, joined in the order they were written)."""
     tdms = open_tdms(path)
+    groups = {g.name: g for g in tdms.groups()}
     out: dict[str, list[SampleBlock]] = {}
-    for group in tdms.groups():
-        if group.name == EVENTS:
+    for group in groups.values():
+        if group.name == EVENTS or group.name.endswith(BLOCKS):
             continue
-        names = [c.name for c in group.channels()
-                 if c.name not in _BOOKKEEPING and not c.name.endswith(".gaps")]
-        if not names or "block_n" not in group:
+        books = groups.get(group.name + BLOCKS, group)  # older files kept them inline
+        if "block_n" not in books:
             continue
-        regular = bool(group.properties.get("regular", True))
-        rate = float(group.properties.get("rate", 0.0)) if regular else None
-        columns = [_column(group[n]) for n in names]
-        # a killed run's last segment may be cut short: keep only the blocks whose every
-        # sample made it to disk (all but the last second, by the one-second segments)
-        available = min(len(c) for c in columns)
-        data = np.column_stack([c[:available] for c in columns])
-        for j, n in enumerate(names):
-            if f"{n}.gaps" in group:
-                gaps = group[f"{n}.gaps"][:].astype(np.int64)
-                data[gaps[gaps < available], j] = np.nan
-        units = tuple(str(group[n].properties.get("unit_string", "")) for n in names)
-        times = group["time"][:] if not regular else None
-        if times is not None:
-            available = min(available, len(times))
-        t0s, ns = group["block_t0"][:], group["block_n"][:]
-        blocks = []
-        start = 0
-        for t0, n in zip(t0s[: len(ns)], ns[: len(t0s)], strict=True):
-            n = int(n)
-            if start + n > available:
-                break
-            blocks.append(SampleBlock(
-                group.name, float(t0), rate, tuple(names), units, data[start : start + n],
-                None if times is None else times[start : start + n]))
-            start += n
-        out[group.name] = blocks
-    return out
+        stream = str(group.properties.get("stream", group.name))
+        blocks = _group_blocks(stream, group, books)
+        if blocks:
+            out.setdefault(stream, []).extend(blocks)
+    return out  # parts in the order they were written: groups keep their file order
+
+
+def _group_blocks(stream: str, group, books) -> list[SampleBlock]:
+    names = [c.name for c in group.channels()
+             if c.name not in _BOOKKEEPING and not c.name.endswith(".gaps")]
+    if not names:
+        return []
+    regular = bool(group.properties.get("regular", True))
+    rate = float(group.properties.get("rate", 0.0)) if regular else None
+    columns = [_column(group[n]) for n in names]
+    # a killed run's last segment may be cut short: keep only the blocks whose every
+    # sample made it to disk (all but the last second, by the one-second segments)
+    available = min(len(c) for c in columns)
+    data = np.column_stack([c[:available] for c in columns])
+    for j, n in enumerate(names):  # older files: the positions of NaN samples
+        if f"{n}.gaps" in group:
+            gaps = group[f"{n}.gaps"][:].astype(np.int64)
+            data[gaps[gaps < available], j] = np.nan
+    units = tuple(str(group[n].properties.get("unit_string", "")) for n in names)
+    times = books["time"][:] if not regular else None
+    if times is not None:
+        available = min(available, len(times))
+    t0s, ns = books["block_t0"][:], books["block_n"][:]
+    blocks = []
+    start = 0
+    for t0, n in zip(t0s[: len(ns)], ns[: len(t0s)], strict=True):
+        n = int(n)
+        if start + n > available:
+            break
+        blocks.append(SampleBlock(
+            stream, float(t0), rate, tuple(names), units, data[start : start + n],
+            None if times is None else times[start : start + n]))
+        start += n
+    return blocks
 
 
 def read_events(path: str | Path) -> list[tuple[float, str, str]]:
