@@ -356,3 +356,48 @@ def test_what_nidaqmx_code_sends_that_the_driver_used_to_refuse(rig: Rig) -> Non
         empty.start()
     assert no_inputs.value.error_code == -200460  # DAQmxErrorReadNoInputChansInTask
     empty.close()
+
+
+def test_analog_start_and_reference_triggers(rig: Rig) -> None:
+    """Triggers as DAQmx's: an analog start edge drops the scans before the crossing; a
+    reference edge keeps its pretrigger scans; a digital edge on an unwired PFI line never
+    fires, so the read times out as on a real card with nothing connected."""
+    from drivers.ni6259 import DaqReadError
+    from drivers.ni6259.constants import DAQmxErrors, Slope
+
+    task = rig.daq.task("trig")
+    task.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell", min_val=-10, max_val=10)
+    task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.FINITE,
+                                    samps_per_chan=300)
+    task.triggers.reference_trigger.cfg_anlg_edge_ref_trig("load_cell", 50, Slope.RISING,
+                                                           0.0)
+    task.start()
+    rig.clock.advance(1.0)
+    data = np.array(task.read(300, timeout=5.0))
+    assert data.size == 300 and data[49] < 0.0 <= data[50]  # the edge after 50 scans
+    assert task.acquisition_done()
+    task.close()
+
+    task = rig.daq.task("start")
+    task.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell", min_val=-10, max_val=10)
+    task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.FINITE,
+                                    samps_per_chan=100)
+    task.triggers.start_trigger.cfg_anlg_edge_start_trig("load_cell", Slope.FALLING, 0.0)
+    task.start()
+    rig.clock.advance(0.5)
+    data = np.array(task.read(100, timeout=5.0))
+    assert data[0] <= 0.0
+    task.close()
+
+    task = rig.daq.task("digital")
+    task.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell", min_val=-10, max_val=10)
+    task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.FINITE,
+                                    samps_per_chan=100)
+    task.triggers.start_trigger.cfg_dig_edge_start_trig("/Dev1/PFI0")
+    task.start()
+    rig.clock.advance(0.5)
+    with pytest.raises(DaqReadError) as waited:
+        task.read(100, timeout=0.2)
+    assert waited.value.error_code == DAQmxErrors.SAMPLES_NOT_YET_AVAILABLE
+    assert not task.acquisition_done()
+    task.close()

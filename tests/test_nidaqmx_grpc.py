@@ -150,3 +150,8 @@ def test_the_bridge_reads_its_cards_through_nidaqmx_over_grpc(tmp_path) -> None:
     housing = np.concatenate([b.column("tc_housing_faulty") for b in low])
     assert 20 < float(np.nanmean(housing)) < 30
     assert sum(b.n_samples for b in low) > 3000  # five seconds at 1 kHz, and the ramp-in
+
+
+def test_finite_acquisition_with_a_reference_trigger(served) -> None:
+    out = run_script(served[1], "voltage_acq_ref_trigger.py")
+    assert out["n"] == 400 and out["before"] < 0.0 <= out["at"]

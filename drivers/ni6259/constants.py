@@ -55,6 +55,11 @@ class Edge(IntEnum):
     FALLING = 10171
 
 
+class Slope(IntEnum):
+    RISING = 10280
+    FALLING = 10171
+
+
 class DAQmxErrors(IntEnum):
     """The nidaqmx error codes this driver raises."""
 

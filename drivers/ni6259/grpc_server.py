@@ -31,6 +31,8 @@ from .constants import (
     AcquisitionType,
     CJCSource,
     DAQmxErrors,
+    Edge,
+    Slope,
     TemperatureUnits,
     TerminalConfiguration,
     ThermocoupleType,
@@ -266,6 +268,45 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
             samps_per_chan=request.samps_per_chan)
         return pb.CfgSampClkTimingResponse()
 
+    # -- triggers -----------------------------------------------------------------------
+
+    @_daqmx
+    def CfgAnlgEdgeStartTrig(self, request, context):  # noqa: N802
+        self._task(request).triggers.start_trigger.cfg_anlg_edge_start_trig(
+            request.trigger_source, Slope(_raw(request, "trigger_slope") or Slope.RISING),
+            request.trigger_level)
+        return pb.CfgAnlgEdgeStartTrigResponse()
+
+    @_daqmx
+    def CfgDigEdgeStartTrig(self, request, context):  # noqa: N802
+        self._task(request).triggers.start_trigger.cfg_dig_edge_start_trig(
+            request.trigger_source, Edge(_raw(request, "trigger_edge") or Edge.RISING))
+        return pb.CfgDigEdgeStartTrigResponse()
+
+    @_daqmx
+    def DisableStartTrig(self, request, context):  # noqa: N802
+        self._task(request).triggers.start_trigger.disable_start_trig()
+        return pb.DisableStartTrigResponse()
+
+    @_daqmx
+    def CfgAnlgEdgeRefTrig(self, request, context):  # noqa: N802
+        self._task(request).triggers.reference_trigger.cfg_anlg_edge_ref_trig(
+            request.trigger_source, request.pretrigger_samples,
+            Slope(_raw(request, "trigger_slope") or Slope.RISING), request.trigger_level)
+        return pb.CfgAnlgEdgeRefTrigResponse()
+
+    @_daqmx
+    def CfgDigEdgeRefTrig(self, request, context):  # noqa: N802
+        self._task(request).triggers.reference_trigger.cfg_dig_edge_ref_trig(
+            request.trigger_source, request.pretrigger_samples,
+            Edge(_raw(request, "trigger_edge") or Edge.RISING))
+        return pb.CfgDigEdgeRefTrigResponse()
+
+    @_daqmx
+    def DisableRefTrig(self, request, context):  # noqa: N802
+        self._task(request).triggers.reference_trigger.disable_ref_trig()
+        return pb.DisableRefTrigResponse()
+
     # -- reads --------------------------------------------------------------------------
 
     @_daqmx
@@ -374,14 +415,8 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
 
 def _done(task: Task) -> bool:
-    """DAQmx's "task done": stopped, or a finite acquisition that has taken its count."""
-    if not task._running:
-        return True
-    timing = task.timing
-    if task.on_demand or timing.samp_quant_samp_mode != AcquisitionType.FINITE:
-        return False
-    task._collect()
-    return task.in_stream.total_samp_per_chan_acquired >= timing.samp_quant_samp_per_chan
+    """DAQmx's "task done": stopped, or a finite acquisition that has taken its scans."""
+    return task.acquisition_done()
 
 
 def _timing_type(task: Task) -> int:

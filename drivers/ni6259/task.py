@@ -27,6 +27,8 @@ from .constants import (
     AcquisitionType,
     CJCSource,
     DAQmxErrors,
+    Edge,
+    Slope,
     TemperatureUnits,
     TerminalConfiguration,
     ThermocoupleType,
@@ -272,6 +274,69 @@ class Timing:
         self.configured = True
 
 
+class StartTrigger:
+    """``task.triggers.start_trigger``: acquisition begins at an edge.
+
+    An analog edge is found in the task's own samples, as the 6259's analog trigger circuit
+    compares the selected input with the level: the scans before the crossing are never
+    returned. A digital edge waits on a PFI line; the stand wires none, so it waits as a
+    real card with nothing connected does (reads time out with −200284).
+    """
+
+    def __init__(self, task: Task) -> None:
+        self._task = task
+        self.trig_type: str | None = None  # None, "analog" or "digital"
+        self.source = ""
+        self.slope = Slope.RISING
+        self.level = 0.0
+
+    def cfg_anlg_edge_start_trig(self, trigger_source: str = "",
+                                 trigger_slope: Slope = Slope.RISING,
+                                 trigger_level: float = 0.0) -> None:
+        self._task._check_idle()
+        self.trig_type, self.source = "analog", trigger_source
+        self.slope, self.level = Slope(trigger_slope), float(trigger_level)
+
+    def cfg_dig_edge_start_trig(self, trigger_source: str,
+                                trigger_edge: Edge = Edge.RISING) -> None:
+        self._task._check_idle()
+        self.trig_type, self.source = "digital", trigger_source
+        self.slope = Slope.RISING if Edge(trigger_edge) == Edge.RISING else Slope.FALLING
+
+    def disable_start_trig(self) -> None:
+        self._task._check_idle()
+        self.trig_type = None
+
+
+class ReferenceTrigger(StartTrigger):
+    """``task.triggers.reference_trigger``: a finite acquisition that keeps
+    ``pretrigger_samples`` scans from before the edge and the rest after it."""
+
+    def __init__(self, task: Task) -> None:
+        super().__init__(task)
+        self.pretrig_samples = 0
+
+    def cfg_anlg_edge_ref_trig(self, trigger_source: str, pretrigger_samples: int,
+                               trigger_slope: Slope = Slope.RISING,
+                               trigger_level: float = 0.0) -> None:
+        self.cfg_anlg_edge_start_trig(trigger_source, trigger_slope, trigger_level)
+        self.pretrig_samples = int(pretrigger_samples)
+
+    def cfg_dig_edge_ref_trig(self, trigger_source: str, pretrigger_samples: int,
+                              trigger_edge: Edge = Edge.RISING) -> None:
+        self.cfg_dig_edge_start_trig(trigger_source, trigger_edge)
+        self.pretrig_samples = int(pretrigger_samples)
+
+    def disable_ref_trig(self) -> None:
+        self.disable_start_trig()
+
+
+class Triggers:
+    def __init__(self, task: Task) -> None:
+        self.start_trigger = StartTrigger(task)
+        self.reference_trigger = ReferenceTrigger(task)
+
+
 class InStream:
     """Acquisition bookkeeping: buffer, position, losses (what DAQmx keeps per task)."""
 
@@ -302,9 +367,13 @@ class Task:
         self._devices = devices if devices is not None else default_devices()
         self.ai_channels = AIChannelCollection(self)
         self.timing = Timing(self)
+        self.triggers = Triggers(self)
         self.in_stream = InStream(self)
         self._running = False
         self._implicit = False  # started by a read, not by start()
+        #: a finite acquisition's scans: [first, end) of the card's count (triggers move them)
+        self._window: tuple[int, int] | None = None
+        self._armed: StartTrigger | None = None  # a trigger not fired yet
         self._done = False
         self._ring: np.ndarray | None = None
         self._filled: np.ndarray | None = None
@@ -386,11 +455,12 @@ class Task:
         for c in self.ai_channels:
             self._request(frames.add_ai(c.ai, c.range_index, c.terminal, self._session))
         finite = timing.samp_quant_samp_mode == AcquisitionType.FINITE and not self.on_demand
-        samples = timing.samp_quant_samp_per_chan if finite else 0
+        trigger = self._trigger()
+        samples = timing.samp_quant_samp_per_chan if finite and trigger is None else 0
         rate = ON_DEMAND_RATE if self.on_demand else timing.samp_clk_rate
         self.actual_rate = self._request(frames.timing(rate, samples, self._session))
-        size = samples if finite else max(timing.samp_quant_samp_per_chan,
-                                          default_buffer(self.actual_rate))
+        size = samples if samples else max(timing.samp_quant_samp_per_chan,
+                                           default_buffer(self.actual_rate))
         self.in_stream.input_buf_size = size
         self._ring = np.zeros((size, len(self.ai_channels)), dtype=np.int16)
         self._filled = np.zeros(size, dtype=bool)
@@ -416,6 +486,8 @@ class Task:
                                     for c in self.ai_channels))
         self._highest = self._renewed = 0
         self.in_stream.curr_read_pos = 0
+        self._window = (0, timing.samp_quant_samp_per_chan) if finite else None
+        self._armed = trigger
         self._expected_seq = None
         self._overwritten = False
         self._devices.data[self.device].clear()
@@ -487,6 +559,88 @@ class Task:
             self._overwritten = True
         self.in_stream.total_samp_per_chan_acquired = self._highest
 
+    def _trigger(self) -> StartTrigger | None:
+        """The trigger the next start arms (checked as DAQmx checks it at start)."""
+        ref, start = self.triggers.reference_trigger, self.triggers.start_trigger
+        finite = (self.timing.samp_quant_samp_mode == AcquisitionType.FINITE
+                  and not self.on_demand)
+        if ref.trig_type is not None:
+            if not finite:
+                raise DaqError("a reference trigger needs a finite acquisition",
+                               DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self.name)
+            if not 2 <= ref.pretrig_samples <= self.timing.samp_quant_samp_per_chan - 2:
+                raise DaqError("pretrigger samples must leave at least two samples on "
+                               "either side of the trigger",
+                               DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self.name)
+            chosen = ref
+        elif start.trig_type is not None:
+            chosen = start
+        else:
+            return None
+        if chosen.trig_type == "analog":
+            self._trigger_row(chosen)
+        return chosen
+
+    def _trigger_row(self, trigger: StartTrigger) -> int:
+        source = trigger.source.strip().lstrip("/")
+        for j, c in enumerate(self.ai_channels):
+            if source in ("", c.name, c.physical_channel) or (
+                    j == 0 and source.upper().endswith("APFI0")):
+                if c.kind != "voltage":
+                    break
+                return j
+        raise DaqError(f"the analog trigger source {trigger.source!r} is not a voltage "
+                       "channel of this task", DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self.name)
+
+    def _seek_trigger(self) -> bool:
+        """Look for the armed trigger in the scans received; True once it has fired.
+
+        Scans that can no longer hold it (or its pretrigger samples) are dropped, so the
+        ring never fills while the task waits for its edge."""
+        trigger = self._armed
+        assert trigger is not None and self._ring is not None and self._filled is not None
+        pretrigger = getattr(trigger, "pretrig_samples", 0)
+        pos, high = self.in_stream.curr_read_pos, self._highest
+        if trigger.trig_type != "analog" or high - pos < 2:
+            self._drop(max(pos, high - pretrigger - 1))
+            return False
+        row = self._trigger_row(trigger)
+        size = self._ring.shape[0]
+        idx = np.arange(pos, high) % size
+        values = self._ring[idx, row] * (self.ai_channels[row].span / 32768.0)
+        before, after = values[:-1], values[1:]
+        if trigger.slope == Slope.RISING:
+            hits = np.flatnonzero((before < trigger.level) & (after >= trigger.level))
+        else:
+            hits = np.flatnonzero((before > trigger.level) & (after <= trigger.level))
+        at = hits + 1 + pos  # the first scan at or past the level
+        at = at[at - pretrigger >= 0]
+        if not at.size:
+            self._drop(max(pos, high - pretrigger - 1))
+            return False
+        first = int(at[0]) - pretrigger
+        self._drop(first)
+        self._window = (first, first + self.timing.samp_quant_samp_per_chan)
+        self._armed = None
+        return True
+
+    def _drop(self, upto: int) -> None:
+        pos = self.in_stream.curr_read_pos
+        if upto > pos:
+            self._filled[np.arange(pos, upto) % self._filled.size] = False
+            self.in_stream.curr_read_pos = upto
+
+    def acquisition_done(self) -> bool:
+        """DAQmx's "task done": stopped, or a finite acquisition that has taken its scans."""
+        if not self._running:
+            return True
+        if self._window is None:
+            return False
+        self._collect()
+        if self._armed is not None and not self._seek_trigger():
+            return False
+        return self._highest >= self._window[1]
+
     def _take(self, n: int) -> tuple[np.ndarray, int]:
         """Scale and remove ``n`` scans from the ring: (channels × n array, first index)."""
         ring, filled = self._ring, self._filled
@@ -525,19 +679,25 @@ class Task:
             self._implicit = True
         deadline = None if timeout == WAIT_INFINITELY else time.monotonic() + timeout
         on_demand = self.on_demand
-        finite = self.timing.samp_quant_samp_mode == AcquisitionType.FINITE and not on_demand
-        total = self.timing.samp_quant_samp_per_chan if finite else None
+        finite = self._window is not None
         if on_demand:  # the scans taken from now on: a software-timed read is current
             self._collect()
             self._overwritten = False
             self.in_stream.curr_read_pos = max(self.in_stream.curr_read_pos, self._highest)
             n = 1 if n == READ_ALL_AVAILABLE else n
-        elif finite and n != READ_ALL_AVAILABLE and n > 0 and (
-                self.in_stream.curr_read_pos >= total):
+        elif finite and self._armed is None and n != READ_ALL_AVAILABLE and n > 0 and (
+                self.in_stream.curr_read_pos >= self._window[1]):
             raise DaqReadError(_BEYOND_FINAL, DAQmxErrors.SAMPLES_WILL_NEVER_BE_AVAILABLE, 0,
                                self.name)
         while True:
             self._collect()
+            if self._armed is not None and not self._seek_trigger():
+                if deadline is not None and time.monotonic() >= deadline:
+                    raise DaqReadError("Some or all of the samples requested have not yet "
+                                       "been acquired: the trigger has not fired.",
+                                       DAQmxErrors.SAMPLES_NOT_YET_AVAILABLE, 0, self.name)
+                self._devices.pump(0.002)
+                continue
             if self._card_overflow:
                 self._card_overflow = False
                 raise DaqReadError(
@@ -555,9 +715,10 @@ class Task:
             available = self._highest - self.in_stream.curr_read_pos
             want = n
             if n == READ_ALL_AVAILABLE:
-                want = available if not finite else total - self.in_stream.curr_read_pos
+                want = available if not finite else (
+                    self._window[1] - self.in_stream.curr_read_pos)
             if finite:
-                want = min(want, total - self.in_stream.curr_read_pos)
+                want = min(want, self._window[1] - self.in_stream.curr_read_pos)
             if available >= want:
                 return self._take(want)
             if deadline is not None and time.monotonic() >= deadline:
