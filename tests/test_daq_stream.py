@@ -401,3 +401,31 @@ def test_analog_start_and_reference_triggers(rig: Rig) -> None:
     assert waited.value.error_code == DAQmxErrors.SAMPLES_NOT_YET_AVAILABLE
     assert not task.acquisition_done()
     task.close()
+
+
+def test_daqmx_logging_modes(rig: Rig, tmp_path) -> None:
+    """``configure_logging`` as DAQmx's: LOG writes every acquired sample and refuses reads
+    (−201301); LOG_AND_READ writes what is read; npTDMS indexes the file in time."""
+    from nptdms import TdmsFile
+
+    from drivers.ni6259 import DaqError
+    from drivers.ni6259.constants import DAQmxErrors
+    from drivers.ni6259.logging_tdms import LoggingMode, LoggingOperation
+
+    path = tmp_path / "log.tdms"
+    task = rig.daq.task("log")
+    task.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell", min_val=-10, max_val=10)
+    task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.FINITE,
+                                    samps_per_chan=200)
+    task.in_stream.configure_logging(path, LoggingMode.LOG, "run",
+                                     LoggingOperation.CREATE_OR_REPLACE)
+    task.start()
+    rig.clock.advance(0.5)
+    with pytest.raises(DaqError) as refused:
+        task.read(10)
+    assert refused.value.error_code == DAQmxErrors.READ_NOT_SUPPORTED_FOR_LOGGING_MODE
+    task.stop()
+    logged = TdmsFile.read(path)["run"]
+    assert len(logged["load_cell"]) == 200
+    assert logged.as_dataframe(time_index=True).index[-1] > 0.19
+    task.close()

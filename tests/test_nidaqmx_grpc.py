@@ -36,9 +36,9 @@ def served():
     stand.close()
 
 
-def run_script(server: DaqmxGrpcServer, name: str, line: int = 0) -> dict:
+def run_script(server: DaqmxGrpcServer, name: str, line: int = 0, *extra: str) -> dict:
     """One of the JSON lines the script printed (the first by default)."""
-    done = subprocess.run([sys.executable, str(SCRIPTS / name), server.address],
+    done = subprocess.run([sys.executable, str(SCRIPTS / name), server.address, *extra],
                           cwd=SCRIPTS, capture_output=True, text=True, timeout=90)
     assert done.returncode == 0, done.stdout + done.stderr
     return json.loads(done.stdout.strip().splitlines()[line])
@@ -155,3 +155,10 @@ def test_the_bridge_reads_its_cards_through_nidaqmx_over_grpc(tmp_path) -> None:
 def test_finite_acquisition_with_a_reference_trigger(served) -> None:
     out = run_script(served[1], "voltage_acq_ref_trigger.py")
     assert out["n"] == 400 and out["before"] < 0.0 <= out["at"]
+
+
+def test_daqmx_tdms_logging(served, tmp_path) -> None:
+    path = tmp_path / "logged.tdms"
+    out = run_script(served[1], "voltage_acq_tdms_logging.py", 0, str(path))
+    assert out == {"channels": ["Dev1/ai0", "Dev1/ai2"], "n": 500, "same": True,
+                   "unit": "degC"}

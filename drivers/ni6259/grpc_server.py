@@ -38,6 +38,7 @@ from .constants import (
     ThermocoupleType,
 )
 from .errors import DaqError, DaqReadError
+from .logging_tdms import LoggingMode, LoggingOperation
 from .system import CanDevices
 from .task import Task
 
@@ -267,6 +268,13 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
             sample_mode=AcquisitionType(_raw(request, "sample_mode")),
             samps_per_chan=request.samps_per_chan)
         return pb.CfgSampClkTimingResponse()
+
+    @_daqmx
+    def ConfigureLogging(self, request, context):  # noqa: N802
+        self._task(request).in_stream.configure_logging(
+            request.file_path, LoggingMode(_raw(request, "logging_mode")),
+            request.group_name, LoggingOperation(_raw(request, "operation")))
+        return pb.ConfigureLoggingResponse()
 
     # -- triggers -----------------------------------------------------------------------
 

@@ -34,6 +34,7 @@ from .constants import (
     ThermocoupleType,
 )
 from .errors import DaqError, DaqGapWarning, DaqReadError
+from .logging_tdms import LoggingMode, LoggingOperation, TdmsLog
 from .system import CanDevices, default_devices
 
 #: ``Dev1/ai0``, ``Dev1/ai1:4``; DAQmx also takes the terminal form with a leading slash
@@ -356,6 +357,16 @@ class InStream:
         self._task._collect()
         return self._task._highest - self.curr_read_pos
 
+    def configure_logging(self, file_path, logging_mode: LoggingMode = LoggingMode.LOG_AND_READ,
+                          group_name: str = "",
+                          operation: LoggingOperation = LoggingOperation.OPEN_OR_CREATE) -> None:
+        """DAQmx's TDMS logging: ``LOG`` writes every sample as it is acquired (the task
+        cannot be read), ``LOG_AND_READ`` every sample as it is read, ``OFF`` stops it."""
+        self._task._check_idle()
+        mode = LoggingMode(logging_mode)
+        self._task._log = None if mode == LoggingMode.OFF else TdmsLog(
+            file_path, mode, group_name, LoggingOperation(operation), self._task.name)
+
 
 class Task:
     """An analog-input task on one NI 6259 reached over CAN."""
@@ -374,6 +385,7 @@ class Task:
         #: a finite acquisition's scans: [first, end) of the card's count (triggers move them)
         self._window: tuple[int, int] | None = None
         self._armed: StartTrigger | None = None  # a trigger not fired yet
+        self._log: TdmsLog | None = None  # configure_logging's file
         self._done = False
         self._ring: np.ndarray | None = None
         self._filled: np.ndarray | None = None
@@ -494,11 +506,29 @@ class Task:
         self.t_start = self._request(frames.config(frames.START, session=self._session))
         self._running = True
         self._implicit = False
+        if self._log is not None:
+            self._log.open(self.channel_names, [c.unit for c in self.ai_channels],
+                           self.actual_rate, self.t_start)
 
     def stop(self) -> None:
         if self._running:
             self._running = False
+            try:
+                if self._log is not None and self._log.mode == LoggingMode.LOG:
+                    self._log_acquired()  # what the card sent before the stop
+            finally:
+                if self._log is not None:
+                    self._log.close()
             self._request(frames.config(frames.STOP, session=self._session))
+
+    def _log_acquired(self) -> None:
+        """``LOG`` mode: every sample acquired goes to the file, none to a reader."""
+        self._collect()
+        n = self._highest - self.in_stream.curr_read_pos
+        if self._window is not None:
+            n = min(n, self._window[1] - self.in_stream.curr_read_pos)
+        if n > 0:
+            self._take(n)
 
     def close(self) -> None:
         if self._closed:
@@ -669,11 +699,17 @@ class Task:
                 f"{self.name}: {missing} samples per channel lost in transfer at scans "
                 f"{pos}..{pos + n - 1}"), stacklevel=3)
         self.in_stream.curr_read_pos = pos + n
+        if self._log is not None:
+            self._log.write(out)
         return out, pos
 
     def _read_array(self, n: int, timeout: float) -> tuple[np.ndarray, int]:
         if self._closed:
             raise DaqError("the task is closed", DAQmxErrors.INVALID_TASK, self.name)
+        if self._log is not None and self._log.mode == LoggingMode.LOG:
+            raise DaqError("the task logs only (LOG mode): read it from its TDMS file, or "
+                           "log with LOG_AND_READ", DAQmxErrors.READ_NOT_SUPPORTED_FOR_LOGGING_MODE,
+                           self.name)
         if not self._running:
             self.start()
             self._implicit = True
