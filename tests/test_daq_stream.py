@@ -429,3 +429,35 @@ def test_daqmx_logging_modes(rig: Rig, tmp_path) -> None:
     assert len(logged["load_cell"]) == 200
     assert logged.as_dataframe(time_index=True).index[-1] > 0.19
     task.close()
+
+
+def test_done_control_buffers_and_single_channel_reads(rig: Rig) -> None:
+    """nidaqmx's task calls: is_task_done / wait_until_done (−200560 past its timeout),
+    control, cfg_input_buffer, read_all_avail_samp, AnalogSingleChannelReader."""
+    from drivers.ni6259 import DaqError
+    from drivers.ni6259.constants import DAQmxErrors
+    from drivers.ni6259.stream_readers import AnalogSingleChannelReader
+    from drivers.ni6259.task import TASK_START, TASK_STOP
+
+    task = rig.daq.task("done")
+    task.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell", min_val=-10, max_val=10)
+    task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.FINITE,
+                                    samps_per_chan=300)
+    task.in_stream.cfg_input_buffer(5000)
+    task.control(TASK_START)
+    assert not task.is_task_done()
+    with pytest.raises(DaqError) as late:
+        task.wait_until_done(timeout=0.05)  # lockstep: no stand time has passed
+    assert late.value.error_code == DAQmxErrors.WAIT_UNTIL_DONE_DOES_NOT_INDICATE_DONE
+    rig.clock.advance(0.1)
+    task.in_stream.read_all_avail_samp = True
+    some = task.read(-1, timeout=0.0)  # what is there now, not the whole acquisition
+    assert 0 < len(some) < 300
+    rig.clock.advance(0.5)
+    task.wait_until_done(timeout=1.0)
+    assert task.is_task_done()
+    rest = np.zeros(300 - len(some))
+    got = AnalogSingleChannelReader(task.in_stream).read_many_sample(rest, timeout=1.0)
+    assert got == rest.size and np.isfinite(rest).all()
+    task.control(TASK_STOP)
+    task.close()

@@ -62,7 +62,6 @@ CHAN_TYPE_AI = 10100
 MEAS_VOLTAGE, MEAS_THERMOCOUPLE = 10322, 10303
 SAMPLE_CLOCK_TIMING, ON_DEMAND_TIMING = 10388, 10390
 GROUP_BY_SCAN_NUMBER = 1
-TASK_START, TASK_STOP, TASK_VERIFY, TASK_COMMIT, TASK_RESERVE, TASK_UNRESERVE, TASK_ABORT = range(7)
 ACQUIRED_INTO_BUFFER = 1
 #: DAQmx's texts for the codes the service raises itself (GetErrorString gives them back).
 MESSAGES = {
@@ -200,11 +199,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def TaskControl(self, request, context):  # noqa: N802
-        task, action = self._task(request), _raw(request, "action")
-        if action == TASK_START:
-            task.start()
-        elif action in (TASK_STOP, TASK_ABORT, TASK_UNRESERVE):
-            task.stop()
+        self._task(request).control(_raw(request, "action"))
         return pb.TaskControlResponse()
 
     @_daqmx

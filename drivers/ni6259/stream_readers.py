@@ -33,3 +33,34 @@ class AnalogMultiChannelReader:
     def read_one_sample(self, data: np.ndarray, timeout: float = 10.0) -> None:
         values, _ = self._task._read_array(1, timeout)
         data[:] = values[:, 0]
+
+
+class AnalogSingleChannelReader:
+    """nidaqmx's reader for a one-channel task: a (samples,) float64 array, or one float."""
+
+    def __init__(self, in_stream) -> None:
+        self._task = in_stream._task
+        self.verify_array_shape = True
+
+    def read_many_sample(self, data: np.ndarray,
+                         number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
+                         timeout: float = 10.0) -> int:
+        if data.dtype != np.float64 or not data.flags.c_contiguous or not data.flags.writeable:
+            raise DaqError("the NumPy array must be float64, C-contiguous and writable",
+                           DAQmxErrors.UNKNOWN, self._task.name)
+        if self.verify_array_shape and (data.ndim != 1 or self._task.number_of_channels != 1):
+            raise DaqError("a single-channel reader needs a one-channel task and a 1-D array",
+                           DAQmxErrors.UNKNOWN, self._task.name)
+        n = data.shape[0] if number_of_samples_per_channel == READ_ALL_AVAILABLE else (
+            number_of_samples_per_channel)
+        if n > data.shape[0]:
+            raise DaqError(f"the NumPy array is not shaped correctly: need ({n},)",
+                           DAQmxErrors.UNKNOWN, self._task.name)
+        values, _ = self._task._read_array(n, timeout)
+        data[: values.shape[1]] = values[0]
+        return values.shape[1]
+
+    def read_one_sample(self, timeout: float = 10.0) -> float:
+        values, _ = self._task._read_array(1, timeout)
+        return float(values[0, 0])
+

@@ -59,6 +59,8 @@ _STATUS_ERRORS = {
 #: rate behind the task and every read returns the scans taken after the call, so a read
 #: gives the current value, as DAQmx's on-demand timing does.
 ON_DEMAND_RATE = 1000.0
+#: DAQmx's TaskMode, as nidaqmx numbers it (Task.control).
+TASK_START, TASK_STOP, TASK_VERIFY, TASK_COMMIT, TASK_RESERVE, TASK_UNRESERVE, TASK_ABORT = range(7)
 #: DAQmx -200278, "Attempted to read a sample beyond the final sample acquired".
 _BEYOND_FINAL = ("Attempted to read a sample beyond the final sample acquired. The acquisition "
                  "has stopped, therefore the sample specified by the combination of position "
@@ -344,6 +346,10 @@ class InStream:
     def __init__(self, task: Task) -> None:
         self._task = task
         self.input_buf_size = 0
+        #: DAQmx's Read.ReadAllAvailSamp: a finite READ_ALL_AVAILABLE read returns what is
+        #: there now (True) or waits for the whole acquisition (False, DAQmx's default)
+        self.read_all_avail_samp = False
+        self._requested_buf_size = 0
         self.curr_read_pos = 0
         self.total_samp_per_chan_acquired = 0
         self.gaps = 0  # samples read as NaN because their frame never arrived
@@ -356,6 +362,15 @@ class InStream:
     def avail_samp_per_chan(self) -> int:
         self._task._collect()
         return self._task._highest - self.curr_read_pos
+
+    def cfg_input_buffer(self, num_samps_per_chan: int) -> None:
+        """The input buffer's size, per channel, for the next start (DAQmx's
+        ``DAQmxCfgInputBuffer``); 0 goes back to DAQmx's automatic size."""
+        self._task._check_idle()
+        if num_samps_per_chan < 0:
+            raise DaqError("the buffer size cannot be negative",
+                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
+        self._requested_buf_size = int(num_samps_per_chan)
 
     def configure_logging(self, file_path, logging_mode: LoggingMode = LoggingMode.LOG_AND_READ,
                           group_name: str = "",
@@ -473,6 +488,8 @@ class Task:
         self.actual_rate = self._request(frames.timing(rate, samples, self._session))
         size = samples if samples else max(timing.samp_quant_samp_per_chan,
                                            default_buffer(self.actual_rate))
+        if self.in_stream._requested_buf_size:  # the caller's buffer, as DAQmx honours it
+            size = max(self.in_stream._requested_buf_size, samples, 2)
         self.in_stream.input_buf_size = size
         self._ring = np.zeros((size, len(self.ai_channels)), dtype=np.int16)
         self._filled = np.zeros(size, dtype=bool)
@@ -660,6 +677,31 @@ class Task:
             self._filled[np.arange(pos, upto) % self._filled.size] = False
             self.in_stream.curr_read_pos = upto
 
+    def is_task_done(self) -> bool:
+        return self.acquisition_done()
+
+    def wait_until_done(self, timeout: float = 10.0) -> None:
+        """Wait for a finite acquisition to take its scans (−200560 past ``timeout``)."""
+        deadline = None if timeout == WAIT_INFINITELY else time.monotonic() + timeout
+        while not self.acquisition_done():
+            if deadline is not None and time.monotonic() > deadline:
+                raise DaqError("Wait Until Done did not indicate that the task was done "
+                               "within the specified timeout.",
+                               DAQmxErrors.WAIT_UNTIL_DONE_DOES_NOT_INDICATE_DONE, self.name)
+            self._devices.pump(0.002)
+
+    def control(self, action: int) -> None:
+        """DAQmx's task state changes (``TaskMode``): start, stop and abort act; verify,
+        commit, reserve and unreserve have nothing to prepare on these cards."""
+        action = int(action)
+        if action == TASK_START:
+            self.start()
+        elif action in (TASK_STOP, TASK_ABORT, TASK_UNRESERVE):
+            self.stop()
+        elif action not in (TASK_VERIFY, TASK_COMMIT, TASK_RESERVE):
+            raise DaqError(f"no task action {action}", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
+                           self.name)
+
     def acquisition_done(self) -> bool:
         """DAQmx's "task done": stopped, or a finite acquisition that has taken its scans."""
         if not self._running:
@@ -751,7 +793,7 @@ class Task:
             available = self._highest - self.in_stream.curr_read_pos
             want = n
             if n == READ_ALL_AVAILABLE:
-                want = available if not finite else (
+                want = available if not finite or self.in_stream.read_all_avail_samp else (
                     self._window[1] - self.in_stream.curr_read_pos)
             if finite:
                 want = min(want, self._window[1] - self.in_stream.curr_read_pos)
