@@ -20,7 +20,6 @@ from nidaqmx.constants import AcquisitionType
 from nidaqmx.grpc_session_options import GrpcSessionOptions
 
 from drivers.clock import LockstepClock
-from drivers.ni6259 import AcquisitionType as OurAcquisition
 from drivers.ni6259 import DaqSystem
 from drivers.ni6259.grpc_server import DaqmxGrpcServer
 from drivers.ni6259.system import CanDevices, open_bus
@@ -38,22 +37,31 @@ def _stand() -> tuple[EmulatedStand, LockstepClock]:
     return stand, clock
 
 
+def _read_for(task, clock: LockstepClock) -> float:
+    """Configure ``task`` (either API: the calls are the same), then step and read 5 s of
+    samples; samples per wall second."""
+    task.ai_channels.add_ai_voltage_chan("Dev2/ai0:1", min_val=-10, max_val=10)
+    task.timing.cfg_samp_clk_timing(RATE, sample_mode=AcquisitionType.CONTINUOUS,
+                                    samps_per_chan=200_000)
+    task.start()
+    n, t = 0, time.perf_counter()
+    while n < SECONDS * RATE:
+        clock.advance(CHUNK / RATE)
+        n += len(task.read(-1, timeout=30.0)[0])  # READ_ALL_AVAILABLE
+    elapsed = time.perf_counter() - t
+    task.stop()
+    return 2 * n / elapsed
+
+
 def can_path() -> float:
     stand, clock = _stand()
     try:
         with DaqSystem.open("can", channel=stand.channel) as daq:
             task = daq.task("bench")
-            task.ai_channels.add_ai_voltage_chan("Dev2/ai0:1", min_val=-10, max_val=10)
-            task.timing.cfg_samp_clk_timing(RATE, sample_mode=OurAcquisition.CONTINUOUS,
-                                            samps_per_chan=200_000)
-            task.start()
-            n, t = 0, time.perf_counter()
-            while n < SECONDS * RATE:
-                clock.advance(CHUNK / RATE)
-                n += len(task.read(-1, timeout=30.0)[0])  # READ_ALL_AVAILABLE
-            elapsed = time.perf_counter() - t
-            task.close()
-        return 2 * n / elapsed
+            try:
+                return _read_for(task, clock)
+            finally:
+                task.close()
     finally:
         stand.close()
 
@@ -65,17 +73,7 @@ def grpc_path() -> float:
     channel = grpc.insecure_channel(server.address)
     try:
         with nidaqmx.Task(grpc_options=GrpcSessionOptions(channel, "")) as task:
-            task.ai_channels.add_ai_voltage_chan("Dev2/ai0:1", min_val=-10, max_val=10)
-            task.timing.cfg_samp_clk_timing(RATE, sample_mode=AcquisitionType.CONTINUOUS,
-                                            samps_per_chan=200_000)
-            task.start()
-            n, t = 0, time.perf_counter()
-            while n < SECONDS * RATE:
-                clock.advance(CHUNK / RATE)
-                n += len(task.read(-1, timeout=30.0)[0])  # READ_ALL_AVAILABLE
-            elapsed = time.perf_counter() - t
-            task.stop()
-        return 2 * n / elapsed
+            return _read_for(task, clock)
     finally:
         channel.close()
         server.close()

@@ -409,8 +409,7 @@ def test_daqmx_logging_modes(rig: Rig, tmp_path) -> None:
     from nptdms import TdmsFile
 
     from drivers.ni6259 import DaqError
-    from drivers.ni6259.constants import DAQmxErrors
-    from drivers.ni6259.logging_tdms import LoggingMode, LoggingOperation
+    from drivers.ni6259.constants import DAQmxErrors, LoggingMode, LoggingOperation
 
     path = tmp_path / "log.tdms"
     task = rig.daq.task("log")
@@ -460,4 +459,24 @@ def test_done_control_buffers_and_single_channel_reads(rig: Rig) -> None:
     got = AnalogSingleChannelReader(task.in_stream).read_many_sample(rest, timeout=1.0)
     assert got == rest.size and np.isfinite(rest).all()
     task.control(TASK_STOP)
+    task.close()
+
+
+def test_nidaqmx_constants_are_taken_as_they_are(rig: Rig) -> None:
+    """Code that imports its constants from nidaqmx runs on the driver unchanged."""
+    constants = pytest.importorskip("nidaqmx.constants")
+
+    task = rig.daq.task("theirs")
+    task.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell",
+                                         constants.TerminalConfiguration.DIFF, -10.0, 10.0)
+    task.ai_channels.add_ai_thrmcpl_chan("Dev1/ai2", "housing",
+                                         units=constants.TemperatureUnits.DEG_F,
+                                         thermocouple_type=constants.ThermocoupleType.T,
+                                         cjc_source=constants.CJCSource.CONSTANT_USER_VALUE,
+                                         cjc_val=77.0)
+    task.timing.cfg_samp_clk_timing(1000.0, sample_mode=constants.AcquisitionType.CONTINUOUS)
+    task.start()
+    rig.clock.advance(0.2)
+    data = task.read(100, timeout=2.0)
+    assert 68 < float(np.mean(data[1])) < 86  # a 25 °C stand, in °F
     task.close()

@@ -9,12 +9,12 @@ comments. The manuals: "a semicolon or carriage return terminates the instructio
 
 from __future__ import annotations
 
-import select
 import socket
 import time
 
 import pytest
 import serial
+from test_galil_transcript import _exchange_socket
 
 from drivers.galil.protocol import count_replies, split_commands
 
@@ -81,23 +81,6 @@ COMMANDS: list[tuple[bytes, bytes]] = [
     (b"CM AB\r", b"?"),  # a DMC-40x0 command the emulator refuses: contour mode
     (b"TC\r", b" 1\r\n:"),
 ]
-
-
-def _exchange_socket(sock: socket.socket, data: bytes, expect_len: int) -> bytes:
-    sock.sendall(data)
-    got = b""
-    deadline = time.monotonic() + 2.0
-    while len(got) < expect_len and time.monotonic() < deadline:
-        ready, _, _ = select.select([sock], [], [], 0.1)
-        if ready:
-            chunk = sock.recv(4096)
-            if not chunk:
-                break
-            got += chunk
-    ready, _, _ = select.select([sock], [], [], 0.02)  # more would be a framing bug
-    if ready:
-        got += sock.recv(4096)
-    return got
 
 
 @pytest.mark.parametrize("cases", [FRAMING, COMMANDS], ids=["framing", "commands"])

@@ -8,6 +8,12 @@ READ_ALL_AVAILABLE = -1
 WAIT_INFINITELY = -1.0
 
 
+def member(enum: type[IntEnum], value) -> IntEnum:
+    """``value`` as ``enum``'s member: ours, an int, or nidaqmx's own enum member (code that
+    imports its constants from nidaqmx passes those)."""
+    return enum(getattr(value, "value", value))
+
+
 class TerminalConfiguration(IntEnum):
     DEFAULT = -1
     RSE = 10083
@@ -53,6 +59,19 @@ class TemperatureUnits(IntEnum):
 class Edge(IntEnum):
     RISING = 10280
     FALLING = 10171
+
+
+class LoggingMode(IntEnum):
+    OFF = 10231
+    LOG = 15844
+    LOG_AND_READ = 15842
+
+
+class LoggingOperation(IntEnum):
+    OPEN = 10437
+    OPEN_OR_CREATE = 15846
+    CREATE_OR_REPLACE = 15847
+    CREATE = 15848
 
 
 class Slope(IntEnum):

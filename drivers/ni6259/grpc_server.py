@@ -18,6 +18,7 @@ nidaqmx reports as "not supported by the NI gRPC Device Server being used".
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import logging
@@ -32,13 +33,14 @@ from .constants import (
     CJCSource,
     DAQmxErrors,
     Edge,
+    LoggingMode,
+    LoggingOperation,
     Slope,
     TemperatureUnits,
     TerminalConfiguration,
     ThermocoupleType,
 )
 from .errors import DaqError, DaqReadError
-from .logging_tdms import LoggingMode, LoggingOperation
 from .system import CanDevices
 from .task import Task
 
@@ -487,11 +489,8 @@ class DaqmxGrpcServer:
         self.server.stop(grace=0.5).wait(2.0)
         with self.service.lock:
             for task in self.service.tasks.values():
-                try:
-                    if task._running:
-                        task.stop()
-                except DaqError:
-                    pass
+                with contextlib.suppress(DaqError):  # a card gone quiet: close the rest
+                    task.close()
             self.service.tasks.clear()
 
 

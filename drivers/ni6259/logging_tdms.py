@@ -7,27 +7,13 @@ waveform properties, every sample logged as it is acquired (``LOG``) or as it is
 from __future__ import annotations
 
 from datetime import datetime, timezone
-from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-from .constants import DAQmxErrors
+from .constants import DAQmxErrors, LoggingMode, LoggingOperation
 from .errors import DaqError
-
-
-class LoggingMode(IntEnum):
-    OFF = 10231
-    LOG = 15844
-    LOG_AND_READ = 15842
-
-
-class LoggingOperation(IntEnum):
-    OPEN = 10437
-    OPEN_OR_CREATE = 15846
-    CREATE_OR_REPLACE = 15847
-    CREATE = 15848
 
 
 class TdmsLog:

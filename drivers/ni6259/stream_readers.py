@@ -16,9 +16,7 @@ class AnalogMultiChannelReader:
     def read_many_sample(self, data: np.ndarray,
                          number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                          timeout: float = 10.0) -> int:
-        if data.dtype != np.float64 or not data.flags.c_contiguous or not data.flags.writeable:
-            raise DaqError("the NumPy array must be float64, C-contiguous and writable",
-                           DAQmxErrors.UNKNOWN, self._task.name)
+        _check_array(data, self._task.name)
         n_ch = self._task.number_of_channels
         n = data.shape[1] if number_of_samples_per_channel == READ_ALL_AVAILABLE else (
             number_of_samples_per_channel)
@@ -45,9 +43,7 @@ class AnalogSingleChannelReader:
     def read_many_sample(self, data: np.ndarray,
                          number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                          timeout: float = 10.0) -> int:
-        if data.dtype != np.float64 or not data.flags.c_contiguous or not data.flags.writeable:
-            raise DaqError("the NumPy array must be float64, C-contiguous and writable",
-                           DAQmxErrors.UNKNOWN, self._task.name)
+        _check_array(data, self._task.name)
         if self.verify_array_shape and (data.ndim != 1 or self._task.number_of_channels != 1):
             raise DaqError("a single-channel reader needs a one-channel task and a 1-D array",
                            DAQmxErrors.UNKNOWN, self._task.name)
@@ -63,4 +59,11 @@ class AnalogSingleChannelReader:
     def read_one_sample(self, timeout: float = 10.0) -> float:
         values, _ = self._task._read_array(1, timeout)
         return float(values[0, 0])
+
+
+def _check_array(data: np.ndarray, task: str) -> None:
+    """What nidaqmx's readers require of the caller's array."""
+    if data.dtype != np.float64 or not data.flags.c_contiguous or not data.flags.writeable:
+        raise DaqError("the NumPy array must be float64, C-contiguous and writable",
+                       DAQmxErrors.UNKNOWN, task)
 

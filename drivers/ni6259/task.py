@@ -28,13 +28,16 @@ from .constants import (
     CJCSource,
     DAQmxErrors,
     Edge,
+    LoggingMode,
+    LoggingOperation,
     Slope,
     TemperatureUnits,
     TerminalConfiguration,
     ThermocoupleType,
+    member,
 )
 from .errors import DaqError, DaqGapWarning, DaqReadError
-from .logging_tdms import LoggingMode, LoggingOperation, TdmsLog
+from .logging_tdms import TdmsLog
 from .system import CanDevices, default_devices
 
 #: ``Dev1/ai0``, ``Dev1/ai1:4``; DAQmx also takes the terminal form with a leading slash
@@ -172,7 +175,7 @@ class AIChannelCollection:
                             min_val: float = -5.0, max_val: float = 5.0, units=None,
                             custom_scale_name: str = "") -> AIChannel:
         range_index = _coerce_range(min_val, max_val, self._task.name)
-        terminal = TerminalConfiguration(terminal_config)
+        terminal = member(TerminalConfiguration, terminal_config)
         if terminal == TerminalConfiguration.PSEUDO_DIFF:
             raise DaqError("pseudo-differential is not available on an NI 6259",
                            DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
@@ -191,9 +194,9 @@ class AIChannelCollection:
                             thermocouple_type: ThermocoupleType = ThermocoupleType.J,
                             cjc_source: CJCSource = CJCSource.CONSTANT_USER_VALUE,
                             cjc_val: float = 25.0, cjc_channel: str = "") -> AIChannel:
-        kind = ThermocoupleType(thermocouple_type).name
-        units = TemperatureUnits(TemperatureUnits.DEG_C if units is None else units)
-        if CJCSource(cjc_source) != CJCSource.CONSTANT_USER_VALUE:
+        kind = member(ThermocoupleType, thermocouple_type).name
+        units = member(TemperatureUnits, TemperatureUnits.DEG_C if units is None else units)
+        if member(CJCSource, cjc_source) != CJCSource.CONSTANT_USER_VALUE:
             raise DaqError("an NI 6259 has no built-in cold-junction sensor, and no channel of "
                            "this stand reads one: use a constant (CONSTANT_USER_VALUE)",
                            DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
@@ -266,7 +269,7 @@ class Timing:
         if not rate > 0:
             raise DaqError("rate must be positive", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
                            self._task.name)
-        mode = AcquisitionType(sample_mode)
+        mode = member(AcquisitionType, sample_mode)
         if int(samps_per_chan) < (1 if mode == AcquisitionType.FINITE else 0):
             raise DaqError(f"samps_per_chan {samps_per_chan} is out of range for a "
                            f"{mode.name.lower()} acquisition",
@@ -298,13 +301,13 @@ class StartTrigger:
                                  trigger_level: float = 0.0) -> None:
         self._task._check_idle()
         self.trig_type, self.source = "analog", trigger_source
-        self.slope, self.level = Slope(trigger_slope), float(trigger_level)
+        self.slope, self.level = member(Slope, trigger_slope), float(trigger_level)
 
     def cfg_dig_edge_start_trig(self, trigger_source: str,
                                 trigger_edge: Edge = Edge.RISING) -> None:
         self._task._check_idle()
         self.trig_type, self.source = "digital", trigger_source
-        self.slope = Slope.RISING if Edge(trigger_edge) == Edge.RISING else Slope.FALLING
+        self.slope = Slope.RISING if member(Edge, trigger_edge) == Edge.RISING else Slope.FALLING
 
     def disable_start_trig(self) -> None:
         self._task._check_idle()
@@ -378,9 +381,9 @@ class InStream:
         """DAQmx's TDMS logging: ``LOG`` writes every sample as it is acquired (the task
         cannot be read), ``LOG_AND_READ`` every sample as it is read, ``OFF`` stops it."""
         self._task._check_idle()
-        mode = LoggingMode(logging_mode)
+        mode = member(LoggingMode, logging_mode)
         self._task._log = None if mode == LoggingMode.OFF else TdmsLog(
-            file_path, mode, group_name, LoggingOperation(operation), self._task.name)
+            file_path, mode, group_name, member(LoggingOperation, operation), self._task.name)
 
 
 class Task:
