@@ -10,11 +10,10 @@ comments. The manuals: "a semicolon or carriage return terminates the instructio
 from __future__ import annotations
 
 import socket
-import time
 
 import pytest
 import serial
-from test_galil_transcript import _exchange_socket
+from test_galil_transcript import _exchange_serial, _exchange_socket
 
 from drivers.galil.protocol import count_replies, split_commands
 
@@ -108,17 +107,9 @@ def test_over_udp(server, cases) -> None:
 def test_over_pty(pty_server, cases) -> None:
     port = serial.serial_for_url(pty_server.path, timeout=0.01)
     try:
-        def exchange(data: bytes, expect_len: int) -> bytes:
-            port.write(data)
-            got = b""
-            deadline = time.monotonic() + 2.0
-            while len(got) < expect_len and time.monotonic() < deadline:
-                got += port.read(4096)
-            return got + port.read(4096)
-
-        assert exchange(b"EO0\r", 5) == b"EO0\r:"  # serial echoes until EO0
+        assert _exchange_serial(port, b"EO0\r", 5) == b"EO0\r:"  # echo until EO0
         for sent, expected in cases:
-            assert exchange(sent, len(expected)) == expected, sent
+            assert _exchange_serial(port, sent, len(expected)) == expected, sent
     finally:
         port.close()
 

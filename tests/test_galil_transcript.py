@@ -135,16 +135,22 @@ def test_transcript_over_tcp(server) -> None:
         assert _exchange_socket(sock, b"WH\r", 6) == b"IHA\r\n:"
 
 
+def _exchange_serial(port: serial.Serial, data: bytes, expect_len: int) -> bytes:
+    """Write ``data``; what comes back within 2 s once ``expect_len`` bytes have, and any
+    more that follows at once (which would be a framing bug)."""
+    port.write(data)
+    got = b""
+    deadline = time.monotonic() + 2.0
+    while len(got) < expect_len and time.monotonic() < deadline:
+        got += port.read(4096)
+    return got + port.read(4096)
+
+
 def test_transcript_over_pty(pty_server) -> None:
     port = serial.serial_for_url(pty_server.path, timeout=0.01)
     try:
         def exchange(data: bytes, expect_len: int) -> bytes:
-            port.write(data)
-            got = b""
-            deadline = time.monotonic() + 2.0
-            while len(got) < expect_len and time.monotonic() < deadline:
-                got += port.read(4096)
-            return got + port.read(4096)
+            return _exchange_serial(port, data, expect_len)
 
         # Serial echoes until EO0 (Ethernet never does).
         assert exchange(b"EO0\r", 5) == b"EO0\r:"
