@@ -24,6 +24,7 @@ from .expression import evaluate
 from .message import render
 from .model import COMMAND_SET, FIRMWARE, MODEL, N_AXES, NO_REPLY, PARAMETERS, Port
 from .operands import Operands
+from .registry import registrar
 
 if TYPE_CHECKING:
     from .controller import Controller
@@ -36,13 +37,7 @@ _MNEMONIC = re.compile(r"[A-Z][A-Z]")
 _DM = re.compile(r"^([A-Za-z][A-Za-z0-9]{0,7})\s*\[\s*(\d+)\s*\]$")
 
 
-def command(*names: str) -> Callable[[Handler], Handler]:
-    def register(fn: Handler) -> Handler:
-        for name in names:
-            HANDLERS[name] = fn
-        return fn
-
-    return register
+command = registrar(HANDLERS)
 
 
 def execute(ctl: Controller, text: str, port: Port) -> str | bytes | None:

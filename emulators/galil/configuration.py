@@ -19,6 +19,7 @@ from .errors import CommandRejected
 from .expression import evaluate
 from .model import AXES, Port
 from .operands import Operands
+from .registry import registrar
 
 if TYPE_CHECKING:
     from .controller import Controller
@@ -33,13 +34,7 @@ _NOT_BRUSHLESS = 161
 _BZ_TIMING = re.compile(r"^\s*<\s*([^>]+?)\s*(?:>\s*(.+?)\s*)?$")
 
 
-def command(*names: str) -> Callable[[Handler], Handler]:
-    def register(fn: Handler) -> Handler:
-        for name in names:
-            HANDLERS[name] = fn
-        return fn
-
-    return register
+command = registrar(HANDLERS)
 
 
 def _value(ctl: Controller, text: str) -> float:
