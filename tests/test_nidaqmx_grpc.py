@@ -162,3 +162,19 @@ def test_daqmx_tdms_logging(served, tmp_path) -> None:
     out = run_script(served[1], "voltage_acq_tdms_logging.py", 0, str(path))
     assert out == {"channels": ["Dev1/ai0", "Dev1/ai2"], "n": 500, "same": True,
                    "unit": "degC"}
+
+
+def test_channel_properties_scales_raw_and_waveforms(served) -> None:
+    """One channel object for ``Dev1/ai5:6`` whose range follows ai_max/ai_min, a custom
+    scale made through the service, a scanned cold junction, waveforms with NI's channel
+    properties, and raw 16-bit reads, all through NI's unmodified nidaqmx."""
+    out = run_script(served[1], "channel_properties.py")
+    assert out["pair"] == "spare0:1" and out["ranges"] == [1.0, -1.0]
+    assert out["names"] == ["spare0", "spare1", "junction", "housing"]
+    assert out["cjc"] == ["SCANNABLE_CHANNEL", "junction"]
+    assert out["wave_names"] == out["names"]
+    assert out["wave_units"] == ["V", "V", "degC", "degC"]
+    assert out["dt"] == pytest.approx(0.001)
+    assert abs(out["junction"] - 25.0) < 1.0  # the spare input's noise around 0 V
+    assert 15.0 < out["housing"] < 40.0 and abs(out["later_housing"] - out["housing"]) < 1.0
+    assert out["raw"] == ["int16", 100, True]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from . import scale
 from .constants import (
     READ_ALL_AVAILABLE,
     WAIT_INFINITELY,
@@ -10,9 +11,11 @@ from .constants import (
     DAQmxErrors,
     TerminalConfiguration,
     ThermocoupleType,
+    VoltageUnits,
 )
 from .errors import DaqError, DaqGapWarning, DaqNotFoundError, DaqReadError, DaqWarning
 from .protocol import DaqTask
+from .scale import Scale
 from .system import DEFAULT_DEVICES, CanDevices, open_bus
 from .task import Task
 
@@ -79,7 +82,10 @@ __all__ = [
     "DaqSystem",
     "DaqTask",
     "DaqWarning",
+    "Scale",
     "Task",
     "TerminalConfiguration",
     "ThermocoupleType",
+    "VoltageUnits",
+    "scale",
 ]

@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable
 from concurrent import futures
 
+from .channels import AIChannel, ChannelGroup
 from .constants import (
     READ_ALL_AVAILABLE,
     AcquisitionType,
@@ -39,8 +40,10 @@ from .constants import (
     TemperatureUnits,
     TerminalConfiguration,
     ThermocoupleType,
+    VoltageUnits,
 )
 from .errors import DaqError, DaqReadError
+from .scale import Scale
 from .system import CanDevices
 from .task import Task
 
@@ -64,6 +67,7 @@ CHAN_TYPE_AI = 10100
 MEAS_VOLTAGE, MEAS_THERMOCOUPLE = 10322, 10303
 SAMPLE_CLOCK_TIMING, ON_DEMAND_TIMING = 10388, 10390
 GROUP_BY_SCAN_NUMBER = 1
+WAVEFORM_TIMING, WAVEFORM_EXTENDED_PROPERTIES = 1, 2
 ACQUIRED_INTO_BUFFER = 1
 #: DAQmx's texts for the codes the service raises itself (GetErrorString gives them back).
 MESSAGES = {
@@ -234,16 +238,51 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CreateAIVoltageChan(self, request, context):  # noqa: N802
-        units = _raw(request, "units")
-        if units not in (0, VOLTS) or request.custom_scale_name:
-            raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "Custom scales are not "
-                         "available on this device server: use volts.")
+        units = _raw(request, "units") or VOLTS
+        if units not in VoltageUnits.__members__.values():
+            raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "Voltage units not valid.")
         terminal = _raw(request, "terminal_config")
         self._task(request).ai_channels.add_ai_voltage_chan(
             request.physical_channel, request.name_to_assign_to_channel,
             TerminalConfiguration(terminal if terminal else -1),
-            request.min_val, request.max_val)
+            request.min_val, request.max_val, units=VoltageUnits(units),
+            custom_scale_name=request.custom_scale_name)
         return pb.CreateAIVoltageChanResponse()
+
+    # -- custom scales (the server's process keeps them, as DAQmx's does) ------------------
+
+    @_daqmx
+    def CreateLinScale(self, request, context):  # noqa: N802
+        Scale.create_lin_scale(request.name, request.slope, request.y_intercept,
+                               scaled_units=request.scaled_units)
+        return pb.CreateLinScaleResponse()
+
+    @_daqmx
+    def CreateMapScale(self, request, context):  # noqa: N802
+        Scale.create_map_scale(request.name, request.prescaled_min, request.prescaled_max,
+                               request.scaled_min, request.scaled_max,
+                               scaled_units=request.scaled_units)
+        return pb.CreateMapScaleResponse()
+
+    @_daqmx
+    def CreatePolynomialScale(self, request, context):  # noqa: N802
+        Scale.create_polynomial_scale(request.name, list(request.forward_coeffs),
+                                      list(request.reverse_coeffs),
+                                      scaled_units=request.scaled_units)
+        return pb.CreatePolynomialScaleResponse()
+
+    @_daqmx
+    def CreateTableScale(self, request, context):  # noqa: N802
+        Scale.create_table_scale(request.name, list(request.prescaled_vals),
+                                 list(request.scaled_vals), scaled_units=request.scaled_units)
+        return pb.CreateTableScaleResponse()
+
+    @_daqmx
+    def CalculateReversePolyCoeff(self, request, context):  # noqa: N802
+        coeffs = Scale.calculate_reverse_poly_coeff(
+            list(request.forward_coeffs), request.min_val_x, request.max_val_x,
+            request.num_points_to_compute, request.reverse_poly_order)
+        return pb.CalculateReversePolyCoeffResponse(reverse_coeffs=coeffs)
 
     @_daqmx
     def CreateAIThrmcplChan(self, request, context):  # noqa: N802
@@ -327,6 +366,41 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
         return pb.ReadAnalogF64Response(read_array=flat.tolist(), samps_per_chan_read=got)
 
     @_daqmx
+    def ReadRaw(self, request, context):  # noqa: N802
+        """The 16-bit codes, scan-interleaved, as bytes (a 6259's raw format)."""
+        task = self._task(request)
+        n = request.num_samps_per_chan
+        codes, _ = task._read_array(READ_ALL_AVAILABLE if n < 0 else n, request.timeout,
+                                    raw=True)
+        if codes.nbytes > request.array_size_in_bytes:
+            raise _Abort.of(DAQmxErrors.READ_BUFFER_TOO_SMALL)
+        return pb.ReadRawResponse(read_array=codes.astype("<i2").tobytes(),
+                                  samps_read=codes.size // task.number_of_channels,
+                                  num_bytes_per_samp=2)
+
+    @_daqmx
+    def ReadAnalogWaveforms(self, request, context):  # noqa: N802
+        """One NI waveform per channel, with t0, Δt and NI's channel properties as asked."""
+        from ni.protobuf.types.waveform_conversion import float64_analog_waveform_to_protobuf
+
+        from .waveform import waveforms
+
+        task = self._task(request)
+        n = request.num_samps_per_chan
+        data, first = task._read_array(READ_ALL_AVAILABLE if n < 0 else n, request.timeout)
+        mode = _raw(request, "waveform_attribute_mode")
+        out = []
+        for wave in waveforms(task, data, first):
+            if not mode & WAVEFORM_EXTENDED_PROPERTIES:
+                wave.extended_properties.clear()
+            if not mode & WAVEFORM_TIMING:
+                from nitypes.waveform import Timing
+
+                wave.timing = Timing.empty
+            out.append(float64_analog_waveform_to_protobuf(wave))
+        return pb.ReadAnalogWaveformsResponse(waveforms=out, samps_per_chan_read=data.shape[1])
+
+    @_daqmx
     def ReadAnalogScalarF64(self, request, context):  # noqa: N802
         task = self._task(request)
         data, _ = task._read_array(1, request.timeout)
@@ -378,21 +452,46 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     # -- attributes -----------------------------------------------------------------------
 
+    def _channels(self, task: Task, channel: str) -> AIChannel | ChannelGroup:
+        """The channels a request names (ranges as DAQmx flattens them), all if none."""
+        try:
+            return task.ai_channels.find(channel) if channel.strip() else task.ai_channels.all
+        except KeyError:
+            raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
+                         f"Channel {channel!r} is not in the task.") from None
+
     def _attribute(self, kind: str, request) -> object:
         task = self._task(request)
         attribute = _raw(request, "attribute")
         getter = _ATTRIBUTES.get((kind, attribute))
         if getter is None:
             raise _Abort.of(DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT)
-        channel = getattr(request, "channel", "")
         if kind == "chan":
-            names = [c.strip() for c in channel.split(",") if c.strip()] or task.channel_names
-            chans = [c for c in task.ai_channels if c.name in names]
-            if not chans:
-                raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
-                             f"Channel {channel!r} is not in the task.")
-            return getter(task, chans[0])
+            chans = self._channels(task, getattr(request, "channel", ""))
+            values = [getter(task, c) for c in (chans if isinstance(chans, ChannelGroup)
+                                                 else [chans])]
+            if any(v != values[0] for v in values[1:]):
+                raise _Abort(DAQmxErrors.ASSOCIATED_CHANS_HAVE_CONFLICTING_PROPS,
+                             "The value of the property differs between the channels.")
+            return values[0]
         return getter(task)
+
+    def _set_chan(self, request, value) -> None:
+        task = self._task(request)
+        name = _SETTABLE.get(_raw(request, "attribute"))
+        if name is None:
+            raise _Abort.of(DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT)
+        setattr(self._channels(task, request.channel), name, value)
+
+    @_daqmx
+    def SetChanAttributeDouble(self, request, context):  # noqa: N802
+        self._set_chan(request, request.value)
+        return pb.SetChanAttributeDoubleResponse()
+
+    @_daqmx
+    def SetChanAttributeInt32(self, request, context):  # noqa: N802
+        self._set_chan(request, TerminalConfiguration(_raw(request, "value")))
+        return pb.SetChanAttributeInt32Response()
 
     def _getter(kind: str, response: str, field: str = "value"):  # noqa: N805
         def call(self, request, context):
@@ -407,6 +506,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
     GetChanAttributeString = _getter("chan", "GetChanAttributeStringResponse")
     GetChanAttributeInt32 = _getter("chan", "GetChanAttributeInt32Response", "value_raw")
     GetChanAttributeDouble = _getter("chan", "GetChanAttributeDoubleResponse")
+    GetChanAttributeUInt32 = _getter("chan", "GetChanAttributeUInt32Response")
     GetTimingAttributeDouble = _getter("timing", "GetTimingAttributeDoubleResponse")
     GetTimingAttributeInt32 = _getter("timing", "GetTimingAttributeInt32Response", "value_raw")
     GetTimingAttributeUInt64 = _getter("timing", "GetTimingAttributeUInt64Response")
@@ -442,14 +542,17 @@ _ATTRIBUTES: dict[tuple[str, int], Callable] = {
     ("chan", 0x1926): lambda t, c: "",
     ("chan", 0x17DD): lambda t, c: c.max_val,
     ("chan", 0x17DE): lambda t, c: c.min_val,
-    ("chan", 0x1815): lambda t, c: c.span if c.kind == "voltage" else 0.1,
-    ("chan", 0x1816): lambda t, c: -c.span if c.kind == "voltage" else -0.1,
-    ("chan", 0x1097): lambda t, c: (TerminalConfiguration.RSE, TerminalConfiguration.NRSE,
-                                    TerminalConfiguration.DIFF)[c.terminal].value,
-    ("chan", 0x1094): lambda t, c: VOLTS,
+    ("chan", 0x1815): lambda t, c: c.ai_rng_high,
+    ("chan", 0x1816): lambda t, c: c.ai_rng_low,
+    ("chan", 0x1097): lambda t, c: c.ai_term_cfg.value,
+    ("chan", 0x1094): lambda t, c: c.ai_voltage_units.value,
+    ("chan", 0x17E0): lambda t, c: c.ai_custom_scale_name,
+    ("chan", 0x22DA): lambda t, c: c.ai_raw_samp_size,
+    ("chan", 0x1765): lambda t, c: c.ai_resolution,
+    ("chan", 0x1034): lambda t, c: c.cjc_channel,
     ("chan", 0x1033): lambda t, c: c.temperature_units.value,
     ("chan", 0x1050): lambda t, c: ThermocoupleType[c.thermocouple_type].value,
-    ("chan", 0x1035): lambda t, c: CJCSource.CONSTANT_USER_VALUE.value,
+    ("chan", 0x1035): lambda t, c: c.cjc_source.value,
     ("chan", 0x1036): lambda t, c: c.cjc,
     ("timing", 0x1344): lambda t: t.actual_rate or t.timing.samp_clk_rate,
     ("timing", 0x1300): lambda t: t.timing.samp_quant_samp_mode.value,
@@ -465,6 +568,11 @@ _ATTRIBUTES: dict[tuple[str, int], Callable] = {
     ("read", 0x1211): lambda t: 10159,  # OverwriteMode: do not overwrite unread samples
     ("buffer", 0x186C): lambda t: t.in_stream.input_buf_size,
 }
+
+
+#: DAQmx attribute id → the channel property a Set…ChanAttribute call changes.
+_SETTABLE = {0x17DD: "ai_max", 0x17DE: "ai_min", 0x1036: "ai_thrmcpl_cjc_val",
+             0x1097: "ai_term_cfg"}
 
 
 class DaqmxGrpcServer:

@@ -32,6 +32,14 @@ class AnalogMultiChannelReader:
         values, _ = self._task._read_array(1, timeout)
         data[:] = values[:, 0]
 
+    def read_waveforms(self, waveforms, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
+                       reallocation_policy=None, timeout: float = 10.0) -> int:
+        """Fill the caller's AnalogWaveforms, one per channel, data and timing."""
+        if len(waveforms) != self._task.number_of_channels:
+            raise DaqError(f"need {self._task.number_of_channels} waveforms, one per channel",
+                           DAQmxErrors.UNKNOWN, self._task.name)
+        return _fill(self._task, waveforms, number_of_samples_per_channel, timeout)
+
 
 class AnalogSingleChannelReader:
     """nidaqmx's reader for a one-channel task: a (samples,) float64 array, or one float."""
@@ -59,6 +67,23 @@ class AnalogSingleChannelReader:
     def read_one_sample(self, timeout: float = 10.0) -> float:
         values, _ = self._task._read_array(1, timeout)
         return float(values[0, 0])
+
+    def read_waveform(self, waveform, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
+                      reallocation_policy=None, timeout: float = 10.0) -> int:
+        """Fill the caller's AnalogWaveform: its data, t0, Δt and NI's channel properties."""
+        return _fill(self._task, [waveform], number_of_samples_per_channel, timeout)
+
+
+def _fill(task, targets, n: int, timeout: float) -> int:
+    """Read into preallocated waveforms (their capacity grows, as TO_GROW does)."""
+    from .waveform import waveforms
+
+    data, first = task._read_array(n, timeout)
+    for target, wave in zip(targets, waveforms(task, data, first), strict=True):
+        target.load_data(wave.scaled_data)
+        target.timing = wave.timing
+        target.extended_properties.update(wave.extended_properties)
+    return data.shape[1]
 
 
 def _check_array(data: np.ndarray, task: str) -> None:

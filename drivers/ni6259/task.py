@@ -10,17 +10,16 @@ lost on the way show up as a gap (NaN samples and a :class:`DaqGapWarning`), nev
 
 from __future__ import annotations
 
-import math
-import re
 import secrets
+import threading
 import time
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..streams import SampleBlock
 from . import frames, thermocouple
+from .channels import AIChannel, AIChannelCollection, from_celsius
 from .constants import (
     READ_ALL_AVAILABLE,
     WAIT_INFINITELY,
@@ -32,18 +31,13 @@ from .constants import (
     LoggingOperation,
     Slope,
     TemperatureUnits,
-    TerminalConfiguration,
-    ThermocoupleType,
     member,
 )
 from .errors import DaqError, DaqGapWarning, DaqReadError
+from .events import TaskEvents
 from .logging_tdms import TdmsLog
 from .system import CanDevices, default_devices
 
-#: ``Dev1/ai0``, ``Dev1/ai1:4``; DAQmx also takes the terminal form with a leading slash
-_PHYSICAL = re.compile(r"^/?(?P<dev>[A-Za-z][A-Za-z0-9_]*)/ai(?P<a>\d+)(?::(?P<b>\d+))?$")
-_TERMINAL_WIRE = {TerminalConfiguration.RSE: 0, TerminalConfiguration.NRSE: 1,
-                  TerminalConfiguration.DIFF: 2, TerminalConfiguration.DEFAULT: 0}
 _STATUS_ERRORS = {
     frames.BAD_CHANNEL: (DAQmxErrors.PHYSICAL_CHAN_DOES_NOT_EXIST, "physical channel refused"),
     frames.BAD_RANGE: (DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "range not supported"),
@@ -79,176 +73,6 @@ def default_buffer(rate: float) -> int:
     if rate <= 1_000_000:
         return 100_000
     return 1_000_000
-
-
-@dataclass
-class AIChannel:
-    name: str
-    device: str
-    ai: int
-    range_index: int
-    terminal: int
-    kind: str = "voltage"  # or "thermocouple"
-    cjc: float = 25.0
-    min_val: float = -5.0
-    max_val: float = 5.0
-    thermocouple_type: str = "T"
-    #: DAQmx's temperature units: readings are converted from °C on the way out
-    temperature_units: TemperatureUnits = TemperatureUnits.DEG_C
-
-    @property
-    def physical_channel(self) -> str:
-        return f"{self.device}/ai{self.ai}"
-
-    @property
-    def unit(self) -> str:
-        return _UNIT_TEXT[self.temperature_units] if self.kind == "thermocouple" else "V"
-
-    @property
-    def span(self) -> float:
-        return frames.RANGES[self.range_index]
-
-
-class AIChannelCollection:
-    """``task.ai_channels``: add channels; index by int or name; iterate; len."""
-
-    def __init__(self, task: Task) -> None:
-        self._task = task
-        self._channels: list[AIChannel] = []
-
-    def __len__(self) -> int:
-        return len(self._channels)
-
-    def __iter__(self):
-        return iter(self._channels)
-
-    def __getitem__(self, key: int | str) -> AIChannel:
-        if isinstance(key, str):
-            for c in self._channels:
-                if c.name == key:
-                    return c
-            raise KeyError(key)
-        return self._channels[key]
-
-    def _expand(self, physical_channel: str) -> list[tuple[str, int]]:
-        out = []
-        for part in physical_channel.split(","):
-            m = _PHYSICAL.match(part.strip())
-            if not m:
-                raise DaqError(f"invalid physical channel name {part.strip()!r}",
-                               DAQmxErrors.INVALID_PHYS_CHAN_NAME, self._task.name)
-            dev = m["dev"]
-            if dev not in self._task._devices.devices:
-                raise DaqError(f"device {dev!r} does not exist",
-                               DAQmxErrors.INVALID_DEVICE_ID, self._task.name)
-            a = int(m["a"])
-            b = int(m["b"]) if m["b"] is not None else a
-            step = 1 if b >= a else -1
-            for ai in range(a, b + step, step):
-                if ai > 31:
-                    raise DaqError(f"{dev}/ai{ai} does not exist on an NI 6259",
-                                   DAQmxErrors.PHYSICAL_CHAN_DOES_NOT_EXIST, self._task.name)
-                out.append((dev, ai))
-        return out
-
-    def _add(self, physical_channel: str, name: str, make) -> AIChannel:
-        self._task._check_idle()
-        expanded = self._expand(physical_channel)
-        devices = {d for d, _ in expanded} | {c.device for c in self._channels}
-        if len(devices) > 1:
-            raise DaqError("one task reads one device here", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
-                           self._task.name)
-        added = []
-        for k, (dev, ai) in enumerate(expanded):
-            cname = name if name and len(expanded) == 1 else (
-                f"{name}{k}" if name else f"{dev}/ai{ai}")
-            if any(c.ai == ai for c in self._channels):
-                raise DaqError(f"{dev}/ai{ai} is already in the task",
-                               DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
-            channel = make(cname, dev, ai)
-            self._channels.append(channel)
-            added.append(channel)
-        return added[0]
-
-    def add_ai_voltage_chan(self, physical_channel: str, name_to_assign_to_channel: str = "",
-                            terminal_config: TerminalConfiguration = TerminalConfiguration.DEFAULT,
-                            min_val: float = -5.0, max_val: float = 5.0, units=None,
-                            custom_scale_name: str = "") -> AIChannel:
-        range_index = _coerce_range(min_val, max_val, self._task.name)
-        terminal = member(TerminalConfiguration, terminal_config)
-        if terminal == TerminalConfiguration.PSEUDO_DIFF:
-            raise DaqError("pseudo-differential is not available on an NI 6259",
-                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
-
-        def make(cname: str, dev: str, ai: int) -> AIChannel:
-            if terminal == TerminalConfiguration.DIFF and not (ai < 8 or 16 <= ai < 24):
-                raise DaqError(f"{dev}/ai{ai} cannot be differential (pairs are ai0-7, 16-23)",
-                               DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
-            return AIChannel(cname, dev, ai, range_index, _TERMINAL_WIRE[terminal],
-                             min_val=min_val, max_val=max_val)
-
-        return self._add(physical_channel, name_to_assign_to_channel, make)
-
-    def add_ai_thrmcpl_chan(self, physical_channel: str, name_to_assign_to_channel: str = "",
-                            min_val: float = 0.0, max_val: float = 100.0, units=None,
-                            thermocouple_type: ThermocoupleType = ThermocoupleType.J,
-                            cjc_source: CJCSource = CJCSource.CONSTANT_USER_VALUE,
-                            cjc_val: float = 25.0, cjc_channel: str = "") -> AIChannel:
-        kind = member(ThermocoupleType, thermocouple_type).name
-        units = member(TemperatureUnits, TemperatureUnits.DEG_C if units is None else units)
-        if member(CJCSource, cjc_source) != CJCSource.CONSTANT_USER_VALUE:
-            raise DaqError("an NI 6259 has no built-in cold-junction sensor, and no channel of "
-                           "this stand reads one: use a constant (CONSTANT_USER_VALUE)",
-                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
-        low, high = thermocouple.temperature_range(kind)
-        lo_c, hi_c = _to_celsius(min_val, units), _to_celsius(max_val, units)
-        if not low <= lo_c < hi_c <= high:
-            raise DaqError(f"type {kind} covers {low:g} to {high:g} degC",
-                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
-
-        def make(cname: str, dev: str, ai: int) -> AIChannel:
-            return AIChannel(cname, dev, ai, len(frames.RANGES) - 1, 2 if ai < 8 else 0,
-                             kind="thermocouple", cjc=_to_celsius(cjc_val, units),
-                             min_val=min_val, max_val=max_val, thermocouple_type=kind,
-                             temperature_units=units)
-
-        return self._add(physical_channel, name_to_assign_to_channel, make)
-
-
-_UNIT_TEXT = {TemperatureUnits.DEG_C: "degC", TemperatureUnits.DEG_F: "degF",
-              TemperatureUnits.K: "K", TemperatureUnits.DEG_R: "degR"}
-
-
-def _to_celsius(value: float, units: TemperatureUnits) -> float:
-    if units == TemperatureUnits.DEG_F:
-        return (value - 32.0) * 5.0 / 9.0
-    if units == TemperatureUnits.K:
-        return value - 273.15
-    if units == TemperatureUnits.DEG_R:
-        return value * 5.0 / 9.0 - 273.15
-    return value
-
-
-def _from_celsius(values: np.ndarray, units: TemperatureUnits) -> np.ndarray:
-    if units == TemperatureUnits.DEG_F:
-        return values * 9.0 / 5.0 + 32.0
-    if units == TemperatureUnits.K:
-        return values + 273.15
-    if units == TemperatureUnits.DEG_R:
-        return (values + 273.15) * 9.0 / 5.0
-    return values
-
-
-def _coerce_range(min_val: float, max_val: float, task: str) -> int:
-    """The smallest 6259 range containing [min_val, max_val], as DAQmx coerces it."""
-    if not (math.isfinite(min_val) and math.isfinite(max_val)) or min_val >= max_val:
-        raise DaqError("min_val must be below max_val", DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
-    need = max(abs(min_val), abs(max_val))
-    fitting = [i for i, r in enumerate(frames.RANGES) if r >= need - 1e-12]
-    if not fitting:
-        raise DaqError(f"±{need:g} V is beyond the NI 6259's ±10 V inputs",
-                       DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
-    return fitting[-1]
 
 
 class Timing:
@@ -360,6 +184,8 @@ class InStream:
         self.reordered_frames = 0
         self.card_overflows = 0  # FIFO overflow reports from the card
         self.card_lost_samples = 0
+        #: DAQmx's Read.Timeout, the raw read's wait (s)
+        self.timeout = 10.0
 
     @property
     def avail_samp_per_chan(self) -> int:
@@ -374,6 +200,17 @@ class InStream:
             raise DaqError("the buffer size cannot be negative",
                            DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self._task.name)
         self._requested_buf_size = int(num_samps_per_chan)
+
+    def read(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE) -> np.ndarray:
+        """Raw samples: the card's 16-bit codes, scan-interleaved (a 6259's raw order), as
+        nidaqmx's ``in_stream.read`` returns them; ``timeout`` is this stream's."""
+        data, _ = self._task._read_array(number_of_samples_per_channel, self.timeout, raw=True)
+        return data
+
+    @property
+    def raw_data_width(self) -> int:
+        """Bytes per raw sample (DAQmx's RawDataWidth)."""
+        return 2
 
     def configure_logging(self, file_path, logging_mode: LoggingMode = LoggingMode.LOG_AND_READ,
                           group_name: str = "",
@@ -399,6 +236,9 @@ class Task:
         self.triggers = Triggers(self)
         self.in_stream = InStream(self)
         self._running = False
+        #: the event thread and the caller share the task: frames, ring and position
+        self._lock = threading.RLock()
+        self._events = TaskEvents(self)
         self._implicit = False  # started by a read, not by start()
         #: a finite acquisition's scans: [first, end) of the card's count (triggers move them)
         self._window: tuple[int, int] | None = None
@@ -412,6 +252,7 @@ class Task:
         self._overwritten = False
         self._card_overflow = False
         self.t_start = 0.0
+        self.t_wall = 0.0  # time.time() at the start
         #: host time minus card time (s), set by :meth:`align`
         self.time_offset = 0.0
         self.actual_rate = 0.0
@@ -480,6 +321,10 @@ class Task:
         if not len(self.ai_channels):
             raise DaqError("no input channels", DAQmxErrors.READ_NO_INPUT_CHANS_IN_TASK,
                            self.name)
+        if self._events.every_n is not None and self.on_demand:
+            raise DaqError("Every N Samples events need a buffered task: configure the "
+                           "sample clock", DAQmxErrors.
+                           EVERY_N_SAMPLES_EVENT_NOT_SUPPORTED_FOR_NON_BUFFERED_TASKS, self.name)
         timing = self.timing
         self._request(frames.config(frames.RESET, session=self._session))
         for c in self.ai_channels:
@@ -497,25 +342,7 @@ class Task:
         self._ring = np.zeros((size, len(self.ai_channels)), dtype=np.int16)
         self._filled = np.zeros(size, dtype=bool)
         self._spans = np.array([c.span / 32768.0 for c in self.ai_channels])
-        thermocouples = [(j, c) for j, c in enumerate(self.ai_channels)
-                         if c.kind == "thermocouple"]
-        # type T pairs (the stand's) go through the compiled scaling; other types and
-        # other units are finished afterwards, row by row
-        type_t = [(j, c) for j, c in thermocouples if c.thermocouple_type == "T"]
-        self._tc_rows = np.array([j for j, _ in type_t], dtype=np.int64)
-        self._tc_junctions = np.array([thermocouple.cold_junction_emf(float(c.cjc))
-                                       for _, c in type_t])
-        table_t, table_e = thermocouple.emf_table()
-        self._tc_table = (table_e, table_t)  # volts → °C
-        self._tc_other = [(j, c.thermocouple_type,
-                           thermocouple.cold_junction_emf(float(c.cjc), c.thermocouple_type))
-                          for j, c in thermocouples if c.thermocouple_type != "T"]
-        self._tc_units = [(j, c.temperature_units) for j, c in thermocouples
-                          if c.temperature_units != TemperatureUnits.DEG_C]
-        self._block_header = (tuple(self.channel_names),
-                              tuple(c.unit for c in self.ai_channels),
-                              tuple(c.span / 32768.0 if c.kind == "voltage" else None
-                                    for c in self.ai_channels))
+        self._compile_scaling()
         self._highest = self._renewed = 0
         self.in_stream.curr_read_pos = 0
         self._window = (0, timing.samp_quant_samp_per_chan) if finite else None
@@ -526,11 +353,52 @@ class Task:
         self.t_start = self._request(frames.config(frames.START, session=self._session))
         self._running = True
         self._implicit = False
+        self.t_wall = time.time()  # DAQmx's waveform t0 is the absolute time of the start
         if self._log is not None:
             self._log.open(self.channel_names, [c.unit for c in self.ai_channels],
                            self.actual_rate, self.t_start)
+        self._events.start()
+
+    def _compile_scaling(self) -> None:
+        """What :meth:`_take` does to each row, worked out once per start."""
+        channels = list(self.ai_channels)
+        thermocouples = [(j, c) for j, c in enumerate(channels) if c.kind == "thermocouple"]
+        constant = [(j, c) for j, c in thermocouples
+                    if c.cjc_source != CJCSource.SCANNABLE_CHANNEL]
+        # type T pairs with a constant junction (the stand's) go through the compiled
+        # scaling; other types, scannable junctions and other units are finished afterwards
+        type_t = [(j, c) for j, c in constant if c.thermocouple_type == "T"]
+        self._tc_rows = np.array([j for j, _ in type_t], dtype=np.int64)
+        self._tc_junctions = np.array([thermocouple.cold_junction_emf(float(c.cjc))
+                                       for _, c in type_t])
+        table_t, table_e = thermocouple.emf_table()
+        self._tc_table = (table_e, table_t)  # volts → °C
+        self._tc_other = [(j, c.thermocouple_type,
+                           thermocouple.cold_junction_emf(float(c.cjc), c.thermocouple_type))
+                          for j, c in constant if c.thermocouple_type != "T"]
+        self._scaled = [(j, c.scale) for j, c in enumerate(channels) if c.scale is not None]
+        self._tc_scanned = []
+        for j, c in thermocouples:
+            if c.cjc_source != CJCSource.SCANNABLE_CHANNEL:
+                continue
+            try:
+                source = self.ai_channels.find(c.cjc_channel)
+            except KeyError:
+                source = None
+            if not isinstance(source, AIChannel) or source is c or (
+                    source.cjc_source == CJCSource.SCANNABLE_CHANNEL
+                    and source.kind == "thermocouple"):
+                raise DaqError(f"{c.name}: its cold-junction channel {c.cjc_channel!r} must "
+                               "be another channel of the task, not itself compensated by a "
+                               "scanned junction", DAQmxErrors.CJC_CHAN_NOT_SPECD, self.name)
+            self._tc_scanned.append((j, c.thermocouple_type, channels.index(source)))
+        self._tc_units = [(j, c.temperature_units) for j, c in thermocouples
+                          if c.temperature_units != TemperatureUnits.DEG_C]
+        self._block_header = (tuple(self.channel_names), tuple(c.unit for c in channels),
+                              tuple(c.raw_scale for c in channels))
 
     def stop(self) -> None:
+        self._events.stop()
         if self._running:
             self._running = False
             try:
@@ -571,6 +439,10 @@ class Task:
 
     def _collect(self) -> None:
         """Move this device's frames into the ring (by scan index, so order does not matter)."""
+        with self._lock:
+            self._collect_frames()
+
+    def _collect_frames(self) -> None:
         if self._ring is None:
             return
         self._devices.pump(0.0)
@@ -592,8 +464,8 @@ class Task:
         pos = self.in_stream.curr_read_pos
         if not queue:
             return
-        payloads = list(queue)
-        queue.clear()
+        # popped one by one: another thread's pump may append to the queue meanwhile
+        payloads = [queue.popleft() for _ in range(len(queue))]
         words = np.frombuffer(frames.join_frames(payloads), "<u2")
         counts = np.zeros(2, np.int64)
         highest, expected = frames.store_frames(
@@ -716,8 +588,13 @@ class Task:
             return False
         return self._highest >= self._window[1]
 
-    def _take(self, n: int) -> tuple[np.ndarray, int]:
-        """Scale and remove ``n`` scans from the ring: (channels × n array, first index)."""
+    def _take(self, n: int, raw: bool = False) -> tuple[np.ndarray, int]:
+        """Scale and remove ``n`` scans from the ring: (channels × n array, first index);
+        ``raw``: the card's codes instead, scan-interleaved as a 6259 delivers them."""
+        with self._lock:
+            return self._take_scans(n, raw)
+
+    def _take_scans(self, n: int, raw: bool) -> tuple[np.ndarray, int]:
         ring, filled = self._ring, self._filled
         pos = self.in_stream.curr_read_pos
         size = ring.shape[0]
@@ -734,8 +611,13 @@ class Task:
                            *self._tc_table, out)
         for row, kind, junction in self._tc_other:
             out[row] = thermocouple.to_celsius(out[row], junction, kind)
+        for row, scale in self._scaled:
+            out[row] = scale.forward(out[row])
+        for row, kind, source in self._tc_scanned:  # the junction's °C, sample by sample
+            out[row] = thermocouple.to_celsius(out[row], thermocouple.emf(out[source], kind),
+                                               kind)
         for row, units in self._tc_units:
-            out[row] = _from_celsius(out[row], units)
+            out[row] = from_celsius(out[row], units)
         if not ok.all():
             missing = int((~ok).sum())
             self.in_stream.gaps += missing
@@ -746,9 +628,11 @@ class Task:
         self.in_stream.curr_read_pos = pos + n
         if self._log is not None:
             self._log.write(out)
+        if raw:  # a lost frame's codes are 0 in a raw read: raw data has no NaN
+            return np.where(ok[:, None], codes, 0).astype(np.int16).ravel(), pos
         return out, pos
 
-    def _read_array(self, n: int, timeout: float) -> tuple[np.ndarray, int]:
+    def _read_array(self, n: int, timeout: float, raw: bool = False) -> tuple[np.ndarray, int]:
         if self._closed:
             raise DaqError("the task is closed", DAQmxErrors.INVALID_TASK, self.name)
         if self._log is not None and self._log.mode == LoggingMode.LOG:
@@ -801,7 +685,7 @@ class Task:
             if finite:
                 want = min(want, self._window[1] - self.in_stream.curr_read_pos)
             if available >= want:
-                return self._take(want)
+                return self._take(want, raw)
             if deadline is not None and time.monotonic() >= deadline:
                 raise DaqReadError(
                     f"Some or all of the samples requested have not yet been acquired "
@@ -817,6 +701,35 @@ class Task:
         if number_of_samples_per_channel is None:
             return float(data[0, 0]) if n_ch == 1 else data[:, 0].tolist()
         return data[0].tolist() if n_ch == 1 else data.tolist()
+
+    def read_waveform(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
+                      timeout: float = 10.0):
+        """nidaqmx's ``read_waveform``: an ``nitypes`` AnalogWaveform per channel (one
+        waveform for one channel, else a list), with t0, Δt, channel name and units."""
+        from .waveform import waveforms
+
+        data, first = self._read_array(number_of_samples_per_channel, timeout)
+        out = waveforms(self, data, first)
+        return out[0] if len(out) == 1 else out
+
+    # -- events ----------------------------------------------------------------------------
+
+    def register_every_n_samples_acquired_into_buffer_event(self, sample_interval: int,
+                                                            callback_method) -> None:
+        """``callback_method(task, event_type, number_of_samples, callback_data)`` each
+        time another ``sample_interval`` scans are in the buffer; None unregisters."""
+        self._events.register_every_n(sample_interval, callback_method)
+
+    def register_every_n_samples_transferred_from_buffer_event(self, sample_interval: int,
+                                                               callback_method) -> None:
+        raise DaqError("Every N Samples Transferred From Buffer is an output task's event",
+                       DAQmxErrors.EVERY_N_SAMPS_TRANSFERRED_FROM_BUFFER_NOT_FOR_INPUT,
+                       self.name)
+
+    def register_done_event(self, callback_method) -> None:
+        """``callback_method(task, status, callback_data)`` once a finite acquisition has
+        taken its scans; None unregisters."""
+        self._events.register_done(callback_method)
 
     def align(self, host_time: float) -> None:
         """The task's first sample was taken at host time ``host_time`` (its start): blocks
