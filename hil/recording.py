@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
 
+from drivers.ni6259 import thermocouple
 from drivers.streams import SampleBlock
 
 from . import jsonout
@@ -323,6 +324,7 @@ class SegmentWriter:
             self._written[group] = 0
         objects.append(GroupObject(group, group_props))
         data = batch.data
+        exact_at: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         t0 = self._first_t0[group]
         written = self._written[group] + data.shape[0]
         for j, (name, unit) in enumerate(zip(first.channels, first.units, strict=True)):
@@ -340,7 +342,18 @@ class SegmentWriter:
             }
             if first.rate:
                 props["wf_increment"] = 1.0 / first.rate
-            if kind == "volts32":
+            if kind == "tc32":
+                # a thermocouple's °C as float32: NI's tools read degrees; the reader finds
+                # the card's code again and gives back the driver's own float64 reading
+                tc_type, cjc, per_code = scale
+                props.update({"hil_tc_type": tc_type, "hil_tc_cjc": cjc,
+                              "hil_raw_scale": per_code})
+                stored = column.astype(np.float32)
+                objects.append(ChannelObject(group, name, stored, props))
+                exact = _inexact(column, stored, scale)
+                if exact.size:  # a saturated reading the code does not give back: kept as is
+                    exact_at[name] = (self._written[group] + exact, column[exact])
+            elif kind == "volts32":
                 # the card's volts as float32: exact to the 16-bit code (the reader rounds
                 # back to it), half the float64 size, and a lost sample is NaN — no value —
                 # in LabVIEW, DIAdem and npTDMS, where an int16 code would have read 0 V
@@ -358,6 +371,9 @@ class SegmentWriter:
             objects.append(ChannelObject(books, "time", batch.times, {"unit_string": "s"}))
         objects.append(ChannelObject(books, "block_t0", batch.t0s, {"unit_string": "s"}))
         objects.append(ChannelObject(books, "block_n", batch.counts))
+        for name, (at, values) in exact_at.items():
+            objects.append(ChannelObject(books, f"{name}{EXACT_AT}", at.astype(np.int64)))
+            objects.append(ChannelObject(books, f"{name}{EXACT}", values))
         return objects
 
     def _kind(self, stream: str, name: str, unit: str, block: SampleBlock,
@@ -366,7 +382,10 @@ class SegmentWriter:
         key = (stream, name)
         if key not in self._kinds:
             scales = block.meta.get("raw_scale")
-            if scales and scales[j]:
+            thermocouples = block.meta.get("thermocouple")
+            if thermocouples and thermocouples[j]:
+                self._kinds[key] = ("tc32", tuple(thermocouples[j]))
+            elif scales and scales[j]:
                 self._kinds[key] = ("volts32", float(scales[j]))
             elif unit in INTEGER_UNITS:
                 self._kinds[key] = ("int32", None)
@@ -386,12 +405,31 @@ class SegmentWriter:
 
 
 _BOOKKEEPING = {"block_t0", "block_n", "time"}
+#: bookkeeping of a float32 thermocouple channel: the samples whose code does not give the
+#: reading back (a saturated input), by index, with their exact value
+EXACT_AT, EXACT = ".exact_at", ".exact"
+
+
+def _inexact(column: np.ndarray, stored: np.ndarray, scale: tuple) -> np.ndarray:
+    """Indices where reading ``stored`` back through its code misses ``column``."""
+    back = _from_tc32(stored, scale)
+    same = (back == column) | (np.isnan(back) & np.isnan(column))
+    return np.flatnonzero(~same)
+
+
+def _from_tc32(stored: np.ndarray, scale: tuple) -> np.ndarray:
+    tc_type, cjc, per_code = scale
+    codes = thermocouple.to_code(stored, str(tc_type), float(cjc), float(per_code))
+    return thermocouple.from_code(codes, str(tc_type), float(cjc), float(per_code))
 
 
 def _column(channel) -> np.ndarray:
     """A channel's values as the live run had them (card volts back on their 16-bit code,
     which is what the driver gave; older recordings kept the codes themselves)."""
     props = channel.properties
+    if "hil_tc_type" in props:
+        return _from_tc32(np.asarray(channel[:], dtype=np.float64),
+                          (props["hil_tc_type"], props["hil_tc_cjc"], props["hil_raw_scale"]))
     if "hil_raw_scale" in props:
         scale = float(props["hil_raw_scale"])
         return np.rint(np.asarray(channel[:], dtype=np.float64) / scale) * scale
@@ -504,7 +542,12 @@ def _group_blocks(stream: str, group, books) -> list[SampleBlock]:
     # sample made it to disk (all but the last second, by the one-second segments)
     available = min(len(c) for c in columns)
     data = np.column_stack([c[:available] for c in columns])
-    for j, n in enumerate(names):  # older files: the positions of NaN samples
+    for j, n in enumerate(names):
+        if f"{n}{EXACT_AT}" in books:
+            at = books[f"{n}{EXACT_AT}"][:].astype(np.int64)
+            keep = at < available
+            data[at[keep], j] = books[f"{n}{EXACT}"][:][keep]
+        # older files: the positions of NaN samples
         if f"{n}.gaps" in group:
             gaps = group[f"{n}.gaps"][:].astype(np.int64)
             data[gaps[gaps < available], j] = np.nan

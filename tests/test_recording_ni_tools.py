@@ -51,3 +51,28 @@ def test_a_recording_reads_right_in_nptdms(tmp_path) -> None:
     assert channel.properties["unit_string"] == "V"
     assert channel.properties["NI_ChannelName"] == "load_cell"
     assert first["tc_housing"].properties["NI_UnitDescription"] == "degC"
+
+
+def test_thermocouples_are_kept_as_float32_degrees_and_read_back_exactly(tmp_path) -> None:
+    """A thermocouple's °C is stored as float32 (NI's tools read degrees, at half the size of
+    float64); the reader finds the card's code again and returns the driver's own float64
+    reading, bit for bit, a saturated input and a lost sample included."""
+    from drivers.ni6259 import thermocouple
+
+    per_code = 0.1 / 32768.0
+    codes = np.concatenate([np.arange(-200, 2600, 3.0), [9000.0, np.nan]])  # 9000: past 400 °C
+    readings = thermocouple.from_code(codes, "T", 25.0, per_code)
+    assert readings[-2] > 399.9  # the table's end: the code cannot be found from float32
+    path = tmp_path / "tc.tdms"
+    recorder = Recorder(path, {"name": "tc"})
+    block = SampleBlock("daq_low", 0.0, 1000.0, ("tc_housing",), ("degC",),
+                        readings.reshape(-1, 1),
+                        meta={"thermocouple": (("T", 25.0, per_code),)})
+    recorder.add(block)
+    recorder.close()
+    back = read_blocks(path)["daq_low"][0].data[:, 0]
+    np.testing.assert_array_equal(back, readings)  # NaN where NaN, every other bit equal
+    stored = TdmsFile.read(path)["daq_low"]["tc_housing"]
+    assert stored[:].dtype == np.float32
+    assert stored.properties["unit_string"] == "degC"
+    assert np.nanmax(np.abs(stored[:] - readings)) < 1e-4  # what NI's tools show

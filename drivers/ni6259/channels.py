@@ -136,6 +136,16 @@ class AIChannel:
         """Volts per code when the reading is volts (a recorder keeps the codes), else None."""
         return self.span / 32768.0 if self.kind == "voltage" and self.scale is None else None
 
+    @property
+    def thermocouple_code(self) -> tuple[str, float, float] | None:
+        """(type, cold junction °C, volts per code) when the reading in °C is a function of
+        the card's code alone (a constant junction): a recorder can keep it compactly and
+        give back the same floats, as :func:`thermocouple.from_code` computes them."""
+        if (self.kind != "thermocouple" or self.cjc_source == CJCSource.SCANNABLE_CHANNEL
+                or self.temperature_units != TemperatureUnits.DEG_C):
+            return None
+        return (self.thermocouple_type, float(self.cjc), self.span / 32768.0)
+
     # -- nidaqmx's property names ------------------------------------------------------------
 
     def _check_idle(self) -> None:

@@ -53,6 +53,7 @@ class NidaqmxTask:
         self._t_start: float | None = None
         self._t0 = 0.0  # the host time of the first sample (align)
         self._unit_cache: tuple[str, ...] | None = None
+        self._layout_cache: tuple[float, tuple[str, ...], object] | None = None
 
     def __getattr__(self, name: str):
         # ai_channels, timing, start, read, in_stream... are nidaqmx's own. Our enums carry
@@ -91,17 +92,35 @@ class NidaqmxTask:
         """The task started at host time ``host_time``: its blocks count from there."""
         self._t0 = host_time
 
+    def _layout(self) -> tuple[float, tuple[str, ...], object]:
+        """Rate, channel names and a stream reader, asked of the task once: they cannot
+        change while it runs, and each question is a round trip to a remote device server."""
+        if self._layout_cache is None:
+            from nidaqmx.stream_readers import AnalogMultiChannelReader
+
+            reader = AnalogMultiChannelReader(self._task.in_stream)
+            reader.verify_array_shape = False  # the shape is ours; asking costs round trips
+            self._layout_cache = (float(self._task.timing.samp_clk_rate),
+                                  tuple(self._task.channel_names), reader)
+        return self._layout_cache
+
     def read_block(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                    timeout: float = 10.0) -> SampleBlock:
+        """What is there (or ``number_of_samples_per_channel`` scans) as a SampleBlock: two
+        calls into NI-DAQmx (samples available, one read into our array) where
+        ``task.read`` makes eight, which over gRPC is most of a 10 ms control cycle."""
         if self._t_start is None:
             self._t_start = time.monotonic()
-        data = np.atleast_2d(np.asarray(
-            self._task.read(number_of_samples_per_channel=number_of_samples_per_channel,
-                            timeout=timeout), dtype=float))
-        rate = float(self._task.timing.samp_clk_rate)
-        names = tuple(self._task.channel_names)
-        units = self._units()
-        block = SampleBlock(self._task.name, self._t0 + self._first / rate, rate, names, units,
-                            np.ascontiguousarray(data.T))
+        rate, names, reader = self._layout()
+        n = number_of_samples_per_channel
+        if n == READ_ALL_AVAILABLE:
+            n = int(self._task.in_stream.avail_samp_per_chan)
+        data = np.zeros((len(names), max(n, 0)))
+        if n > 0:
+            got = reader.read_many_sample(data, number_of_samples_per_channel=n,
+                                          timeout=timeout)
+            data = data[:, :got]
+        block = SampleBlock(self._task.name, self._t0 + self._first / rate, rate, names,
+                            self._units(), np.ascontiguousarray(data.T))
         self._first += data.shape[1]
         return block

@@ -395,7 +395,8 @@ class Task:
         self._tc_units = [(j, c.temperature_units) for j, c in thermocouples
                           if c.temperature_units != TemperatureUnits.DEG_C]
         self._block_header = (tuple(self.channel_names), tuple(c.unit for c in channels),
-                              tuple(c.raw_scale for c in channels))
+                              tuple(c.raw_scale for c in channels),
+                              tuple(c.thermocouple_code for c in channels))
 
     def stop(self) -> None:
         self._events.stop()
@@ -740,12 +741,13 @@ class Task:
                    timeout: float = 10.0) -> SampleBlock:
         """The same samples as a SampleBlock on the stand's time base."""
         data, first = self._read_array(number_of_samples_per_channel, timeout)
-        names, units, raw_scale = self._block_header
+        names, units, raw_scale, thermocouples = self._block_header
         return SampleBlock(
             self.name, self.t_start + self.time_offset + first / self.actual_rate,
             self.actual_rate, names, units,
             np.ascontiguousarray(data.T),
             # volts per raw code of each voltage channel (None: not linear), so a recorder
             # can keep the 16-bit codes and give back the same floats
-            meta={"device": self.device, "first_sample": first, "raw_scale": raw_scale},
+            meta={"device": self.device, "first_sample": first, "raw_scale": raw_scale,
+                  "thermocouple": thermocouples},
         )

@@ -89,3 +89,27 @@ def to_celsius(volts: np.ndarray, junction_emf: float, kind: str = "T") -> np.nd
     """Measured volts of a ``kind`` pair to °C, cold-junction compensated."""
     table_t, table_e = emf_table(kind)
     return np.interp(volts + junction_emf, table_e, table_t)
+
+
+def from_code(codes: np.ndarray, kind: str, cjc: float, volts_per_code: float) -> np.ndarray:
+    """°C from the card's codes exactly as the driver computes them (the compiled scaling
+    for type T, the same interpolation for the rest), NaN where a code is NaN."""
+    from . import frames
+
+    codes = np.asarray(codes, dtype=np.float64)
+    if kind == "T":
+        out = np.empty((1, codes.size))
+        table_t, table_e = emf_table()
+        frames.scale_codes(codes.reshape(-1, 1), np.array([volts_per_code]),
+                           np.zeros(1, np.int64), np.array([cold_junction_emf(float(cjc))]),
+                           table_e, table_t, out)
+        return out[0]
+    return to_celsius(codes * volts_per_code, cold_junction_emf(float(cjc), kind), kind)
+
+
+def to_code(celsius: np.ndarray, kind: str, cjc: float, volts_per_code: float) -> np.ndarray:
+    """The codes a reading came from (its inverse): a °C reading kept as float32 is within a
+    millionth of a code step of its own, so rounding the inverse finds the code exactly."""
+    table_t, table_e = emf_table(kind)
+    volts = np.interp(np.asarray(celsius, dtype=np.float64), table_t, table_e)
+    return np.rint((volts - cold_junction_emf(float(cjc), kind)) / volts_per_code)
