@@ -290,6 +290,8 @@ class Injections:
     safety: SafetyLimits
     seed: int
     source: str
+    #: the stand's ``[recording]`` with the file's ``[stand.recording]`` over it (its policy)
+    recording: dict | None = None
 
 
 def load_injections(name_or_path: str | Path, duration: float) -> Injections:
@@ -298,14 +300,17 @@ def load_injections(name_or_path: str | Path, duration: float) -> Injections:
     flight is the profile). It is checked by the scenario's own schema and cross-checks,
     with the flight's ``duration`` standing in for the profile's."""
     data, source = _read_toml(name_or_path, "injections", "injection file")
-    unknown = sorted(set(data) - {"fault", "coupling", "safety", "seed", "name"})
+    unknown = sorted(set(data) - {"fault", "coupling", "safety", "seed", "name", "stand"})
+    unknown += sorted(f"stand.{k}" for k in set(data.get("stand", {})) - {"recording"})
     if unknown:
         raise ConfigError(f"{source}: {', '.join(unknown)}: an injection file holds fault, "
-                          "coupling, safety and seed (the flight is the profile)")
+                          "coupling, safety, seed and stand.recording (the flight is the "
+                          "profile)")
     # the lab profile only carries the flight's duration into the checks
     sc = scenario_from_dict({**data, "profile": {"shape": "sine", "amplitude": 0.0,
                                                  "duration": duration}}, source)
-    return Injections(sc.faults, sc.coupling, sc.safety, sc.seed, source)
+    return Injections(sc.faults, sc.coupling, sc.safety, sc.seed, source,
+                      sc.stand["recording"] if "stand" in data else None)
 
 
 def shipped_scenarios() -> list[str]:

@@ -94,7 +94,8 @@ class OnlineDiagnosis:
         for e in events:
             self.events.append((m, e))
             if self.recorder is not None:
-                self.recorder.event(e.t, f"diagnosis.model{m}.{e.kind}", e.text)
+                self.recorder.event(e.t, f"diagnosis.model{m}.{e.kind}", e.text,
+                                    tuple(e.candidates))
             if self.show is not None:
                 self.show(m, e)
 

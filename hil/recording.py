@@ -106,7 +106,9 @@ class Recorder:
         if block.n_samples:
             self._pending[block.stream].append(block)
 
-    def event(self, t: float, kind: str, text: str) -> None:
+    def event(self, t: float, kind: str, text: str, candidates: tuple[str, ...] = ()) -> None:
+        """An event at stand time ``t``; ``candidates`` (a diagnosis's) are for the
+        collection policy, which triggers on detections (:mod:`hil.collection`)."""
         self._events.append((t, kind, text))
 
     def tick(self, t: float) -> None:
@@ -240,6 +242,9 @@ def _writer_main(path: str, properties: dict[str, object], conn) -> None:
 #: times of an irregular stream, gap positions), so the stream's own group holds waveforms
 #: only and NI's tools (and npTDMS's ``as_dataframe(time_index=True)``) index all of it.
 BLOCKS = ".blocks"
+#: the group of a stream's channels kept continuously after a detection (hil.collection);
+#: it reads back as the stream itself
+TRIGGERED = ".triggered"
 #: A regular stream whose next block does not start where the last one ended (a clock
 #: step, a restart) goes on in a new waveform group ``stream~1``, ``stream~2``…: one
 #: waveform has one start and one increment, and a jump inside it would misplace every
@@ -318,7 +323,9 @@ class SegmentWriter:
         group_props = {}
         if group not in self._described:
             group_props = {"rate": first.rate or 0.0, "regular": first.rate is not None,
-                           "stream": stream, "part": part}
+                           "stream": stream.removesuffix(TRIGGERED), "part": part}
+            if stream.endswith(TRIGGERED):
+                group_props["collection"] = "triggered"
             self._described.add(group)
             self._first_t0[group] = float(batch.t0s[0])
             self._written[group] = 0
@@ -327,38 +334,42 @@ class SegmentWriter:
         exact_at: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         t0 = self._first_t0[group]
         written = self._written[group] + data.shape[0]
+        opening = self._written[group] == 0
         for j, (name, unit) in enumerate(zip(first.channels, first.units, strict=True)):
             kind, scale = self._kind(stream, name, unit, first, j)
             column = data[:, j]
-            props = {
-                "unit_string": unit,
-                "NI_ChannelName": name,
-                "NI_UnitDescription": unit,
-                # the waveform: its first sample at stand time t0, ``wf_samples`` long so far
-                "wf_start_offset": t0,
-                "wf_start_time": np.datetime64(self.start_time.replace(tzinfo=None), "us")
-                + np.timedelta64(round(t0 * 1e6), "us"),
-                "wf_samples": written,
-            }
-            if first.rate:
-                props["wf_increment"] = 1.0 / first.rate
-            if kind == "tc32":
-                # a thermocouple's °C as float32: NI's tools read degrees; the reader finds
-                # the card's code again and gives back the driver's own float64 reading
-                tc_type, cjc, per_code = scale
-                props.update({"hil_tc_type": tc_type, "hil_tc_cjc": cjc,
-                              "hil_raw_scale": per_code})
+            # TDMS keeps an object's properties from segment to segment: the waveform's
+            # description goes with its first segment, then only its growing length
+            props: dict[str, object] = {"wf_samples": written}
+            if opening:
+                props.update({
+                    "unit_string": unit,
+                    "NI_ChannelName": name,
+                    "NI_UnitDescription": unit,
+                    # the waveform: its first sample at stand time t0
+                    "wf_start_offset": t0,
+                    "wf_start_time": np.datetime64(self.start_time.replace(tzinfo=None), "us")
+                    + np.timedelta64(round(t0 * 1e6), "us"),
+                })
+                if first.rate:
+                    props["wf_increment"] = 1.0 / first.rate
+                if kind == "tc32":
+                    tc_type, cjc, per_code = scale
+                    props.update({"hil_tc_type": tc_type, "hil_tc_cjc": cjc,
+                                  "hil_raw_scale": per_code})
+                elif kind == "volts32":
+                    props["hil_raw_scale"] = scale
+            if kind in ("tc32", "volts32"):
+                # float32 of a code's value: NI's tools read degrees or volts, a lost sample
+                # is NaN — no value — where an int16 code would have read 0 V, and the reader
+                # finds the code again and gives back the driver's own float64 reading; a
+                # sample the code does not give back (a saturated thermocouple, a velocity
+                # past float32's 24 bits) is kept exactly in the bookkeeping group
                 stored = column.astype(np.float32)
                 objects.append(ChannelObject(group, name, stored, props))
-                exact = _inexact(column, stored, scale)
-                if exact.size:  # a saturated reading the code does not give back: kept as is
+                exact = _inexact(column, stored, kind, scale)
+                if exact.size:
                     exact_at[name] = (self._written[group] + exact, column[exact])
-            elif kind == "volts32":
-                # the card's volts as float32: exact to the 16-bit code (the reader rounds
-                # back to it), half the float64 size, and a lost sample is NaN — no value —
-                # in LabVIEW, DIAdem and npTDMS, where an int16 code would have read 0 V
-                props["hil_raw_scale"] = scale
-                objects.append(ChannelObject(group, name, column.astype(np.float32), props))
             elif kind == "int32":
                 objects.append(ChannelObject(group, name, column.astype(np.int32), props))
             else:
@@ -370,7 +381,7 @@ class SegmentWriter:
         if batch.times is not None:
             objects.append(ChannelObject(books, "time", batch.times, {"unit_string": "s"}))
         objects.append(ChannelObject(books, "block_t0", batch.t0s, {"unit_string": "s"}))
-        objects.append(ChannelObject(books, "block_n", batch.counts))
+        objects.append(ChannelObject(books, "block_n", batch.counts.astype(np.int32)))
         for name, (at, values) in exact_at.items():
             objects.append(ChannelObject(books, f"{name}{EXACT_AT}", at.astype(np.int64)))
             objects.append(ChannelObject(books, f"{name}{EXACT}", values))
@@ -410,11 +421,15 @@ _BOOKKEEPING = {"block_t0", "block_n", "time"}
 EXACT_AT, EXACT = ".exact_at", ".exact"
 
 
-def _inexact(column: np.ndarray, stored: np.ndarray, scale: tuple) -> np.ndarray:
+def _inexact(column: np.ndarray, stored: np.ndarray, kind: str, scale) -> np.ndarray:
     """Indices where reading ``stored`` back through its code misses ``column``."""
-    back = _from_tc32(stored, scale)
+    back = _from_tc32(stored, scale) if kind == "tc32" else _from_volts32(stored, scale)
     same = (back == column) | (np.isnan(back) & np.isnan(column))
     return np.flatnonzero(~same)
+
+
+def _from_volts32(stored: np.ndarray, scale: float) -> np.ndarray:
+    return np.rint(np.asarray(stored, dtype=np.float64) / scale) * scale
 
 
 def _from_tc32(stored: np.ndarray, scale: tuple) -> np.ndarray:
@@ -431,8 +446,7 @@ def _column(channel) -> np.ndarray:
         return _from_tc32(np.asarray(channel[:], dtype=np.float64),
                           (props["hil_tc_type"], props["hil_tc_cjc"], props["hil_raw_scale"]))
     if "hil_raw_scale" in props:
-        scale = float(props["hil_raw_scale"])
-        return np.rint(np.asarray(channel[:], dtype=np.float64) / scale) * scale
+        return _from_volts32(channel[:], float(props["hil_raw_scale"]))
     if props.get("NI_Scaling_Status") == "unscaled":
         raw = channel.read_data(scaled=False).astype(np.float64)
         return raw * float(props["NI_Scale[0]_Linear_Slope"])

@@ -51,6 +51,8 @@ def flight_scenario(log: AircraftLog, name: str, control_rate: float = 100.0,
     if injections:
         inj = load_injections(injections, sc.profile.duration)
         sc.faults, sc.coupling, sc.safety, sc.seed = inj.faults, inj.coupling, inj.safety, inj.seed
+        if inj.recording is not None:
+            sc.stand["recording"] = inj.recording
         sc.source = f"{sc.source} with {inj.source}"
     report = read_report(log, setpoints, cfg)
     return sc, Inputs(blocks=[log.state, setpoints], properties={"flight_log": report},
@@ -283,5 +285,7 @@ def live_scenario(connection: str, tlog: Path, duration: float,
                   stand=embedded_stand(), source=connection)
     if inj is not None:
         sc.faults, sc.coupling, sc.safety, sc.seed = inj.faults, inj.coupling, inj.safety, inj.seed
+        if inj.recording is not None:
+            sc.stand["recording"] = inj.recording
         sc.source = f"{connection} with {inj.source}"
     return sc, source

@@ -16,7 +16,7 @@ matplotlib.use("Agg")  # files only: no display on a test stand's control PC or 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from drivers.streams import SampleBlock, Stream, concatenate
+from drivers.streams import SampleBlock, Stream, coalesce, concatenate
 
 from .recording import read_blocks, read_events, read_properties
 
@@ -47,6 +47,7 @@ def summarize(path: str | Path) -> dict:
     props = read_properties(path)
     events = read_events(path)
     out: dict = {"recording": str(path), "scenario": props.get("scenario"),
+                 "collection_policy": props.get("collection_policy", "full rate"),
                  "streams": {s: sum(b.n_samples for b in bl) for s, bl in blocks.items()},
                  "events": [{"t": t, "kind": k, "text": x} for t, k, x in events]}
     low = _joined(blocks, Stream.DAQ_LOW)
@@ -84,7 +85,6 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     rec = _joined(blocks, Stream.DATA_RECORD)
     sp = _joined(blocks, Stream.SETPOINTS)
     low = _joined(blocks, Stream.DAQ_LOW)
-    high = _joined(blocks, Stream.DAQ_HIGH)
     counts_per_m = float(config.get("counts_per_metre", 2.0e6))
     ax = axes[0]
     if sp is not None:
@@ -121,10 +121,18 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     ax.set_ylabel("load force, N")
     _legend(ax, "upper right")
     ax = axes[4]
-    if high is not None:
-        t, rms = vibration_rms(high)
-        for j, name in enumerate(high.channels):
-            ax.plot(t, rms[:, j], lw=0.8, label=name)
+    if blocks.get(Stream.DAQ_HIGH):
+        # one line per channel across every stretch the recording holds (a policy
+        # recording has snapshots and a triggered stretch): NaN between them, no bridge
+        lines: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        for piece in coalesce(blocks[Stream.DAQ_HIGH], np.inf):
+            t, rms = vibration_rms(piece)
+            for j, name in enumerate(piece.channels):
+                lines.setdefault(name, []).append((t, rms[:, j]))
+        for name, parts in lines.items():
+            t = np.concatenate([np.append(p[0], np.nan) for p in parts])
+            v = np.concatenate([np.append(p[1], np.nan) for p in parts])
+            ax.plot(t, v, lw=0.8, label=name)
     ax.set_ylabel("vibration RMS, V")
     _legend(ax, "upper right")
     _events_panel(axes[5], summary["events"], low.times()[-1] if low is not None else 0.0)
@@ -178,6 +186,7 @@ def format_summary(summary: dict) -> str:
     if "duration_s" in summary:
         lines.append(f"duration   {summary['duration_s']:.1f} s of stand time")
     lines.append("samples    " + ", ".join(f"{k} {v}" for k, v in summary["streams"].items()))
+    lines.append(f"collection {summary.get('collection_policy', 'full rate')}")
     for name, value in summary.get("temperature_max_degC", {}).items():
         lines.append(f"max {name:22s} {value:6.1f} °C")
     for axis, value in summary.get("current_rms_A", {}).items():

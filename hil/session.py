@@ -19,6 +19,7 @@ from drivers.streams import Stream
 
 from . import jsonout
 from .assembly import assemble
+from .collection import CollectionPolicy, PolicyRecorder
 from .config import ConfigError, Scenario
 from .injection import HostInjector
 from .prognosis_report import flight_plot, housing_series, table_text, write_rtf_outputs
@@ -117,8 +118,12 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
     try:
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
-            recorder = Recorder(tdms, {**_properties(sc), **inputs.properties},
-                                min_free_mb=float(sc.stand["recording"]["min_free_mb"]))
+            policy = CollectionPolicy.from_stand(sc.stand)
+            recorder = PolicyRecorder(
+                Recorder(tdms, {**_properties(sc), **inputs.properties,
+                                "collection_policy": policy.describe()},
+                         min_free_mb=float(sc.stand["recording"]["min_free_mb"])),
+                policy, sc.actuator)
             for block in inputs.blocks:  # the flight's own streams, beside the stand's
                 recorder.add(block)
             for t, kind, text in inputs.events:

@@ -158,6 +158,13 @@ def _command_line(value: object) -> str | None:
     return None
 
 
+def _channel_names(value: object) -> str | None:
+    """A list of channel names (``{actuator}`` stands for the watched actuator)."""
+    if not value or not all(isinstance(v, str) and v for v in value):
+        return f"must be a list of channel names, not {_show(value)}"
+    return None
+
+
 def _ai(value: object) -> str | None:
     return None if _AI.match(str(value)) else f"{value!r} is not an analog input ai0 … ai31"
 
@@ -195,7 +202,13 @@ STAND = Table({
                                           required=("test", "load")),
                     "amplifier_amps_per_volt": Value(float, 0.1, 10.0)},
                    required=("gains", "profiler", "data_record_samples")),
-    "recording": Table({"min_free_mb": Value(float, 0.0)}),
+    "recording": Table({"min_free_mb": Value(float, 0.0),
+                        "policy": Value(str, choices=("full", "paper")),
+                        "snapshot_seconds": Value(float, 0.0, open_lo=True),
+                        "snapshot_interval": Value(float, 0.0, open_lo=True),
+                        "pre_trigger_seconds": Value(float, 0.0, 60.0),
+                        "triggered_seconds": Value(float, 0.0, open_lo=True),
+                        "relevant": Table(free=Value(list, check=_channel_names))}),
     "daq": Table({
         "low": Table({"device": Value(str), "rate": Value(float, 1.0, MAX_AGGREGATE_RATE),
                       "load_cell": Value(str, check=_ai),

@@ -69,18 +69,27 @@ _AXIS_SWITCHES = AXIS_DTYPE.fields["switches"][1]
 _AXIS_STEP = AXIS_DTYPE.itemsize  # the axis blocks follow one another this far apart
 
 
+#: the step of a field's record code in its unit (velocity is 64 × TV; torque and analog
+#: in are ±10 V in 16 bits): a recorder keeps the codes' worth and gives the floats back
+_PER_CODE = {"velocity": 1.0 / VELOCITY_SCALE, "torque": 1.0 / TORQUE_COUNTS_PER_VOLT,
+             "analog_in": 1.0 / ANALOG_COUNTS_PER_VOLT}
+
+
 @lru_cache(maxsize=16)
-def _layout(byte0: int, mask: int) -> tuple[tuple[str, ...], tuple[str, ...], np.dtype]:
-    """Channels, units and the record layout for one header."""
+def _layout(byte0: int, mask: int) -> tuple[tuple[str, ...], tuple[str, ...], np.dtype,
+                                             tuple[float | None, ...]]:
+    """Channels, units, the record layout and each channel's step per code, for a header."""
     full = record_dtype(byte0, mask)
     letters = [a for a in AXIS_LETTERS if a in full.names]
     channels = ["sample", "inputs", "outputs"]
     units = ["samples", "bits", "bits"]
+    per_code: list[float | None] = [None, None, None]
     for a in letters:
         for name, unit in AXIS_CHANNELS:
             channels.append(f"{a}.{name}")
             units.append(unit)
-    return tuple(channels), tuple(units), full
+            per_code.append(_PER_CODE.get(name))
+    return tuple(channels), tuple(units), full, tuple(per_code)
 
 
 def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float,
@@ -93,7 +102,7 @@ def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float
     Sample numbers are unwrapped past their 16-bit wrap from ``first_sample`` (the last
     block's last sample), or from the first record's own number.
     """
-    channels, units, full = _layout(byte0, mask)
+    channels, units, full, per_code = _layout(byte0, mask)
     n = len(raw)
     n_axes = (len(channels) - 3) // len(AXIS_CHANNELS)
     general = (np.array([full.fields[f][1] for f in ("sample_number", "inputs", "outputs")])
@@ -103,7 +112,8 @@ def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float
     times = np.empty(n)
     _decode(np.frombuffer(b"".join(raw), np.uint8), full.itemsize, general, first, n_axes,
             -1 if first_sample is None else first_sample, sample_period, data, times)
-    return SampleBlock(stream, float(times[0]), None, channels, units, data, times)
+    return SampleBlock(stream, float(times[0]), None, channels, units, data, times,
+                       {"raw_scale": per_code})
 
 
 def warm_up() -> None:
