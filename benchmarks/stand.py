@@ -11,6 +11,10 @@ The lockstep run is made twice, with the stand's threads on one core (as ``hil``
 and spread over the cores (the baseline), and a third time with the main parts timed: where
 a stand second's wall time goes, against the 66.7 ms a 15× factor allows.
 
+With ``--view``, only the live view's cost: lockstep speed and real-time jitter with the
+view served (and a headless browser on it, where Debian's chromium is installed) against
+without, interleaved.
+
 Prints a table and, last, one JSON line.
 """
 
@@ -36,7 +40,10 @@ def _scenario(duration: float):
     return sc
 
 
-def run(duration: float, speed: float | None, one_core: bool = True) -> dict:
+def run(duration: float, speed: float | None, one_core: bool = True,
+        view: bool = False) -> dict:
+    """One run; ``view``: with the live view served and a headless browser showing it
+    (when Debian's chromium is there), as ``--view`` runs."""
     from hil.assembly import assemble
     from hil.recording import Recorder
     from hil.runner import StandRun
@@ -45,22 +52,93 @@ def run(duration: float, speed: float | None, one_core: bool = True) -> dict:
     folder = Path(tempfile.mkdtemp(prefix="hil-bench-"))
     bench = assemble(sc, speed, one_core=one_core)
     recorder = Recorder(folder / "bench.tdms", {"scenario": sc.name})
+    feed = browser = None
+    if view:
+        from hil.view.feed import ViewFeed, ViewTap
+        from hil.view.model import ViewConfig
+
+        feed = ViewFeed("127.0.0.1:0", ViewConfig.of(sc.stand, sc.actuator, sc.safety,
+                                                      title=sc.name), lambda: None)
+        recorder = ViewTap(recorder, feed)
+        browser = _browser(feed.url)
     run = StandRun(sc, bench, recorder)
     cpu0 = resource.getrusage(resource.RUSAGE_SELF)
     t0 = time.perf_counter()
     try:
         result = run.run()
+        wall = time.perf_counter() - t0  # the run itself: not the view's wind-down after it
+        cpu1 = resource.getrusage(resource.RUSAGE_SELF)
     finally:
         bench.close()
         recorder.close()
-    wall = time.perf_counter() - t0
-    cpu1 = resource.getrusage(resource.RUSAGE_SELF)
+        if feed is not None:
+            feed.close()
+        if browser is not None:
+            browser.quit()
     cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     size = os.path.getsize(folder / "bench.tdms")
     gaps = sum(t.in_stream.gaps for t in run.tasks)
     return {"end": result.end, "stand_seconds": result.t_end, "wall_seconds": wall,
             "real_time_factor": result.t_end / wall, "cpu_percent": 100 * cpu / wall,
             "jitter_ms": result.loop_jitter_ms, "recording_mb": size / 1e6, "gaps": gaps}
+
+
+def _browser(url: str):
+    """A headless chromium on the view's page, or None where there is none."""
+    import shutil
+
+    if not (shutil.which("chromium") and shutil.which("chromedriver")):
+        return None
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = shutil.which("chromium")
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"):
+        options.add_argument(arg)
+    driver = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=options)
+    driver.get(url)
+    # the page is built once BokehJS has its document: measured from there, as a browser
+    # left open on the stand would be
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and not driver.execute_script(
+            "return Bokeh.documents.length > 0 && "
+            "Bokeh.documents[0].get_model_by_name('rows') !== null;"):
+        time.sleep(0.1)
+    time.sleep(1.0)
+    return driver
+
+
+def view_overhead(rounds: int = 3) -> dict:
+    """Lockstep speed and real-time jitter with the live view against without, interleaved
+    (this machine's speed drifts): medians of ``rounds`` triples — no view, the view served
+    with no browser on it, the view with a headless browser showing it — and one real-time
+    triple. The browser's own rendering shares this machine's two cores with the stand."""
+    import statistics
+
+    global _browser
+    with_browser = _browser
+    kinds = {"without_view": {}, "view_no_browser": {"view": True},
+             "view_and_browser": {"view": True}}
+    lock: dict[str, list[float]] = {k: [] for k in kinds}
+    real: dict[str, dict] = {}
+    for n in range(rounds + 1):
+        for kind, options in kinds.items():
+            _browser = with_browser if kind == "view_and_browser" else (lambda url: None)
+            if n < rounds:
+                lock[kind].append(run(60.0, None, **options)["real_time_factor"])
+            else:
+                real[kind] = run(30.0, 1.0, **options)
+    _browser = with_browser
+    base = statistics.median(lock["without_view"])
+    out: dict[str, float] = {}
+    for kind in kinds:
+        factor = statistics.median(lock[kind])
+        out[f"lockstep_factor_{kind}"] = round(factor, 2)
+        out[f"lockstep_{kind}_over_without"] = round(factor / base, 3)
+        out[f"realtime_jitter_p99_ms_{kind}"] = round(real[kind]["jitter_ms"].get("p99", 0.0), 3)
+        out[f"realtime_cpu_percent_{kind}"] = round(real[kind]["cpu_percent"], 1)
+    return out
 
 
 @contextlib.contextmanager
@@ -113,6 +191,14 @@ def breakdown(duration: float) -> dict[str, float]:
 
 
 def main() -> None:
+    import sys
+
+    if "--view" in sys.argv[1:]:  # only the live view's cost
+        figures = view_overhead()
+        for k, v in figures.items():
+            print(f"{k:40s} {v}")
+        print(json.dumps(figures))
+        return
     lock = run(30.0, None)
     spread = run(30.0, None, one_core=False)
     parts = breakdown(30.0)

@@ -12,6 +12,10 @@ import argparse
 import contextlib
 import sys
 import time
+from pathlib import Path
+
+#: where the live view listens unless told: this machine, a free port
+VIEW_DEFAULT = "127.0.0.1:0"
 
 
 def _warn_damage(path) -> None:
@@ -72,7 +76,8 @@ def _run_scenario(args: argparse.Namespace, name: str) -> int:
     except (ConfigError, ValueError) as exc:
         return _invalid(exc)
     try:
-        return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None)
+        return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None,
+                       view=args.view)
     except ConfigError as exc:  # found while assembling the stand (links, clock)
         return _invalid(exc)
 
@@ -82,6 +87,21 @@ def _invalid(exc: Exception) -> int:
     for line in str(exc).splitlines():
         print(f"error: {line}", file=sys.stderr)
     return 2
+
+
+def _view(args: argparse.Namespace) -> int:
+    """``hil view RECORDING``: the view's server in this process until Ctrl-C."""
+    from .recording import RecordingError
+    from .view.server import main
+
+    if not Path(args.recording).is_file():
+        print(f"error: {args.recording}: no such recording", file=sys.stderr)
+        return 2
+    try:
+        return main(["recording", args.recording, args.listen])
+    except (RecordingError, OSError, ValueError) as exc:
+        print(f"error: {args.recording}: {exc}", file=sys.stderr)
+        return 2
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -118,7 +138,7 @@ def _replay(args: argparse.Namespace) -> int:
         return 2
     print("\n".join(report_lines(inputs.results["flight_log"])))
     return execute(scenario, speed, Path(args.out), Path(args.json) if args.json else None,
-                   inputs=inputs)
+                   inputs=inputs, view=args.view)
 
 
 def _fly(args: argparse.Namespace) -> int:
@@ -155,7 +175,7 @@ def _fly(args: argparse.Namespace) -> int:
 
     try:
         return execute(scenario, 1.0, out, Path(args.json) if args.json else None,
-                       inputs=Inputs(after_run=flight_blocks))
+                       inputs=Inputs(after_run=flight_blocks), view=args.view)
     finally:
         source.close()
 
@@ -204,7 +224,8 @@ def _diagnose(args: argparse.Namespace) -> int:
             out = fit_recordings(paths, Path(args.fit))
             print(f"nominal model fitted on {len(paths)} recording(s): {out}")
             return 0
-        results = [diagnose_recording(p, args.model, args.nominal_model or None) for p in paths]
+        results = [diagnose_recording(p, args.model, args.nominal_model or None, args.tree,
+                                      args.search) for p in paths]
     except (ValueError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -405,12 +426,20 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
 
+    def view_option(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--view", nargs="?", const=VIEW_DEFAULT, default=None,
+                       metavar="HOST:PORT",
+                       help="serve the live view in a browser while the stand runs "
+                            f"(default {VIEW_DEFAULT}: this machine, a free port; the URL is "
+                            "printed); 0.0.0.0:PORT for the lab network")
+
     def run_options(p: argparse.ArgumentParser) -> None:
         p.add_argument("--speed", default="max",
                        help="max: lockstep, as fast as possible (default); 1: real time; "
                             "N: real time paced N times faster")
         p.add_argument("--out", default=".", help="folder for the recording and its report")
         p.add_argument("--json", default="", help="also write the results to this JSON file")
+        view_option(p)
 
     demo = sub.add_parser("demo", help="the emulated FLEA stand: a jammed actuator run to its "
                                        "temperature limit, recorded and reported")
@@ -444,7 +473,15 @@ def build_parser() -> argparse.ArgumentParser:
                      help="inject faults and load switches from this file (as hil replay)")
     fly.add_argument("--out", default=".", help="folder for the recording, tlog and report")
     fly.add_argument("--json", default="", help="also write the results to this JSON file")
+    view_option(fly)
     fly.set_defaults(func=_fly)
+
+    view = sub.add_parser("view", help="show a recording in the browser as the live view "
+                                       "showed its run, with a time slider")
+    view.add_argument("recording", help="a .tdms file written by hil")
+    view.add_argument("--listen", default=VIEW_DEFAULT, metavar="HOST:PORT",
+                      help=f"where to serve it (default {VIEW_DEFAULT})")
+    view.set_defaults(func=_view)
 
     report = sub.add_parser("report", help="plots (PNG) and a summary of a recording")
     report.add_argument("recording", help="a .tdms file written by hil")
@@ -462,6 +499,13 @@ def build_parser() -> argparse.ArgumentParser:
                       help="a nominal model (.json) from --fit; default: the shipped FLEA one")
     diag.add_argument("--fit", default="", metavar="OUT.json",
                       help="fit a nominal model on these (nominal) recordings and save it")
+    diag.add_argument("--tree", choices=("lazy", "eager"), default="lazy",
+                      help="the diagnoser tree: lazy (only the data's path, each feature "
+                           "when the group needs it; default) or eager (the whole tree, "
+                           "every feature computed first)")
+    diag.add_argument("--search", choices=("best_first", "depth_first"), default="best_first",
+                      help="how the eager tree is grown (default best_first: the largest "
+                           "ambiguity group is split next)")
     diag.add_argument("--json", default="", help="also write the results to this JSON file")
     diag.set_defaults(func=_diagnose)
 

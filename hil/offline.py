@@ -66,12 +66,14 @@ def recording_context(path: Path, needs: tuple[str, ...] = ()) -> Recording:
     return Recording(blocks, stand, actuator, props)
 
 
-def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None) -> dict:
+def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None,
+                       tree: str = "lazy", search: str = "best_first") -> dict:
     blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])
     result, events = diagnose(blocks, nominal_model(nominal), model,
                               stand_wiring(stand, actuator),
-                              saturation_current=saturation_current(stand))
-    return {"recording": str(path), "model": model, "actuator": actuator,
+                              saturation_current=saturation_current(stand), tree=tree,
+                              search=search)
+    return {"recording": str(path), "model": model, "actuator": actuator, "tree": tree,
             "diagnosis": result.as_dict(),
             "events": [{"t": e.t, "kind": e.kind, "text": e.text,
                         "candidates": list(e.candidates)} for e in events]}

@@ -28,6 +28,8 @@ from .recording import Recorder
 from .report import write_report
 from .runner import StandRun, tracking_error
 from .stop import EXIT_FAULT, EXIT_INVALID, EXIT_OPERATOR, StopGuard, StopRequested
+from .view.feed import ViewFeed, ViewTap
+from .view.model import ViewConfig
 
 
 def parse_speed(text: str) -> float | None:
@@ -79,12 +81,15 @@ class Inputs:
 
 
 def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None = None,
-            console: Console | None = None, inputs: Inputs | None = None) -> int:
-    """Run ``sc`` and answer with the exit status of :mod:`hil.stop`, whatever happens."""
+            console: Console | None = None, inputs: Inputs | None = None,
+            view: str | None = None) -> int:
+    """Run ``sc`` and answer with the exit status of :mod:`hil.stop`, whatever happens;
+    ``view`` (HOST:PORT) serves the live view there while it runs."""
     console = console or Console()
     with StopGuard(say=lambda text: console.print(f"[yellow]{text}[/]")) as guard:
         try:
-            return _execute(sc, speed, out_dir, json_path, console, inputs or Inputs(), guard)
+            return _execute(sc, speed, out_dir, json_path, console, inputs or Inputs(), guard,
+                            view)
         except StopRequested as stop:  # before the stand was armed, or after it was safe
             console.print(f"[red]operator[/]: {stop}")
             return EXIT_OPERATOR
@@ -95,7 +100,7 @@ def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | 
 
 
 def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None,
-             console: Console, inputs: Inputs, guard: StopGuard) -> int:
+             console: Console, inputs: Inputs, guard: StopGuard, view: str | None) -> int:
     tdms = out_dir / f"hil-{sc.name}.tdms"
     clock = "lockstep (as fast as the CPU allows)" if speed is None else f"real time ×{speed:g}"
     console.print(f"[bold]{sc.name}[/]: {sc.profile.shape} profile, {sc.profile.duration:g} s, "
@@ -115,6 +120,7 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
         console.print(f"[red]fault[/]: the stand could not be reached: "
                       f"{type(exc).__name__}: {exc}")
         return EXIT_FAULT
+    recorder = None
     try:
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
@@ -131,6 +137,17 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
         except Exception as exc:  # nothing has moved; say why in one line
             console.print(f"[red]fault[/]: the recording could not start: {exc}")
             return EXIT_FAULT
+        if view is not None:
+            try:
+                feed = ViewFeed(view, ViewConfig.of(sc.stand, sc.actuator, sc.safety,
+                                                    title=sc.name),
+                                lambda: guard.request("the live view's stop button"))
+            except Exception as exc:  # nothing has moved; the run needs its view if asked
+                recorder.close({"end": "not started", "reason": f"live view: {exc}"})
+                console.print(f"[red]fault[/]: the live view could not start: {exc}")
+                return EXIT_FAULT
+            console.print(f"live view on [bold]{feed.url}[/]")
+            recorder = ViewTap(recorder, feed)
         progress = Progress(TextColumn("{task.description}"), BarColumn(),
                             TimeElapsedColumn(), TextColumn("{task.fields[line]}"),
                             console=console, transient=False)
@@ -165,6 +182,8 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
                 return result.exit_code
     finally:
         bench.close()  # also when the run never started (a second close does nothing)
+        if isinstance(recorder, ViewTap):
+            recorder.close_view()
 
 
 def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorder: Recorder,

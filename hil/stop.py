@@ -81,6 +81,14 @@ class StopGuard:
             self._say(f"{name}: the stand is being stopped and its recording closed; "
                       "this cannot be skipped, please wait")
 
+    def request(self, name: str) -> None:
+        """A stop asked for from elsewhere than a signal (the live view's stop button): the
+        loop answers it as it answers Ctrl-C, with the safe stop. Ignored while nothing is
+        armed (before the run, or after its recording closed, the stand is already safe)."""
+        if self.armed and self.requested is None:
+            self.requested = name
+            self._say(f"{name}: stopping the stand safely (load off, AB, MO)…")
+
     def __enter__(self) -> StopGuard:
         if threading.current_thread() is threading.main_thread():
             for s in SIGNALS:

@@ -106,3 +106,12 @@ def test_a_policy_recording_diagnoses_as_the_full_rate_one(tmp_path) -> None:
     high = read_blocks(paper)["daq_high"]
     assert {b.channels for b in high} == {("accel_nominal", "accel_faulty"), ("accel_faulty",)}
     assert "collection paper" in (tmp_path / "hil-paper.txt").read_text()
+    # the diagnoser tree in eager mode (every feature first) ends where lazy mode does
+    eager = tmp_path / "eager.json"
+    done = subprocess.run([sys.executable, "-m", "hil.cli", "diagnose", str(paper), "--tree",
+                           "eager", "--search", "depth_first", "--json", str(eager)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    eager_diag = json.loads(eager.read_text())
+    assert eager_diag["tree"] == "eager"
+    assert eager_diag["diagnosis"]["candidates"] == paper_diag["diagnosis"]["candidates"]

@@ -9,7 +9,13 @@ from drivers.streams import SampleBlock
 from reasoning.diagnosis.frames import FrameBuilder, Frames, Signal, Wiring
 from reasoning.diagnosis.residuals import Window
 from reasoning.diagnosis.signatures import SignatureTable
-from reasoning.diagnosis.tree import FeatureTable, best_feature, build_tree, lazy_isolate
+from reasoning.diagnosis.tree import (
+    FeatureTable,
+    best_feature,
+    build_tree,
+    eager_isolate,
+    lazy_isolate,
+)
 from reasoning.diagnosis.ztest import DetectionSettings, SymbolGenerator
 
 #: A Table 4-style example: eight faults, two four-level features.
@@ -55,6 +61,48 @@ def test_lazy_mode_computes_only_the_features_the_group_needs():
     asked.clear()
     group, _ = lazy_isolate(["f1", "f7"], ft, evaluate)  # only vibration splits them
     assert asked == ["vibration"] and group == ["f1", "f7"]  # and "high" fits neither
+
+
+def test_eager_mode_computes_every_feature_first_and_ends_where_lazy_mode_does():
+    """Eager: the whole tree, every feature it uses computed before the walk; the walk ends
+    in the same group as lazy mode's, for every combination of levels and with a feature
+    the data cannot give."""
+    ft = FeatureTable.from_dict(TABLE4)
+    group = [f"f{k}" for k in range(1, 9)]
+    for vib in ("zero", "low", "nominal", "high", None):
+        for ripple in ("low", "nominal", "high", None):
+            levels = {"vibration": vib, "current_ripple": ripple}
+            asked = []
+
+            def evaluate(feature, levels=levels, asked=asked):
+                asked.append(feature)
+                return levels[feature]
+
+            eager, _ = eager_isolate(list(group), ft, evaluate)
+            assert sorted(set(asked)) == ["current_ripple", "vibration"]  # both, up front
+            assert asked[:2] in (["vibration", "current_ripple"],
+                                 ["current_ripple", "vibration"])
+            lazy, _ = lazy_isolate(list(group), ft, lambda f, levels=levels: levels[f])
+            assert eager == lazy, (levels, eager, lazy)
+
+
+def test_best_first_search_splits_the_largest_group_first():
+    """With a budget of splits, best-first spends them where the most faults are still
+    together; depth-first goes down the first part; unbounded, both grow the same tree."""
+    ft = FeatureTable.from_dict(TABLE4)
+    group = [f"f{k}" for k in range(1, 9)]
+    best = build_tree(group, ft, search="best_first", max_splits=2)
+    depth = build_tree(group, ft, search="depth_first", max_splits=2)
+    assert best.feature == depth.feature == "vibration"
+    split = {level for level, child in best.children.items() if child.feature}
+    assert split == {"nominal"}  # the part of three, the largest
+    first = next(lvl for lvl, child in depth.children.items() if len(child.group) > 1)
+    assert first != "nominal"  # the first part that can be split, in the table's order
+    assert {level for level, child in depth.children.items() if child.feature} == {first}
+    whole = [build_tree(group, ft, search=s) for s in ("best_first", "depth_first")]
+    assert sorted(map(tuple, whole[0].leaves())) == sorted(map(tuple, whole[1].leaves()))
+    with pytest.raises(ValueError):
+        build_tree(group, ft, search="random")
 
 
 def test_lazy_mode_never_empties_the_set():

@@ -19,7 +19,7 @@ from .frames import FrameBuilder, Frames, Wiring
 from .models import NominalModel, kinematics
 from .residuals import CHANNELS, ResidualGenerator
 from .signatures import SignatureTable
-from .tree import FeatureTable, lazy_isolate
+from .tree import FeatureTable, eager_isolate, lazy_isolate
 from .ztest import DetectionSettings, SymbolGenerator
 
 #: After detection the model stage has this long to narrow the set before the features are
@@ -67,7 +67,8 @@ class Diagnoser:
     def __init__(self, model: NominalModel, which: int = 1, wiring: Wiring | None = None,
                  table: SignatureTable | None = None, features: FeatureTable | None = None,
                  settings: DetectionSettings | None = None, lazy: bool = True,
-                 saturation_current: float = SATURATION_CURRENT) -> None:
+                 saturation_current: float = SATURATION_CURRENT,
+                 search: str = "best_first") -> None:
         self.model = model
         #: A: a motor that makes no torque has its servo hold the current here
         self.saturation_current = saturation_current
@@ -89,7 +90,10 @@ class Diagnoser:
             {c: (model.sigma[f"{key[c]}.centre_per_agility"],
                  model.sigma.get(f"{key[c]}.per_agility", 0.0))
              for c in chans if f"{key[c]}.centre_per_agility" in model.sigma})
+        #: the tree's mode: lazy (only the data's path, each feature when needed) or eager
+        #: (the whole tree, grown by ``search``, every feature computed first)
         self.lazy = lazy
+        self.search = search
         self.result = Diagnosis()
         self.events: list[DiagnosisEvent] = []
         self.t = 0.0
@@ -227,7 +231,10 @@ class Diagnoser:
                                       tuple(r.candidates)))
             return level
 
-        group, _ = lazy_isolate(list(r.candidates), self.features, evaluate)
+        if self.lazy:
+            group, _ = lazy_isolate(list(r.candidates), self.features, evaluate)
+        else:
+            group, _ = eager_isolate(list(r.candidates), self.features, evaluate, self.search)
         if group != r.candidates:
             r.candidates = group
             r.isolated_at = self.t
@@ -284,15 +291,18 @@ class Diagnoser:
 
 def diagnose(blocks: list[SampleBlock], model: NominalModel, which: int = 1,
              wiring: Wiring | None = None, chunk: float = 2.0,
-             saturation_current: float = SATURATION_CURRENT
-             ) -> tuple[Diagnosis, list[DiagnosisEvent]]:
+             saturation_current: float = SATURATION_CURRENT, tree: str = "lazy",
+             search: str = "best_first") -> tuple[Diagnosis, list[DiagnosisEvent]]:
     """Offline: every block of a recording in time order through one diagnoser.
 
     The blocks are first joined per stream into ``chunk``-second blocks: the diagnoser
     decides on its 0.5 s hops, whatever the blocks' size, and its cost is mostly per block.
     ``chunk=0`` feeds them as recorded.
     """
-    d = Diagnoser(model, which, wiring, saturation_current=saturation_current)
+    if tree not in ("lazy", "eager"):
+        raise ValueError(f"the tree's mode is lazy or eager, not {tree!r}")
+    d = Diagnoser(model, which, wiring, saturation_current=saturation_current,
+                  lazy=tree == "lazy", search=search)
     feed = coalesce(blocks, chunk) if chunk > 0 else sorted(blocks, key=lambda b: b.t_last)
     for block in feed:
         d.add(block)

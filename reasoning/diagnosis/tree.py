@@ -7,11 +7,15 @@ the most parts — and recurses on each part with the features left; that is the
 the paper's Algorithm 1 (its printed loop condition, read literally, stops before the first
 split). A fault may leave a feature unconstrained (``?``): it then stays in every part. In
 lazy mode only the path the data takes is built, and a feature is computed only when the
-group in hand needs it: the 20 kHz features cost more than the whole model stage.
+group in hand needs it: the 20 kHz features cost more than the whole model stage. In
+eager mode (:func:`eager_isolate`) the whole tree is built first, best-first or
+depth-first (:func:`build_tree`), and every feature it uses is computed before the walk.
 """
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -110,18 +114,89 @@ class Node:
         return [leaf for child in self.children.values() for leaf in child.leaves()]
 
 
-def build_tree(group: list[str], ft: FeatureTable, features: list[str] | None = None) -> Node:
-    """The whole diagnoser tree over ``group`` (eager mode)."""
+def build_tree(group: list[str], ft: FeatureTable, features: list[str] | None = None,
+               search: str = "best_first", max_splits: int | None = None) -> Node:
+    """The diagnoser tree over ``group`` (eager mode), grown by ``search``:
+
+    * ``best_first``: the open leaf with the largest ambiguity group is split next (ties:
+      the one found first), so a tree cut short by ``max_splits`` has spent its splits
+      where the most faults are still told apart;
+    * ``depth_first``: each split's parts in turn, to the bottom, as a recursion grows it.
+
+    Without ``max_splits`` both grow the same, whole tree; the order matters when building
+    is bounded (a feature budget, a deadline)."""
+    if search not in ("best_first", "depth_first"):
+        raise ValueError(f"search must be best_first or depth_first, not {search!r}")
     features = list(ft.features) if features is None else features
-    node = Node(list(group))
-    f = best_feature(group, features, ft)
-    if f is None:
-        return node
-    node.feature = f
-    rest = [g for g in features if g != f]
-    for level, part in partition(group, f, ft).items():
-        node.children[level] = build_tree(part, ft, rest)
-    return node
+    root = Node(list(group))
+    # open leaves with the features still free below them; a heap keyed on group size for
+    # best-first, a stack for depth-first
+    order = itertools.count()
+    open_: list = [(-len(group), next(order), root, features)]
+    splits = 0
+    while open_ and (max_splits is None or splits < max_splits):
+        if search == "best_first":
+            _, _, node, free = heapq.heappop(open_)
+        else:
+            _, _, node, free = open_.pop()
+        f = best_feature(node.group, free, ft)
+        if f is None:
+            continue
+        node.feature = f
+        splits += 1
+        rest = [g for g in free if g != f]
+        children = list(partition(node.group, f, ft).items())
+        for level, part in children:
+            node.children[level] = Node(part)
+        pending = [(-len(child.group), next(order), child, rest)
+                   for child in node.children.values()]
+        if search == "best_first":
+            for item in pending:
+                heapq.heappush(open_, item)
+        else:  # the first part is taken next: pushed last
+            open_.extend(reversed(pending))
+    return root
+
+
+def eager_isolate(group: list[str], ft: FeatureTable,
+                  evaluate: Callable[[str], str | None], search: str = "best_first"
+                  ) -> tuple[list[str], list[tuple[str, str]]]:
+    """Eager mode: the whole tree is built over ``group`` first and every feature it uses
+    is computed up front (the cost lazy mode saves), then the tree is walked with those
+    levels. A feature the data cannot give (None) grows that node's subtree again without
+    it, so the walk ends where :func:`lazy_isolate`'s does."""
+    tree = build_tree(group, ft, search=search)
+    levels: dict[str, str | None] = {}
+
+    def used(node: Node) -> list[str]:
+        if node.feature is None:
+            return []
+        out = [node.feature]
+        for child in node.children.values():
+            out += [f for f in used(child) if f not in out]
+        return out
+
+    for f in used(tree):
+        levels[f] = evaluate(f)
+    asked: list[tuple[str, str]] = []
+    node, free = tree, list(ft.features)
+    while node.feature is not None and len(node.group) > 1:
+        f = node.feature
+        free = [g for g in free if g != f]
+        level = levels.get(f)
+        if level is None:  # not computable: the rest of the tree without this feature
+            node = build_tree(node.group, ft, free, search=search)
+            for g in used(node):
+                if g not in levels:
+                    levels[g] = evaluate(g)
+            continue
+        asked.append((f, level))
+        anywhere = [g for g in node.group if ft.level_of(g, f) == "?"]
+        child = node.children.get(level)
+        if child is None:  # a level no hypothesis predicts: as lazy_isolate keeps it
+            return (anywhere or node.group), asked
+        node = child
+    return node.group, asked
 
 
 def lazy_isolate(group: list[str], ft: FeatureTable,
