@@ -361,3 +361,23 @@ def test_the_shared_px4_ulog_reads_through_pyulog() -> None:
     assert log.report.missing == ["airspeed"]  # on the bench: no airspeed sensor reading
     assert log.params["SERVO3_MIN"] == 950.0  # PWM_MAIN_MIN3 carried over
     assert log.report.notes == ["1 logging dropout(s), 30 ms in all"]
+
+
+def test_servo_time_past_its_uint32_wrap_runs_on() -> None:
+    """SERVO_OUTPUT_RAW's time_usec is a uint32: a flight past 71.6 minutes wraps it to
+    zero, and the state must run on (a two-hour flight is read, not cut or reversed)."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from drivers.mavlink.state import SERVO_TIME_WRAP, StateBuilder, apply_mavlink
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    sb = StateBuilder()
+    times = [4294.0, 4294.5, 4295.0, 4295.5, 4296.0, 7200.0]
+    for t in times:
+        usec = round(t * 1e6) % 2**32
+        msg = mav.servo_output_raw_encode(usec, 0, 1500, 1500, 1500, 1500, 1500, 1500, 1500,
+                                          1500)
+        apply_mavlink(sb, msg)
+    got = [t for t, _ in sb.rows]
+    assert got == pytest.approx(times, abs=1e-6)
+    assert SERVO_TIME_WRAP == pytest.approx(4294.967296)

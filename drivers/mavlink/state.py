@@ -37,6 +37,10 @@ MAV_COMP_AUTOPILOT = 1
 NZ_CUTOFF_HZ = 2.0
 
 
+#: seconds after which SERVO_OUTPUT_RAW.time_usec (a uint32 of microseconds) wraps
+SERVO_TIME_WRAP = 2**32 / 1e6
+
+
 class StateBuilder:
     """Folds messages into the state; ``rows`` collects the emitted samples."""
 
@@ -56,6 +60,19 @@ class StateBuilder:
         self.range_failures: dict[str, int] = {}
         self.params: dict[str, float] = {}
         self.other_heartbeats = 0  # heartbeats not from the autopilot (not the flight mode)
+        self._servo_wraps = 0
+        self._servo_t: float | None = None
+
+    def servo_time(self, time_usec: int) -> float:
+        """SERVO_OUTPUT_RAW's time (s since boot) unwrapped: its ``time_usec`` is a uint32,
+        which a vehicle's clock carries past every 71.6 minutes; a flight longer than that
+        would otherwise jump back to zero in mid-air."""
+        t = time_usec / 1e6 + self._servo_wraps * SERVO_TIME_WRAP
+        if self._servo_t is not None and t < self._servo_t - SERVO_TIME_WRAP / 2:
+            self._servo_wraps += 1
+            t += SERVO_TIME_WRAP
+        self._servo_t = t
+        return t
 
     def _fail(self, what: str) -> None:
         self.range_failures[what] = self.range_failures.get(what, 0) + 1
@@ -125,7 +142,7 @@ def apply_mavlink(sb: StateBuilder, msg) -> None:
         if getattr(msg, "port", 0) != 0:
             return
         values = [getattr(msg, f"servo{i}_raw", 0) or 0 for i in range(1, N_SERVOS + 1)]
-        sb.servos(msg.time_usec / 1e6, values)
+        sb.servos(sb.servo_time(msg.time_usec), values)
     elif kind == "VFR_HUD":
         sb.set_airspeed(float(msg.airspeed))
     elif kind == "SCALED_PRESSURE":

@@ -50,7 +50,7 @@ def make_tlog(path: Path, seconds: float = 10.0, airspeed: float = 25.0, nz: flo
         put(t, mav.vfr_hud_encode(airspeed, airspeed, 0, 50, 100.0, 0.0))
         put(t, mav.scaled_pressure_encode(boot_ms, press, 0.0, 3500))
         put(t, mav.raw_imu_encode(boot_ms * 1000, 0, 0, int(-1000 * z), 0, 0, 0, 0, 0, 0))
-        put(t, mav.servo_output_raw_encode(boot_ms * 1000, 0, pwm, 1500, 1500, 1500,
+        put(t, mav.servo_output_raw_encode((boot_ms * 1000) % 2**32, 0, pwm, 1500, 1500, 1500,
                                            1500, 1500, 1500, 1500))
     path.write_bytes(b"".join(records))
     return path
@@ -140,8 +140,9 @@ def make_flight(path: Path, seconds: float = 120.0, seed: int = 0, rate: float =
         put(t, mav.scaled_pressure_encode(boot_ms, h["press"][k], 0.0, 2500))
         put(t, mav.raw_imu_encode(boot_ms * 1000, 0, 0, int(-1000 * h["nz"][k]), 0, 0, 0, 0,
                                   0, 0))
-        put(t, mav.servo_output_raw_encode(boot_ms * 1000, 0, int(h["pwm"][k]), 1500, 1500,
-                                           1500, 1500, 1500, 1500, 1500))
+        # a uint32 of microseconds: it wraps after 71.6 minutes, as a vehicle's does
+        put(t, mav.servo_output_raw_encode((boot_ms * 1000) % 2**32, 0, int(h["pwm"][k]),
+                                           1500, 1500, 1500, 1500, 1500, 1500, 1500))
     path.write_bytes(b"".join(records))
     return path
 
