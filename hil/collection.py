@@ -97,7 +97,6 @@ class PolicyRecorder:
         self._snapshot_until: float | None = None
         self._triggered: dict[str, tuple[float, float, tuple[str, ...]]] = {}
         self._done_until: dict[str, float] = {}  # end of what the triggered group holds
-        self.triggers: list[tuple[float, tuple[str, ...]]] = []
 
     def __getattr__(self, name: str):
         return getattr(self._recorder, name)
@@ -164,7 +163,6 @@ class PolicyRecorder:
         if not channels:
             return
         p = self.policy
-        self.triggers.append((t, channels))
         self._recorder.event(t, "recording.triggered",
                              f"20 kHz {', '.join(channels)} from {t - p.pre_trigger_seconds:.1f}"
                              f" s to {t + p.triggered_seconds:.1f} s")
