@@ -92,8 +92,12 @@ def test_the_view_model_makes_rows_states_and_predictions() -> None:
 
 
 def _scenario(folder: Path, name: str, duration: float) -> Path:
+    """The demo, ``duration`` s long. Its controller watchdog waits 2 s, as the project's
+    other real-time tests give it: these tests are about the view, and a loaded 2-core CI
+    machine stalling the loop past the stand's 100 ms is another test's subject."""
     text = DEMO.read_text().replace("duration = 1200.0", f"duration = {duration}").replace(
-        'name = "demo"', f'name = "{name}"')
+        'name = "demo"', f'name = "{name}"').replace(
+        "data_record_samples = 16", "data_record_samples = 16\nwatchdog_ms = 2000.0")
     path = folder / f"{name}.toml"
     path.write_text(text)
     return path
