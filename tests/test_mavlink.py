@@ -380,4 +380,4 @@ def test_servo_time_past_its_uint32_wrap_runs_on() -> None:
         apply_mavlink(sb, msg)
     got = [t for t, _ in sb.rows]
     assert got == pytest.approx(times, abs=1e-6)
-    assert SERVO_TIME_WRAP == pytest.approx(4294.967296)
+    assert abs(SERVO_TIME_WRAP - 4294.967296) < 1e-9
