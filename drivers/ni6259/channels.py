@@ -95,6 +95,25 @@ def coerce_range(min_val: float, max_val: float, task: str) -> int:
     return fitting[-1]
 
 
+def voltage_range(min_val: float, max_val: float, scale: Scale | None, task: str) -> int:
+    """The range of a voltage channel whose limits are in its units (volts, or a custom
+    scale's units, carried back to volts through the scale's reverse)."""
+    if not min_val < max_val:
+        raise DaqError("min_val must be below max_val", DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
+    volts = (min_val, max_val) if scale is None else sorted(
+        float(v) for v in scale.reverse([min_val, max_val]))
+    return coerce_range(volts[0], volts[1], task)
+
+
+def check_temperature_range(kind: str, units: TemperatureUnits, min_val: float,
+                            max_val: float, task: str) -> None:
+    """A thermocouple's limits must lie inside its type's table, in its units."""
+    low, high = thermocouple.temperature_range(kind)
+    if not low <= to_celsius(min_val, units) < to_celsius(max_val, units) <= high:
+        raise DaqError(f"type {kind} covers {low:g} to {high:g} degC",
+                       DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
+
+
 @dataclass
 class AIChannel:
     """One virtual channel: a physical input, its range, terminals, and what it measures."""
@@ -158,19 +177,10 @@ class AIChannel:
     def _rerange(self, min_val: float, max_val: float) -> None:
         task = self.task.name if self.task is not None else ""
         if self.kind == "thermocouple":
-            low, high = thermocouple.temperature_range(self.thermocouple_type)
-            lo_c = to_celsius(min_val, self.temperature_units)
-            hi_c = to_celsius(max_val, self.temperature_units)
-            if not low <= lo_c < hi_c <= high:
-                raise DaqError(f"type {self.thermocouple_type} covers {low:g} to {high:g} degC",
-                               DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
+            check_temperature_range(self.thermocouple_type, self.temperature_units, min_val,
+                                    max_val, task)
         else:
-            volts = (min_val, max_val) if self.scale is None else sorted(
-                float(v) for v in self.scale.reverse([min_val, max_val]))
-            if not min_val < max_val:
-                raise DaqError("min_val must be below max_val",
-                               DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
-            self.range_index = coerce_range(volts[0], volts[1], task)
+            self.range_index = voltage_range(min_val, max_val, self.scale, task)
         self.min_val, self.max_val = float(min_val), float(max_val)
 
     @property
@@ -414,12 +424,7 @@ class AIChannelCollection:
         elif custom_scale_name:
             raise DaqError("a custom scale needs units=FROM_CUSTOM_SCALE",
                            DAQmxErrors.UNITS_NOT_FROM_CUSTOM_SCALE, task)
-        volts = (min_val, max_val) if scale is None else sorted(
-            float(v) for v in scale.reverse([min_val, max_val]))
-        if not min_val < max_val:
-            raise DaqError("min_val must be below max_val", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
-                           task)
-        range_index = coerce_range(volts[0], volts[1], task)
+        range_index = voltage_range(min_val, max_val, scale, task)
         terminal = member(TerminalConfiguration, terminal_config)
 
         def make(cname: str, dev: str, ai: int) -> AIChannel:
@@ -451,11 +456,7 @@ class AIChannelCollection:
             raise DaqError("the cold junction is a scannable channel: name it (cjc_channel)",
                            DAQmxErrors.CJC_CHAN_NAME_MUST_BE_SET_WHEN_CJC_SRC_IS_SCANNABLE_CHAN,
                            task)
-        low, high = thermocouple.temperature_range(kind)
-        lo_c, hi_c = to_celsius(min_val, units), to_celsius(max_val, units)
-        if not low <= lo_c < hi_c <= high:
-            raise DaqError(f"type {kind} covers {low:g} to {high:g} degC",
-                           DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
+        check_temperature_range(kind, units, min_val, max_val, task)
 
         def make(cname: str, dev: str, ai: int) -> AIChannel:
             return AIChannel(cname, dev, ai, len(frames.RANGES) - 1, 2 if ai < 8 else 0,

@@ -35,7 +35,6 @@ class Store:
         self.predictions: list[dict] = []
         self.state: dict = {}
         self.ended = False
-        self.recording: str | None = None
 
     def since(self, rows: int, events: int, predictions: int):
         with self.lock:

@@ -75,8 +75,7 @@ class ViewFeed:
             if left <= 0 or not select.select([fd], [], [], left)[0]:
                 self._process.kill()
                 raise RuntimeError("the live view's server did not start")
-            chunk = self._process.stdout.read1(256) if hasattr(
-                self._process.stdout, "read1") else self._process.stdout.read(1)
+            chunk = self._process.stdout.read1(256)
             if not chunk:
                 raise RuntimeError("the live view's server ended before it started")
             line += chunk

@@ -135,7 +135,6 @@ def load_recording(path: str) -> Store:
     store.rows, store.events, store.predictions = model.rows, model.events, model.predictions
     store.state = model.state()
     store.ended = True
-    store.recording = path
     return store
 
 
