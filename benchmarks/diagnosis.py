@@ -20,10 +20,10 @@ from pathlib import Path
 
 
 def record(path: Path) -> float:
-    from hil.assembly import assemble
-    from hil.config import scenario_from_dict
-    from hil.recording import Recorder
-    from hil.runner import StandRun
+    from hil.records.recording import Recorder
+    from hil.scenario.config import scenario_from_dict
+    from hil.stand.assembly import assemble
+    from hil.stand.runner import StandRun
 
     sc = scenario_from_dict({
         "name": "bench", "seed": 9, "profile": {"shape": "sine", "motion": 0.0,
@@ -41,8 +41,8 @@ def record(path: Path) -> float:
 
 
 def throughput(path: Path, duration: float) -> dict:
-    from hil.diagnosis import nominal_model, stand_wiring
-    from hil.offline import recording_context
+    from hil.online.diagnoser import nominal_model, stand_wiring
+    from hil.records.offline import recording_context
     from reasoning.diagnosis.diagnoser import diagnose
 
     t0 = time.perf_counter()
@@ -63,7 +63,7 @@ def throughput(path: Path, duration: float) -> dict:
 
 
 def campaign(scale: float, workers: int) -> dict:
-    from hil import campaign as c
+    from hil.campaigns import diagnosis as c
 
     specs = c.make_mix(1, seed=77, scale=scale)
     t0 = time.perf_counter()

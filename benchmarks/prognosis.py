@@ -61,24 +61,21 @@ def measure(period: float | None) -> dict:
     x, y = data()
     xs = np.linspace(0.0, 1.5, 60)
     t0 = time.perf_counter()
-    first = GPBatch(x[:1], y[:1], period=period)
-    start = first.fit(iterations=40)[0]
-    batch = GPBatch(x, y, period=period)
-    batch.fit(start=start, iterations=30, tol=1e-4)
+    start = GPBatch(period=period, iterations=40).fit(x[:1], y[:1]).theta_[0]
+    batch = GPBatch(period=period, start=start, iterations=30, tol=1e-4).fit(x, y)
     mean, _ = batch.predict(xs)
     cold = time.perf_counter() - t0
     x2, y2 = data(seed=1)  # the next update: new subsets, warm start from the last optimum
-    warm_start = np.median(batch.theta, axis=0)
+    warm_start = np.median(batch.theta_, axis=0)
     times = []
     for _ in range(5):  # the median of five: one update is short enough for noise to show
         t0 = time.perf_counter()
-        nxt = GPBatch(x2, y2, period=period)  # as the prognoser runs it: at most 6 steps
-        nxt.fit(start=warm_start, iterations=6, tol=1e-3)
+        # as the prognoser runs it: at most 6 steps
+        nxt = GPBatch(period=period, start=warm_start, iterations=6, tol=1e-3).fit(x2, y2)
         nxt.predict(xs)
         times.append(time.perf_counter() - t0)
     warm = float(np.median(times))
-    full = GPBatch(x2, y2, period=period)
-    full.fit(start=warm_start, iterations=100, tol=1e-9)
+    full = GPBatch(period=period, start=warm_start, iterations=100, tol=1e-9).fit(x2, y2)
     warm_gap = full.log_marginal_likelihood() - nxt.log_marginal_likelihood()
     kernel = reference_kernel(period)
     t0 = time.perf_counter()

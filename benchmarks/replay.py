@@ -32,7 +32,7 @@ def bare_read(path: Path) -> float:
 
 def adapter_read(path: Path) -> tuple[float, float]:
     from drivers.mavlink import read_log
-    from hil.aircraft import AircraftAdapter, load_config
+    from hil.flight.aircraft import AircraftAdapter, load_config
 
     t = time.perf_counter()
     log = read_log(path)
@@ -41,11 +41,11 @@ def adapter_read(path: Path) -> tuple[float, float]:
 
 
 def stand_replay(path: Path, seconds: float = 30.0) -> float:
-    from hil.aircraft import FlightProfile
-    from hil.assembly import assemble
-    from hil.recording import Recorder
-    from hil.replay import replay_scenario
-    from hil.runner import StandRun
+    from hil.flight.aircraft import FlightProfile
+    from hil.flight.replay import replay_scenario
+    from hil.records.recording import Recorder
+    from hil.stand.assembly import assemble
+    from hil.stand.runner import StandRun
 
     sc, inputs = replay_scenario(path)
     profile = sc.profile

@@ -33,7 +33,7 @@ from pathlib import Path
 
 
 def _scenario(duration: float):
-    from hil.config import load_scenario
+    from hil.scenario.config import load_scenario
 
     sc = load_scenario("sine_60s")
     sc.profile = replace(sc.profile, duration=duration)
@@ -44,9 +44,9 @@ def run(duration: float, speed: float | None, one_core: bool = True,
         view: bool = False) -> dict:
     """One run; ``view``: with the live view served and a headless browser showing it
     (when Debian's chromium is there), as ``--view`` runs."""
-    from hil.assembly import assemble
-    from hil.recording import Recorder
-    from hil.runner import StandRun
+    from hil.records.recording import Recorder
+    from hil.stand.assembly import assemble
+    from hil.stand.runner import StandRun
 
     sc = _scenario(duration)
     folder = Path(tempfile.mkdtemp(prefix="hil-bench-"))
@@ -172,7 +172,7 @@ def breakdown(duration: float) -> dict[str, float]:
     from drivers.ni6259.task import Task
     from emulators.galil.controller import Controller
     from emulators.ni6259.card import NI6259Card
-    from hil.recording import Recorder
+    from hil.records.recording import Recorder
 
     parts = {  # disjoint: none of them calls another
         "galil_servo_and_records": (Controller, "advance_to"),

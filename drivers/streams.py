@@ -109,7 +109,8 @@ class SampleBlock:
             return False
         if (self.timestamps is None) != (other.timestamps is None):
             return False
-        return self.timestamps is None or np.array_equal(self.timestamps, other.timestamps)
+        return self.timestamps is None or (
+            other.timestamps is not None and np.array_equal(self.timestamps, other.timestamps))
 
 
 def concatenate(blocks: Sequence[SampleBlock]) -> SampleBlock:

@@ -39,16 +39,20 @@ class EmulatedStand:
     ``remote`` is ``HOST:PORT`` for a websocket server that gives other processes the
     virtual bus (with ``token``, only at ``/TOKEN``). ``cards=False`` leaves the DAQ out
     (the calibration steps the controller alone); ``plant`` brings a stand built elsewhere.
+    ``environment`` is the stand's surroundings (``clean``, ``realistic`` or a TOML file:
+    :func:`emulators.plant.parameters.load_environment`).
     """
 
     def __init__(self, seed: int = 0, faults: FaultSchedule | list[dict] | None = None, *,
                  galil: str | None = "127.0.0.1:0", idle_timeout: float = 60.0,
                  bus: str = "virtual", channel: str | None = None,
                  remote: str | None = None, token: str = "",
-                 plant: Stand | None = None, cards: bool = True) -> None:
+                 plant: Stand | None = None, cards: bool = True,
+                 environment: str | None = None) -> None:
         if isinstance(faults, list):
             faults = FaultSchedule.from_table(faults)
-        self.plant = plant or Stand(load_parameters(seed=seed), faults, seed=seed)
+        self.plant = plant or Stand(load_parameters(seed=seed, environment=environment), faults,
+                                    seed=seed)
         self.controller = DMC4030(plant=self.plant)
         self._closers: list[Callable[[], None]] = []
         self.galil_server: GalilServer | None = None

@@ -20,7 +20,7 @@ VIEW_DEFAULT = "127.0.0.1:0"
 
 def _warn_damage(path) -> None:
     """One line per segment of ``path`` that had to be left out when it was read."""
-    from .recording import damage
+    from hil.records.recording import damage
 
     with contextlib.suppress(OSError):
         for line in damage(path):
@@ -65,8 +65,8 @@ def _galil_terminal(args: argparse.Namespace) -> int:
 def _run_scenario(args: argparse.Namespace, name: str) -> int:
     from pathlib import Path
 
-    from .config import ConfigError, load_scenario
-    from .session import execute, parse_speed
+    from hil.scenario.config import ConfigError, load_scenario
+    from hil.stand.session import execute, parse_speed
 
     try:
         scenario = load_scenario(name)
@@ -91,8 +91,8 @@ def _invalid(exc: Exception) -> int:
 
 def _view(args: argparse.Namespace) -> int:
     """``hil view RECORDING``: the view's server in this process until Ctrl-C."""
-    from .recording import RecordingError
-    from .view.server import main
+    from hil.records.recording import RecordingError
+    from hil.view.server import main
 
     if not Path(args.recording).is_file():
         print(f"error: {args.recording}: no such recording", file=sys.stderr)
@@ -123,10 +123,9 @@ def _replay(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from drivers.mavlink import MavlinkSourceError
-
-    from .config import ConfigError
-    from .replay import replay_scenario, report_lines
-    from .session import execute, parse_speed
+    from hil.flight.replay import replay_scenario, report_lines
+    from hil.scenario.config import ConfigError
+    from hil.stand.session import execute, parse_speed
 
     try:
         speed = parse_speed(args.speed)
@@ -145,11 +144,10 @@ def _fly(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from drivers.mavlink import MavlinkSourceError
-
-    from .aircraft import AircraftAdapter
-    from .config import ConfigError
-    from .replay import live_scenario
-    from .session import Inputs, execute
+    from hil.flight.aircraft import AircraftAdapter
+    from hil.flight.replay import live_scenario
+    from hil.scenario.config import ConfigError
+    from hil.stand.session import Inputs, execute
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -183,8 +181,8 @@ def _fly(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from . import jsonout
-    from .report import format_summary, write_report
+    from hil.records import jsonout
+    from hil.records.report import format_summary, write_report
 
     path = Path(args.recording)
     if not path.exists():
@@ -210,8 +208,8 @@ def _diagnose(args: argparse.Namespace) -> int:
     import logging
     from pathlib import Path
 
-    from . import jsonout
-    from .offline import diagnose_recording, fit_recordings
+    from hil.records import jsonout
+    from hil.records.offline import diagnose_recording, fit_recordings
 
     logging.getLogger("nptdms").setLevel(logging.ERROR)
     paths = [Path(p) for p in args.recording]
@@ -246,9 +244,9 @@ def _prognose(args: argparse.Namespace) -> int:
     import logging
     from pathlib import Path
 
-    from . import jsonout
-    from .offline import prognose_recording
-    from .prognosis_report import table_text, write_rtf_outputs
+    from hil.records import jsonout
+    from hil.records.offline import prognose_recording
+    from hil.records.prognosis_report import table_text, write_rtf_outputs
 
     logging.getLogger("nptdms").setLevel(logging.ERROR)
     path = Path(args.recording)
@@ -284,7 +282,8 @@ def _campaign(args: argparse.Namespace) -> int:
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from . import campaign, jsonout
+    from hil.campaigns import diagnosis as campaign
+    from hil.records import jsonout
 
     if args.what == "fit":
         return _campaign_fit(args)
@@ -317,7 +316,8 @@ def _campaign(args: argparse.Namespace) -> int:
             return 2
         print(f"{len(flights)} flight segments of {campaign.FLIGHT_SECONDS:g} s from "
               f"{len(logs)} log(s)")
-    specs = campaign.make_mix(args.model, args.seed, counts, args.scale, flights)
+    specs = campaign.make_mix(args.model, args.seed, counts, args.scale, flights,
+                              args.environment)
     try:
         executor = campaign.executor_for(args.scheduler or None, args.workers)
     except (RuntimeError, OSError) as exc:
@@ -352,8 +352,8 @@ def _campaign_prognosis(args: argparse.Namespace) -> int:
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from . import jsonout
-    from . import prognosis_campaign as pc
+    from hil.campaigns import prognosis as pc
+    from hil.records import jsonout
 
     if args.runs < 1:
         print("error: --runs must be at least 1", file=sys.stderr)
@@ -397,15 +397,18 @@ def _campaign_fit(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
     from pathlib import Path
 
-    from . import campaign, jsonout
+    from hil.campaigns import diagnosis as campaign
+    from hil.records import jsonout
 
-    out = Path(args.out) / "flea_nominal_model.json"
+    name = ("flea_nominal_model.json" if args.environment == "clean"
+            else f"flea_nominal_model_{Path(args.environment).stem}.json")
+    out = Path(args.out) / name
     if not 0.0 < args.scale <= 1.0:
         print("error: --scale must be in (0, 1] for fit", file=sys.stderr)
         return 2
     start = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as ex:
-        path = campaign.fit_nominal(ex, out, args.scale)
+        path = campaign.fit_nominal(ex, out, args.scale, args.environment)
     print(f"nominal model fitted in {time.perf_counter() - start:.0f} s: {path}")
     if args.json:
         Path(args.json).write_text(jsonout.dumps({"nominal_model": str(path)}))
@@ -413,9 +416,9 @@ def _campaign_fit(args: argparse.Namespace) -> int:
 
 
 def _emulate(what: str):
-    """``hil emulate WHAT``, served by :mod:`hil.emulate` (the CLI imports no emulator)."""
+    """``hil emulate WHAT``, served by :mod:`hil.stand.emulate` (the CLI imports no emulator)."""
     def run(args: argparse.Namespace) -> int:
-        from . import emulate
+        from hil.stand import emulate
 
         return int(getattr(emulate, what)(args))
 
@@ -549,6 +552,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "(synthetic: 60 s seeded flights; DIR: its logs cut into 60 s "
                            "segments, in turn)")
     camp.add_argument("--nominal-model", default="", help="nominal model (.json)")
+    camp.add_argument("--environment", default="clean",
+                      help="the emulated stand's surroundings: clean, realistic, or a TOML file "
+                           "with an [environment] table")
     camp.add_argument("--out", default=".", help="folder for the table, CSV and PNG")
     camp.add_argument("--json", default="", help="also write every result to this JSON file")
     camp.set_defaults(func=_campaign)
@@ -575,6 +581,9 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--lifeline", action="store_true",
                     help="exit when stdin closes (the bridge that spawned it has ended)")
     st.add_argument("--seed", type=int, default=0)
+    st.add_argument("--environment", default="clean",
+                    help="the stand's surroundings: clean, realistic, or a TOML file with an "
+                         "[environment] table (vibration, EMI, ambient swing, backlash)")
     st.add_argument("--speed", type=float, default=1.0, help="stand time per wall second")
     st.add_argument("--grpc", default="", metavar="HOST:PORT",
                     help="also serve the cards to nidaqmx as NI's gRPC Device Server does")

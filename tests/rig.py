@@ -13,10 +13,11 @@ from emulators.stand import EmulatedStand
 
 class Rig:
     def __init__(self, faults: list[dict] | None = None, seed: int = 0,
-                 open_loop=None) -> None:
-        """``open_loop(t) -> [volts A, B, C]`` steps the stand without the Galil servo."""
+                 open_loop=None, environment: str | None = None) -> None:
+        """``open_loop(t) -> [volts A, B, C]`` steps the stand without the Galil servo;
+        ``environment``: the stand's surroundings (None: clean)."""
         # the controller in-process (no server): the tests talk to it through LocalLink
-        self.emulated = EmulatedStand(seed, faults or [], galil=None)
+        self.emulated = EmulatedStand(seed, faults or [], galil=None, environment=environment)
         self.stand, self.galil, self.rack = (self.emulated.plant, self.emulated.controller,
                                              self.emulated.rack)
         self.link = LocalLink(self.galil)

@@ -7,10 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hil.assembly import assemble
-from hil.config import SafetyLimits, load_scenario, scenario_from_dict
-from hil.recording import Recorder, read_blocks, read_events
-from hil.runner import StandRun, tracking_error
+from hil.records.recording import Recorder, read_blocks, read_events
+from hil.scenario.config import SafetyLimits, load_scenario, scenario_from_dict
+from hil.stand.assembly import assemble
+from hil.stand.runner import StandRun, tracking_error
 
 
 def run_scenario(sc, tmp_path, speed=None, status=None):
@@ -160,7 +160,7 @@ def test_real_time_twenty_seconds(tmp_path) -> None:
 
 
 def test_bad_scenarios_are_named() -> None:
-    from hil.config import ConfigError
+    from hil.scenario.config import ConfigError
 
     with pytest.raises(ConfigError, match=r"x\.toml: profile\.speed: unknown key"):
         scenario_from_dict({"profile": {"shape": "sine", "speed": 3, "duration": 9.0}},
@@ -175,7 +175,7 @@ def test_bad_scenarios_are_named() -> None:
 def test_real_hardware_is_refused_a_lockstep_or_paced_clock(tmp_path, capsys) -> None:
     """A loop racing ahead of a real stand would stream its setpoints at CPU speed."""
     from hil.cli import main
-    from hil.config import ConfigError
+    from hil.scenario.config import ConfigError
 
     scenario = tmp_path / "lab.toml"
     scenario.write_text('[profile]\nshape = "sine"\nduration = 5.0\n'

@@ -12,8 +12,8 @@ import numpy as np
 from nptdms import TdmsFile
 
 from drivers.streams import SampleBlock
-from hil.collection import CollectionPolicy, PolicyRecorder
-from hil.recording import read_blocks, read_properties
+from hil.records.collection import CollectionPolicy, PolicyRecorder
+from hil.records.recording import read_blocks, read_properties
 
 RATE = 20000.0
 DEMO = Path(__file__).parents[1] / "hil" / "data" / "scenarios" / "demo.toml"

@@ -2,7 +2,7 @@
 a scenario of its own, nominal runs quiet, and a campaign on Dask equal to the process pool.
 
 The scenarios run in a process pool of two (the machine's cores), through the same
-``hil.campaign.run_scenario`` the campaigns use: the emulated stand, the drivers and the
+``hil.campaigns.diagnosis.run_scenario`` the campaigns use: the emulated stand, the drivers and the
 online diagnoser(s).
 """
 
@@ -12,7 +12,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
-from hil.campaign import Spec, make_mix, run_campaign, run_scenario, score
+from hil.campaigns.diagnosis import Spec, make_mix, run_campaign, run_scenario, score
 
 BOTH = (1, 2)
 
@@ -106,11 +106,11 @@ def test_diagnosis_is_the_same_however_the_blocks_are_chunked(tmp_path) -> None:
     """Live, the diagnoser gets the drivers' blocks (10 ms of Galil data record each);
     offline, a recording is joined into 0.5 s or 2 s blocks first. Every difference is a
     central one and every window ends on the 0.5 s hop, so the events are identical."""
-    from hil.assembly import assemble
-    from hil.config import scenario_from_dict
-    from hil.diagnosis import nominal_model, stand_wiring
-    from hil.recording import Recorder
-    from hil.runner import StandRun
+    from hil.online.diagnoser import nominal_model, stand_wiring
+    from hil.records.recording import Recorder
+    from hil.scenario.config import scenario_from_dict
+    from hil.stand.assembly import assemble
+    from hil.stand.runner import StandRun
     from reasoning.diagnosis.diagnoser import diagnose
 
     sc = scenario_from_dict({

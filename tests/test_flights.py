@@ -24,7 +24,7 @@ def test_healthy_synthetic_flights_raise_no_alarm() -> None:
     """Flights with manoeuvres, turbulence and pull-ups on seeds the nominal model was not
     fitted on: the diagnoser stays quiet (the figure over 60 flights is in
     docs/performance.md; three here)."""
-    from hil.campaign import FLIGHT_SECONDS, Spec, run_scenario
+    from hil.campaigns.diagnosis import FLIGHT_SECONDS, Spec, run_scenario
 
     for k, seed in enumerate((9001, 9002, 9003)):
         out = run_scenario(Spec(k, "nominal", "flight", 0.0, 0.0, 0.0, seed, None,

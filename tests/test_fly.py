@@ -14,7 +14,7 @@ from pymavlink import mavutil
 from stand_process import free_udp_port, send_tlog
 
 from drivers.mavlink.synthetic import make_tlog
-from hil.recording import read_blocks
+from hil.records.recording import read_blocks
 
 
 def test_hil_fly_follows_a_live_link(tmp_path) -> None:
@@ -94,8 +94,8 @@ def test_a_live_flight_takes_the_vehicle_calibration_and_slews(tmp_path) -> None
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     from drivers.mavlink.live import LiveSource
-    from hil.aircraft import AircraftAdapter, load_config
-    from hil.replay import LiveFlightProfile
+    from hil.flight.aircraft import AircraftAdapter, load_config
+    from hil.flight.replay import LiveFlightProfile
 
     port = free_udp_port()
     source = LiveSource(f"udpin:127.0.0.1:{port}")
@@ -126,8 +126,8 @@ def test_live_and_replay_of_the_same_bytes_give_the_same_setpoints(tmp_path) -> 
     from drivers.mavlink import read_log
     from drivers.mavlink.live import LiveSource
     from drivers.mavlink.synthetic import make_flight
-    from hil.aircraft import AircraftAdapter, FlightProfile, load_config
-    from hil.replay import LiveFlightProfile
+    from hil.flight.aircraft import AircraftAdapter, FlightProfile, load_config
+    from hil.flight.replay import LiveFlightProfile
 
     flight = make_flight(tmp_path / "flight.tlog", seconds=20.0, seed=11)
     port = free_udp_port()
@@ -160,8 +160,8 @@ def test_a_live_flight_asks_the_vehicle_for_its_servo_calibration(tmp_path) -> N
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     from drivers.mavlink.live import LiveSource
-    from hil.aircraft import AircraftAdapter, load_config
-    from hil.replay import LiveFlightProfile
+    from hil.flight.aircraft import AircraftAdapter, load_config
+    from hil.flight.replay import LiveFlightProfile
 
     port = free_udp_port()
     source = LiveSource(f"udpin:127.0.0.1:{port}", servo_channel=1)

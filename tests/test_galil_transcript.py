@@ -168,11 +168,11 @@ def test_lf_is_ignored(server, line: bytes) -> None:
 
 
 def test_the_bridge_watchdog_stops_the_axes_when_the_heartbeat_stops() -> None:
-    """``hil.watchdog``'s routine, run by the emulator as a controller would: motors on while
+    """``hil.stand.watchdog``'s routine, run by the emulator as a controller would: motors on while
     the heartbeat changes, off about one timeout after it stops (controller TIME)."""
     from drivers.clock import LockstepClock
     from emulators.galil import DMC4030, LocalLink
-    from hil.watchdog import Watchdog
+    from hil.stand.watchdog import Watchdog
 
     ctl = DMC4030()
     clock = LockstepClock()

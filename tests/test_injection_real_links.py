@@ -11,7 +11,7 @@ import sys
 import numpy as np
 from stand_process import start_emulated_stand, write_scenario
 
-from hil.recording import read_blocks, read_events, read_properties
+from hil.records.recording import read_blocks, read_events, read_properties
 
 BIAS = """
 [[fault]]

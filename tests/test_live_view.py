@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from drivers.streams import SampleBlock
-from hil.config import SafetyLimits
+from hil.scenario.config import SafetyLimits
 from hil.view.model import ViewConfig, ViewModel
 
 ROOT = Path(__file__).parents[1]
@@ -41,7 +41,7 @@ TEXT = ("const d = Bokeh.documents[0]; if (!d) return ''; "
 
 
 def _stand() -> dict:
-    from hil.config import embedded_stand
+    from hil.scenario.config import embedded_stand
 
     return embedded_stand()
 
@@ -174,7 +174,7 @@ def test_the_live_view_shows_the_run_and_its_stop_button_stops_it_safely(tmp_pat
         if run.poll() is None:
             run.kill()
             run.wait(timeout=30)
-    from hil.recording import read_events
+    from hil.records.recording import read_events
 
     kinds = [k for _, k, _ in read_events(tmp_path / "hil-view.tdms")]
     assert "safety.operator" in kinds and "run.end" in kinds

@@ -12,7 +12,7 @@ import pytest
 
 from drivers.mavlink import MavlinkSourceError, read_log
 from drivers.mavlink.synthetic import make_tlog
-from hil.aircraft import AircraftAdapter, RegimeClassifier, erits, isa_density, load_config
+from hil.flight.aircraft import AircraftAdapter, RegimeClassifier, erits, isa_density, load_config
 
 FLIGHTLOGS = Path(__file__).resolve().parents[2] / "shared" / "data" / "flightlogs"
 
@@ -61,7 +61,7 @@ def test_bounds_act_with_flags_and_the_load_stays_in_range(tmp_path) -> None:
     """A push-over (Nz ≤ 0) once gave 22 333 ft/s; ERITS is now taken at the Nz floor, the
     load stays inside the stand's range with a slope the force loop can follow, and every
     bound that acted is flagged."""
-    from hil.aircraft import FLAG_ERITS_BOUND
+    from hil.flight.aircraft import FLAG_ERITS_BOUND
 
     cfg = load_config()
     adapter = AircraftAdapter(cfg, {})
@@ -81,7 +81,7 @@ def test_bounds_act_with_flags_and_the_load_stays_in_range(tmp_path) -> None:
 def test_profile_indexing_is_exact() -> None:
     """The loop asks for k / rate; every sample of the block is played once, none skipped."""
     from drivers.streams import SampleBlock
-    from hil.aircraft import OUT_CHANNELS, OUT_UNITS, FlightProfile
+    from hil.flight.aircraft import OUT_CHANNELS, OUT_UNITS, FlightProfile
 
     n = 1000
     data = np.zeros((n, len(OUT_CHANNELS)))
@@ -93,7 +93,7 @@ def test_profile_indexing_is_exact() -> None:
 
 def test_lookups_clamp_never_extrapolate() -> None:
     cfg = load_config()
-    from hil.aircraft import table_load
+    from hil.flight.aircraft import table_load
 
     assert table_load(cfg, "level", 100.0) == cfg["loads"]["level"]["load"][0]
     assert table_load(cfg, "level", 2000.0) == cfg["loads"]["level"]["load"][-1]
@@ -304,7 +304,7 @@ def test_dataflash_text_logs_read_as_their_binary_twin(tmp_path, generation) -> 
 
 
 def test_a_log_without_airspeed_warns_what_was_assumed(tmp_path) -> None:
-    from hil.replay import flight_scenario, report_lines
+    from hil.flight.replay import flight_scenario, report_lines
 
     path = make_tlog(tmp_path / "f.tlog", seconds=3.0)
     stripped = tmp_path / "no-airspeed.tlog"

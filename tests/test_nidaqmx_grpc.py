@@ -131,7 +131,7 @@ def test_the_bridge_reads_its_cards_through_nidaqmx_over_grpc(tmp_path) -> None:
     the gRPC service records temperatures and loads as over CAN."""
     from stand_process import start_emulated_stand, write_scenario
 
-    from hil.recording import read_blocks
+    from hil.records.recording import read_blocks
 
     stand = start_emulated_stand("--grpc", "127.0.0.1:0")
     try:

@@ -9,7 +9,7 @@ import threading
 
 import pytest
 
-from hil import one_core
+from hil.stand import one_core
 
 pytestmark = pytest.mark.skipif(
     not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
@@ -36,7 +36,7 @@ def test_pinning_takes_one_free_core_for_this_thread_and_its_new_threads_then_un
         assert _affinity_of_new_thread() == pinned  # the emulators' threads inherit it
         # another process's stand (as a campaign's other worker) gets another core
         other = subprocess.run(
-            [sys.executable, "-c", "import os; from hil import one_core; one_core.pin(); "
+            [sys.executable, "-c", "import os; from hil.stand import one_core; one_core.pin(); "
              "print(*os.sched_getaffinity(0))"],
             capture_output=True, text=True, timeout=60, check=True,
             preexec_fn=lambda: os.sched_setaffinity(0, before)).stdout.split()
@@ -51,9 +51,9 @@ def test_pinning_takes_one_free_core_for_this_thread_and_its_new_threads_then_un
 
 
 def test_a_lockstep_stand_is_pinned_while_it_runs_and_unpinned_when_closed(tmp_path):
-    from hil.assembly import assemble
-    from hil.config import load_scenario
-    from hil.recording import Recorder
+    from hil.records.recording import Recorder
+    from hil.scenario.config import load_scenario
+    from hil.stand.assembly import assemble
 
     before = os.sched_getaffinity(0)
     bench = assemble(load_scenario("sine_60s"), None)

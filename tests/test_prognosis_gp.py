@@ -19,9 +19,8 @@ def history(seed: int = 0, q: int = 6, k: int = 60):
 
 def test_fit_matches_sklearn_marginal_likelihood_and_mean() -> None:
     x, y = history()
-    batch = GPBatch(x, y)
-    single = GPBatch(x[:1], y[:1])
-    batch.fit(start=single.fit(iterations=40)[0], iterations=40, tol=1e-9)
+    single = GPBatch(iterations=40).fit(x[:1], y[:1])
+    batch = GPBatch(start=single.theta_[0], iterations=40, tol=1e-9).fit(x, y)
     kernel = reference_kernel()
     xs = np.linspace(0.0, 1.5, 40)
     mean, std = batch.predict(xs)
@@ -53,11 +52,12 @@ def test_duty_cycle_term_matches_sklearn() -> None:
                                       random_state=0).fit(x[b][:, None], y[b])
         # sklearn's theta is (c₁, ℓ, c₂, τ, σₙ², c₃, r); ours puts σₙ² before τ
         theta = gp.kernel_.theta[[0, 1, 2, 4, 3, 5, 6]]
-        one = GPBatch(x[b:b + 1], y[b:b + 1], period=period)
         # the same objective: our likelihood at sklearn's optimum is sklearn's
-        assert abs(-one.nll(theta[None])[0] - gp.log_marginal_likelihood_value_) < 1e-6
+        at = GPBatch(period=period, start=theta, iterations=0).fit(x[b:b + 1], y[b:b + 1])
+        assert abs(-at.nll(theta[None])[0] - gp.log_marginal_likelihood_value_) < 1e-6
         # and the same optimum: started there, our Newton steps stay
-        one.fit(start=theta, iterations=10, tol=1e-9)
+        one = GPBatch(period=period, start=theta, iterations=10, tol=1e-9).fit(
+            x[b:b + 1], y[b:b + 1])
         assert abs(one.log_marginal_likelihood()[0] - gp.log_marginal_likelihood_value_) < 1e-3
         mean, _ = one.predict(xs)
         assert np.max(np.abs(mean[0] - gp.predict(xs[:, None]))) < 0.05
@@ -67,8 +67,8 @@ def test_derivatives_match_finite_differences() -> None:
     """The analytic gradient and Hessian (low-rank atoms) against central differences."""
     x, y = history(q=2, k=40)
     for period in (None, 0.1):
-        batch = GPBatch(x, y, period=period)
-        theta = batch.theta + 0.3
+        batch = GPBatch(period=period, iterations=0).fit(x, y)  # θ at its initial point
+        theta = batch.theta_ + 0.3
         grad, _, hessian = batch._derivatives(batch._evaluate(theta))
         step = 1e-6
         for i in range(theta.shape[1]):
@@ -84,8 +84,7 @@ def test_derivatives_match_finite_differences() -> None:
 
 def test_samples_are_reproducible_for_a_seed() -> None:
     x, y = history(q=3)
-    batch = GPBatch(x, y)
-    batch.fit(iterations=20)
+    batch = GPBatch(iterations=20).fit(x, y)
     xs = np.linspace(1.0, 2.0, 20)
     a = batch.sample(xs, 5, np.random.default_rng(7))
     b = batch.sample(xs, 5, np.random.default_rng(7))
@@ -97,16 +96,15 @@ def test_each_gp_in_a_batch_is_fitted_as_if_alone() -> None:
     none of that may change a GP's own steps: the batch gives what one GP alone gives."""
     x, y = history(seed=3, q=8, k=50)
     for period in (None, 0.1):
-        start = GPBatch(x[:1], y[:1], period=period).fit(iterations=40)[0] + 0.4
-        batch = GPBatch(x, y, period=period)
-        batch.fit(start=start, iterations=6, tol=1e-3)
+        start = GPBatch(period=period, iterations=40).fit(x[:1], y[:1]).theta_[0] + 0.4
+        batch = GPBatch(period=period, start=start, iterations=6, tol=1e-3).fit(x, y)
         xs = np.linspace(0.0, 1.3, 25)
         mean, std = batch.predict(xs)
         for b in range(x.shape[0]):
-            alone = GPBatch(x[b : b + 1], y[b : b + 1], period=period)
-            alone.fit(start=start, iterations=6, tol=1e-3)
+            alone = GPBatch(period=period, start=start, iterations=6, tol=1e-3).fit(
+                x[b : b + 1], y[b : b + 1])
             m1, s1 = alone.predict(xs)
-            assert np.allclose(batch.theta[b], alone.theta[0], rtol=0, atol=1e-8)
+            assert np.allclose(batch.theta_[b], alone.theta_[0], rtol=0, atol=1e-8)
             assert np.allclose(mean[b], m1[0], atol=1e-8) and np.allclose(std[b], s1[0],
                                                                           atol=1e-8)
 
@@ -121,17 +119,17 @@ def test_a_long_rbf_as_a_series_gives_the_dense_likelihood_and_derivatives(
     x, y = history(seed=5, q=8, k=60)
     rng = np.random.default_rng(2)
     for period in (None, 0.1):
-        batch = GPBatch(x, y, period=period)
-        theta = batch.theta + rng.normal(0.0, 0.3, batch.theta.shape)
+        batch = GPBatch(period=period, iterations=0).fit(x, y)
+        theta = batch.theta_ + rng.normal(0.0, 0.3, batch.theta_.shape)
         theta[:, 1] = np.log(np.linspace(0.4, 20.0, x.shape[0]))  # ℓ: 0.4 … 20 spans
         theta[:, 3] = np.log(np.linspace(1e-4, 1e-1, x.shape[0]))  # σₙ²
-        terms = gp.series_terms(batch.half_range, *np.exp(theta[:, [1, 0, 3]]).T)
+        terms = gp.series_terms(batch._half_range, *np.exp(theta[:, [1, 0, 3]]).T)
         assert terms.min() > 0 and terms[-1] < terms[0] <= gp.SERIES_TERMS
         # the series itself: the RBF to SERIES_TOL of the noise variance, or to rounding
         for b in (0, x.shape[0] - 1):
             ell, c1 = np.exp(theta[b, 1]), np.exp(theta[b, 0])
-            phi = gp.rbf_series(x[b:b + 1] - batch.centre[b], np.array([ell]), terms[b])[0]
-            dense = c1 * np.exp(-0.5 * batch.d2[b] / ell ** 2)
+            phi = gp.rbf_series(x[b:b + 1] - batch._centre[b], np.array([ell]), terms[b])[0]
+            dense = c1 * np.exp(-0.5 * batch._d2[b] / ell ** 2)
             allowed = max(gp.SERIES_TOL * np.exp(theta[b, 3]), 1e-14 * c1)
             assert np.abs(c1 * phi @ phi.T - dense).max() <= allowed
         series_state = batch._evaluate(theta)

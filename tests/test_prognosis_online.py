@@ -11,10 +11,10 @@ import threading
 
 import pytest
 
-from hil.assembly import assemble
-from hil.config import scenario_from_dict
-from hil.prognosis import OnlinePrognosis, Schedule
-from hil.runner import StandRun
+from hil.online.prognoser import OnlinePrognosis, Schedule
+from hil.scenario.config import scenario_from_dict
+from hil.stand.assembly import assemble
+from hil.stand.runner import StandRun
 from reasoning.prognosis import PrognosisConfig
 
 

@@ -20,7 +20,7 @@ SLOW = """\
 import sys
 import time
 
-import hil.recording as target
+import hil.records.recording as target
 
 original = target.Recorder.tick
 

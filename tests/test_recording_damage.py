@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-from hil.assembly import assemble
-from hil.config import load_scenario
-from hil.recording import Recorder, damage, read_blocks
-from hil.runner import StandRun
+from hil.records.recording import Recorder, damage, read_blocks
+from hil.scenario.config import load_scenario
+from hil.stand.assembly import assemble
+from hil.stand.runner import StandRun
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import numpy as np
 from nptdms import TdmsFile
 
 from drivers.streams import SampleBlock
-from hil.recording import Recorder, read_blocks
+from hil.records.recording import Recorder, read_blocks
 
 SCALE = 10.0 / 32768  # volts per code on the ±10 V range
 

@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from hil.report import EVENT_TEXT, _events_panel
+from hil.records.report import EVENT_TEXT, _events_panel
 
 
 def test_hundreds_of_events_make_one_lane_and_one_label_per_kind() -> None:

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from rig import Rig
 
-from hil.calibration import LB, PAPER_FAILURE_MIN, run_to_failure
+from hil.campaigns.calibration import LB, PAPER_FAILURE_MIN, run_to_failure
 
 HELD_SEEDS = (7, 8, 9, 10, 11)
 SEED = HELD_SEEDS[0]

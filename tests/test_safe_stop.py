@@ -104,8 +104,8 @@ sys.exit(main(sys.argv[1:]))
 
 @pytest.mark.parametrize(("what", "module", "cls", "method", "after"), [
     ("DAQ read", "drivers.ni6259.task", "Task", "read_block", 400),
-    ("recorder", "hil.recording", "Recorder", "tick", 200),
-    ("diagnoser", "hil.diagnosis", "OnlineDiagnosis", "__call__", 600),
+    ("recorder", "hil.records.recording", "Recorder", "tick", 200),
+    ("diagnoser", "hil.online.diagnoser", "OnlineDiagnosis", "__call__", 600),
 ])
 def test_a_failing_part_stops_the_stand(stand, tmp_path, what, module, cls, method,
                                         after) -> None:
@@ -123,7 +123,7 @@ def test_a_dead_writer_process_stops_the_stand(stand, tmp_path) -> None:
     proc = start_run(write_scenario(tmp_path, stand), tmp_path, stand=stand)
     wait_for_heartbeat(stand.galil)
     writers = [c for c in psutil.Process(proc.pid).children()
-               if "hil.recording" in " ".join(c.cmdline())]
+               if "hil.records.recording" in " ".join(c.cmdline())]
     assert len(writers) == 1
     writers[0].kill()
     code, out = finish(proc)

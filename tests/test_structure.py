@@ -165,9 +165,9 @@ def test_every_profile_meets_the_motion_profile_protocol() -> None:
     import numpy as np
 
     from drivers.streams import SampleBlock
-    from hil.aircraft import FlightProfile
-    from hil.profiles import MotionProfile, Profile
-    from hil.replay import LiveFlightProfile
+    from hil.flight.aircraft import FlightProfile
+    from hil.flight.replay import LiveFlightProfile
+    from hil.stand.profiles import MotionProfile, Profile
 
     setpoints = SampleBlock("flight", 0.0, 100.0, ("position_setpoint", "force_setpoint"),
                             ("m", "N"), np.zeros((10, 2)))

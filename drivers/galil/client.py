@@ -111,6 +111,8 @@ class Galil:
             except UnicodeEncodeError:
                 raise ValueError(f"non-ASCII in command {line!r}") from None
             wanted = count_replies(line)
+        elif wanted is None:
+            raise ValueError("a prepared payload comes with the number of replies it earns")
         link = self._require_link()
         framer = self._framer
         framer.replies.clear()

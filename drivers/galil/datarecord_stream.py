@@ -20,6 +20,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from ..dtypes import field_names, field_offset
 from ..streams import SampleBlock, Stream
 from .errors import GalilCommandError, GalilConnectionError, GalilProtocolError, GalilTimeoutError
 from .protocol import REJECT, ReplyFramer
@@ -63,9 +64,9 @@ def records_to_block(records: list[DataRecord], sample_period: float,
 #: Where the fields a block needs sit in an axis block (the i4 run is reference position,
 #: motor position, position error, aux position, velocity, torque; then analog in; and the
 #: switch byte followed by the stop code).
-_AXIS_INTS = AXIS_DTYPE.fields["reference_position"][1]
-_AXIS_ANALOG = AXIS_DTYPE.fields["analog_code"][1]
-_AXIS_SWITCHES = AXIS_DTYPE.fields["switches"][1]
+_AXIS_INTS = field_offset(AXIS_DTYPE, "reference_position")
+_AXIS_ANALOG = field_offset(AXIS_DTYPE, "analog_code")
+_AXIS_SWITCHES = field_offset(AXIS_DTYPE, "switches")
 _AXIS_STEP = AXIS_DTYPE.itemsize  # the axis blocks follow one another this far apart
 
 
@@ -80,7 +81,7 @@ def _layout(byte0: int, mask: int) -> tuple[tuple[str, ...], tuple[str, ...], np
                                              tuple[float | None, ...]]:
     """Channels, units, the record layout and each channel's step per code, for a header."""
     full = record_dtype(byte0, mask)
-    letters = [a for a in AXIS_LETTERS if a in full.names]
+    letters = [a for a in AXIS_LETTERS if a in field_names(full)]
     channels = ["sample", "inputs", "outputs"]
     units = ["samples", "bits", "bits"]
     per_code: list[float | None] = [None, None, None]
@@ -105,9 +106,9 @@ def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float
     channels, units, full, per_code = _layout(byte0, mask)
     n = len(raw)
     n_axes = (len(channels) - 3) // len(AXIS_CHANNELS)
-    general = (np.array([full.fields[f][1] for f in ("sample_number", "inputs", "outputs")])
-               if "sample_number" in full.names else np.full(3, -1))
-    first = full.fields[channels[3].split(".")[0]][1] if n_axes else 0
+    general = (np.array([field_offset(full, f) for f in ("sample_number", "inputs", "outputs")])
+               if "sample_number" in field_names(full) else np.full(3, -1))
+    first = field_offset(full, channels[3].split(".")[0]) if n_axes else 0
     data = np.zeros((n, len(channels)))
     times = np.empty(n)
     _decode(np.frombuffer(b"".join(raw), np.uint8), full.itemsize, general, first, n_axes,
@@ -126,7 +127,7 @@ def warm_up() -> None:
 def _le(buf, offset: int, width: int, signed: bool) -> int:
     value = 0
     for b in range(width):
-        value |= np.int64(buf[offset + b]) << (8 * b)
+        value |= int(buf[offset + b]) << (8 * b)
     if signed and value >= 1 << (8 * width - 1):
         value -= 1 << (8 * width)
     return value
@@ -166,9 +167,6 @@ def _decode(buf, size: int, general, first: int, n_axes: int, start: int,
             data[r, col + 6] = buf[a + _AXIS_SWITCHES]
             data[r, col + 7] = buf[a + _AXIS_SWITCHES + 1]
         times[r] = data[r, 0] * sample_period
-
-
-_UNSEEN = object()
 
 
 class DataRecordStream:
@@ -270,8 +268,9 @@ class DataRecordStream:
                 if data in (b":", REJECT):
                     continue
                 head = (data[:4], len(data))
-                layout = self._layouts.get(head, _UNSEEN)
-                if layout is _UNSEEN:  # a header not met before: the full checks, once
+                if head in self._layouts:
+                    layout = self._layouts[head]
+                else:  # a header not met before: the full checks, once
                     if len(self._layouts) > 64:  # garbage on the port: keep the cache small
                         self._layouts.clear()
                     layout = self._layouts[head] = check_record(data)

@@ -18,6 +18,7 @@ import time
 
 from . import protocol
 from .client import Galil
+from .datarecord_stream import DataRecordStream
 from .errors import GalilCommandError, GalilConnectionError, GalilTimeoutError
 from .link import resolve
 from .record import DataRecord
@@ -107,7 +108,7 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
         self._timeout = 5000
         self._initial_timeout = 5000
         self._subscribe = "NONE"
-        self._records = None
+        self._records: DataRecordStream | None = None
 
     # -- connection -----------------------------------------------------------------------
 

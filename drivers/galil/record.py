@@ -165,15 +165,15 @@ def decode_record(data: bytes) -> DataRecord:
         rec.outputs = list(g[11:21])
         rec.handle_status = list(g[29:37])
         rec.error_code, rec.thread_status = g[37], g[38]
-        rec.amplifier_status = tuple(g[39:43])  # type: ignore[assignment]
+        rec.amplifier_status = tuple(g[39:43])
         off += GENERAL.size
     if rec.has_s:
         s = S_BLOCK.unpack_from(data, off)
         rec.contour_segments, rec.contour_buffer = s[0], s[1]
-        rec.s_plane = tuple(s[2:])  # type: ignore[assignment]
+        rec.s_plane = tuple(s[2:])
         off += S_BLOCK.size
     if rec.has_t:
-        rec.t_plane = T_BLOCK.unpack_from(data, off)  # type: ignore[assignment]
+        rec.t_plane = T_BLOCK.unpack_from(data, off)
         off += T_BLOCK.size
     for letter in letters:
         rec.axes[letter] = AxisRecord(*AXIS.unpack_from(data, off))

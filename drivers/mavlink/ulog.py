@@ -19,6 +19,7 @@ import contextlib
 import io
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -70,7 +71,7 @@ def read_ulog(path: str | Path, stream: str = "aircraft") -> AircraftLog:
                                  f"({type(exc).__name__}: {exc})") from None
     sb = StateBuilder()
     sb.params.update(servo_params(dict(ulog.initial_parameters)))
-    events: list[tuple[int, int, int, object]] = []  # (µs, order, row, dataset)
+    events: list[tuple[int, int, int, Any]] = []  # (µs, order, row, dataset)
     order = {name: k for k, name in enumerate(TOPICS)}
     for d in ulog.data_list:
         if d.name not in order or (d.name == "actuator_outputs" and d.multi_id != 0):

@@ -388,7 +388,7 @@ class AIChannelCollection:
         if len(devices) > 1:
             raise DaqError("one task reads one device here", DAQmxErrors.INVALID_ATTRIBUTE_VALUE,
                            self._task.name)
-        added = []
+        added: list[AIChannel] = []
         for k, (dev, ai) in enumerate(expanded):
             cname = name if name and len(expanded) == 1 else (
                 f"{name}{k}" if name else f"{dev}/ai{ai}")

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import Any, TypeVar
 
 READ_ALL_AVAILABLE = -1
 WAIT_INFINITELY = -1.0
 
 
-def member(enum: type[IntEnum], value) -> IntEnum:
+E = TypeVar("E", bound=IntEnum)
+
+
+def member(enum: type[E], value: Any) -> E:
     """``value`` as ``enum``'s member: ours, an int, or nidaqmx's own enum member (code that
     imports its constants from nidaqmx passes those)."""
     return enum(getattr(value, "value", value))

@@ -27,6 +27,8 @@ import struct
 import numpy as np
 from numba import njit
 
+from ..dtypes import field_names, field_offset
+
 CONFIG, STATUS, DATA = 0, 1, 2
 FRAME_BYTES = 64
 DATA_HEADER = struct.Struct("<HIBB")  # seq, first scan index, scans, channels
@@ -101,7 +103,7 @@ FRAME_DTYPE = np.dtype([("seq", "<u2"), ("first", "<u4"), ("scans", "u1"), ("cha
 assert FRAME_DTYPE.itemsize == FRAME_BYTES
 # The compiled codecs read and write frames as u16 words: seq, first (two words), scans |
 # channels << 8, then the codes.
-assert [FRAME_DTYPE.fields[f][1] for f in FRAME_DTYPE.names] == [0, 2, 6, 7, 8]
+assert [field_offset(FRAME_DTYPE, f) for f in field_names(FRAME_DTYPE)] == [0, 2, 6, 7, 8]
 
 
 def pack_scans(seq: int, first_scan: int, codes: np.ndarray) -> list[bytes]:
@@ -160,8 +162,8 @@ def store_frames(words, n_channels: int, ring, filled, position: int, expected_s
     per = CODES_PER_FRAME // n_channels
     size = ring.shape[0]
     slot = FRAME_BYTES // 2
-    highest = -1
-    expected = expected_seq
+    highest = np.int64(-1)
+    expected = np.int64(expected_seq)
     for k in range(words.size // slot):
         w = k * slot
         seq = np.int64(words[w])
@@ -184,7 +186,7 @@ def store_frames(words, n_channels: int, ring, filled, position: int, expected_s
                 ring[i, c] = code - 65536 if code >= 32768 else code
             filled[i] = True
         highest = max(highest, end)
-    return highest, expected
+    return int(highest), int(expected)
 
 
 @njit(cache=True)

@@ -70,7 +70,7 @@ GROUP_BY_SCAN_NUMBER = 1
 WAVEFORM_TIMING, WAVEFORM_EXTENDED_PROPERTIES = 1, 2
 ACQUIRED_INTO_BUFFER = 1
 #: DAQmx's texts for the codes the service raises itself (GetErrorString gives them back).
-MESSAGES = {
+MESSAGES: dict[int, str] = {
     DAQmxErrors.INVALID_TASK: "Task specified is invalid or does not exist.",
     DAQmxErrors.DUPLICATE_TASK: "Task name specified conflicts with an existing task name.",
     DAQmxErrors.INVALID_ATTRIBUTE_VALUE: "Requested value is not a supported value for this "

@@ -7,6 +7,7 @@ the same SampleBlocks from a real card as from the CAN backend.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +54,7 @@ class NidaqmxTask:
         self._t_start: float | None = None
         self._t0 = 0.0  # the host time of the first sample (align)
         self._unit_cache: tuple[str, ...] | None = None
-        self._layout_cache: tuple[float, tuple[str, ...], object] | None = None
+        self._layout_cache: tuple[float, tuple[str, ...], Any] | None = None
 
     def __getattr__(self, name: str):
         # ai_channels, timing, start, read, in_stream... are nidaqmx's own. Our enums carry
@@ -92,7 +93,7 @@ class NidaqmxTask:
         """The task started at host time ``host_time``: its blocks count from there."""
         self._t0 = host_time
 
-    def _layout(self) -> tuple[float, tuple[str, ...], object]:
+    def _layout(self) -> tuple[float, tuple[str, ...], Any]:
         """Rate, channel names and a stream reader, asked of the task once: they cannot
         change while it runs, and each question is a round trip to a remote device server."""
         if self._layout_cache is None:

@@ -149,11 +149,11 @@ class Scale:
 def _interpolate(x: np.ndarray, xs: Sequence[float], ys: Sequence[float]) -> np.ndarray:
     """Linear through the table, continued by its end segments beyond it."""
     order = np.argsort(xs)
-    xs, ys = np.asarray(xs, float)[order], np.asarray(ys, float)[order]
-    out = np.interp(x, xs, ys)
-    low, high = x < xs[0], x > xs[-1]
-    out = np.where(low, ys[0] + (x - xs[0]) * (ys[1] - ys[0]) / (xs[1] - xs[0]), out)
-    return np.where(high, ys[-1] + (x - xs[-1]) * (ys[-1] - ys[-2]) / (xs[-1] - xs[-2]), out)
+    xa, ya = np.asarray(xs, float)[order], np.asarray(ys, float)[order]
+    out = np.interp(x, xa, ya)
+    low, high = x < xa[0], x > xa[-1]
+    out = np.where(low, ya[0] + (x - xa[0]) * (ya[1] - ya[0]) / (xa[1] - xa[0]), out)
+    return np.where(high, ya[-1] + (x - xa[-1]) * (ya[-1] - ya[-2]) / (xa[-1] - xa[-2]), out)
 
 
 def _register(scale: Scale) -> Scale:

@@ -495,7 +495,7 @@ class Task:
                 raise DaqError("pretrigger samples must leave at least two samples on "
                                "either side of the trigger",
                                DAQmxErrors.INVALID_ATTRIBUTE_VALUE, self.name)
-            chosen = ref
+            chosen: StartTrigger = ref
         elif start.trig_type is not None:
             chosen = start
         else:
@@ -547,9 +547,16 @@ class Task:
         self._armed = None
         return True
 
+    @property
+    def _window_end(self) -> int:
+        """One past the last scan of a finite acquisition's window (only asked when finite)."""
+        assert self._window is not None
+        return self._window[1]
+
     def _drop(self, upto: int) -> None:
         pos = self.in_stream.curr_read_pos
         if upto > pos:
+            assert self._filled is not None
             self._filled[np.arange(pos, upto) % self._filled.size] = False
             self.in_stream.curr_read_pos = upto
 
@@ -597,6 +604,7 @@ class Task:
 
     def _take_scans(self, n: int, raw: bool) -> tuple[np.ndarray, int]:
         ring, filled = self._ring, self._filled
+        assert ring is not None and filled is not None  # only read while running
         pos = self.in_stream.curr_read_pos
         size = ring.shape[0]
         i = pos % size
@@ -652,7 +660,7 @@ class Task:
             self.in_stream.curr_read_pos = max(self.in_stream.curr_read_pos, self._highest)
             n = 1 if n == READ_ALL_AVAILABLE else n
         elif finite and self._armed is None and n != READ_ALL_AVAILABLE and n > 0 and (
-                self.in_stream.curr_read_pos >= self._window[1]):
+                self.in_stream.curr_read_pos >= self._window_end):
             raise DaqReadError(_BEYOND_FINAL, DAQmxErrors.SAMPLES_WILL_NEVER_BE_AVAILABLE, 0,
                                self.name)
         while True:
@@ -672,6 +680,7 @@ class Task:
                     DAQmxErrors.INPUT_FIFO_OVERFLOW_2, 0, self.name)
             if self._overwritten:
                 self._overwritten = False
+                assert self._ring is not None
                 size = self._ring.shape[0]
                 self.in_stream.curr_read_pos = self._highest - size
                 raise DaqReadError(
@@ -682,9 +691,9 @@ class Task:
             want = n
             if n == READ_ALL_AVAILABLE:
                 want = available if not finite or self.in_stream.read_all_avail_samp else (
-                    self._window[1] - self.in_stream.curr_read_pos)
+                    self._window_end - self.in_stream.curr_read_pos)
             if finite:
-                want = min(want, self._window[1] - self.in_stream.curr_read_pos)
+                want = min(want, self._window_end - self.in_stream.curr_read_pos)
             if available >= want:
                 return self._take(want, raw)
             if deadline is not None and time.monotonic() >= deadline:

@@ -85,7 +85,7 @@ def cold_junction_emf(temperature: float, kind: str = "T") -> float:
     return float(reference_emf(temperature, kind))
 
 
-def to_celsius(volts: np.ndarray, junction_emf: float, kind: str = "T") -> np.ndarray:
+def to_celsius(volts: np.ndarray, junction_emf: float | np.ndarray, kind: str = "T") -> np.ndarray:
     """Measured volts of a ``kind`` pair to °C, cold-junction compensated."""
     table_t, table_e = emf_table(kind)
     return np.interp(volts + junction_emf, table_e, table_t)

@@ -68,6 +68,10 @@ def _format_number(value: float, kind: str | None, digits: int, decimals: int,
 Item = tuple  # ("text", str) or ("number", kind, digits, decimals, compiled expression)
 
 
+#: An item's number format: kind, digits and decimals (all None: the VF default).
+Format = tuple[str | None, int | None, int | None]
+
+
 @lru_cache(maxsize=1024)
 def parse(args: str) -> tuple[tuple[Item, ...], bool]:
     """Parse ``MG`` arguments once into items and the newline flag (cached: hosts poll)."""
@@ -77,45 +81,58 @@ def parse(args: str) -> tuple[tuple[Item, ...], bool]:
         item = raw.strip()
         if not item:
             raise CommandRejected(50)
-        kind: str | None = None
-        digits: int | None = None
-        decimals: int | None = None
-        while item.startswith("{"):
-            m = _FORMAT.match(item)
-            if not m:
-                raise CommandRejected(53)
-            if m.group(1):
-                kind = m.group(1)
-                digits = int(m.group(2))
-                decimals = int(m.group(3) or 0)
-                if not (1 <= abs(digits) <= 10 and decimals <= 4):
-                    raise CommandRejected(53)
-            elif m.group(4) == "N":
-                newline = False
-            elif m.group(4) == "S":
-                kind = "S"
-            item = item[m.end():].strip()
+        (kind, digits, decimals), no_newline, item = _leading_formats(item)
+        newline = newline and not no_newline
         trailing = _TRAILING.search(item) if not item.startswith('"') else None
         if trailing:  # the format may also follow the value: MG _BN{Z10.0}
-            m = _FORMAT.fullmatch(trailing.group())
-            if not m or not m.group(1):
-                raise CommandRejected(53)
-            kind, digits, decimals = m.group(1), int(m.group(2)), int(m.group(3) or 0)
-            if not (1 <= abs(digits) <= 10 and decimals <= 4):
-                raise CommandRejected(53)
+            kind, digits, decimals = _number_format(_FORMAT.fullmatch(trailing.group()))
             item = item[: trailing.start()].strip()
         if not item:
             continue
         if item.startswith('"'):
-            if not item.endswith('"') or len(item) < 2:
-                raise CommandRejected(52)
-            text = item[1:-1]
-            if len(text) > MAX_STRING or '"' in text:
-                raise CommandRejected(52)
-            items.append(("text", text))
+            items.append(("text", _quoted(item)))
             continue
         items.append(("number", kind, digits, decimals, compile_expression(item)))
     return tuple(items), newline
+
+
+def _leading_formats(item: str) -> tuple[Format, bool, str]:
+    """The ``{…}`` formats before an item: its number format, whether ``{N}`` suppressed
+    the newline, and the rest of the item."""
+    fmt: Format = (None, None, None)
+    no_newline = False
+    while item.startswith("{"):
+        m = _FORMAT.match(item)
+        if not m:
+            raise CommandRejected(53)
+        if m.group(1):
+            fmt = _number_format(m)
+        elif m.group(4) == "N":
+            no_newline = True
+        elif m.group(4) == "S":
+            fmt = ("S", fmt[1], fmt[2])
+        item = item[m.end():].strip()
+    return fmt, no_newline, item
+
+
+def _number_format(m: re.Match | None) -> Format:
+    """``{Fn.m}``, ``{$n.m}`` or ``{Zn.m}``: digits 1…10 and up to 4 decimals (TC 53 else)."""
+    if not m or not m.group(1):
+        raise CommandRejected(53)
+    digits, decimals = int(m.group(2)), int(m.group(3) or 0)
+    if not (1 <= abs(digits) <= 10 and decimals <= 4):
+        raise CommandRejected(53)
+    return m.group(1), digits, decimals
+
+
+def _quoted(item: str) -> str:
+    """The text of a quoted item (TC 52 for an unclosed quote or a string too long)."""
+    if not item.endswith('"') or len(item) < 2:
+        raise CommandRejected(52)
+    text = item[1:-1]
+    if len(text) > MAX_STRING or '"' in text:
+        raise CommandRejected(52)
+    return text
 
 
 def render(args: str, ctx: Context, vf: tuple[int, int], leading_zeros: bool) -> Message:

@@ -24,8 +24,10 @@ import can
 import numpy as np
 
 from drivers.ni6259 import frames
+from emulators.plant.parameters import EnvironmentParameters
 
 from .channel_map import CardWiring, Transfers, scan_codes
+from .interference import Pickup
 
 log = logging.getLogger(__name__)
 
@@ -81,6 +83,10 @@ class NI6259Card:
         #: the session that configured (and, while it runs, reserves) the card
         self.owner: int | None = None
         self.owner_heard = 0.0  # stand time of the owner's last frame
+        params = getattr(sensors, "params", None)
+        env = getattr(params, "environment", None) or EnvironmentParameters()
+        #: the rack's interference on this card's lines, from a generator of its own
+        self.pickup = Pickup(env, np.random.default_rng(seed + wiring.can_id + 4_000_037))
         self._reset()
 
     def _reset(self) -> None:
@@ -132,50 +138,62 @@ class NI6259Card:
             return frames.OK, 0.0
         if self.running and op != frames.STOP:
             return frames.RUNNING, 0.0
-        if op == frames.ADD_AI:
-            if len(data) < 3:
-                return frames.BAD_FRAME, 0.0
-            ai, rng, term = data[0], data[1], data[2]
-            if ai > 31 or any(c[0] == ai for c in self.channels):
-                return frames.BAD_CHANNEL, 0.0
-            if len(self.channels) == frames.CODES_PER_FRAME:  # a scan must fit in one frame
-                return frames.BAD_CHANNEL, 0.0
-            if rng >= len(frames.RANGES):
-                return frames.BAD_RANGE, 0.0
-            if term >= len(frames.TERMINALS) or (
-                frames.TERMINALS[term] == "DIFF" and ai not in DIFF_CAPABLE
-            ):
-                return frames.BAD_TERMINAL, 0.0
-            self.channels.append((ai, rng, term))
-            return frames.OK, 0.0
-        if op == frames.TIMING:
-            if len(data) < frames.TIMING_BODY.size:
-                return frames.BAD_FRAME, 0.0
-            rate, samples = frames.TIMING_BODY.unpack_from(data)
-            n = max(len(self.channels), 1)
-            limit = SINGLE_CHANNEL_RATE if n == 1 else AGGREGATE_RATE / n
-            if not 0 < rate <= limit:
-                return frames.RATE_TOO_HIGH, limit
-            divisor = max(1, round(TIMEBASE / rate))  # the sample clock is a timebase divisor
-            self.rate = TIMEBASE / divisor
-            self._transfer_scans = max(1, round(self.wiring.transfer_period * self.rate))
-            self.samples_per_channel = samples
-            return frames.OK, self.rate
-        if op == frames.START:
-            if not self.channels or not self.rate:
-                return frames.NOT_CONFIGURED, 0.0
-            self._plan()
-            self.running = True
-            self.t_start = self.sensors.t
-            self.next_scan = 0
-            self.fifo_first = 0
-            self.fifo = []
-            self.owner, self.owner_heard = session, self.sensors.t
-            return frames.OK, self.t_start
+        handler = {frames.ADD_AI: self._add_ai, frames.TIMING: self._timing,
+                   frames.START: self._start}.get(op)
+        if handler is not None:
+            return handler(session, data)
         if op == frames.STOP:
             self.running = False
             return frames.OK, 0.0
         return frames.BAD_FRAME, 0.0
+
+    def _add_ai(self, session: int, data: bytes) -> tuple[int, float]:
+        """One analog input into the scan list: a free channel, a range and a terminal
+        configuration the card has (differential only on the pairs that have a partner)."""
+        if len(data) < 3:
+            return frames.BAD_FRAME, 0.0
+        ai, rng, term = data[0], data[1], data[2]
+        if ai > 31 or any(c[0] == ai for c in self.channels):
+            return frames.BAD_CHANNEL, 0.0
+        if len(self.channels) == frames.CODES_PER_FRAME:  # a scan must fit in one frame
+            return frames.BAD_CHANNEL, 0.0
+        if rng >= len(frames.RANGES):
+            return frames.BAD_RANGE, 0.0
+        if term >= len(frames.TERMINALS) or (
+            frames.TERMINALS[term] == "DIFF" and ai not in DIFF_CAPABLE
+        ):
+            return frames.BAD_TERMINAL, 0.0
+        self.channels.append((ai, rng, term))
+        return frames.OK, 0.0
+
+    def _timing(self, session: int, data: bytes) -> tuple[int, float]:
+        """The sample clock: a rate within the card's aggregate limit, made a divisor of the
+        timebase (the value answered is the rate the card really runs at)."""
+        if len(data) < frames.TIMING_BODY.size:
+            return frames.BAD_FRAME, 0.0
+        rate, samples = frames.TIMING_BODY.unpack_from(data)
+        n = max(len(self.channels), 1)
+        limit = SINGLE_CHANNEL_RATE if n == 1 else AGGREGATE_RATE / n
+        if not 0 < rate <= limit:
+            return frames.RATE_TOO_HIGH, limit
+        divisor = max(1, round(TIMEBASE / rate))
+        self.rate = TIMEBASE / divisor
+        self._transfer_scans = max(1, round(self.wiring.transfer_period * self.rate))
+        self.samples_per_channel = samples
+        return frames.OK, self.rate
+
+    def _start(self, session: int, data: bytes) -> tuple[int, float]:
+        """Start the acquisition; the starting session owns the card while it runs."""
+        if not self.channels or not self.rate:
+            return frames.NOT_CONFIGURED, 0.0
+        self._plan()
+        self.running = True
+        self.t_start = self.sensors.t
+        self.next_scan = 0
+        self.fifo_first = 0
+        self.fifo = []
+        self.owner, self.owner_heard = session, self.sensors.t
+        return frames.OK, self.t_start
 
     # -- sampling ----------------------------------------------------------------------------
 
@@ -210,19 +228,26 @@ class NI6259Card:
         self._columns = np.array(self._wired_columns, dtype=np.int64)
         self._codes_per_volt = 32768.0 / np.array([frames.RANGES[rng]
                                                    for _ai, rng, _term in self.channels])
+        env = self.pickup.env
+        self._pickup_gains = np.where(self._transfers.thermocouple, env.thermocouple_pickup,
+                                      1.0)
 
     def _scan(self, first: int, last: int) -> np.ndarray:
         times = self.t_start + np.arange(first, last) / self.rate
         volts = np.empty((last - first, len(self.channels)))
+        pickup = self.pickup.volts(times, self.rate)
         for j, wire in self._wired:
             if wire is None:
                 volts[:, j] = self.wiring.unwired_noise * self.rng.standard_normal(times.size)
+                if pickup.size:
+                    volts[:, j] += pickup
         readings = (self.sensors.sample_many(self._sensors, times) if self._wires
                     else np.zeros((0, times.size)))
         tr = self._transfers
         codes = np.empty(volts.shape, np.int16)
         scan_codes(readings, tr.kinds, tr.gains, tr.offsets, tr.junctions, tr.table_t,
-                   tr.table_e, self._columns, volts, self._codes_per_volt, codes)
+                   tr.table_e, self._columns, volts, self._codes_per_volt, codes, pickup,
+                   self._pickup_gains)
         return codes
 
     def _drain(self) -> None:

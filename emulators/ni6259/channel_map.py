@@ -51,15 +51,19 @@ class Transfers:
         self.junctions = np.array([thermocouple.cold_junction_emf(w.cold_junction)
                                    for w in wires])
         self.table_t, self.table_e = thermocouple.emf_table()
+        #: what each wire keeps of the rack's pickup: a thermocouple input a fraction of it
+        self.thermocouple = self.kinds != TRANSFERS.index("linear")
 
 
 @njit(cache=True)
 def scan_codes(readings, kinds, gains, offsets, junctions, table_t, table_e, columns, volts,
-               codes_per_volt, codes) -> None:
+               codes_per_volt, codes, pickup, pickup_gains) -> None:
     """One scan: each wire's ``readings`` row through its transfer into ``volts[:, column]``
-    (the unwired columns already hold their noise), then every channel's volts into ADC
+    (the unwired columns already hold their noise), plus ``pickup_gains[k]·pickup`` (the
+    rack's interference; ``pickup`` empty: none), then every channel's volts into ADC
     codes (rounded to nearest, clipped to the 16-bit range) in ``codes``."""
     n = volts.shape[0]
+    picked = pickup.size > 0
     for k in range(kinds.size):
         col = columns[k]
         if kinds[k] == LINEAR:
@@ -69,6 +73,9 @@ def scan_codes(readings, kinds, gains, offsets, junctions, table_t, table_e, col
             emf = np.interp(readings[k], table_t, table_e)
             for i in range(n):
                 volts[i, col] = emf[i] - junctions[k]
+        if picked:
+            for i in range(n):
+                volts[i, col] += pickup_gains[k] * pickup[i]
     for i in range(n):
         for j in range(volts.shape[1]):
             code = np.rint(volts[i, j] * codes_per_volt[j])

@@ -36,6 +36,23 @@ def _server_classes():
     except ImportError as exc:  # pragma: no cover - a dependency of the project
         raise RuntimeError("the remote bus needs python-can-remote "
                            "(pip install python-can-remote)") from exc
+    handler = _handler_class(remote, ws, _bounded_websocket(ws))
+
+    class Server(remote.RemoteServer):
+        def __init__(self, host: str, port: int, token: str, **config) -> None:
+            self.token = token
+            self.lock = threading.Lock()
+            super().__init__(host, port, **config)
+            self.RequestHandlerClass = handler
+
+        def handle_error(self, request, client_address) -> None:
+            log.info("CAN client %s: error", client_address, exc_info=True)
+
+    return Server
+
+
+def _bounded_websocket(ws):
+    """python-can-remote's websocket, refusing a frame longer than MAX_FRAME."""
 
     class BoundedWebSocket(ws.WebSocket):
         """Refuses a frame longer than MAX_FRAME before reading (or allocating) it."""
@@ -54,6 +71,13 @@ def _server_classes():
             if mask is not None:
                 data = bytearray(b ^ mask[i % 4] for i, b in enumerate(data))
             return b1 & 0xF, data
+
+    return BoundedWebSocket
+
+
+def _handler_class(remote, ws, socket_class):
+    """python-can-remote's request handler, serving only the token's websocket, to at most
+    MAX_CLIENTS clients at once."""
 
     class Handler(remote.ClientRequestHandler):
         def do_GET(self) -> None:  # noqa: N802 - http.server's name
@@ -91,7 +115,7 @@ def _server_classes():
             self.send_header("Sec-WebSocket-Protocol", protocol)
             self.end_headers()
             self.close_connection = True  # the socket is the websocket's, then it is done
-            socket = BoundedWebSocket(None, protocol, sock=self.request)
+            socket = socket_class(None, protocol, sock=self.request)
             try:
                 client = remote.RemoteServerProtocol(self.server.config, socket)
             except Exception as exc:  # a client that never asked for a bus properly
@@ -114,17 +138,7 @@ def _server_classes():
             except (OSError, ws.WebsocketClosed) as exc:  # a client that went away
                 log.info("CAN client ended: %s", exc)
 
-    class Server(remote.RemoteServer):
-        def __init__(self, host: str, port: int, token: str, **config) -> None:
-            self.token = token
-            self.lock = threading.Lock()
-            super().__init__(host, port, **config)
-            self.RequestHandlerClass = Handler
-
-        def handle_error(self, request, client_address) -> None:
-            log.info("CAN client %s: error", client_address, exc_info=True)
-
-    return Server
+    return Handler
 
 
 class RemoteBusServer:

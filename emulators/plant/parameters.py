@@ -73,6 +73,73 @@ class NoiseParameters:
 
 
 @dataclass(frozen=True)
+class EnvironmentParameters:
+    """What a real stand adds to the clean physics: the paper's first challenge (Sec. I) is
+    realism, a lab or an airframe shaking, humming and warming the sensors. Every figure is
+    zero on the clean stand; ``environments/realistic.toml`` sets them.
+    """
+
+    #: K, amplitude of the room's (or bay's) temperature cycle about ``ambient_temperature``
+    ambient_swing: float = 0.0
+    #: s, its period (an HVAC cycle)
+    ambient_period: float = 1800.0
+    #: m, free play of the coupling and the screw (the load sees nothing inside it)
+    backlash: float = 0.0
+    #: N, amplitude of each acceleration-load tone on the load path
+    load_disturbance: float = 0.0
+    #: Hz, the tones of the structure's response that carry it
+    load_disturbance_hz: tuple[float, ...] = (1.7, 4.3, 11.0)
+    #: g rms, broadband structure-borne vibration at the nut accelerometers
+    structure_vibration: float = 0.0
+    #: g, amplitude of each structure tone (pumps, fans, rotor harmonics) at the accelerometers
+    structure_tone: float = 0.0
+    #: Hz, those tones
+    structure_tone_hz: tuple[float, ...] = (29.0, 117.0, 400.0)
+    #: V, mains pickup on an analog line (fundamental) and its third harmonic
+    mains: float = 0.0
+    mains_harmonic: float = 0.0
+    #: Hz, the mains frequency (60 Hz where the FLEA is, at NASA Ames)
+    mains_hz: float = 60.0
+    #: V, pickup from the PWM amplifiers' switching, at ``switching_hz`` (aliased by the
+    #: card's sampling, as on the real card, which has no anti-alias filter)
+    switching: float = 0.0
+    switching_hz: float = 16000.0
+    #: V and 1/s: single-sample spikes (relays, contactors) on every analog line
+    spike: float = 0.0
+    spike_rate: float = 0.0
+    #: what a thermocouple input keeps of that pickup: microvolt signals on a shielded,
+    #: differential and filtered input reject most of what a volt-level line takes
+    thermocouple_pickup: float = 0.0
+
+    @property
+    def clean(self) -> bool:
+        return self == EnvironmentParameters()
+
+
+#: the environments shipped with the stand, by name (``clean`` has none of it)
+ENVIRONMENTS = ("clean", "realistic")
+
+
+def load_environment(name_or_path: str | Path | None) -> EnvironmentParameters:
+    """An environment by name (``clean``, ``realistic``) or from a TOML file's
+    ``[environment]`` table; unknown keys are refused with their names."""
+    if name_or_path in (None, "clean"):
+        return EnvironmentParameters()
+    if name_or_path in ENVIRONMENTS:
+        ref = resources.files("emulators.plant").joinpath(f"data/environments/{name_or_path}.toml")
+        table = tomllib.loads(ref.read_text())["environment"]
+    else:
+        table = tomllib.loads(Path(name_or_path).read_text()).get("environment", {})
+    names = {f.name for f in fields(EnvironmentParameters)}
+    unknown = sorted(set(table) - names)
+    if unknown:
+        raise ValueError(f"environment {name_or_path}: unknown keys {unknown}")
+    values = {k: tuple(float(x) for x in v) if isinstance(v, list) else float(v)
+              for k, v in table.items()}
+    return EnvironmentParameters(**values)
+
+
+@dataclass(frozen=True)
 class StandParameters:
     ambient_temperature: float
     bus_voltage: float
@@ -82,6 +149,7 @@ class StandParameters:
     coupling: CouplingParameters
     vibration: VibrationParameters
     noise: NoiseParameters
+    environment: EnvironmentParameters = EnvironmentParameters()
 
 
 def _build(cls, table: dict):
@@ -92,10 +160,12 @@ def _build(cls, table: dict):
     return cls(**{k: table[k] for k in names})
 
 
-def load_parameters(path: str | Path | None = None, seed: int | None = 0) -> StandParameters:
+def load_parameters(path: str | Path | None = None, seed: int | None = 0,
+                    environment: str | Path | None = None) -> StandParameters:
     """Read the stand TOML (the shipped FLEA stand by default); spread the articles by seed.
 
     ``seed=None`` gives the design values exactly (every article identical).
+    ``environment``: see :func:`load_environment` (None: the clean stand).
     """
     if path is None:
         text = resources.files("emulators.plant").joinpath("data/flea_stand.toml").read_text()
@@ -125,6 +195,7 @@ def load_parameters(path: str | Path | None = None, seed: int | None = 0) -> Sta
         coupling=_build(CouplingParameters, data["coupling"]),
         vibration=_build(VibrationParameters, data["vibration"]),
         noise=_build(NoiseParameters, data["noise"]),
+        environment=load_environment(environment),
     )
 
 

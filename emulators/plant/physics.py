@@ -78,6 +78,13 @@ STAND_STATE = np.dtype([
     ("jam_asymmetry", np.float64), ("jam_friction", np.float64), ("jam_preload", np.float64),
     ("jam_reference", np.float64), ("jam_exponent", np.float64),
     ("spall_friction", np.float64),
+    # the environment (:class:`~.parameters.EnvironmentParameters`): the room's temperature
+    # cycle, the coupling's free play, and three acceleration-load tones on the load path
+    ("ambient0", np.float64), ("ambient_swing", np.float64), ("ambient_omega", np.float64),
+    ("backlash_half", np.float64), ("disturbance", np.float64),
+    ("disturbance_w0", np.float64), ("disturbance_w1", np.float64),
+    ("disturbance_w2", np.float64), ("disturbance_p0", np.float64),
+    ("disturbance_p1", np.float64), ("disturbance_p2", np.float64),
 ])
 
 
@@ -248,10 +255,22 @@ def stand_step(acts, s, faults, history, volts, dt: float) -> None:
     nom, fau, load = acts[0], acts[1], acts[2]
     if k != NO_COUPLING:
         test = acts[k]
-        force = s.stiffness * ((test.angle * test.metres_per_rad - s.x0)
-                               + (load.angle * load.metres_per_rad - s.y0)) + (
-            s.damping * (test.speed * test.metres_per_rad + load.speed * load.metres_per_rad)
-        )
+        stretch = (test.angle * test.metres_per_rad - s.x0) + (
+            load.angle * load.metres_per_rad - s.y0)
+        half = s.backlash_half
+        if half == 0.0:
+            force = s.stiffness * stretch + s.damping * (
+                test.speed * test.metres_per_rad + load.speed * load.metres_per_rad)
+        elif abs(stretch) > half:  # in contact past the free play
+            force = s.stiffness * (stretch - math.copysign(half, stretch)) + s.damping * (
+                test.speed * test.metres_per_rad + load.speed * load.metres_per_rad)
+        if s.disturbance != 0.0:
+            force += s.disturbance * (math.sin(s.disturbance_w0 * t + s.disturbance_p0)
+                                      + math.sin(s.disturbance_w1 * t + s.disturbance_p1)
+                                      + math.sin(s.disturbance_w2 * t + s.disturbance_p2))
+    if s.ambient_swing != 0.0:
+        ambient = s.ambient0 + s.ambient_swing * math.sin(s.ambient_omega * t)
+        nom.ambient = fau.ambient = load.ambient = ambient
     s.force = force
     if faults.shape[0]:
         _mechanical_faults(acts, s, faults, t, force)

@@ -30,10 +30,12 @@ _COLUMN = {name: k for k, name in enumerate(TRACKS)}
 ROLES = ("nominal", "faulty", "load")
 
 
-def plan(sensor: str, noise: NoiseParameters,
-         vibration: VibrationParameters) -> tuple[tuple[int, int, int, int], float]:
+def plan(sensor: str, noise: NoiseParameters, vibration: VibrationParameters,
+         structure: float = 0.0) -> tuple[tuple[int, int, int, int], float]:
     """How :func:`readings` computes ``sensor``: ((kind, track or speed column, phase column,
-    spall column), its noise σ); a ``KeyError`` names a sensor the stand does not have."""
+    spall column), its noise σ); a ``KeyError`` names a sensor the stand does not have.
+    ``structure``: g rms of broadband structure-borne vibration, which an accelerometer
+    reads on top of its own noise (the two are independent: their variances add)."""
     if sensor == "load_cell":
         return (TRACK, _COLUMN["force"], 0, 0), noise.load_cell
     if sensor.startswith("tc_") and sensor in _COLUMN:
@@ -41,19 +43,22 @@ def plan(sensor: str, noise: NoiseParameters,
     role = sensor[len("accel_"):]
     if sensor.startswith("accel_") and f"speed_{role}" in _COLUMN:
         return ((VIBRATION, _COLUMN[f"speed_{role}"], _COLUMN[f"phase_{role}"],
-                 _COLUMN[f"spall_{role}"]), vibration.noise)
+                 _COLUMN[f"spall_{role}"]), math.hypot(vibration.noise, structure))
     raise KeyError(f"no DAQ sensor {sensor!r}")
 
 
 @njit(cache=True)
-def readings(window, times, plans, sigmas, coupled, noise, vibration, out) -> None:
+def readings(window, times, plans, sigmas, coupled, noise, vibration, tones, out) -> None:
     """Each planned sensor's reading at ``times`` into ``out[s]``, plus ``sigmas[s]·noise[s]``
     (``noise`` empty: noise-free). ``coupled[s]``: the accelerometer's actuator carries the
     load. ``vibration``: gain, balls per turn, spall impulse, spall decay, resonance, noise.
+    ``tones``: the structure's tones every accelerometer also reads, rows of (ω, g, phase);
+    each accelerometer sits elsewhere on the frame, so each sees its own phase.
     """
     ts = window[:, 0]
-    gain, balls, impulse, decay, resonance, vib_noise = (
-        vibration[0], vibration[1], vibration[2], vibration[3], vibration[4], vibration[5])
+    # (vibration[5], the accelerometers' noise, comes with each one's plan as its σ)
+    gain, balls, impulse, decay, resonance = (
+        vibration[0], vibration[1], vibration[2], vibration[3], vibration[4])
     noisy = noise.shape[0] > 0
     for s in range(plans.shape[0]):
         kind, column = plans[s, 0], plans[s, 1]
@@ -79,6 +84,8 @@ def readings(window, times, plans, sigmas, coupled, noise, vibration, out) -> No
             since = (phase - np.floor(phase)) / pass_rate  # s since the last ball pass
             burst = np.exp(-since / decay) * np.sin(TWO_PI * resonance * since)
             signal = signal + spall * impulse * burst * np.minimum(revs / 5.0, 1.0)
+        for k in range(tones.shape[0]):
+            signal = signal + tones[k, 1] * np.sin(tones[k, 0] * times + tones[k, 2] + 1.3 * s)
         if noisy:
-            signal = signal + vib_noise * noise[s]
+            signal = signal + sigmas[s] * noise[s]
         out[s] = signal

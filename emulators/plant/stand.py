@@ -15,7 +15,7 @@ import numpy as np
 from . import physics, sensing
 from .actuator import TWO_PI, Actuator, initial_state
 from .faults import FaultSchedule
-from .parameters import StandParameters, load_parameters
+from .parameters import EnvironmentParameters, StandParameters, load_parameters
 from .physics import HISTORY, NO_COUPLING, TRACKS
 
 #: Current monitors on the Galil analog inputs: volts per ampere.
@@ -63,6 +63,7 @@ class Stand:
         s["jam_reference"] = jam.get("reference", 100.0)
         s["jam_exponent"] = jam.get("exponent", 1.0)
         s["spall_friction"] = p.vibration.spall_friction
+        self._set_environment(p.environment, seed)
         self.outputs = 0
         #: the component faults as the compiled physics reads them: kind, actuator, onset,
         #: magnitude, growth (schedule order, which is the order their levels add up in)
@@ -88,6 +89,30 @@ class Stand:
         self._vibration = np.array([v.gain, v.balls_per_turn, v.spall_impulse, v.spall_decay,
                                     v.resonance, v.noise])
         physics.record_history(self._acts, s, self._faults, self._history)
+
+    def _set_environment(self, env: EnvironmentParameters, seed: int) -> None:
+        """The environment's figures into the compiled state; the tones' phases drawn by the
+        seed from a generator of their own (a clean stand draws nothing: its readings stay
+        those of the same seed without an environment)."""
+        s = self._state
+        s["ambient0"] = self.params.ambient_temperature
+        s["ambient_swing"] = env.ambient_swing
+        s["ambient_omega"] = TWO_PI / env.ambient_period if env.ambient_period else 0.0
+        s["backlash_half"] = 0.5 * env.backlash
+        self._tones = np.zeros((0, 3))
+        if env.clean:
+            return
+        rng = np.random.default_rng(seed + 3_000_003)
+        if len(env.load_disturbance_hz) > 3:
+            raise ValueError("the load path carries up to three disturbance tones")
+        hz = (*env.load_disturbance_hz, 0.0, 0.0, 0.0)[:3]
+        s["disturbance"] = env.load_disturbance
+        for n, f in enumerate(hz):
+            s[f"disturbance_w{n}"] = TWO_PI * f
+            s[f"disturbance_p{n}"] = rng.uniform(0.0, TWO_PI)
+        #: the structure's tones at the accelerometers: ω, amplitude (g), phase
+        self._tones = np.array([(TWO_PI * f, env.structure_tone, rng.uniform(0.0, TWO_PI))
+                                for f in env.structure_tone_hz]).reshape(-1, 3)
 
     # -- the stand's state ---------------------------------------------------------------------
 
@@ -226,7 +251,9 @@ class Stand:
 
     def _plan(self, sensors: tuple[str, ...], coupled: int | None) -> tuple[np.ndarray, ...]:
         """How :func:`.sensing.readings` computes these sensors with this coupling."""
-        rows, sigmas = zip(*(sensing.plan(s, self.params.noise, self.params.vibration)
+        p = self.params
+        rows, sigmas = zip(*(sensing.plan(s, p.noise, p.vibration,
+                                          p.environment.structure_vibration)
                              for s in sensors), strict=True)
         loaded = f"accel_{ROLES[coupled]}" if coupled is not None else None
         return (np.array(rows), np.array(sigmas), np.array([s == loaded for s in sensors]))
@@ -253,7 +280,7 @@ class Stand:
                  else np.zeros((0, times.size)))
         values = np.empty((len(sensors), times.size))
         sensing.readings(window, times, plans, sigmas, coupled, draws, self._vibration,
-                         values)
+                         self._tones, values)
         for k, sensor in enumerate(sensors):
             for f in self._sensor_faults.get(sensor, ()):
                 values[k] = f.apply_block(times, values[k])

@@ -14,7 +14,7 @@ import math
 import threading
 from collections.abc import Callable
 
-from .model import PREDICTION_FIELDS, ROW_FIELDS, TEMPERATURES
+from hil.view.model import PREDICTION_FIELDS, ROW_FIELDS, TEMPERATURES
 
 #: points each time series keeps in a live tab: the last ten minutes at 10 Hz (a recording
 #: shows all of it); redrawing more is what a browser on the stand's machine pays for
@@ -103,125 +103,37 @@ def make_document(store: Store, stop: Callable[[], None] | None) -> Callable:
 
     def build(doc) -> None:
         from bokeh.layouts import column, row
-        from bokeh.models import (
-            Button,
-            ColumnDataSource,
-            DataTable,
-            Div,
-            Range1d,
-            Slider,
-            Span,
-            TableColumn,
-        )
-        from bokeh.plotting import figure
+        from bokeh.models import ColumnDataSource, DataTable, Div, Range1d, TableColumn
 
         rows, events, predictions, state, ended = store.since(0, 0, 0)
         config = store.config
-        cursor_rows = len(rows)
+        cursor = [len(rows), len(events), len(predictions)]
         if stop is not None:  # a live tab shows what its time series keep
             rows = rows[-ROLLOVER:]
-        src = ColumnDataSource(_columns(rows, ROW_FIELDS), name="rows")
-        ev = ColumnDataSource(_event_columns(events), name="events")
-        pred = ColumnDataSource(_predictions(predictions), name="predictions")
-        cone = ColumnDataSource(_cone(predictions), name="cone")
+        sources = {"rows": ColumnDataSource(_columns(rows, ROW_FIELDS), name="rows"),
+                   "events": ColumnDataSource(_event_columns(events), name="events"),
+                   "predictions": ColumnDataSource(_predictions(predictions),
+                                                   name="predictions"),
+                   "cone": ColumnDataSource(_cone(predictions), name="cone")}
         x = Range1d(0, max(10.0, rows[-1]["t"] if rows else 10.0))
-
-        def panel(title: str, y: str, name: str):
-            f = figure(height=170, sizing_mode="stretch_width", x_range=x, title=title,
-                       y_axis_label=y, tools="pan,wheel_zoom,box_zoom,reset", name=name)
-            f.toolbar.logo = None
-            return f
-
-        pos = panel("positions and setpoint", "mm", "positions")
-        for fld, colour in (("position_faulty", "#1565c0"), ("position_nominal", "#90a4ae")):
-            pos.line("t", fld, source=src, color=colour, legend_label=fld.split("_")[1])
-        pos.line("t", "position_setpoint", source=src, color="black", line_dash="dashed",
-                 legend_label="setpoint")
-        cur = panel("motor currents and the combined limit", "A", "currents")
-        for fld, colour in (("current_faulty", "#1565c0"), ("current_nominal", "#90a4ae"),
-                            ("current_load", "#6a1b9a"), ("current_combined", "black")):
-            cur.line("t", fld, source=src, color=colour, legend_label=fld.split("_")[1])
-        cur.add_layout(Span(location=config.get("current_limit", 6.0), dimension="width",
-                            line_color="red", line_dash="dashed"))
-        load = panel("load and its setpoint", "N", "load")
-        load.line("t", "load", source=src, color="#2e7d32", legend_label="load cell")
-        load.line("t", "load_setpoint", source=src, color="black", line_dash="dashed",
-                  legend_label="setpoint")
-        temp = panel("temperatures and the abort lines", "°C", "temperatures")
-        for fld, colour in zip(TEMPERATURES, ("#b0bec5", "#78909c", "#ef9a9a", "#c62828"),
-                               strict=True):
-            temp.line("t", fld, source=src, color=colour, legend_label=fld[3:])
-        temp.add_layout(Span(location=config.get("temperature_abort", 60.0), dimension="width",
-                             line_color="red", line_dash="dashed"))
-        if config.get("failure_temperature"):
-            temp.add_layout(Span(location=config["failure_temperature"], dimension="width",
-                                 line_color="orange", line_dash="dotted"))
-        vib = panel("vibration energy (RMS of the 20 kHz accelerometers)", "V", "vibration")
-        vib.line("t", "vibration_faulty", source=src, color="#1565c0", legend_label="faulty")
-        vib.line("t", "vibration_nominal", source=src, color="#90a4ae", legend_label="nominal")
-        prog = figure(height=220, sizing_mode="stretch_width", title="prognosis: RUL, its 90 %"
-                      " band and the α-λ cone (α = 0.2 about the newest EOL)",
-                      y_axis_label="RUL, min", x_axis_label="stand time, s", name="prognosis",
-                      tools="pan,wheel_zoom,reset")
-        prog.toolbar.logo = None
-        prog.varea("t", "lower", "upper", source=cone, fill_alpha=0.15, color="grey")
-        prog.line("t", "rul", source=cone, color="grey", line_dash="dashed")
-        prog.varea("t_p", "rul_lower", "rul_upper", source=pred, fill_alpha=0.3,
-                   color="#1565c0")
-        prog.scatter("t_p", "rul_min", source=pred, color="#1565c0", size=6)
-        for f in (pos, cur, load, temp, vib):
-            f.legend.location = "top_left"
-            f.legend.label_text_font_size = "8pt"
-            f.legend.background_fill_alpha = 0.5
+        stand = _stand_panels(sources["rows"], x, config)
+        prog = _prognosis_panel(sources["cone"], sources["predictions"])
         head_html, diag_html = _state_html(state, config, ended)
         head = Div(text=head_html, name="state", sizing_mode="stretch_width")
         diag = Div(text=diag_html, name="diagnosis", width=420)
-        table = DataTable(source=ev, name="event_table", height=260, width=520,
+        table = DataTable(source=sources["events"], name="event_table", height=260, width=520,
                           columns=[TableColumn(field="t", title="t, s", width=60),
                                    TableColumn(field="kind", title="kind", width=160),
                                    TableColumn(field="text", title="text", width=300)])
-        controls = []
-        if stop is not None:
-            button = Button(label="Stop the stand (safe stop)", button_type="danger",
-                            name="stop")
-
-            def clicked() -> None:
-                stop()
-                button.label = "Stop requested: the stand is being stopped safely"
-                button.disabled = True
-
-            button.on_click(clicked)
-            controls.append(button)
-        else:
-            end = rows[-1]["t"] if rows else 0.0
-            slider = Slider(start=0.0, end=max(end, 0.1), value=max(end, 0.1), step=0.1,
-                            title="stand time, s", name="slider", sizing_mode="stretch_width")
-            full = (rows, events, predictions)
-
-            def moved(attr, old, new) -> None:
-                r = [x for x in full[0] if x["t"] <= new]
-                e = [x for x in full[1] if x[0] <= new]
-                p = [x for x in full[2] if x["t_p"] <= new]
-                src.data = _columns(r, ROW_FIELDS)
-                ev.data = _event_columns(e)
-                pred.data = _predictions(p)
-                cone.data = _cone(p)
-                from .model import ViewModel  # the panels as they stood at that time
-
-                replay = ViewModel.state_at(e, new)
-                head.text, diag.text = _state_html(replay, config, False)
-
-            slider.on_change("value_throttled", moved)
-            controls.append(slider)
-        doc.add_root(column(head, *controls, row(column(pos, cur, load, temp, vib,
-                                                        sizing_mode="stretch_width"),
-                                                 column(diag, table, prog, width=540),
-                                                 sizing_mode="stretch_width"),
+        control = (_stop_button(stop) if stop is not None else
+                   _time_slider(sources, (rows, events, predictions), head, diag, config))
+        doc.add_root(column(head, control, row(column(*stand, sizing_mode="stretch_width"),
+                                               column(diag, table, prog, width=540),
+                                               sizing_mode="stretch_width"),
                             sizing_mode="stretch_width"))
         doc.title = f"FLEA live view — {config.get('title', '')}"
         if stop is None:
             return
-        cursor = [cursor_rows, len(events), len(predictions)]
 
         def update() -> None:
             new_rows, new_events, new_preds, now, over = store.since(*cursor)
@@ -229,20 +141,124 @@ def make_document(store: Store, stop: Callable[[], None] | None) -> Callable:
             cursor[1] += len(new_events)
             cursor[2] += len(new_preds)
             if new_rows:
-                src.stream(_columns(new_rows, ROW_FIELDS), rollover=ROLLOVER)
+                sources["rows"].stream(_columns(new_rows, ROW_FIELDS), rollover=ROLLOVER)
                 x.end = max(x.end, new_rows[-1]["t"])
             if new_events:
-                ev.stream(_event_columns(new_events))
+                sources["events"].stream(_event_columns(new_events))
             if new_preds:
                 with store.lock:
                     every = list(store.predictions)
-                pred.data = _predictions(every)
-                cone.data = _cone(every)
+                sources["predictions"].data = _predictions(every)
+                sources["cone"].data = _cone(every)
             head.text, diag.text = _state_html(now, config, over)
 
         doc.add_periodic_callback(update, UPDATE_MS)
 
     return build
+
+
+def _stand_panels(src, x, config: dict) -> list:
+    """The stand's time series on one shared time axis: positions, currents with the
+    combined limit, load, temperatures with the abort lines, vibration energy."""
+    from bokeh.models import Span
+    from bokeh.plotting import figure
+
+    def panel(title: str, y: str, name: str):
+        f = figure(height=170, sizing_mode="stretch_width", x_range=x, title=title,
+                   y_axis_label=y, tools="pan,wheel_zoom,box_zoom,reset", name=name)
+        f.toolbar.logo = None
+        return f
+
+    pos = panel("positions and setpoint", "mm", "positions")
+    for fld, colour in (("position_faulty", "#1565c0"), ("position_nominal", "#90a4ae")):
+        pos.line("t", fld, source=src, color=colour, legend_label=fld.split("_")[1])
+    pos.line("t", "position_setpoint", source=src, color="black", line_dash="dashed",
+             legend_label="setpoint")
+    cur = panel("motor currents and the combined limit", "A", "currents")
+    for fld, colour in (("current_faulty", "#1565c0"), ("current_nominal", "#90a4ae"),
+                        ("current_load", "#6a1b9a"), ("current_combined", "black")):
+        cur.line("t", fld, source=src, color=colour, legend_label=fld.split("_")[1])
+    cur.add_layout(Span(location=config.get("current_limit", 6.0), dimension="width",
+                        line_color="red", line_dash="dashed"))
+    load = panel("load and its setpoint", "N", "load")
+    load.line("t", "load", source=src, color="#2e7d32", legend_label="load cell")
+    load.line("t", "load_setpoint", source=src, color="black", line_dash="dashed",
+              legend_label="setpoint")
+    temp = panel("temperatures and the abort lines", "°C", "temperatures")
+    for fld, colour in zip(TEMPERATURES, ("#b0bec5", "#78909c", "#ef9a9a", "#c62828"),
+                           strict=True):
+        temp.line("t", fld, source=src, color=colour, legend_label=fld[3:])
+    temp.add_layout(Span(location=config.get("temperature_abort", 60.0), dimension="width",
+                         line_color="red", line_dash="dashed"))
+    if config.get("failure_temperature"):
+        temp.add_layout(Span(location=config["failure_temperature"], dimension="width",
+                             line_color="orange", line_dash="dotted"))
+    vib = panel("vibration energy (RMS of the 20 kHz accelerometers)", "V", "vibration")
+    vib.line("t", "vibration_faulty", source=src, color="#1565c0", legend_label="faulty")
+    vib.line("t", "vibration_nominal", source=src, color="#90a4ae", legend_label="nominal")
+    panels = [pos, cur, load, temp, vib]
+    for f in panels:
+        f.legend.location = "top_left"
+        f.legend.label_text_font_size = "8pt"
+        f.legend.background_fill_alpha = 0.5
+    return panels
+
+
+def _prognosis_panel(cone, pred):
+    """RUL with its 90 % band at each prediction, inside the α-λ cone."""
+    from bokeh.plotting import figure
+
+    prog = figure(height=220, sizing_mode="stretch_width", title="prognosis: RUL, its 90 %"
+                  " band and the α-λ cone (α = 0.2 about the newest EOL)",
+                  y_axis_label="RUL, min", x_axis_label="stand time, s", name="prognosis",
+                  tools="pan,wheel_zoom,reset")
+    prog.toolbar.logo = None
+    prog.varea("t", "lower", "upper", source=cone, fill_alpha=0.15, color="grey")
+    prog.line("t", "rul", source=cone, color="grey", line_dash="dashed")
+    prog.varea("t_p", "rul_lower", "rul_upper", source=pred, fill_alpha=0.3, color="#1565c0")
+    prog.scatter("t_p", "rul_min", source=pred, color="#1565c0", size=6)
+    return prog
+
+
+def _stop_button(stop: Callable[[], None]):
+    """A live run's stop: the bridge's safe stop, and a button that says it was asked."""
+    from bokeh.models import Button
+
+    button = Button(label="Stop the stand (safe stop)", button_type="danger", name="stop")
+
+    def clicked() -> None:
+        stop()
+        button.label = "Stop requested: the stand is being stopped safely"
+        button.disabled = True
+
+    button.on_click(clicked)
+    return button
+
+
+def _time_slider(sources: dict, full: tuple, head, diag, config: dict):
+    """A recording's time slider: every panel redrawn as it stood at the chosen time."""
+    from bokeh.models import Slider
+
+    rows = full[0]
+    end = rows[-1]["t"] if rows else 0.0
+    slider = Slider(start=0.0, end=max(end, 0.1), value=max(end, 0.1), step=0.1,
+                    title="stand time, s", name="slider", sizing_mode="stretch_width")
+
+    def moved(attr, old, new) -> None:
+        r = [x for x in full[0] if x["t"] <= new]
+        e = [x for x in full[1] if x[0] <= new]
+        p = [x for x in full[2] if x["t_p"] <= new]
+        sources["rows"].data = _columns(r, ROW_FIELDS)
+        sources["events"].data = _event_columns(e)
+        sources["predictions"].data = _predictions(p)
+        sources["cone"].data = _cone(p)
+        from hil.view.model import ViewModel  # the panels as they stood at that time
+
+        replay = ViewModel.state_at(e, new)
+        head.text, diag.text = _state_html(replay, config, False)
+
+    slider.on_change("value_throttled", moved)
+    return slider
 
 
 __all__ = ["Store", "make_document"]

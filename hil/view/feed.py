@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import os
 import pickle
 import subprocess
 import sys
@@ -23,8 +24,7 @@ import time
 from collections import deque
 
 from drivers.streams import Stream
-
-from .model import ROW_RATE, ViewConfig, ViewModel
+from hil.view.model import ROW_RATE, ViewConfig, ViewModel
 
 log = logging.getLogger(__name__)
 
@@ -33,21 +33,24 @@ SEND_PERIOD = 0.2
 #: hand-overs kept for the sender at most: beyond, the oldest go (the view is a copy)
 MAX_QUEUED = 100000
 START_TIMEOUT = 60.0
+#: the view's process yields the CPU to the stand: on a machine with fewer cores than the
+#: stand, its server and a page build take what the loop leaves, not a share of it
+VIEW_NICENESS = 10
 
 
 class ViewFeed:
     """The live view's process and what feeds it; :meth:`close` when the run has ended."""
 
     def __init__(self, address: str, config: ViewConfig, request_stop) -> None:
-        from ..one_core import unpinned
+        from hil.stand.one_core import unpinned
 
         cores = unpinned()
-        # its own session (a Ctrl-C at the terminal is the bridge's to answer) and the cores
-        # the stand does not use
+        # its own session (a Ctrl-C at the terminal is the bridge's to answer), the cores
+        # the stand does not use, and a lower priority than the stand's
         self._process = subprocess.Popen(
             [sys.executable, "-m", "hil.view.server", "live", address],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, start_new_session=True,
-            preexec_fn=(lambda: _pin(cores)) if cores else None)
+            preexec_fn=lambda: _yield_to_stand(cores))
         self.url = self._read_url()
         self._queue: deque = deque(maxlen=MAX_QUEUED)
         self._latest: dict = {}
@@ -136,7 +139,8 @@ class ViewFeed:
     def _send_loop(self) -> None:
         # off the stand's core: a thread starts where its starter was pinned
         if self._cores:
-            _pin(self._cores)
+            with contextlib.suppress(OSError, AttributeError):
+                os.sched_setaffinity(0, self._cores)
         while not self._closed.wait(SEND_PERIOD):
             try:
                 self._drain()
@@ -163,11 +167,14 @@ class ViewFeed:
             self._process.wait(timeout=5.0)
 
 
-def _pin(cores: set[int]) -> None:
-    import os
-
-    with contextlib.suppress(OSError, AttributeError):
-        os.sched_setaffinity(0, cores)
+def _yield_to_stand(cores: set[int]) -> None:
+    """In the view's process before it runs: the cores the stand leaves, if it pinned any,
+    and a niceness that gives the stand the CPU whenever both want it."""
+    if cores:
+        with contextlib.suppress(OSError, AttributeError):
+            os.sched_setaffinity(0, cores)
+    with contextlib.suppress(OSError):
+        os.nice(VIEW_NICENESS)
 
 
 class ViewTap:

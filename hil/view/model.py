@@ -117,44 +117,57 @@ class ViewModel:
 
     def update(self, block: SampleBlock) -> None:
         """The newest values a block brings (no row is emitted)."""
-        last = block.data[-1]
+        taker = {Stream.DATA_RECORD: self._from_record, Stream.SETPOINTS: self._from_setpoints,
+                 Stream.DAQ_HIGH: self._from_high, Stream.DAQ_LOW: self._from_low,
+                 "prognosis": self._from_prognosis}.get(block.stream)
+        if taker is not None:
+            taker(block)
+
+    def _from_record(self, block: SampleBlock) -> None:
+        """Positions and motor currents (and their sum, the supply's load) from the
+        controller's data record."""
+        last, ch, v, c = block.data[-1], block.channels, self._latest, self.config
+        for role in ("nominal", "faulty"):
+            name = f"{c.axes[role]}.motor_position"
+            if name in ch:
+                v[f"position_{role}"] = last[ch.index(name)] / c.counts_per_metre * 1e3
+        total = 0.0
+        for role in ("nominal", "faulty", "load"):
+            name = f"{c.axes[role]}.analog_in"
+            if name in ch:
+                amps = float(last[ch.index(name)]) * c.amps_per_volt
+                v[f"current_{role}"] = amps
+                total += abs(amps)
+        v["current_combined"] = total
+
+    def _from_setpoints(self, block: SampleBlock) -> None:
+        last, ch = block.data[-1], block.channels
+        self._latest["position_setpoint"] = float(last[ch.index("position_setpoint")]) * 1e3
+        self._latest["load_setpoint"] = float(last[ch.index("force_setpoint")])
+
+    def _from_high(self, block: SampleBlock) -> None:
+        """Vibration energy: the RMS of the block's accelerometer samples."""
         ch = block.channels
-        v = self._latest
-        if block.stream == Stream.DATA_RECORD:
-            c = self.config
-            for role in ("nominal", "faulty"):
-                name = f"{c.axes[role]}.motor_position"
-                if name in ch:
-                    v[f"position_{role}"] = last[ch.index(name)] / c.counts_per_metre * 1e3
-            total = 0.0
-            for role in ("nominal", "faulty", "load"):
-                name = f"{c.axes[role]}.analog_in"
-                if name in ch:
-                    amps = float(last[ch.index(name)]) * c.amps_per_volt
-                    v[f"current_{role}"] = amps
-                    total += abs(amps)
-            v["current_combined"] = total
-        elif block.stream == Stream.SETPOINTS:
-            v["position_setpoint"] = float(last[ch.index("position_setpoint")]) * 1e3
-            v["load_setpoint"] = float(last[ch.index("force_setpoint")])
-        elif block.stream == Stream.DAQ_HIGH:
-            for role in ("nominal", "faulty"):
-                name = f"accel_{role}"
-                if name in ch:
-                    col = block.data[:, ch.index(name)]
-                    v[f"vibration_{role}"] = float(np.sqrt(np.nanmean(col * col)))
-                    self._vibration_t[role] = block.t_last
-        elif block.stream == Stream.DAQ_LOW:
-            if "load_cell" in ch:
-                v["load"] = float(last[ch.index("load_cell")]) / (
-                    self.config.load_cell_volts_per_newton)
-            for name in TEMPERATURES:
-                if name in ch:
-                    v[name] = float(last[ch.index(name)])
-        elif block.stream == "prognosis":
-            for row in block.data:
-                self.predictions.append(dict(zip(PREDICTION_FIELDS, map(float, row[:5]),
-                                                 strict=True)))
+        for role in ("nominal", "faulty"):
+            name = f"accel_{role}"
+            if name in ch:
+                col = block.data[:, ch.index(name)]
+                self._latest[f"vibration_{role}"] = float(np.sqrt(np.nanmean(col * col)))
+                self._vibration_t[role] = block.t_last
+
+    def _from_low(self, block: SampleBlock) -> None:
+        last, ch = block.data[-1], block.channels
+        if "load_cell" in ch:
+            self._latest["load"] = float(last[ch.index("load_cell")]) / (
+                self.config.load_cell_volts_per_newton)
+        for name in TEMPERATURES:
+            if name in ch:
+                self._latest[name] = float(last[ch.index(name)])
+
+    def _from_prognosis(self, block: SampleBlock) -> None:
+        for row in block.data:
+            self.predictions.append(dict(zip(PREDICTION_FIELDS, map(float, row[:5]),
+                                             strict=True)))
 
     def _rows_to(self, t: float) -> None:
         if self._next_row is None:

@@ -18,8 +18,8 @@ import socket
 import sys
 import threading
 
-from .app import Store, make_document
-from .model import ViewConfig, ViewModel
+from hil.view.app import Store, make_document
+from hil.view.model import ViewConfig, ViewModel
 
 #: seconds the server stays up after the run ended, for the page to show how it ended
 LINGER = 2.0
@@ -107,9 +107,8 @@ def _live(address: str) -> int:
 
 def load_recording(path: str) -> Store:
     """A recording's blocks and events through the view's model, in time order."""
-    from hil.recording import read_blocks, read_events, read_properties
-
-    from ..config import SafetyLimits
+    from hil.records.recording import read_blocks, read_events, read_properties
+    from hil.scenario.config import SafetyLimits
 
     props = read_properties(path)
     stand, limits = (json.loads(v) if isinstance(v, str) else (v or {})

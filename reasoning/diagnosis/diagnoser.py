@@ -30,7 +30,7 @@ MODE_TIME = 2.0  # s after detection whose load decides the operating mode
 FEATURE_WINDOW = 4.0  # s of 20 kHz data after detection the features are computed on
 #: A: where a motor current counts as saturated, without a stand's torque limit to go by
 #: (90 % of the amplifiers' 10 A); a stand whose controller limits the torque passes 90 % of
-#: that limit (:func:`hil.diagnosis.saturation_current`)
+#: that limit (:func:`hil.online.diagnoser.saturation_current`)
 SATURATION_CURRENT = 9.0
 
 

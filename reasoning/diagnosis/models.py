@@ -77,7 +77,14 @@ class ThermalParameters:
     ambient: float = 25.0  # °C
 
     def vector(self) -> np.ndarray:
+        """The five rates, in the order the thermal fit varies them."""
         return np.array([self.a_cu, self.b_wh, self.b_hw, self.a_f, self.b_ha])
+
+    @classmethod
+    def from_vector(cls, rates: np.ndarray, ambient: float) -> ThermalParameters:
+        """The parameters the thermal fit found: :meth:`vector`'s rates and an ambient."""
+        a_cu, b_wh, b_hw, a_f, b_ha = (float(r) for r in rates)
+        return cls(a_cu, b_wh, b_hw, a_f, b_ha, ambient)
 
 
 class ThermalObserver:
@@ -96,6 +103,7 @@ class ThermalObserver:
             first_reading: float) -> np.ndarray:
         if self.t_w is None:
             self.start(first_reading)
+        assert self.t_w is not None
         p = self.p
         out = np.empty(current.size)
         t_w, t_h = self.t_w, self.t_h
@@ -181,7 +189,7 @@ def fit_thermal(runs: list[Frames], dt: float, currents: list[np.ndarray],
     step = 10  # simulate on 0.1 s steps: the time constants are tens of seconds
 
     def simulate(theta: np.ndarray) -> np.ndarray:
-        p = ThermalParameters(*np.exp(theta), ambient=ambient)
+        p = ThermalParameters.from_vector(np.exp(theta), ambient)
         out = []
         for fr, i, w in zip(runs, currents, works, strict=True):
             obs = ThermalObserver(p)
@@ -198,7 +206,7 @@ def fit_thermal(runs: list[Frames], dt: float, currents: list[np.ndarray],
 
     fit = least_squares(simulate, np.log(p0.vector()), loss="soft_l1", f_scale=0.05,
                         max_nfev=200)
-    return ThermalParameters(*np.exp(fit.x), ambient=ambient)
+    return ThermalParameters.from_vector(np.exp(fit.x), ambient)
 
 
 def fit_vibration(runs: list[Frames], accel: list[tuple[np.ndarray, np.ndarray]],

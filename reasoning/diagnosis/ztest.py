@@ -146,12 +146,12 @@ class SymbolGenerator:
                 sym = Symbol(c, self.detected[0], self._last[c])
                 self.symbols[c] = sym
                 news.append(("symbol", sym))
-            sym = self.symbols.get(c)
-            if sym is not None and sym.slope is None and len(sym.values) >= 3:
-                span = sym.values[-1][0] - sym.values[0][0]
+            known = self.symbols.get(c)
+            if known is not None and known.slope is None and len(known.values) >= 3:
+                span = known.values[-1][0] - known.values[0][0]
                 if span >= 2.0:  # a shorter trend, judged against its larger nominal spread
-                    sym.slope = self._slope(c, sym, (self.s.slope_window / span) ** 1.5)
-                    news.append(("slope", sym))
+                    known.slope = self._slope(c, known, (self.s.slope_window / span) ** 1.5)
+                    news.append(("slope", known))
         return news
 
     def _slope(self, channel: str, sym: Symbol, widen: float = 1.0) -> str:

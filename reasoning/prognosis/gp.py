@@ -83,7 +83,7 @@ def time_like(cycle: bool) -> np.ndarray:
     return np.concatenate([mask, [False, False]]) if cycle else mask
 
 
-def trend_basis(x: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def trend_basis(x: np.ndarray, tau: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """g(x) = τ(1 − e^{−x/τ}) and its derivative in log τ, h = g − x·e^{−x/τ}."""
     e = np.exp(-x / tau)
     g = tau * (1.0 - e)
@@ -240,6 +240,12 @@ def _psd_factor(cov: np.ndarray) -> np.ndarray:
 class GPBatch:
     """q independent GPs on (q, k) inputs and outputs; fit, then predict or sample.
 
+    Shaped as scikit-learn's estimators: the hyperparameters of the search (``period``,
+    ``harmonics``, the ``start`` θ, ``iterations``, ``tol``) in the constructor,
+    ``fit(x, y)`` returning the estimator, the fitted θ as ``theta_`` and the training
+    inputs as ``x_train_``. ``iterations=0`` fits nothing: θ stays at ``start`` (the
+    likelihood and its derivatives can then be read there).
+
     ``period`` (in the scaled input) adds the duty-cycle term
     c₃·Σₕ r^{h−1}·cos(hω(x − x')), h = 1…4: a periodic covariance as a finite Fourier
     series with geometrically falling weights. The run-to-failure profile heats the
@@ -249,32 +255,44 @@ class GPBatch:
     is of rank 2·4 and its derivatives cost no more than the trend's.
     """
 
-    def __init__(self, x: np.ndarray, y: np.ndarray, period: float | None = None,
-                 harmonics: int = HARMONICS) -> None:
-        self.x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        self.y_mean = y.mean(axis=1, keepdims=True)
-        self.y_std = y.std(axis=1, keepdims=True) + 1e-12
-        self.y = (y - self.y_mean) / self.y_std
-        self.d2 = (self.x[:, :, None] - self.x[:, None, :]) ** 2
-        lo, hi = self.x.min(axis=1), self.x.max(axis=1)
-        self.centre, self.half_range = 0.5 * (lo + hi), 0.5 * (hi - lo)  # of the series
+    def __init__(self, period: float | None = None, harmonics: int = HARMONICS, *,
+                 start: np.ndarray | None = None, iterations: int = 30,
+                 tol: float = 1e-5) -> None:
         self.period = period
         self.harmonics = harmonics
-        self.cycle = period is not None
-        self.F = cycle_basis(self.x, period, harmonics) if self.cycle else None
-        self.order = cycle_order(harmonics)
-        self.bounds = bounds(self.cycle)
-        self.theta = np.tile(initial(self.cycle), (self.x.shape[0], 1))
+        self.start = start  # θ to start from (one row for all, or one per GP); None: initial
+        self.iterations = iterations
+        self.tol = tol
         self._state: dict | None = None
         self._fact: tuple | None = None  # θ, K's factor, K⁻¹y: see :meth:`_factor`
+
+    @property
+    def cycle(self) -> bool:
+        """Whether the covariance carries the duty-cycle series."""
+        return self.period is not None
+
+    def _set_data(self, x: np.ndarray, y: np.ndarray) -> None:
+        """The training series, standardised per GP, and what the covariance reuses of them."""
+        self.x_train_ = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        self._y_mean = y.mean(axis=1, keepdims=True)
+        self._y_std = y.std(axis=1, keepdims=True) + 1e-12
+        self._y = (y - self._y_mean) / self._y_std
+        self._d2 = (self.x_train_[:, :, None] - self.x_train_[:, None, :]) ** 2
+        lo, hi = self.x_train_.min(axis=1), self.x_train_.max(axis=1)
+        self._centre, self._half_range = 0.5 * (lo + hi), 0.5 * (hi - lo)  # of the series
+        self._F = (cycle_basis(self.x_train_, self.period, self.harmonics)
+                   if self.period is not None else None)
+        self._order = cycle_order(self.harmonics)
+        self._bounds = bounds(self.cycle)
+        self._state, self._fact = None, None
 
     # -- the marginal likelihood ----------------------------------------------------------
 
     def _weights(self, theta: np.ndarray) -> np.ndarray:
         """Per GP, the duty-cycle series' weights c₃·r^{h−1}: (q, 2·harmonics)."""
         c3, r = np.exp(theta[:, 5]), np.exp(theta[:, 6])
-        return c3[:, None] * r[:, None] ** self.order[None, :]
+        return c3[:, None] * r[:, None] ** self._order[None, :]
 
     def _evaluate(self, theta: np.ndarray) -> dict:
         """K's parts, K⁻¹ and every GP's negative log marginal likelihood at theta.
@@ -288,35 +306,35 @@ class GPBatch:
         """
         c1, ell, c2, noise, tau = np.exp(theta[:, :5]).T
         # in place where it can be: every pass over the (q, k, k) arrays is memory-bound
-        k_rbf = self.d2 * (-0.5 / ell ** 2)[:, None, None]
+        k_rbf = self._d2 * (-0.5 / ell ** 2)[:, None, None]
         np.exp(k_rbf, out=k_rbf)
         k_rbf *= c1[:, None, None]
-        g, h = trend_basis(self.x, tau[:, None])
+        g, h = trend_basis(self.x_train_, tau[:, None])
         state = {"theta": theta, "k_rbf": k_rbf, "g": g, "h": h}
         # the low-rank terms: c₂(1 + g gᵀ) + F·diag(w)·Fᵀ = V·diag(s)·Vᵀ
         V = np.stack([np.ones_like(g), g], axis=2)
         s = np.repeat(c2[:, None], 2, axis=1)
         if self.cycle:
             w = self._weights(theta)
-            V = np.concatenate([V, self.F], axis=2)
+            V = np.concatenate([V, self._F], axis=2)
             s = np.concatenate([s, w], axis=1)
             state["w"] = w
         state["V"], state["s"] = V, s
-        q, n = self.y.shape
-        terms = series_terms(self.half_range, ell, c1, noise)
+        q, n = self._y.shape
+        terms = series_terms(self._half_range, ell, c1, noise)
         solved = []
         # a group per series length, so that a GP's arithmetic is the same in any batch
         for count in np.unique(terms):
             rows = np.flatnonzero(terms == count)
             pick = _rows_of(rows, q)
             if count == 0:
-                part = _dense_solve(pick(V), pick(s), pick(k_rbf), pick(noise), pick(self.y))
+                part = _dense_solve(pick(V), pick(s), pick(k_rbf), pick(noise), pick(self._y))
             else:
-                series = rbf_series(pick(self.x) - pick(self.centre)[:, None], pick(ell),
+                series = rbf_series(pick(self.x_train_) - pick(self._centre)[:, None], pick(ell),
                                     int(count))
                 W = np.concatenate([pick(V) * np.sqrt(pick(s))[:, None, :],
                                     series * np.sqrt(pick(c1))[:, None, None]], axis=2)
-                part = _woodbury_solve(W, pick(noise), pick(self.y))
+                part = _woodbury_solve(W, pick(noise), pick(self._y))
             solved.append((rows, part))
         if len(solved) == 1:  # the usual case: no copy into a batch of the two kinds
             logdet, alpha, inv = solved[0][1]
@@ -324,7 +342,7 @@ class GPBatch:
             logdet, alpha, inv = np.empty(q), np.empty((q, n)), np.empty((q, n, n))
             for rows, part in solved:
                 logdet[rows], alpha[rows], inv[rows] = part
-        state["nll"] = 0.5 * np.einsum("bi,bi->b", self.y, alpha) + (
+        state["nll"] = 0.5 * np.einsum("bi,bi->b", self._y, alpha) + (
             0.5 * logdet + 0.5 * n * math.log(2 * math.pi))
         state["alpha"], state["inv"] = alpha, inv
         return state
@@ -336,7 +354,7 @@ class GPBatch:
 
     def nll(self, theta: np.ndarray | None = None) -> np.ndarray:
         """Negative log marginal likelihood of every GP (standardised outputs)."""
-        return self._state_at(self.theta if theta is None else theta)["nll"]
+        return self._state_at(self.theta_ if theta is None else theta)["nll"]
 
     def log_marginal_likelihood(self) -> np.ndarray:
         """Per GP, in sklearn's convention (``normalize_y``: of the standardised outputs)."""
@@ -352,11 +370,11 @@ class GPBatch:
         """
         g, h = state["g"], state["h"]
         tau = np.exp(state["theta"][:, 4])[:, None]
-        h2 = h - self.x ** 2 * (1.0 - g / tau) / tau  # ∂h/∂log τ
+        h2 = h - self.x_train_ ** 2 * (1.0 - g / tau) / tau  # ∂h/∂log τ
         columns = [np.ones_like(g), g, h, h2]
         B = np.stack(columns, axis=2)
         if self.cycle:
-            B = np.concatenate([B, self.F], axis=2)
+            B = np.concatenate([B, self._F], axis=2)
         q, nb = g.shape[0], B.shape[2]
         c2 = np.exp(state["theta"][:, 2])
 
@@ -372,11 +390,28 @@ class GPBatch:
         if self.cycle:
             w = state["w"]
             cyc = np.arange(4, nb)
-            for key, scale in ((5, 1.0), (6, self.order), ("r2", self.order ** 2)):
+            for key, scale in ((5, 1.0), (6, self._order), ("r2", self._order ** 2)):
                 Mk = np.zeros((q, nb, nb))
                 Mk[:, cyc, cyc] = w * scale
                 M[key] = Mk
         return B, M
+
+    def _atom_weights(self, n_par: int, low: list[int], noise: np.ndarray) -> np.ndarray:
+        """C: each A_i as a combination of the atoms I, N, E and the low-rank ones (in
+        ``low``'s order after the first three), per GP: (q, n_par, 3 + len(low))."""
+        q = noise.size
+        C = np.zeros((q, n_par, 3 + len(low)))
+        col = {i: a for a, i in enumerate(low, start=3)}
+        C[:, 0, 0] = 1.0  # c₁: I − σₙ²N − (trend scale) − (cycle scale)
+        C[:, 0, 1] = -noise
+        C[:, 0, col[2]] = -1.0
+        if self.cycle:
+            C[:, 0, col[5]] = -1.0
+        C[:, 1, 2] = 1.0  # ℓ
+        C[:, 3, 1] = noise  # σₙ²
+        for i in low:
+            C[:, i, col[i]] = 1.0
+        return C
 
     def _derivatives(self, state: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gradient, Fisher information and Hessian of the nll in the log hyperparameters.
@@ -396,7 +431,7 @@ class GPBatch:
         q, k = alpha.shape
         n_par = theta.shape[1]
         _, ell, _, noise, _ = np.exp(theta[:, :5]).T
-        r2 = self.d2 * (1.0 / ell ** 2)[:, None, None]  # (x − x')²/ℓ², reused below
+        r2 = self._d2 * (1.0 / ell ** 2)[:, None, None]  # (x − x')²/ℓ², reused below
         d_ell = k_rbf * r2
         B, M = self._basis(state)
         low = [i for i in (2, 4, 5, 6) if i in M]
@@ -415,7 +450,7 @@ class GPBatch:
         def second(Mx: np.ndarray) -> np.ndarray:  # ½tr(N·BMBᵀ) − ½αᵀBMBᵀα
             return 0.5 * (trace(G0, Mx) - np.einsum("bi,bij,bj->b", beta, Mx, beta))
 
-        atoms = [None, None, None, *low]  # I, N, E, then the low-rank ones by index
+        atoms: list[int | None] = [None, None, None, *low]  # I, N, E, then the low-rank ones
         n_at = len(atoms)
         T = np.zeros((q, n_at, n_at))
         T[:, 0, 0] = k
@@ -423,23 +458,13 @@ class GPBatch:
         T[:, 0, 2] = flat(inv, d_ell)  # tr E = ΣN∘∂K_ℓ (N, ∂K_ℓ symmetric)
         T[:, 1, 1] = flat(inv, inv)
         GM = {i: G0 @ M[i] for i in low}
-        for a, i in enumerate(atoms[3:], start=3):
+        for a, i in enumerate(low, start=3):
             T[:, 0, a] = trace(G0, M[i])
             T[:, 1, a] = trace(G1, M[i])
-            for b, j in enumerate(atoms[3:], start=3):
-                if b >= a:
-                    T[:, a, b] = trace(GM[i], GM[j])
-        C = np.zeros((q, n_par, n_at))
-        col = {i: a for a, i in enumerate(atoms) if i is not None}
-        C[:, 0, 0] = 1.0  # c₁: I − σₙ²N − (trend scale) − (cycle scale)
-        C[:, 0, 1] = -noise
-        C[:, 0, col[2]] = -1.0
-        if self.cycle:
-            C[:, 0, col[5]] = -1.0
-        C[:, 1, 2] = 1.0  # ℓ
-        C[:, 3, 1] = noise  # σₙ²
-        for i in low:
-            C[:, i, col[i]] = 1.0
+            for c, j in enumerate(low, start=3):
+                if c >= a:
+                    T[:, a, c] = trace(GM[i], GM[j])
+        C = self._atom_weights(n_par, low, noise)
         traces = np.einsum("bia,ba->bi", C, T[:, 0, :])  # tr(A_i) = tr(I·A_i)
         b = np.empty((q, k, n_par))  # bᵢ = ∂K_i·α, and αᵀ∂K_iα = αᵀbᵢ
         b[:, :, 0] = (k_rbf @ alpha[:, :, None])[:, :, 0]
@@ -463,7 +488,7 @@ class GPBatch:
             n_c = curved.size
             T[curved, 1, 2] = (E.reshape(n_c, 1, -1) @ inv_c.reshape(n_c, -1, 1))[:, 0, 0]
             T[curved, 2, 2] = trace(E, E)
-            for a, i in enumerate(atoms[3:], start=3):
+            for a, i in enumerate(low, start=3):
                 T[curved, 2, a] = trace(G2, pick(M[i]))
             # ∂²K/∂(log ℓ)² = ∂K_ℓ·((x − x')²/ℓ² − 2): its −2·∂K_ℓ part gives −2 × the
             # ℓ gradient, so only W = ∂K_ℓ·(x − x')²/ℓ² needs a pass of its own
@@ -493,22 +518,22 @@ class GPBatch:
     def held(self, theta: np.ndarray, grad: np.ndarray) -> np.ndarray:
         """Which hyperparameters sit on a bound that the gradient pushes further out: the
         projected step holds them there and is solved for the others."""
-        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        lo, hi = self._bounds[:, 0], self._bounds[:, 1]
         return ((theta <= lo + 1e-9) & (grad > 0)) | ((theta >= hi - 1e-9) & (grad < 0))
 
     def _rows(self, rows: np.ndarray) -> GPBatch:
         """The GPs ``rows`` as a batch of their own (the ones still converging)."""
         part = object.__new__(GPBatch)
         part.__dict__.update(self.__dict__)
-        part.x, part.y, part.d2 = self.x[rows], self.y[rows], self.d2[rows]
-        part.centre, part.half_range = self.centre[rows], self.half_range[rows]
-        part.F = self.F[rows] if self.cycle else None
+        part.x_train_, part._y, part._d2 = self.x_train_[rows], self._y[rows], self._d2[rows]
+        part._centre, part._half_range = self._centre[rows], self._half_range[rows]
+        part._F = self._F[rows] if self._F is not None else None
         part._state, part._fact = None, None
         return part
 
-    def fit(self, start: np.ndarray | None = None, iterations: int = 30,
-            tol: float = 1e-5) -> np.ndarray:
-        """Maximise every GP's marginal likelihood by damped Newton / Fisher scoring.
+    def fit(self, x: np.ndarray, y: np.ndarray) -> GPBatch:
+        """Fit q GPs on (q, k) inputs ``x`` and outputs ``y``: maximise every GP's marginal
+        likelihood by damped Newton / Fisher scoring. The fitted θ is ``theta_`` (q, n).
 
         The steps work on a compact batch of the GPs still converging: a GP that has
         converged is written back into the whole batch's state at once, and the compact
@@ -517,10 +542,12 @@ class GPBatch:
         ones (whose step is zero) until the next cut; a step where every live GP improves
         takes the trial's state whole, without a copy.
         """
-        q = self.x.shape[0]
-        start = initial(self.cycle) if start is None else np.asarray(start, dtype=float)
+        self._set_data(x, y)
+        iterations, tol = self.iterations, self.tol
+        q = self.x_train_.shape[0]
+        start = initial(self.cycle) if self.start is None else np.asarray(self.start, float)
         theta = np.tile(start, (q, 1)) if start.ndim == 1 else start.copy()
-        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        lo, hi = self._bounds[:, 0], self._bounds[:, 1]
         theta = np.clip(theta, lo, hi)
         damping = np.full(q, 1e-3)
         state = self._evaluate(theta)  # the whole batch's; finished GPs are written here
@@ -594,8 +621,8 @@ class GPBatch:
         if live.any():
             finish(live)
         self._state = state
-        self.theta = state["theta"]
-        return self.theta
+        self.theta_ = state["theta"]
+        return self
 
     # -- prediction -----------------------------------------------------------------------
 
@@ -603,7 +630,7 @@ class GPBatch:
                     fb: np.ndarray | None = None) -> np.ndarray:
         """Prior covariance between inputs xa (q or 1, m) and xb (q, n): (q, m, n).
 
-        ``fb`` is xb's cycle basis when it is known already (the data's, ``self.F``).
+        ``fb`` is xb's cycle basis when it is known already (the data's, ``self._F``).
         """
         c1, ell, c2, _, tau = np.exp(theta[:, :5]).T
         out = (xa[:, :, None] - xb[:, None, :]) ** 2
@@ -613,7 +640,7 @@ class GPBatch:
         ga, _ = trend_basis(xa, tau[:, None])
         gb, _ = trend_basis(xb, tau[:, None])
         out += c2[:, None, None] * (1.0 + ga[:, :, None] * gb[:, None, :])
-        if self.cycle:
+        if self.period is not None:
             w = self._weights(theta)[:, None, :]
             fa = cycle_basis(xa, self.period, self.harmonics)  # one row serves every GP
             fb = cycle_basis(xb, self.period, self.harmonics) if fb is None else fb
@@ -636,15 +663,15 @@ class GPBatch:
         loses what K's conditioning takes, 10⁻⁵ of the standard deviation on a long
         extrapolation.
         """
-        if self._fact is None or not np.array_equal(self._fact[0], self.theta):
-            state = self._state_at(self.theta)
+        if self._fact is None or not np.array_equal(self._fact[0], self.theta_):
+            state = self._state_at(self.theta_)
             L = _dense_factor(state["V"], state["s"], state["k_rbf"],
-                              np.exp(self.theta[:, 3]))
-            self._fact = (self.theta.copy(), L, _cho_solve(L, self.y))
+                              np.exp(self.theta_[:, 3]))
+            self._fact = (self.theta_.copy(), L, _cho_solve(L, self._y))
         return self._fact[1], self._fact[2]
 
     def _cross(self, xs: np.ndarray) -> np.ndarray:
-        return self._covariance(xs[None, :], self.x, self.theta, self.F)
+        return self._covariance(xs[None, :], self.x_train_, self.theta_, self._F)
 
     def predict(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predictive mean and standard deviation of the latent function at ``xs``, (q, m)."""
@@ -652,20 +679,20 @@ class GPBatch:
         ks = self._cross(xs)
         mean = np.einsum("bmi,bi->bm", ks, alpha)
         v = _forward(L, ks)  # L⁻¹k*: (q, k, m)
-        var = self._prior_variance(xs, self.theta) - np.einsum("bim,bim->bm", v, v)
+        var = self._prior_variance(xs, self.theta_) - np.einsum("bim,bim->bm", v, v)
         std = np.sqrt(np.maximum(var, 1e-12))
-        return mean * self.y_std + self.y_mean, std * self.y_std
+        return mean * self._y_std + self._y_mean, std * self._y_std
 
     def sample(self, xs: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` posterior trajectories of every GP at ``xs``: (q, n, m)."""
         L, alpha = self._factor()
         ks = self._cross(xs)
         mean = np.einsum("bmi,bi->bm", ks, alpha)
-        grid = np.broadcast_to(xs, (self.x.shape[0], xs.size))
+        grid = np.broadcast_to(xs, (self.x_train_.shape[0], xs.size))
         v = _forward(L, ks)  # L⁻¹k*: (q, k, m)
-        cov = self._covariance(grid, grid, self.theta) - np.transpose(v, (0, 2, 1)) @ v
+        cov = self._covariance(grid, grid, self.theta_) - np.transpose(v, (0, 2, 1)) @ v
         m = xs.size
         L = _psd_factor(0.5 * (cov + np.transpose(cov, (0, 2, 1))))
-        z = rng.standard_normal((self.x.shape[0], m, n))
+        z = rng.standard_normal((self.x_train_.shape[0], m, n))
         draws = mean[:, :, None] + L @ z  # (q, m, n)
-        return np.transpose(draws, (0, 2, 1)) * self.y_std[:, :, None] + self.y_mean[:, :, None]
+        return np.transpose(draws, (0, 2, 1)) * self._y_std[:, :, None] + self._y_mean[:, :, None]

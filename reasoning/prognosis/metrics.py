@@ -53,7 +53,7 @@ class PredictionSet:
     def index_at(self, lam: float) -> int:
         """The prediction at or just before t_λ."""
         t_lam = self.t_p + lam * (self.true_eol - self.t_p)
-        return int(max(0, np.searchsorted(self.times, t_lam + 1e-9, side="right") - 1))
+        return max(0, int(np.searchsorted(self.times, t_lam + 1e-9, side="right")) - 1)
 
 
 def _mass_inside(samples: np.ndarray, lo: float, hi: float) -> float:

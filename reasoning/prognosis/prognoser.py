@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gp import GPBatch, time_like
+from .gp import GPBatch, initial, time_like
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,8 @@ class GPPrognoser:
         ``history`` is a snapshot from :meth:`history`: a worker thread predicts from it
         while the caller goes on adding samples.
         """
-        if not self.triggered:
+        onset = self.onset_time
+        if self.fault is None or onset is None:  # not triggered yet
             return None
         t, y = history if history is not None else self.history()
         if t.size == 0:
@@ -135,31 +136,32 @@ class GPPrognoser:
         cfg = self.config
         if t.size < 10:
             return None
-        span = max(t_p - self.onset_time, 1e-6)
+        span = max(t_p - onset, 1e-6)
         k = min(cfg.k, t.size)
         idx = np.sort(np.array([self.rng.choice(t.size, k, replace=False)
                                 for _ in range(cfg.q)]), axis=1)
-        x = (t[idx] - self.onset_time) / span
+        x = (t[idx] - onset) / span
         period = cfg.period / span if cfg.period else None
-        batch = GPBatch(x, y[idx], period=period)
-        if self._theta is None or self._theta.size != batch.theta.shape[1]:
-            first = GPBatch(x[:1], y[idx][:1], period=period)
-            start = first.fit(iterations=40)[0]
+        cycle = period is not None
+        if self._theta is None or self._theta.size != initial(cycle).size:
+            first = GPBatch(period=period, iterations=40).fit(x[:1], y[idx][:1])
+            start = first.theta_[0]
         else:  # the times among the hyperparameters rescale with the span
-            start = self._theta + time_like(batch.cycle) * np.log(self._theta_span / span)
-        fitted = batch.fit(start=start, iterations=cfg.iterations, tol=cfg.tol)
-        self._theta = np.median(fitted, axis=0)
+            start = self._theta + time_like(cycle) * np.log(self._theta_span / span)
+        batch = GPBatch(period=period, start=start, iterations=cfg.iterations,
+                        tol=cfg.tol).fit(x, y[idx])
+        self._theta = np.median(batch.theta_, axis=0)
         self._theta_span = span
         # the ensemble's mean and 2σ band from now to the horizon, and from their envelope
         # the window the crossings can fall in (3σ either side): trajectories are sampled
         # there only, finely enough to resolve the duty cycle's steps
-        now = (t_p - self.onset_time) / span
+        now = (t_p - onset) / span
         scan = np.linspace(now, max(cfg.horizon, cfg.min_horizon / span), cfg.scan)
         means, stds = batch.predict(scan)  # (q, scan)
         mean = means.mean(axis=0)
         spread = np.sqrt(np.maximum((stds ** 2 + means ** 2).mean(axis=0) - mean ** 2, 0.0))
         band = np.stack([mean - 2.0 * spread, mean + 2.0 * spread])
-        times = self.onset_time + scan * span
+        times = onset + scan * span
         lowest = cfg.threshold - 3.0 * cfg.threshold_spread
         highest = cfg.threshold + 3.0 * cfg.threshold_spread
         above_early = np.flatnonzero((means + 3.0 * stds).max(axis=0) >= lowest)
@@ -172,7 +174,7 @@ class GPPrognoser:
         xs = np.linspace(lo, hi, cfg.grid)
         draws = batch.sample(xs, cfg.samples_per_gp, self.rng)  # (q, n, m)
         trajectories = draws.reshape(-1, xs.size)
-        window = self.onset_time + xs * span
+        window = onset + xs * span
         limits = cfg.threshold + cfg.threshold_spread * self.rng.standard_normal(
             trajectories.shape[0]) if cfg.threshold_spread else np.full(
             trajectories.shape[0], cfg.threshold)

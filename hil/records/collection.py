@@ -22,8 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers.streams import SampleBlock, Stream
-
-from .recording import TRIGGERED
+from hil.records.recording import TRIGGERED
 
 #: extra seconds of 20 kHz blocks held beyond the pre-trigger: a detection reaches the
 #: recorder after the diagnoser has seen the data, up to a few of its hops later
@@ -84,7 +83,7 @@ def _cut(block: SampleBlock, i0: int, i1: int, channels: tuple[str, ...] | None 
 
 
 class PolicyRecorder:
-    """Between the run and its :class:`~hil.recording.Recorder`: passes the slow streams on,
+    """Between the run and its :class:`~hil.records.recording.Recorder`: passes the slow streams on,
     and keeps of the fast ones what the policy says. Everything else is the recorder's."""
 
     def __init__(self, recorder, policy: CollectionPolicy, actuator: str) -> None:

@@ -18,8 +18,7 @@ import threading
 from collections.abc import Callable
 
 from drivers.clock import RealTimeClock
-
-from .stop import SIGNALS
+from hil.stand.stop import SIGNALS
 
 
 def serve_until_stopped(close: Callable[[], None], lifeline: bool = False) -> int:
@@ -125,7 +124,7 @@ def stand(args: argparse.Namespace) -> int:
     warm_up()  # the compiled code loaded before the real-time clock starts
     emulated = EmulatedStand(args.seed, faults, galil=args.listen,
                              idle_timeout=args.idle_timeout, remote=args.can_listen,
-                             token=args.token)
+                             token=args.token, environment=args.environment)
     emulated.start_realtime(RealTimeClock(args.speed))
     print(f"Galil DMC-4030 on {emulated.galil_url} (UDP on the same port)", flush=True)
     print(f"NI-6259 Dev1 and Dev2 on remote CAN bus {emulated.bus_url}", flush=True)

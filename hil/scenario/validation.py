@@ -176,7 +176,8 @@ def _positive(hi: float | None = None) -> Value:
 STAND = Table({
     "schema": Value(int, choices=(1,)),
     "links": Table({"galil": Value(str), "daq": Value(str),
-                    "start_timeout": _positive(3600.0)}, required=("galil", "daq")),
+                    "start_timeout": _positive(3600.0), "environment": Value(str)},
+                   required=("galil", "daq")),
     "axes": Table({r: Value(str, choices=GALIL_AXES) for r in ("nominal", "faulty", "load")},
                   required=("nominal", "faulty", "load")),
     "coupling_outputs": Table({r: Value(int, choices=tuple(GALIL_OUTPUTS))

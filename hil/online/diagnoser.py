@@ -16,10 +16,25 @@ from reasoning.diagnosis.models import NominalModel
 NOMINAL_MODEL = "flea_nominal_model.json"
 
 
-def nominal_model(path: str | Path | None = None) -> NominalModel:
-    if path is None:
-        return NominalModel.load(resources.files("hil").joinpath(f"data/{NOMINAL_MODEL}"))
-    return NominalModel.load(path)
+def model_name(environment: str = "clean") -> str:
+    """The shipped model's file for a stand in ``environment``: a stand that shakes and hums
+    is fitted on its own nominal runs, as a real stand is (``hil campaign fit
+    --environment``)."""
+    if environment in ("", "clean"):
+        return NOMINAL_MODEL
+    return f"flea_nominal_model_{Path(environment).stem}.json"
+
+
+def nominal_model(path: str | Path | None = None, environment: str = "clean") -> NominalModel:
+    """The model at ``path``, or the shipped one for the stand's ``environment``."""
+    if path is not None:
+        return NominalModel.load(path)
+    ref = resources.files("hil").joinpath(f"data/{model_name(environment)}")
+    if not ref.is_file():
+        raise FileNotFoundError(f"no nominal model is shipped for the {environment!r} "
+                                f"environment: fit one with `hil campaign fit --environment "
+                                f"{environment} --out DIR` and give it as --nominal-model")
+    return NominalModel.load(ref)
 
 
 def stand_wiring(stand: dict, actuator: str) -> Wiring:
@@ -45,9 +60,9 @@ def saturation_current(stand: dict) -> float:
 
 #: Stand seconds of blocks gathered before the diagnoser sees them. The diagnoser decides on
 #: its 0.5 s window hops whatever the blocks' size (its events carry the stand time of the
-#: window, not of the delivery), but its cost is mostly per block: fed the loop's 10 ms
-#: blocks one by one it took 30 % of a lockstep scenario, joined per hop it takes a fifth
-#: of that. An event reaches the status line at most one hop later.
+#: window, not of the delivery), but its cost is mostly per block, so it is handed one
+#: joined block per hop rather than the loop's 10 ms ones. An event reaches the status line
+#: at most one hop later.
 FEED_SPAN = 0.5
 
 
@@ -58,7 +73,8 @@ class OnlineDiagnosis:
     def __init__(self, stand: dict, actuator: str, models: tuple[int, ...] = (1,),
                  model: NominalModel | None = None, recorder=None, show=None,
                  span: float = FEED_SPAN) -> None:
-        nominal = model or nominal_model()
+        nominal = model or nominal_model(
+            environment=stand.get("links", {}).get("environment", "clean"))
         wiring = stand_wiring(stand, actuator)
         self.diagnosers = {m: Diagnoser(nominal, m, wiring,
                                         saturation_current=saturation_current(stand))

@@ -6,7 +6,7 @@ housing thermocouple at the temperature abort, either test actuator beyond its t
 limit, a stream that stopped delivering samples, the controller reporting that it aborted
 the test axis itself (its watchdog, off-on-error or abort input), and — on the real-time
 clock — a loop that no longer keeps its cycle. A lost link is reported to it by the loop.
-Every trip ends through :func:`hil.stop.safe_stop`; the exit status follows the trip's kind
+Every trip ends through :func:`hil.stand.stop.safe_stop`; the exit status follows the trip's kind
 (:attr:`Trip.exit_code`).
 """
 
@@ -15,8 +15,8 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from .config import SafetyLimits
-from .stop import EXIT_COMPLETE, EXIT_FAULT, EXIT_OPERATOR, EXIT_TRIP, EXIT_UNSAFE
+from hil.scenario.config import SafetyLimits
+from hil.stand.stop import EXIT_COMPLETE, EXIT_FAULT, EXIT_OPERATOR, EXIT_TRIP, EXIT_UNSAFE
 
 #: Stop codes by which the controller says it stopped the axis itself (DMC-40x0 SC).
 CONTROLLER_STOPS = {7: "abort (the watchdog thread, AB or the abort input)",

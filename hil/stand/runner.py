@@ -28,15 +28,14 @@ from drivers.errors import ConnectionLost, DeviceTimeout
 from drivers.galil import GalilError
 from drivers.ni6259 import AcquisitionType, ThermocoupleType
 from drivers.streams import SampleBlock, Stream
-
-from .assembly import Bench
-from .config import Scenario
-from .force_loop import ForceLoop
-from .recording import Recorder
-from .safety import Supervisor, Trip
-from .stop import EXIT_COMPLETE, StopGuard, safe_stop
-from .supply import torque_limits
-from .watchdog import HEARTBEAT, Watchdog
+from hil.records.recording import Recorder
+from hil.scenario.config import Scenario
+from hil.stand.assembly import Bench
+from hil.stand.force_loop import ForceLoop
+from hil.stand.safety import Supervisor, Trip
+from hil.stand.stop import EXIT_COMPLETE, StopGuard, safe_stop
+from hil.stand.supply import torque_limits
+from hil.stand.watchdog import HEARTBEAT, Watchdog
 
 log = logging.getLogger(__name__)
 
@@ -136,7 +135,7 @@ class StandRun:
                                              for r in ("nominal", "faulty", "load"))))
         # the load axis holds force, not position: no servo gains, its command is OF
         g.command(f"KP{load}=0;KD{load}=0;KI{load}=0;OF{load}=0")
-        # the controller's own protection before any motor is on (see hil.watchdog). The
+        # the controller's own protection before any motor is on (see hil.stand.watchdog). The
         # watchdog thread only on the real-time clock: in lockstep the controller's time is
         # the host's, so a host that stops stops the controller with it and the watchdog
         # could never fire (it would only cost the emulator forty wake-ups a stand second)
@@ -244,7 +243,8 @@ class StandRun:
     def _keep(self, block: SampleBlock | None) -> SampleBlock | None:
         """Record, keep and hand on ``block``; the loop gets it back as the sensors gave it.
         On real links a scenario's sensor faults are applied to what is recorded and
-        reasoned on (:mod:`hil.injection`), never to what the loop and the supervisor act on."""
+        reasoned on (:mod:`hil.stand.injection`), never to what the loop and the supervisor
+        act on."""
         if block is None or block.n_samples == 0:
             return None
         shown = block
@@ -260,7 +260,7 @@ class StandRun:
         return block
 
     def run(self, guard: StopGuard | None = None) -> RunResult:
-        """Set up, run the loop, and stop the stand through :func:`~hil.stop.safe_stop`
+        """Set up, run the loop, and stop the stand through :func:`~hil.stand.stop.safe_stop`
         whatever ended it: the supervisor, the profile's end, a signal (``guard``) or an
         exception from any part the loop calls (drivers, recorder, reasoning)."""
         guard = guard or StopGuard()
@@ -295,7 +295,7 @@ class StandRun:
         amps_per_volt = 1.0 / float(self.scales["current_monitor_volts_per_amp"])
         dt = 1.0 / sc.control_rate
         n_cycles = round(prof.duration * sc.control_rate)
-        samples, force_err, lateness = st.samples, st.force_err, st.lateness
+        lateness = st.lateness
         loop = ForceLoop(vpn, dt, efficiency=float(self.scales.get("load_screw_efficiency", 1.0)),
                          friction=float(self.scales.get("load_friction", 0.0)))
         x_before = prof.position(0.0)
@@ -305,7 +305,6 @@ class StandRun:
         last_status = -1.0
         switches = list(sc.coupling)
         heartbeat = HEARTBEAT
-        load_range = float(self.scales["load_range"])
         beyond = False  # the measured load is outside the stand's range (one event each time)
         #: a profile fed from outside (a live flight) says when its source has failed
         source_fault = getattr(prof, "fault", None)
@@ -316,13 +315,7 @@ class StandRun:
             if source_fault is not None and (why := source_fault(t_cmd - start)):
                 return Trip("aircraft", f"aircraft link: {why}")
             if switches and t_cmd - start >= switches[0][0]:
-                _, actuator = switches.pop(0)
-                self.bench.galil.command(f"PA{self.test_axis}=0")  # the old one to rest
-                self._couple(actuator)
-                loop.reset()  # the new coupling engages at zero force
-                if self.recorder is not None:
-                    self.recorder.event(t_cmd, "coupling", f"load coupled to the {actuator} "
-                                        f"actuator (axis {self.test_axis})")
+                self._switch_coupling(t_cmd, switches.pop(0)[1], loop)
             x = prof.position(t_cmd - start)
             # the commanded velocity, from the last cycle: a live profile plays each sample
             # once, in order, and cannot be asked ahead
@@ -346,36 +339,13 @@ class StandRun:
                 trip = self.supervisor.paced(t, late, self.bench.emulated)
                 if trip is not None:
                     return trip
-            low, high = (self._keep(task.read_block(timeout=0.0)) for task in self.tasks)
-            record = self._keep(self.dr.read_block())
-            for name, block in ((Stream.DAQ_LOW, low), (Stream.DAQ_HIGH, high),
-                                (Stream.DATA_RECORD, record)):
-                if block is not None:
-                    samples[name] = samples.get(name, 0) + block.n_samples
-                    self.supervisor.fed(name, t)
-                elif k == 1:
-                    self.supervisor.fed(name, t)
-            currents, positions, stop_code = None, {}, None
-            if record is not None:
-                last = record.data[-1]
-                currents = [last[record.channels.index(f"{a}.analog_in")] * amps_per_volt
-                            for a in (self.axes["nominal"], self.axes["faulty"], self.load_axis)]
-                for role in ("nominal", "faulty"):
-                    c = record.channels.index(f"{self.axes[role]}.motor_position")
-                    positions[role] = last[c] / counts_per_m
-                stop_code = int(last[record.channels.index(f"{self.test_axis}.stop_code")])
+            low, record = self._read_streams(k, t)
+            currents, positions, stop_code = self._latest_of(record, amps_per_volt,
+                                                             counts_per_m)
             if low is not None:
                 means = _means(low, ("load_cell", "tc_housing_nominal", "tc_housing_faulty"))
                 force = means[0] / cell
-                if f_set:
-                    force_err.append(force - f_set)
-                if held:
-                    st.force_peak = max(st.force_peak, abs(force - f_set) / abs(f_set))
-                if (abs(force) > load_range) != beyond:
-                    beyond = not beyond
-                    if beyond and self.recorder is not None:
-                        self.recorder.event(t, "load.range", f"measured load {force:+.0f} N "
-                                            f"is beyond the stand's ±{load_range:g} N")
+                beyond = self._judge_load(t, force, f_set, held, beyond)
                 housings["tc_housing_nominal"], housings["tc_housing_faulty"] = means[1:]
             trip = self.supervisor.check(t, currents, housings, positions)
             if trip is None and stop_code is not None:
@@ -390,6 +360,64 @@ class StandRun:
             if trip is not None:
                 return trip
         return None
+
+    def _switch_coupling(self, t_cmd: float, actuator: str, loop: ForceLoop) -> None:
+        """Move the load's coupling to ``actuator``: the old test actuator to rest, the new
+        coupling engaged at zero force."""
+        self.bench.galil.command(f"PA{self.test_axis}=0")
+        self._couple(actuator)
+        loop.reset()
+        if self.recorder is not None:
+            self.recorder.event(t_cmd, "coupling", f"load coupled to the {actuator} "
+                                f"actuator (axis {self.test_axis})")
+
+    def _read_streams(self, k: int, t: float) -> tuple[SampleBlock | None, SampleBlock | None]:
+        """Every stream's new samples, kept and counted; the supervisor told which stream
+        delivered (on the first cycle every stream counts as fed: its silence is timed from
+        the start). Returns the low-rate card's block and the data record's."""
+        low, high = (self._keep(task.read_block(timeout=0.0)) for task in self.tasks)
+        record = self._keep(self.dr.read_block())
+        samples = self._loop_state.samples
+        for name, block in ((Stream.DAQ_LOW, low), (Stream.DAQ_HIGH, high),
+                            (Stream.DATA_RECORD, record)):
+            if block is not None:
+                samples[name] = samples.get(name, 0) + block.n_samples
+                self.supervisor.fed(name, t)
+            elif k == 1:
+                self.supervisor.fed(name, t)
+        return low, record
+
+    def _latest_of(self, record: SampleBlock | None, amps_per_volt: float,
+                   counts_per_m: float) -> tuple[list[float] | None, dict[str, float],
+                                                 int | None]:
+        """From the newest data record: the three motor currents, the test actuators'
+        positions and the test axis's stop code (None, empty, None without a record)."""
+        if record is None:
+            return None, {}, None
+        last = record.data[-1]
+        currents = [last[record.channels.index(f"{a}.analog_in")] * amps_per_volt
+                    for a in (self.axes["nominal"], self.axes["faulty"], self.load_axis)]
+        positions = {role: last[record.channels.index(f"{self.axes[role]}.motor_position")]
+                     / counts_per_m for role in ("nominal", "faulty")}
+        stop_code = int(last[record.channels.index(f"{self.test_axis}.stop_code")])
+        return currents, positions, stop_code
+
+    def _judge_load(self, t: float, force: float, f_set: float, held: bool,
+                    beyond: bool) -> bool:
+        """The load error against its setpoint, and an event each time the measured load
+        leaves the stand's range; returns whether it is now beyond it."""
+        st = self._loop_state
+        if f_set:
+            st.force_err.append(force - f_set)
+        if held:
+            st.force_peak = max(st.force_peak, abs(force - f_set) / abs(f_set))
+        load_range = float(self.scales["load_range"])
+        if (abs(force) > load_range) != beyond:
+            beyond = not beyond
+            if beyond and self.recorder is not None:
+                self.recorder.event(t, "load.range", f"measured load {force:+.0f} N "
+                                    f"is beyond the stand's ±{load_range:g} N")
+        return beyond
 
     def _finish(self, trip: Trip | None) -> RunResult:
         """The safe stop, then the recording's end and the result (every end comes here)."""

@@ -39,9 +39,8 @@ from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
 
 from drivers.ni6259 import thermocouple
 from drivers.streams import SampleBlock
-
-from . import jsonout
-from .one_core import unpinned
+from hil.records import jsonout
+from hil.stand.one_core import unpinned
 
 EVENTS = "events"
 #: Free space (MB) below which a run stops instead of writing on: a few minutes of recording.
@@ -84,7 +83,7 @@ class Recorder:
         # from the stand's; it is told the cores to go back to instead.
         cores = unpinned()
         self._process = subprocess.Popen(
-            [sys.executable, "-m", "hil.recording", str(self.path),
+            [sys.executable, "-m", "hil.records.recording", str(self.path),
              ",".join(map(str, sorted(cores))) if cores else ""],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE,
             # its own session: a Ctrl-C at the terminal goes to the bridge, which answers it
@@ -108,7 +107,7 @@ class Recorder:
 
     def event(self, t: float, kind: str, text: str, candidates: tuple[str, ...] = ()) -> None:
         """An event at stand time ``t``; ``candidates`` (a diagnosis's) are for the
-        collection policy, which triggers on detections (:mod:`hil.collection`)."""
+        collection policy, which triggers on detections (:mod:`hil.records.collection`)."""
         self._events.append((t, kind, text))
 
     def tick(self, t: float) -> None:
@@ -242,7 +241,7 @@ def _writer_main(path: str, properties: dict[str, object], conn) -> None:
 #: times of an irregular stream, gap positions), so the stream's own group holds waveforms
 #: only and NI's tools (and npTDMS's ``as_dataframe(time_index=True)``) index all of it.
 BLOCKS = ".blocks"
-#: the group of a stream's channels kept continuously after a detection (hil.collection);
+#: the group of a stream's channels kept continuously after a detection (hil.records.collection);
 #: it reads back as the stream itself
 TRIGGERED = ".triggered"
 #: A regular stream whose next block does not start where the last one ended (a clock

@@ -9,9 +9,9 @@ settling near 40 °C.
 
 The run here drives the DMC-4030 emulator in-process (its interpreter, profiler and servo,
 position tracking at 100 Hz) with the bridge's own profile and force loop
-(:class:`hil.profiles.Profile`, :class:`hil.force_loop.ForceLoop`): the same physics and the
-same control the bridge drives over its links, without the link cost.
-``python -m hil.calibration`` prints the figures for the shipped parameters.
+(:class:`hil.stand.profiles.Profile`, :class:`hil.stand.force_loop.ForceLoop`): the same
+physics and the same control the bridge drives over its links, without the link cost.
+``python -m hil.campaigns.calibration`` prints the figures for the shipped parameters.
 """
 
 from __future__ import annotations
@@ -22,15 +22,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from emulators.plant import FaultSchedule, Stand, load_parameters
-
-from .config import embedded_stand
-from .force_loop import ForceLoop
-from .profiles import Profile
-from .supply import torque_limits
+from hil.scenario.config import embedded_stand
+from hil.stand.force_loop import ForceLoop
+from hil.stand.profiles import Profile
+from hil.stand.supply import torque_limits
 
 LB = 4.4482216  # N per pound-force
 SETPOINT_RATE = 100.0  # Hz
-CURRENT_WINDOW = 0.1  # s, the supervisor's averaging window (hil.config.SafetyLimits)
+CURRENT_WINDOW = 0.1  # s, the supervisor's averaging window (hil.scenario.config.SafetyLimits)
 MOTION, COOLDOWN = 30.0, 15.0  # s
 AMPLITUDE = 0.040  # m (80 mm peak to peak)
 FREQUENCY = 0.25  # Hz

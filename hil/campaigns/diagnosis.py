@@ -88,10 +88,12 @@ class Spec:
     duration: float = DURATION
     flight: str = ""  # shape "flight": a log to replay; "" for the synthetic flight of seed
     start: float = 0.0  # s into the log where the flight's segment starts
+    environment: str = "clean"  # the emulated stand's surroundings (stand.links.environment)
 
 
 def make_mix(model: int, seed: int = 1, counts: dict[str, int] | None = None,
-             scale: float = 1.0, flights: list[str] | None = None) -> list[Spec]:
+             scale: float = 1.0, flights: list[str] | None = None,
+             environment: str = "clean") -> list[Spec]:
     """The campaign's scenarios; ``scale`` shrinks every count (at least one each).
 
     ``flights`` makes it a flight campaign: each scenario replays a flight instead of a lab
@@ -112,10 +114,11 @@ def make_mix(model: int, seed: int = 1, counts: dict[str, int] | None = None,
             if flights:
                 path, start = flights[k % len(flights)]
                 specs.append(Spec(k, kind, "flight", 0.0, 0.0, onset, 1000 + seed * 10000 + k,
-                                  entry, (model,), FLIGHT_SECONDS, path, start))
+                                  entry, (model,), FLIGHT_SECONDS, path, start, environment))
             else:
                 specs.append(Spec(k, kind, SHAPES[k % len(SHAPES)], load, amplitude, onset,
-                                  1000 + seed * 10000 + k, entry, (model,)))
+                                  1000 + seed * 10000 + k, entry, (model,),
+                                  environment=environment))
     return specs
 
 
@@ -158,10 +161,9 @@ def _segment(log, start: float, seconds: float):
 
 def flight_of(spec: Spec):
     """The flight of ``spec``: its segment of a log, or the synthetic flight of its seed
-    (``hil.replay.read_flight``: written as a tlog, read back as a user's log is)."""
+    (``hil.flight.replay.read_flight``: written as a tlog, read back as a user's log is)."""
     from drivers.mavlink import read_log
-
-    from .replay import flight_scenario, read_flight
+    from hil.flight.replay import flight_scenario, read_flight
 
     if spec.flight:
         log = _segment(read_log(spec.flight), spec.start, spec.duration)
@@ -172,13 +174,14 @@ def flight_of(spec: Spec):
 
 
 def scenario_of(spec: Spec):
-    from .config import SafetyLimits, scenario_from_dict
+    from hil.scenario.config import SafetyLimits, scenario_from_dict
 
     if spec.shape == "flight":
         sc = flight_of(spec)
         sc.faults = [spec.entry] if spec.entry else []
         sc.safety = SafetyLimits(temperature_abort=60.0)
         sc.stand["galil"]["data_record_samples"] = 8
+        sc.stand["links"]["environment"] = spec.environment
         return _watched_accelerometer_only(sc)
     data = {"name": f"{spec.fault}-{spec.index}", "seed": spec.seed, "actuator": "faulty",
             "profile": {"shape": spec.shape, "amplitude": spec.amplitude, "frequency": 0.25,
@@ -187,7 +190,8 @@ def scenario_of(spec: Spec):
             # the paper's 6 A supply limit, as every run: the controller's torque limits
             # keep a jammed or failed motor within it
             "fault": [spec.entry] if spec.entry else [],
-            "stand": {"galil": {"data_record_samples": 8}}}
+            "stand": {"galil": {"data_record_samples": 8},
+                      "links": {"environment": spec.environment}}}
     return _watched_accelerometer_only(scenario_from_dict(data, f"<campaign {spec.index}>"))
 
 
@@ -202,11 +206,10 @@ def _watched_accelerometer_only(sc):
 
 def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = False) -> dict:
     """Run one scenario with the online diagnoser(s); a plain dict comes back (picklable)."""
+    from hil.online.diagnoser import OnlineDiagnosis, nominal_model
+    from hil.stand.assembly import assemble
+    from hil.stand.runner import StandRun
     from reasoning.diagnosis.fit import frames_of
-
-    from .assembly import assemble
-    from .diagnosis import OnlineDiagnosis, nominal_model
-    from .runner import StandRun
 
     sc = scenario_of(spec)
     # Not pinned to one core: with a stand per worker on every core, pinning gained nothing
@@ -217,7 +220,7 @@ def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = Fals
         online = None
         if not collect:
             online = OnlineDiagnosis(sc.stand, sc.actuator, spec.models,
-                                     nominal_model(model_path))
+                                     nominal_model(model_path, spec.environment))
             run.on_block = online
         else:
             run.keep_blocks = True
@@ -227,7 +230,7 @@ def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = Fals
     out = {"spec": dataclasses.asdict(spec), "end": result.end, "reason": result.reason,
            "wall": result.wall_seconds}
     if collect:
-        from .diagnosis import stand_wiring
+        from hil.online.diagnoser import stand_wiring
 
         blocks = [b for v in run.blocks.values() for b in v]
         out["run"] = frames_of(blocks, stand_wiring(sc.stand, sc.actuator))
@@ -406,7 +409,7 @@ def _confusion_png(s: dict, path: str) -> None:
 FIT_FLIGHT_SEEDS = range(200, 216)
 
 
-def nominal_specs() -> list[Spec]:
+def nominal_specs(environment: str = "clean") -> list[Spec]:
     """Every shape under five loads, two long runs that heat the housing, and synthetic
     flights (manoeuvres, turbulence, regime changes, a varying load): the spread of every
     test must hold what the diagnoser will see in flight as well as in the lab."""
@@ -417,24 +420,28 @@ def nominal_specs() -> list[Spec]:
         for load in loads:
             for amplitude in (0.025, 0.04):
                 specs.append(Spec(k, "nominal", shape, load, amplitude, 0.0,
-                                  FIT_SEEDS[k % len(FIT_SEEDS)], None))
+                                  FIT_SEEDS[k % len(FIT_SEEDS)], None,
+                                  environment=environment))
                 k += 1
     for load in (60.0, -60.0):
         specs.append(Spec(k, "nominal", "sine", load, 0.04, 0.0,
-                          FIT_SEEDS[k % len(FIT_SEEDS)], None, duration=240.0))
+                          FIT_SEEDS[k % len(FIT_SEEDS)], None, duration=240.0,
+                          environment=environment))
         k += 1
     for seed in FIT_FLIGHT_SEEDS:
         specs.append(Spec(k, "nominal", "flight", 0.0, 0.0, 0.0, seed, None,
-                          duration=FLIGHT_SECONDS))
+                          duration=FLIGHT_SECONDS, environment=environment))
         k += 1
     return specs
 
 
-def fit_nominal(executor: Executor, out: Path, scale: float = 1.0) -> Path:
-    """Run the nominal training set (every ``1/scale``-th of it) and fit a model to ``out``."""
+def fit_nominal(executor: Executor, out: Path, scale: float = 1.0,
+                environment: str = "clean") -> Path:
+    """Run the nominal training set (every ``1/scale``-th of it) and fit a model to ``out``
+    (a stand in another ``environment`` is fitted on runs in it, as a real stand would be)."""
     from reasoning.diagnosis.fit import fit
 
-    specs = nominal_specs()
+    specs = nominal_specs(environment)
     if scale < 1.0:
         step = max(1, round(1.0 / max(scale, 1e-3)))
         specs = specs[::step]

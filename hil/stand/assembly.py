@@ -15,8 +15,7 @@ from dataclasses import dataclass, field
 from drivers.clock import Clock, LockstepClock, RealTimeClock
 from drivers.galil import Galil
 from drivers.ni6259 import DaqSystem
-
-from .config import ConfigError, Scenario, parse_daq_link
+from hil.scenario.config import ConfigError, Scenario, parse_daq_link
 
 
 class StandStartError(RuntimeError):
@@ -74,6 +73,7 @@ def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Ca
         [sys.executable, "-m", "hil.cli", "emulate", "stand", "--listen", "127.0.0.1:0",
          "--can-listen", "127.0.0.1:0", "--seed", str(scenario.seed), "--speed", str(speed),
          "--faults-json", json.dumps(scenario.faults), "--lifeline",
+         "--environment", scenario.stand["links"].get("environment", "clean"),
          # only this bridge reaches its cards; "=" because a token may begin with "-"
          f"--token={secrets.token_urlsafe(16)}"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -120,7 +120,7 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
 
     An emulated stand runs in this process in lockstep, and in a process of its own (see
     :func:`spawn_emulated_stand`) in real time. ``one_core`` puts a lockstep stand's threads
-    on one core (:mod:`hil.one_core`); a campaign, whose workers already keep every core
+    on one core (:mod:`hil.stand.one_core`); a campaign, whose workers already keep every core
     busy with a stand each, turns it off.
     """
     links = scenario.stand["links"]
@@ -151,11 +151,12 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
             raise ConfigError("emulate both the Galil and the DAQ or neither: the emulated "
                               "plant is what both of them measure")
         if speed is None and one_core:  # before the emulators start threads, which inherit it
-            from .one_core import pin
+            from hil.stand.one_core import pin
 
             closers.append(pin())  # undone last, when every emulator has stopped
         try:
-            stand = EmulatedStand(scenario.seed, scenario.faults)
+            stand = EmulatedStand(scenario.seed, scenario.faults,
+                                  environment=links.get("environment"))
         except ValueError as exc:
             raise ConfigError(f"{scenario.source}: {exc}") from None
         stand.attach(clock)

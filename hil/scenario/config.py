@@ -2,8 +2,8 @@
 
 A scenario file names a profile, a run length, safety limits, faults (for an emulated stand)
 and optionally a ``[stand]`` table overriding the embedded FLEA stand (``data/flea.toml``).
-Every mistake is reported with the file and key it came from (:mod:`hil.validation`), before
-any link is opened.
+Every mistake is reported with the file and key it came from
+(:mod:`hil.scenario.validation`), before any link is opened.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from .profiles import MotionProfile, Profile
+from hil.stand.profiles import MotionProfile, Profile
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -102,9 +102,8 @@ def parse_daq_link(link: str) -> dict:
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     """A validated scenario, or a ConfigError listing every problem as ``FILE: key: what``."""
     from emulators.plant import faults as plant_faults
-
-    from . import validation as v
-    from .profiles import SHAPES
+    from hil.scenario import validation as v
+    from hil.stand.profiles import SHAPES
 
     problems = v.Problems(source)
     if not isinstance(data, dict):
@@ -149,7 +148,7 @@ def _supply_checks(stand: dict, safety: SafetyLimits, problems) -> None:
     and the load actuator together within the supply's current, so the supervisor's trip is
     the backstop, not the limit; and an abort above the failure temperature only where the
     failure itself is the run's end."""
-    from .validation import MOTOR_FAILURE_C
+    from hil.scenario.validation import MOTOR_FAILURE_C
 
     galil = stand["galil"]
     limit = galil.get("torque_limit") or {}
@@ -167,9 +166,18 @@ def _supply_checks(stand: dict, safety: SafetyLimits, problems) -> None:
 def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimits,
                   problems) -> None:
     """The rules that tie one value to another: the stand's figures bound the scenario's."""
-    from emulators.plant import faults as plant_faults
+    _profile_checks(data, stand, profile, safety, problems)
+    _supply_checks(stand, safety, problems)
+    _wiring_checks(stand, problems)
+    emulated = _link_checks(stand, problems)
+    _fault_checks(data.get("fault", []), emulated, problems)
 
-    from .validation import LOAD_CELL_RANGE_V, OF_LIMIT_V
+
+def _profile_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimits,
+                    problems) -> None:
+    """The profile within the stroke, the travel limit and what the load path can apply;
+    timed events within the run."""
+    from hil.scenario.validation import LOAD_CELL_RANGE_V, OF_LIMIT_V
 
     scales = stand["scales"]
     half_stroke = scales["stroke"] / 2
@@ -185,7 +193,6 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
     if abs(profile.load) > max_load:
         problems.add("profile.load", f"{profile.load:g} N is beyond the ±{max_load:.0f} N the "
                      "load cell reads and the load axis can command")
-    _supply_checks(stand, safety, problems)
     if profile.shape == "sweep" and profile.frequency_end <= profile.frequency:
         problems.add("profile.frequency_end", "a sweep must end above its start frequency")
     for n, entry in enumerate(data.get("fault", []), 1):
@@ -196,6 +203,10 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
         if entry["at"] >= profile.duration:
             problems.add(f"coupling[{n}].at", f"{entry['at']:g} s is after the run's "
                          f"{profile.duration:g} s")
+
+
+def _wiring_checks(stand: dict, problems) -> None:
+    """One axis per actuator, one output per coupling, one input per signal."""
     axes = stand["axes"]
     if len(set(axes.values())) != len(axes):
         problems.add("stand.axes", f"each actuator needs its own axis, not {axes}")
@@ -209,6 +220,10 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
     high = list(stand["daq"]["high"]["accelerometers"].values())
     if len(set(high)) != len(high):
         problems.add("stand.daq.high.accelerometers", f"two signals share one input: {high}")
+
+
+def _link_checks(stand: dict, problems) -> bool:
+    """Both links emulated or both real, and a real one that parses; True when emulated."""
     links = stand["links"]
     emulated = [links["galil"] == "emulated", links["daq"] == "emulated"]
     if any(emulated) and not all(emulated):
@@ -226,30 +241,46 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
             parse_daq_link(links["daq"])
         except ConfigError as exc:
             problems.add("stand.links.daq", str(exc))
-    faults = data.get("fault", [])
-    if not all(emulated):
-        # on real links the physics is real: sensor faults go into the host's data path
-        # (hil.injection), component faults cannot be made
-        for n, entry in enumerate(faults, 1):
-            if entry.get("kind") in plant_faults.COMPONENT_KINDS:
-                problems.add(f"fault[{n}]", f"a {entry['kind']}: a component fault cannot be "
-                             "injected on real links (the physics is real); only sensor faults "
-                             "are, in the host's data path")
+    environment = links.get("environment", "clean")
+    if environment != "clean" and not all(emulated):
+        problems.add("stand.links.environment", f"{environment!r}: a real stand brings its "
+                     "own surroundings; the environment is the emulated stand's")
+    elif environment != "clean":
+        from emulators.plant.parameters import load_environment
+
+        try:
+            load_environment(environment)
+        except (ValueError, OSError, KeyError) as exc:
+            problems.add("stand.links.environment", f"{environment!r}: {exc} (shipped: "
+                         "clean, realistic; or a TOML file with an [environment] table)")
+    return all(emulated)
+
+
+def _fault_checks(faults: list, emulated: bool, problems) -> None:
+    """A component fault names an actuator and needs the emulated physics; a sensor fault
+    names its sensor."""
+    from emulators.plant import faults as plant_faults
+
     for n, entry in enumerate(faults, 1):
         where = f"fault[{n}]"
-        if entry["kind"] in plant_faults.COMPONENT_KINDS:
-            for key in ("sensor",):
-                if key in entry:
-                    problems.add(f"{where}.{key}", f"a {entry['kind']} fault names an "
-                                 "actuator, not a sensor")
-        else:
-            if "sensor" not in entry:
-                problems.add(f"{where}.sensor", f"a {entry['kind']} fault needs the sensor "
-                             "it acts on")
-            for key in ("actuator", "growth"):
-                if key in entry:
-                    problems.add(f"{where}.{key}", f"a sensor fault ({entry['kind']}) takes "
-                                 "no " + key)
+        if entry.get("kind") in plant_faults.COMPONENT_KINDS:
+            if not emulated:
+                # on real links the physics is real: sensor faults go into the host's data
+                # path (hil.stand.injection), component faults cannot be made
+                problems.add(where, f"a {entry['kind']}: a component fault cannot be "
+                             "injected on real links (the physics is real); only sensor "
+                             "faults are, in the host's data path")
+            if "sensor" in entry:
+                problems.add(f"{where}.sensor", f"a {entry['kind']} fault names an "
+                             "actuator, not a sensor")
+            continue
+        if "sensor" not in entry:
+            problems.add(f"{where}.sensor", f"a {entry['kind']} fault needs the sensor "
+                         "it acts on")
+        for key in ("actuator", "growth"):
+            if key in entry:
+                problems.add(f"{where}.{key}", f"a sensor fault ({entry['kind']}) takes "
+                             "no " + key)
 
 
 def _shipped(folder: str) -> list[str]:

@@ -17,8 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from drivers.streams import SampleBlock, Stream, coalesce, concatenate
-
-from .recording import read_blocks, read_events, read_properties
+from hil.records.recording import read_blocks, read_events, read_properties
 
 
 def _legend(ax, where: str) -> None:
@@ -85,56 +84,11 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     rec = _joined(blocks, Stream.DATA_RECORD)
     sp = _joined(blocks, Stream.SETPOINTS)
     low = _joined(blocks, Stream.DAQ_LOW)
-    counts_per_m = float(config.get("counts_per_metre", 2.0e6))
-    ax = axes[0]
-    if sp is not None:
-        ax.plot(sp.times(), sp.column("position_setpoint") * 1e3, "k--", lw=0.8,
-                label="setpoint")
-    if rec is not None:
-        for a, label in (("A", "nominal"), ("B", "faulty")):
-            ax.plot(rec.times(), rec.column(f"{a}.motor_position") / counts_per_m * 1e3,
-                    lw=0.8, label=f"{label} ({a})")
-    ax.set_ylabel("position, mm")
-    _legend(ax, "upper right")
-    ax = axes[1]
-    if rec is not None:
-        for a in "ABC":
-            ax.plot(rec.times(), rec.column(f"{a}.analog_in"), lw=0.6, label=f"axis {a}")
-    ax.set_ylabel("motor current, A")
-    _legend(ax, "upper right")
-    ax = axes[2]
-    if low is not None:
-        for name in low.channels:
-            if name.startswith("tc_"):
-                ax.plot(low.times(), low.column(name), lw=0.8, label=name[3:])
-    limit = config.get("temperature_abort")
-    if limit:
-        ax.axhline(float(limit), color="r", ls=":", label=f"abort {limit} °C")
-    ax.set_ylabel("temperature, °C")
-    _legend(ax, "upper left")
-    ax = axes[3]
-    if low is not None:
-        cell = float(config.get("load_cell_volts_per_newton", 0.02))
-        ax.plot(low.times(), low.column("load_cell") / cell, lw=0.5, label="load cell")
-    if sp is not None:
-        ax.plot(sp.times(), sp.column("force_setpoint"), "k--", lw=0.8, label="setpoint")
-    ax.set_ylabel("load force, N")
-    _legend(ax, "upper right")
-    ax = axes[4]
-    if blocks.get(Stream.DAQ_HIGH):
-        # one line per channel across every stretch the recording holds (a policy
-        # recording has snapshots and a triggered stretch): NaN between them, no bridge
-        lines: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-        for piece in coalesce(blocks[Stream.DAQ_HIGH], np.inf):
-            t, rms = vibration_rms(piece)
-            for j, name in enumerate(piece.channels):
-                lines.setdefault(name, []).append((t, rms[:, j]))
-        for name, parts in lines.items():
-            t = np.concatenate([np.append(p[0], np.nan) for p in parts])
-            v = np.concatenate([np.append(p[1], np.nan) for p in parts])
-            ax.plot(t, v, lw=0.8, label=name)
-    ax.set_ylabel("vibration RMS, V")
-    _legend(ax, "upper right")
+    _position_panel(axes[0], rec, sp, float(config.get("counts_per_metre", 2.0e6)))
+    _current_panel(axes[1], rec)
+    _temperature_panel(axes[2], low, config.get("temperature_abort"))
+    _load_panel(axes[3], low, sp, float(config.get("load_cell_volts_per_newton", 0.02)))
+    _vibration_panel(axes[4], blocks.get(Stream.DAQ_HIGH))
     _events_panel(axes[5], summary["events"], low.times()[-1] if low is not None else 0.0)
     axes[5].set_xlabel("stand time, s")
     title = f"{path.name} — {summary.get('scenario')}: {summary.get('reason', '')}"
@@ -148,6 +102,69 @@ def write_report(path: str | Path, out_dir: str | Path | None = None) -> dict:
     summary["png"] = str(png)
     summary["text"] = str(txt)
     return summary
+
+
+def _position_panel(ax, rec, sp, counts_per_m: float) -> None:
+    """The setpoint and both test actuators' positions."""
+    if sp is not None:
+        ax.plot(sp.times(), sp.column("position_setpoint") * 1e3, "k--", lw=0.8,
+                label="setpoint")
+    if rec is not None:
+        for a, label in (("A", "nominal"), ("B", "faulty")):
+            ax.plot(rec.times(), rec.column(f"{a}.motor_position") / counts_per_m * 1e3,
+                    lw=0.8, label=f"{label} ({a})")
+    ax.set_ylabel("position, mm")
+    _legend(ax, "upper right")
+
+
+def _current_panel(ax, rec) -> None:
+    """Every axis's motor current as the controller's analog input reads it."""
+    if rec is not None:
+        for a in "ABC":
+            ax.plot(rec.times(), rec.column(f"{a}.analog_in"), lw=0.6, label=f"axis {a}")
+    ax.set_ylabel("motor current, A")
+    _legend(ax, "upper right")
+
+
+def _temperature_panel(ax, low, limit) -> None:
+    """The thermocouples, and the abort line the supervisor held the run to."""
+    if low is not None:
+        for name in low.channels:
+            if name.startswith("tc_"):
+                ax.plot(low.times(), low.column(name), lw=0.8, label=name[3:])
+    if limit:
+        ax.axhline(float(limit), color="r", ls=":", label=f"abort {limit} °C")
+    ax.set_ylabel("temperature, °C")
+    _legend(ax, "upper left")
+
+
+def _load_panel(ax, low, sp, cell_volts_per_newton: float) -> None:
+    """The load cell's force against the load's setpoint."""
+    if low is not None:
+        ax.plot(low.times(), low.column("load_cell") / cell_volts_per_newton, lw=0.5,
+                label="load cell")
+    if sp is not None:
+        ax.plot(sp.times(), sp.column("force_setpoint"), "k--", lw=0.8, label="setpoint")
+    ax.set_ylabel("load force, N")
+    _legend(ax, "upper right")
+
+
+def _vibration_panel(ax, high_blocks) -> None:
+    """The accelerometers' windowed RMS: one line per channel across every stretch the
+    recording holds (a policy recording has snapshots and a triggered stretch), NaN
+    between them so no line bridges a gap."""
+    if high_blocks:
+        lines: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        for piece in coalesce(high_blocks, np.inf):
+            t, rms = vibration_rms(piece)
+            for j, name in enumerate(piece.channels):
+                lines.setdefault(name, []).append((t, rms[:, j]))
+        for name, parts in lines.items():
+            t = np.concatenate([np.append(p[0], np.nan) for p in parts])
+            v = np.concatenate([np.append(p[1], np.nan) for p in parts])
+            ax.plot(t, v, lw=0.8, label=name)
+    ax.set_ylabel("vibration RMS, V")
+    _legend(ax, "upper right")
 
 
 #: Characters of the figure's title (the run's end in full is in the summary file) ...

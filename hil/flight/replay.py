@@ -17,8 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from drivers.mavlink import AircraftLog, read_log
-
-from .aircraft import (
+from hil.flight.aircraft import (
     BOUND_EVENTS,
     REGIMES,
     AircraftAdapter,
@@ -26,15 +25,15 @@ from .aircraft import (
     ServoCalibration,
     load_config,
 )
-from .config import SafetyLimits, Scenario, embedded_stand, load_injections
-from .session import Inputs
+from hil.scenario.config import SafetyLimits, Scenario, embedded_stand, load_injections
+from hil.stand.session import Inputs
 
 
 def flight_scenario(log: AircraftLog, name: str, control_rate: float = 100.0,
                     seed: int = 0, injections: str | None = None) -> tuple[Scenario, Inputs]:
     """A scenario playing ``log``, and what its recording and results take from the flight;
-    ``injections`` names an injection file (:func:`hil.config.load_injections`): the faults,
-    load switches and limits the flight is flown with."""
+    ``injections`` names an injection file (:func:`hil.scenario.config.load_injections`): the
+    faults, load switches and limits the flight is flown with."""
     if log.state is None:
         raise ValueError(f"{log.report.source}: no servo outputs in the log, nothing to replay")
     cfg = load_config()
@@ -157,7 +156,7 @@ class LiveFlightProfile:
     The flight runs :attr:`LATENCY` behind the vehicle, on vehicle time: from the cycle the
     first state sample arrives, plus the latency, stand cycle k plays the state at vehicle
     time ``t0 + i / rate`` (i cycles into the flight), mapped, held, slewed and loaded
-    exactly as :meth:`~hil.aircraft.AircraftAdapter.setpoints` does for a file. Every sample
+    exactly as :meth:`~hil.flight.aircraft.AircraftAdapter.setpoints` does for a file. Every sample
     is mapped once, in order (the regime classifier has memory), just before it is played,
     so the vehicle's SERVOn_* parameters, sent at the start, are in hand. A sample that
     arrives later than the latency is played late, not skipped; until the first one the

@@ -11,15 +11,14 @@ from pathlib import Path
 from typing import NamedTuple
 
 from drivers.streams import SampleBlock, Stream
+from hil.online.diagnoser import nominal_model, saturation_current, stand_wiring
+from hil.online.prognoser import OnlinePrognosis, Schedule
+from hil.records.recording import RecordingError, read_blocks, read_events, read_properties
+from hil.scenario.config import embedded_stand
+from hil.stand.profiles import duty_period
 from reasoning.diagnosis.diagnoser import diagnose
 from reasoning.diagnosis.fit import fit, frames_of
 from reasoning.prognosis import PrognosisConfig
-
-from .config import embedded_stand
-from .diagnosis import nominal_model, saturation_current, stand_wiring
-from .profiles import duty_period
-from .prognosis import OnlinePrognosis, Schedule
-from .recording import RecordingError, read_blocks, read_events, read_properties
 
 #: The streams each offline command reads; a recording without them is refused by name.
 NEEDS = {"diagnose": (Stream.DATA_RECORD, Stream.DAQ_LOW), "prognose": (Stream.DAQ_LOW,)}

@@ -16,11 +16,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from drivers.streams import SampleBlock
+from hil.online.diagnoser import OnlineDiagnosis
+from hil.online.prognoser import OnlinePrognosis, Schedule
+from hil.scenario.config import Scenario
 from reasoning.prognosis import PrognosisConfig
-
-from .config import Scenario
-from .diagnosis import OnlineDiagnosis
-from .prognosis import OnlinePrognosis, Schedule
 
 
 def prognosis_config(sc: Scenario) -> PrognosisConfig:

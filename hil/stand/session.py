@@ -16,20 +16,19 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from drivers.streams import Stream
-
-from . import jsonout
-from .assembly import assemble
-from .collection import CollectionPolicy, PolicyRecorder
-from .config import ConfigError, Scenario
-from .injection import HostInjector
-from .prognosis_report import flight_plot, housing_series, table_text, write_rtf_outputs
-from .reasoning import Reasoning
-from .recording import Recorder
-from .report import write_report
-from .runner import StandRun, tracking_error
-from .stop import EXIT_FAULT, EXIT_INVALID, EXIT_OPERATOR, StopGuard, StopRequested
-from .view.feed import ViewFeed, ViewTap
-from .view.model import ViewConfig
+from hil.online.ride_along import Reasoning
+from hil.records import jsonout
+from hil.records.collection import CollectionPolicy, PolicyRecorder
+from hil.records.prognosis_report import flight_plot, housing_series, table_text, write_rtf_outputs
+from hil.records.recording import Recorder
+from hil.records.report import write_report
+from hil.scenario.config import ConfigError, Scenario
+from hil.stand.assembly import assemble
+from hil.stand.injection import HostInjector
+from hil.stand.runner import StandRun, tracking_error
+from hil.stand.stop import EXIT_FAULT, EXIT_INVALID, EXIT_OPERATOR, StopGuard, StopRequested
+from hil.view.feed import ViewFeed, ViewTap
+from hil.view.model import ViewConfig
 
 
 def parse_speed(text: str) -> float | None:
@@ -83,7 +82,7 @@ class Inputs:
 def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None = None,
             console: Console | None = None, inputs: Inputs | None = None,
             view: str | None = None) -> int:
-    """Run ``sc`` and answer with the exit status of :mod:`hil.stop`, whatever happens;
+    """Run ``sc`` and answer with the exit status of :mod:`hil.stand.stop`, whatever happens;
     ``view`` (HOST:PORT) serves the live view there while it runs."""
     console = console or Console()
     with StopGuard(say=lambda text: console.print(f"[yellow]{text}[/]")) as guard:

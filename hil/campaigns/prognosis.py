@@ -2,9 +2,10 @@
 
 The paper's Table 8 scores one run per load, and one run cannot say whether a 90 % band
 holds the failure nine times in ten. This runs the three run-to-failure loads on many
-articles (seeds) of the stand's physics and servo — :func:`hil.calibration.run_to_failure`,
-the bridge's profile, force loop and torque limits on the in-process controller, without
-the links, so a 25-minute run takes seconds — and feeds the prognoser the faulty housing
+articles (seeds) of the stand's physics and servo —
+:func:`hil.campaigns.calibration.run_to_failure`, the bridge's profile, force loop and
+torque limits on the in-process controller, without the links, so a 25-minute run takes
+seconds — and feeds the prognoser the faulty housing
 thermocouple as the bridge does: one block mean per 10 ms control cycle, with the mean's
 share of the thermocouple's noise. The jam is taken as diagnosed from the start (the demo's
 diagnoser confirms it within seconds, long before the 40 °C onset). Predictions come every
@@ -19,12 +20,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.campaigns.calibration import (
+    COOLDOWN,
+    MOTION,
+    PAPER_FAILURE_MIN,
+    SETPOINT_RATE,
+    run_to_failure,
+)
 from reasoning.prognosis import GPPrognoser, PrognosisConfig
 
-from .calibration import COOLDOWN, MOTION, PAPER_FAILURE_MIN, SETPOINT_RATE, run_to_failure
-
 __all__ = ["PAPER_FAILURE_MIN", "Case", "cases", "run_case", "summarise", "summary_text"]
-from .prognosis_report import table8
+from hil.records.prognosis_report import table8
 
 #: The 1 kHz card's samples in one control cycle's block: the prognoser sees their mean.
 SAMPLES_PER_BLOCK = 10

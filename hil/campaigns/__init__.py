@@ -1,0 +1,3 @@
+"""Many runs at once: the diagnosis campaigns (Tables 5 and 7), the prognosis campaign and the
+calibration against the paper's Section VIII.
+"""

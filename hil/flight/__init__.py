@@ -1,0 +1,2 @@
+"""Flights: the aircraft adapter (ERITS loads) and flight replay, logged or live.
+"""

@@ -1,0 +1,120 @@
+"""A stand as untidy as a real one: the realistic environment adds mains pickup, switching
+and spikes on the analog lines, structure-borne vibration at the accelerometers, the room's
+temperature cycle, acceleration loads and free play on the load path — and the clean stand
+(the default) has none of it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rig import Rig
+
+from drivers.ni6259 import AcquisitionType, TerminalConfiguration
+from emulators.plant import Stand, load_parameters
+from emulators.plant.parameters import EnvironmentParameters, load_environment
+
+
+def _load_cell_at_rest(environment: str | None, seconds: float = 2.0) -> np.ndarray:
+    """The load cell's volts on Dev1 at 1 kHz while nothing moves: noise and pickup only."""
+    rig = Rig(environment=environment)
+    try:
+        task = rig.daq.task("low")
+        task.ai_channels.add_ai_voltage_chan("Dev1/ai0", "load_cell",
+                                             TerminalConfiguration.DIFF, -10.0, 10.0)
+        task.timing.cfg_samp_clk_timing(1000.0, sample_mode=AcquisitionType.CONTINUOUS,
+                                        samps_per_chan=10000)
+        task.start()
+        parts = []
+        for k in range(1, round(seconds * 10) + 1):
+            rig.clock.sleep_until(0.1 * k)
+            parts.append(task.read_block(timeout=0.0).column("load_cell"))
+        task.close()
+        return np.concatenate(parts)
+    finally:
+        rig.close()
+
+
+def _line(volts: np.ndarray, hz: float, rate: float = 1000.0) -> float:
+    """Amplitude of the ``hz`` line in ``volts`` (a whole number of its periods)."""
+    n = volts.size
+    t = np.arange(n) / rate
+    return 2.0 * abs(np.mean((volts - volts.mean()) * np.exp(-2j * np.pi * hz * t)))
+
+
+def test_the_clean_stand_has_no_environment_and_the_preset_loads() -> None:
+    assert load_environment(None).clean and load_environment("clean").clean
+    assert Stand(load_parameters(seed=4), seed=4).params.environment == EnvironmentParameters()
+    real = load_environment("realistic")
+    assert not real.clean
+    assert real.mains_hz == 60.0 and real.ambient_swing > 0 and real.backlash > 0
+    assert real.structure_tone_hz and real.load_disturbance_hz
+
+
+def test_an_unknown_environment_key_is_named(tmp_path) -> None:
+    path = tmp_path / "env.toml"
+    path.write_text("[environment]\nmains = 1e-3\nmians_hz = 50.0\n")
+    with pytest.raises(ValueError, match="mians_hz"):
+        load_environment(path)
+
+
+def test_mains_pickup_reaches_the_card_only_in_the_realistic_environment() -> None:
+    clean, real = _load_cell_at_rest(None), _load_cell_at_rest("realistic")
+    env = load_environment("realistic")
+    # the 60 Hz line and its third harmonic at the preset's amplitudes (one code of ±10 V is
+    # 0.3 mV, the cell's own noise 10 mV rms, so the lines are found by correlation)
+    assert _line(real, 60.0) == pytest.approx(env.mains, rel=0.4)
+    assert _line(clean, 60.0) < 0.4 * env.mains
+    # nothing on the clean stand is ten times the cell's own noise, as a spike is
+    assert np.sum(np.abs(clean - np.median(clean)) > 0.5 * env.spike) == 0
+
+
+def test_the_pickup_has_the_mains_its_harmonic_and_the_aliased_switching() -> None:
+    """Noise-free, each source at its amplitude: the third harmonic, and the 16 kHz
+    switching where a 20 kHz scan clock puts its alias (4 kHz)."""
+    from emulators.ni6259.interference import Pickup
+
+    env = load_environment("realistic")
+    quiet = EnvironmentParameters(**{**env.__dict__, "spike": 0.0})
+    rate = 20000.0
+    volts = Pickup(quiet, np.random.default_rng(0)).volts(np.arange(20000) / rate, rate)
+    assert _line(volts, 60.0, rate) == pytest.approx(env.mains, rel=1e-3)
+    assert _line(volts, 180.0, rate) == pytest.approx(env.mains_harmonic, rel=1e-3)
+    assert _line(volts, 4000.0, rate) == pytest.approx(env.switching, rel=1e-3)
+    assert Pickup(EnvironmentParameters(), np.random.default_rng(0)).volts(
+        np.arange(10) / rate, rate).size == 0
+    # spikes: single samples of the preset's height, at its rate (Poisson over 2000 s)
+    spiky = EnvironmentParameters(spike=env.spike, spike_rate=env.spike_rate)
+    t = np.arange(2_000_000) / 1000.0
+    hits = np.abs(Pickup(spiky, np.random.default_rng(1)).volts(t, 1000.0)) == env.spike
+    assert hits.sum() == pytest.approx(env.spike_rate * 2000, rel=0.3)
+
+
+def test_the_room_cycles_and_the_load_path_is_shaken() -> None:
+    """In the compiled physics: the ambient follows the room's cycle, and the coupling's
+    force carries the acceleration-load tones and goes slack inside the free play."""
+    from emulators.galil import LocalLink
+    from emulators.stand import EmulatedStand
+
+    for environment in (None, "realistic"):
+        stand = EmulatedStand(5, [], galil=None, cards=False, environment=environment)
+        try:
+            plant, ctl = stand.plant, stand.controller
+            link = LocalLink(ctl)
+            for line in ("KPA=0;KDA=0;KIA=0;KPB=0;KDB=0;KIB=0;KPC=0;KDC=0;KIC=0", "SH",
+                         "CB 1;SB 2"):  # the load coupled to the faulty actuator, all at rest
+                assert not link.command(line).endswith(b"?"), line
+            forces = []
+            for k in range(1, 301):
+                ctl.advance_to(0.01 * k)
+                forces.append(plant.force)
+            env = plant.params.environment
+            ambient = float(plant.actuators[0]._state["ambient"])
+            if environment is None:
+                assert np.ptp(forces) == 0.0
+                assert ambient == plant.params.ambient_temperature
+            else:
+                # at rest the tones alone move the coupling (within the three amplitudes)
+                assert 0.0 < np.ptp(forces) <= 6 * env.load_disturbance
+                assert ambient != plant.params.ambient_temperature
+        finally:
+            stand.close()
