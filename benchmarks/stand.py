@@ -83,8 +83,10 @@ def run(duration: float, speed: float | None, one_core: bool = True,
             "jitter_ms": result.loop_jitter_ms, "recording_mb": size / 1e6, "gaps": gaps}
 
 
-def _browser(url: str):
-    """A headless chromium on the view's page, or None where there is none."""
+def _browser(url: str, niceness: int = 0):
+    """A headless chromium on the view's page, or None where there is none; ``niceness``:
+    the browser started at that niceness (as an operator sharing the stand's machine would
+    start it: ``nice -n 10 chromium``)."""
     import shutil
 
     if not (shutil.which("chromium") and shutil.which("chromedriver")):
@@ -96,7 +98,9 @@ def _browser(url: str):
     options.binary_location = shutil.which("chromium")
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"):
         options.add_argument(arg)
-    driver = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=options)
+    popen = {"preexec_fn": lambda: os.nice(niceness)} if niceness else {}
+    driver = webdriver.Chrome(service=Service(shutil.which("chromedriver"), popen_kw=popen),
+                              options=options)
     driver.get(url)
     # the page is built once BokehJS has its document: measured from there, as a browser
     # left open on the stand would be
@@ -119,12 +123,14 @@ def view_overhead(rounds: int = 3) -> dict:
     global _browser
     with_browser = _browser
     kinds = {"without_view": {}, "view_no_browser": {"view": True},
-             "view_and_browser": {"view": True}}
+             "view_and_browser": {"view": True}, "view_and_niced_browser": {"view": True}}
     lock: dict[str, list[float]] = {k: [] for k in kinds}
     real: dict[str, dict] = {}
     for n in range(rounds + 1):
         for kind, options in kinds.items():
-            _browser = with_browser if kind == "view_and_browser" else (lambda url: None)
+            _browser = {"view_and_browser": with_browser,
+                        "view_and_niced_browser": lambda url: with_browser(url, 10)}.get(
+                kind, lambda url: None)
             if n < rounds:
                 lock[kind].append(run(60.0, None, **options)["real_time_factor"])
             else:

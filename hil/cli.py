@@ -69,7 +69,7 @@ def _run_scenario(args: argparse.Namespace, name: str) -> int:
     from hil.stand.session import execute, parse_speed
 
     try:
-        scenario = load_scenario(name)
+        scenario = load_scenario(name, getattr(args, "environment", None) or None)
         if getattr(args, "seed", None) is not None:
             scenario.seed = args.seed
         speed = parse_speed(args.speed)
@@ -124,12 +124,14 @@ def _replay(args: argparse.Namespace) -> int:
 
     from drivers.mavlink import MavlinkSourceError
     from hil.flight.replay import replay_scenario, report_lines
-    from hil.scenario.config import ConfigError
+    from hil.scenario.config import ConfigError, set_environment
     from hil.stand.session import execute, parse_speed
 
     try:
         speed = parse_speed(args.speed)
         scenario, inputs = replay_scenario(args.flight, injections=args.faults or None)
+        if args.environment:
+            set_environment(scenario, args.environment)
     except ConfigError as exc:
         return _invalid(exc)
     except (MavlinkSourceError, ValueError) as exc:
@@ -368,7 +370,7 @@ def _campaign_prognosis(args: argparse.Namespace) -> int:
             print(f"error: --load takes the paper's loads: "
                   f"{', '.join(f'{v:+g}lb' for v in pc.PAPER_FAILURE_MIN)}", file=sys.stderr)
             return 2
-    todo = pc.cases(args.runs, args.seed, loads)
+    todo = pc.cases(args.runs, args.seed, loads, environment=args.environment)
     start = time.perf_counter()
     results = []
     with Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
@@ -442,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
                             "N: real time paced N times faster")
         p.add_argument("--out", default=".", help="folder for the recording and its report")
         p.add_argument("--json", default="", help="also write the results to this JSON file")
+        p.add_argument("--environment", default="",
+                       help="the emulated stand's surroundings: clean, realistic (vibration, "
+                            "EMI, the room's temperature cycle, backlash), or a TOML file")
         view_option(p)
 
     demo = sub.add_parser("demo", help="the emulated FLEA stand: a jammed actuator run to its "

@@ -2,11 +2,36 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
 import pytest
 
 from drivers.clock import LockstepClock
 from drivers.galil import Galil
 from emulators.galil import DMC4030, GalilServer, PtyServer
+
+
+def pytest_configure(config) -> None:
+    """Under pytest-xdist each worker gets a temporary folder of its own (its tests' and
+    their subprocesses' temporary files), so one worker's end-of-suite check for files left
+    behind never sees another worker's tests at work."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker:
+        folder = Path(tempfile.gettempdir()) / f"hil-tests-{worker}-{os.getpid()}"
+        folder.mkdir(exist_ok=True)
+        os.environ["TMPDIR"] = str(folder)
+        tempfile.tempdir = str(folder)
+        config._hil_worker_temp = folder
+
+
+def pytest_unconfigure(config) -> None:
+    folder = getattr(config, "_hil_worker_temp", None)
+    if folder is not None:
+        tempfile.tempdir = None
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture

@@ -118,3 +118,29 @@ def test_the_room_cycles_and_the_load_path_is_shaken() -> None:
                 assert ambient != plant.params.ambient_temperature
         finally:
             stand.close()
+
+
+def test_hil_run_in_the_realistic_environment_end_to_end(tmp_path) -> None:
+    """``hil run sine_60s --environment realistic``: the healthy stand, shaken and humming,
+    runs its profile, and the diagnoser judged against the realistic stand's own nominal
+    model raises no alarm; a bad environment is refused before anything moves."""
+    import json
+    import subprocess
+    import sys
+
+    answer = tmp_path / "r.json"
+    run = subprocess.run([sys.executable, "-m", "hil.cli", "run", "sine_60s", "--environment",
+                          "realistic", "--out", str(tmp_path), "--json", str(answer)],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = json.loads(answer.read_text())
+    assert out["result"]["end"] == "complete", out["result"]
+    assert out["diagnosis"]["detected_at"] is None, out["diagnosis"]
+    bad = tmp_path / "env.toml"
+    bad.write_text("[environment]\nmains_volts = 1e-3\n")
+    refused = subprocess.run([sys.executable, "-m", "hil.cli", "run", "sine_60s",
+                              "--environment", str(bad), "--out", str(tmp_path / "no")],
+                             capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2, refused.stdout + refused.stderr
+    assert "mains_volts" in refused.stderr and "Traceback" not in refused.stderr
+    assert not (tmp_path / "no").exists() or not list((tmp_path / "no").glob("*.tdms"))

@@ -231,6 +231,12 @@ class NI6259Card:
         env = self.pickup.env
         self._pickup_gains = np.where(self._transfers.thermocouple, env.thermocouple_pickup,
                                       1.0)
+        stuck_from = getattr(self.sensors, "stuck_from", None)
+        #: (column, onset) of each wired channel whose reading is stuck, and the held code
+        self._stuck = [(col, onset) for col, sensor in zip(self._wired_columns, self._sensors,
+                                                           strict=True)
+                       if stuck_from is not None and (onset := stuck_from(sensor)) is not None]
+        self._held: dict[int, int] = {}
 
     def _scan(self, first: int, last: int) -> np.ndarray:
         times = self.t_start + np.arange(first, last) / self.rate
@@ -248,6 +254,11 @@ class NI6259Card:
         scan_codes(readings, tr.kinds, tr.gains, tr.offsets, tr.junctions, tr.table_t,
                    tr.table_e, self._columns, volts, self._codes_per_volt, codes, pickup,
                    self._pickup_gains)
+        for col, onset in self._stuck:  # the acquisition repeats the code it had at onset
+            after = times >= onset
+            if after.any():
+                held = self._held.setdefault(col, int(codes[np.argmax(after), col]))
+                codes[after, col] = held
         return codes
 
     def _drain(self) -> None:

@@ -286,6 +286,16 @@ class Stand:
                 values[k] = f.apply_block(times, values[k])
         return values
 
+    def stuck_from(self, sensor: str) -> float | None:
+        """When ``sensor``'s reading is stuck (a stuck-sensor fault's onset), or None.
+
+        The FLEA injected its sensor faults in the data-acquisition software, after the
+        card: a stuck reading is the acquisition repeating one value, which the line's
+        interference then cannot move. The card holds it (:class:`~emulators.ni6259.card.
+        NI6259Card`); the other kinds act on the sensor's value here."""
+        onsets = [f.onset for f in self._sensor_faults.get(sensor, ()) if f.kind == "stuck"]
+        return min(onsets) if onsets else None
+
     # -- what the tests and the bridge read directly ---------------------------------------
 
     def temperatures(self, role: str) -> tuple[float, float, float]:

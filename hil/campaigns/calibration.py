@@ -57,16 +57,19 @@ class RunResult:
 def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty",
                    jam: dict | None = None, max_minutes: float = 40.0,
                    stand: Stand | None = None,
-                   on_cycle: Callable[[float, Stand], None] | None = None) -> RunResult:
+                   on_cycle: Callable[[float, Stand], None] | None = None,
+                   environment: str | None = None) -> RunResult:
     """Drive ``actuator`` through the run-to-failure profile under ``load_lb`` until failure;
-    ``on_cycle(t, stand)`` after every control cycle (a prognoser fed as the DAQ would)."""
+    ``on_cycle(t, stand)`` after every control cycle (a prognoser fed as the DAQ would);
+    ``environment``: the stand's surroundings (None: clean)."""
     from emulators.galil import LocalLink
     from emulators.stand import EmulatedStand
 
     faults = FaultSchedule.from_table([RTF_JAM] if jam is None else [jam])
     emulated = EmulatedStand(seed or 0, faults, galil=None, cards=False,
-                             plant=stand or Stand(load_parameters(seed=seed), faults,
-                                                  seed=seed or 0))
+                             plant=stand or Stand(load_parameters(seed=seed,
+                                                                  environment=environment),
+                                                  faults, seed=seed or 0))
     stand, ctl = emulated.plant, emulated.controller
     link = LocalLink(ctl)
     axis = "A" if actuator == "nominal" else "B"

@@ -212,8 +212,8 @@ def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = Fals
     from reasoning.diagnosis.fit import frames_of
 
     sc = scenario_of(spec)
-    # Not pinned to one core: with a stand per worker on every core, pinning gained nothing
-    # and a 19-scenario Model 1 campaign on two workers took 5-10 % longer with it.
+    # Not pinned to one core: a campaign already keeps every core busy with a stand per
+    # worker, and pinning each to one core only made them queue for it.
     bench = assemble(sc, None, one_core=False)
     try:
         run = StandRun(sc, bench, None)

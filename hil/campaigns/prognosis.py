@@ -34,6 +34,8 @@ from hil.records.prognosis_report import table8
 
 #: The 1 kHz card's samples in one control cycle's block: the prognoser sees their mean.
 SAMPLES_PER_BLOCK = 10
+#: V/K of a type T thermocouple near 60 °C (NIST ITS-90 tables: 40.6 µV/K at 25 °C, 46 at 100)
+TYPE_T_VOLTS_PER_K = 43.5e-6
 #: s between the points of each run's housing curve kept for Fig. 11
 CURVE_STEP = 5.0
 
@@ -43,6 +45,7 @@ class Case:
     load_lb: float
     seed: int
     interval: float = 30.0  # s between predictions
+    environment: str = "clean"  # the stand's surroundings
 
 
 def run_case(case: Case) -> dict:
@@ -50,17 +53,27 @@ def run_case(case: Case) -> dict:
     dict (picklable) with its Table 8 figures and its band coverage from λ = 0.5."""
     from emulators.plant import load_parameters
 
-    noise = load_parameters(seed=case.seed).noise.thermocouple / math.sqrt(SAMPLES_PER_BLOCK)
+    params = load_parameters(seed=case.seed, environment=case.environment)
+    noise = params.noise.thermocouple / math.sqrt(SAMPLES_PER_BLOCK)
+    env = params.environment
+    # a spike on the thermocouple's line lands in one sample of one block: its share of the
+    # block's mean, in kelvin at a type T pair's sensitivity near 60 °C
+    spike_k = env.spike * env.thermocouple_pickup / TYPE_T_VOLTS_PER_K / SAMPLES_PER_BLOCK
+    spike_p = env.spike_rate * SAMPLES_PER_BLOCK / 1000.0  # per block of 1 kHz samples
     rng = np.random.default_rng(case.seed + 7_000_003)
     times: list[float] = []
     values: list[float] = []
 
     def feed(t: float, stand) -> None:
         times.append(t)
-        values.append(stand.faulty.t_housing + noise * rng.standard_normal())
+        reading = stand.faulty.t_housing + noise * rng.standard_normal()
+        if spike_k and rng.random() < spike_p:
+            reading += spike_k * rng.choice((-1.0, 1.0))
+        values.append(reading)
 
     r = run_to_failure(case.load_lb, seed=case.seed, on_cycle=feed,
-                       max_minutes=PAPER_FAILURE_MIN[case.load_lb] * 2.0)
+                       max_minutes=PAPER_FAILURE_MIN[case.load_lb] * 2.0,
+                       environment=case.environment)
     step = round(CURVE_STEP * SETPOINT_RATE)
     out = {"load_lb": case.load_lb, "seed": case.seed, "failed": r.failed_at is not None,
            "failure_s": r.failed_at, "housing_at_failure": r.housing_at_end,
@@ -137,8 +150,9 @@ def summary_text(s: dict) -> str:
 
 
 def cases(runs: int, first_seed: int, loads: tuple[float, ...] | None = None,
-          interval: float = 30.0) -> list[Case]:
-    return [Case(load, seed, interval) for seed in range(first_seed, first_seed + runs)
+          interval: float = 30.0, environment: str = "clean") -> list[Case]:
+    return [Case(load, seed, interval, environment)
+            for seed in range(first_seed, first_seed + runs)
             for load in (loads or tuple(PAPER_FAILURE_MIN))]
 
 

@@ -306,9 +306,27 @@ def _read_toml(name_or_path: str | Path, folder: str, what: str) -> tuple[dict, 
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A scenario file by path, or a shipped one by name (``demo``, ``sine_60s``, …)."""
+def set_environment(scenario: Scenario, environment: str) -> None:
+    """Put an already validated scenario's emulated stand in ``environment`` (checked as
+    the stand file's ``links.environment`` is)."""
+    from hil.scenario import validation as v
+
+    stand = copy.deepcopy(scenario.stand)
+    stand["links"]["environment"] = environment
+    problems = v.Problems(scenario.source)
+    _link_checks(stand, problems)
+    if problems:
+        raise ConfigError("\n".join(problems.items))
+    scenario.stand = stand
+
+
+def load_scenario(name_or_path: str | Path, environment: str | None = None) -> Scenario:
+    """A scenario file by path, or a shipped one by name (``demo``, ``sine_60s``, …);
+    ``environment`` sets its stand's ``links.environment`` before it is validated."""
     data, source = _read_toml(name_or_path, "scenarios", "scenario")
+    if environment is not None:
+        data = copy.deepcopy(data)
+        data.setdefault("stand", {}).setdefault("links", {})["environment"] = environment
     return scenario_from_dict(data, source)
 
 

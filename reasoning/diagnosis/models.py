@@ -42,8 +42,8 @@ SIGN_SPEED = 2.0e-3
 #: current model is fitted and judged on. Slower, at rest and through a reversal, the motor
 #: holds the load anywhere inside the stiction band and the switch between the driving and
 #: the back-driven efficiency falls between two 10 ms frames: fitted with those frames, the
-#: Coulomb current came out 0.05 A high and the efficiencies' split 25 % low, and the friction
-#: residual of a nominal window then followed the load (−0.05 A at no load, +0.03 A at 70 lb).
+#: Coulomb current comes out high, the efficiencies' split low, and the friction residual of
+#: a nominal window then follows the load.
 MOVING_SPEED = 2.0 * SIGN_SPEED
 
 

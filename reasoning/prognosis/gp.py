@@ -583,9 +583,9 @@ class GPBatch:
             # in two or three steps from a warm start); Fisher scoring, always positive,
             # where it is not. A Hessian shifted until positive (modified Newton) reaches
             # every GP's own optimum in fewer steps, but then the GPs fitted on the first
-            # minutes after onset scatter: the +40 lb run's first quarter fell out of the
-            # α cone (72 % inside, against 86 % with Fisher steps, which keep a GP far
-            # from an optimum near the warm start, the last update's consensus).
+            # minutes after onset scatter and the early predictions leave the α cone;
+            # Fisher steps keep a GP far from an optimum near the warm start, the last
+            # update's consensus.
             hessian = np.where(both, hessian, 0.0) + held[:, :, None] * eye
             fisher = np.where(both, fisher, 0.0) + held[:, :, None] * eye
             convex = np.linalg.eigvalsh(hessian)[:, 0] > 0.0
