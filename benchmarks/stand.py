@@ -141,6 +141,7 @@ def view_overhead(rounds: int = 3) -> dict:
     for kind in kinds:
         factor = statistics.median(lock[kind])
         out[f"lockstep_factor_{kind}"] = round(factor, 2)
+        out[f"lockstep_rounds_{kind}"] = [round(f, 2) for f in lock[kind]]  # phases show here
         out[f"lockstep_{kind}_over_without"] = round(factor / base, 3)
         out[f"realtime_jitter_p99_ms_{kind}"] = round(real[kind]["jitter_ms"].get("p99", 0.0), 3)
         out[f"realtime_cpu_percent_{kind}"] = round(real[kind]["cpu_percent"], 1)

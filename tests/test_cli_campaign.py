@@ -52,7 +52,8 @@ def test_a_flight_campaign_over_logs_cuts_them_into_segments(tmp_path) -> None:
 def test_the_nominal_fit_writes_a_model_the_diagnoser_loads(tmp_path) -> None:
     from reasoning.diagnosis.models import NominalModel
 
-    run = _hil("campaign", "fit", "--scale", "0.05", "--workers", "2", "--out", str(tmp_path))
+    # every 25th of the training set: two 30 s lab runs and a 60 s flight, both groups fitted
+    run = _hil("campaign", "fit", "--scale", "0.04", "--workers", "2", "--out", str(tmp_path))
     assert run.returncode == 0, run.stdout + run.stderr
     model = NominalModel.load(tmp_path / "flea_nominal_model.json")
     assert len(model.current) == 7 and len(model.source) == 3

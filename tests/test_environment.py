@@ -136,6 +136,14 @@ def test_hil_run_in_the_realistic_environment_end_to_end(tmp_path) -> None:
     out = json.loads(answer.read_text())
     assert out["result"]["end"] == "complete", out["result"]
     assert out["diagnosis"]["detected_at"] is None, out["diagnosis"]
+    # offline, the recording's own stand names its environment, and so its nominal model
+    recordings = list(tmp_path.glob("*.tdms"))
+    assert len(recordings) == 1
+    offline = subprocess.run([sys.executable, "-m", "hil.cli", "diagnose", str(recordings[0]),
+                              "--json", str(tmp_path / "d.json")], capture_output=True,
+                             text=True, timeout=300)
+    assert offline.returncode == 0, offline.stdout + offline.stderr
+    assert json.loads((tmp_path / "d.json").read_text())["diagnosis"]["detected_at"] is None
     bad = tmp_path / "env.toml"
     bad.write_text("[environment]\nmains_volts = 1e-3\n")
     refused = subprocess.run([sys.executable, "-m", "hil.cli", "run", "sine_60s",

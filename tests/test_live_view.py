@@ -139,12 +139,18 @@ def _until(check, timeout: float, step: float = 0.5):
     return value
 
 
+#: s a page may take to show what the run did: the view's process yields the CPU to the stand
+#: (niceness 10), so on a two-core machine that other tests keep busy it waits its turn
+PAGE_WAIT = 90.0
+
+
 @browser
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)
 def test_the_live_view_shows_the_run_and_its_stop_button_stops_it_safely(tmp_path) -> None:
     pytest.importorskip("selenium")
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    scenario = _scenario(tmp_path, "view", 120.0)
+    # long enough that the stop button, not the profile's end, ends it on a loaded machine
+    scenario = _scenario(tmp_path, "view", 400.0)
     run = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", str(scenario), "--speed",
                             "1", "--view", "--out", str(tmp_path)], stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT, text=True)
@@ -154,14 +160,14 @@ def test_the_live_view_shows_the_run_and_its_stop_button_stops_it_safely(tmp_pat
         assert url.startswith("http://127.0.0.1:")  # this machine only, by default
         driver = _driver()
         driver.get(url)
-        first = _until(lambda: max(driver.execute_script(ROWS), 0), 30.0)
+        first = _until(lambda: max(driver.execute_script(ROWS), 0), PAGE_WAIT)
         assert first > 0
-        grown = _until(lambda: driver.execute_script(ROWS) > first + 20, 30.0)
+        grown = _until(lambda: driver.execute_script(ROWS) > first + 20, PAGE_WAIT)
         assert grown, "the plots did not update while the run went on"
         driver.refresh()  # a reload gets the whole history back, and costs the run nothing
-        assert _until(lambda: driver.execute_script(ROWS) > first + 20, 30.0)
+        assert _until(lambda: driver.execute_script(ROWS) > first + 20, PAGE_WAIT)
         diagnosed = _until(lambda: "id='candidates'>jam<" in driver.execute_script(
-            TEXT, "diagnosis"), 90.0)
+            TEXT, "diagnosis"), PAGE_WAIT)
         driver.save_screenshot(str(ARTIFACTS / "live-view-diagnosed.png"))
         assert diagnosed, driver.execute_script(TEXT, "diagnosis")
         assert driver.execute_script(CLICK_STOP), "no stop button on the page"

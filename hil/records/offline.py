@@ -68,7 +68,9 @@ def recording_context(path: Path, needs: tuple[str, ...] = ()) -> Recording:
 def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None,
                        tree: str = "lazy", search: str = "best_first") -> dict:
     blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])
-    result, events = diagnose(blocks, nominal_model(nominal), model,
+    # the recorded stand's environment picks its nominal model, as online
+    environment = stand.get("links", {}).get("environment", "clean")
+    result, events = diagnose(blocks, nominal_model(nominal, environment), model,
                               stand_wiring(stand, actuator),
                               saturation_current=saturation_current(stand), tree=tree,
                               search=search)
