@@ -226,6 +226,14 @@ def _diagnose(args: argparse.Namespace) -> int:
             return 0
         results = [diagnose_recording(p, args.model, args.nominal_model or None, args.tree,
                                       args.search) for p in paths]
+        if args.fig9:
+            from hil.records.estimates import write_fig9
+
+            if len(paths) > 1:
+                raise ValueError("--fig9 draws one recording")
+            rms = write_fig9(paths[0], Path(args.fig9), args.model, args.nominal_model or None)
+            print(f"Fig. 9 (estimated vs observed): {args.fig9}; residual RMS "
+                  + ", ".join(f"{k} {v:.3g}" for k, v in rms.items()))
     except (ValueError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -515,6 +523,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="how the eager tree is grown (default best_first: the largest "
                            "ambiguity group is split next)")
     diag.add_argument("--json", default="", help="also write the results to this JSON file")
+    diag.add_argument("--fig9", default="", metavar="OUT.png",
+                      help="also draw the paper's Fig. 9: the model's estimates against what "
+                           "was measured")
     diag.set_defaults(func=_diagnose)
 
     prog = sub.add_parser("prognose", help="GP prognosis of a run-to-failure recording: the "

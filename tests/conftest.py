@@ -19,6 +19,16 @@ def pytest_configure(config) -> None:
     their subprocesses' temporary files), so one worker's end-of-suite check for files left
     behind never sees another worker's tests at work."""
     worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if not worker:
+        # the compiled code built and cached once, before any worker starts: in a fresh
+        # clone two workers compiling it at once starved the first real-time tests
+        from drivers.galil.datarecord_stream import warm_up as warm_records
+        from drivers.ni6259.frames import warm_up as warm_frames
+        from emulators.warm import warm_up
+
+        warm_up()
+        warm_frames()
+        warm_records()
     if worker:
         folder = Path(tempfile.gettempdir()) / f"hil-tests-{worker}-{os.getpid()}"
         folder.mkdir(exist_ok=True)

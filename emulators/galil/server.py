@@ -227,7 +227,10 @@ class GalilServer:
     def _udp_loop(self) -> None:
         assert self._udp is not None
         sock = self._udp
-        sock.settimeout(0.1)
+        try:
+            sock.settimeout(0.1)
+        except OSError:  # closed before this thread began: nothing to serve
+            return
         while not self._closing.is_set():
             try:
                 data, peer = sock.recvfrom(2048)

@@ -128,6 +128,21 @@ class ResidualGenerator:
         out["r_temperature"] = T - T_hat
         return out
 
+    def estimates(self, frames: Frames) -> dict[str, np.ndarray]:
+        """The model's estimates beside what was measured, over a whole run (the paper's
+        Fig. 9): ``t``, ``current`` and ``current_hat`` (Model 1) or ``position`` and
+        ``position_hat`` (Model 2), ``temperature`` and ``temperature_hat``. A generator of
+        its own state: call it on a fresh one, not on one that is diagnosing."""
+        out = self._residuals(frames, 0)
+        est = {"t": out["t"], "temperature": out["temperature"],
+               "temperature_hat": out["temperature"] - out["r_temperature"]}
+        if self.which == 1:
+            est.update(current=out["current"], current_hat=out["current"] - out["r_current"])
+        else:
+            est.update(position=out["position"],
+                       position_hat=out["position"] - out["r_position"])
+        return est
+
     def _position_innovation(self, x: np.ndarray, i: np.ndarray, F: np.ndarray) -> np.ndarray:
         """Model 2's mechanics driven by the measured current, corrected by the measured
         position (a Luenberger observer with poles near 6 rad/s, so a sensor that stops
