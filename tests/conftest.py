@@ -37,6 +37,17 @@ def pytest_configure(config) -> None:
         config._hil_worker_temp = folder
 
 
+def pytest_collection_modifyitems(config, items) -> None:
+    """The tests that declare a long timeout go first (in their order), the rest after: the
+    workers then start the long lockstep runs at once and fill the gaps with short tests,
+    where a long run drawn last kept one worker busy after the other had finished."""
+    def budget(item) -> float:
+        mark = item.get_closest_marker("timeout")
+        return float(mark.args[0]) if mark and mark.args else 0.0
+
+    items.sort(key=lambda item: -min(budget(item), 400.0) if budget(item) >= 300 else 0.0)
+
+
 def pytest_unconfigure(config) -> None:
     folder = getattr(config, "_hil_worker_temp", None)
     if folder is not None:

@@ -92,12 +92,14 @@ def test_the_view_model_makes_rows_states_and_predictions() -> None:
 
 
 def _scenario(folder: Path, name: str, duration: float) -> Path:
-    """The demo, ``duration`` s long. Its controller watchdog waits 2 s, as the project's
-    other real-time tests give it: these tests are about the view, and a loaded 2-core CI
-    machine stalling the loop past the stand's 100 ms is another test's subject."""
+    """The demo, ``duration`` s long. Its controller watchdog waits 2 s and its position-error
+    limit is wide, as the project's other real-time tests have them: these tests are about
+    the view, and a loaded 2-core CI machine stalling the loop past the stand's 100 ms (or
+    holding its setpoints back past the 8 mm ER) is other tests' subject."""
     text = DEMO.read_text().replace("duration = 1200.0", f"duration = {duration}").replace(
         'name = "demo"', f'name = "{name}"').replace(
-        "data_record_samples = 16", "data_record_samples = 16\nwatchdog_ms = 2000.0")
+        "data_record_samples = 16",
+        "data_record_samples = 16\nwatchdog_ms = 2000.0\nerror_limit = 200000")
     path = folder / f"{name}.toml"
     path.write_text(text)
     return path
@@ -163,7 +165,8 @@ def test_the_live_view_shows_the_run_and_its_stop_button_stops_it_safely(tmp_pat
         first = _until(lambda: max(driver.execute_script(ROWS), 0), PAGE_WAIT)
         assert first > 0
         grown = _until(lambda: driver.execute_script(ROWS) > first + 20, PAGE_WAIT)
-        assert grown, "the plots did not update while the run went on"
+        assert grown, ("the plots did not update while the run went on" if run.poll() is None
+                       else f"the run ended first: {run.communicate(timeout=30)[0]}")
         driver.refresh()  # a reload gets the whole history back, and costs the run nothing
         assert _until(lambda: driver.execute_script(ROWS) > first + 20, PAGE_WAIT)
         diagnosed = _until(lambda: "id='candidates'>jam<" in driver.execute_script(
