@@ -262,7 +262,8 @@ def test_a_tlog_with_a_preamble_reads_as_without(tmp_path) -> None:
     np.testing.assert_array_equal(skipped.state.times(), plain.state.times())
 
 
-@pytest.mark.parametrize(("name", "content", "says"), [
+#: what is not a flight log, by file name (the name is the test's id: the contents are long)
+NOT_LOGS = [
     ("empty.tlog", b"", "the file is empty"),
     ("random.bin", bytes(range(256)) * 20, "DataFlash or ULog messages in its 5120 bytes"),
     ("notes.tlog", b"take-off at noon\n" * 50, "in its 850 bytes: not a flight log (it is text)"),
@@ -270,7 +271,10 @@ def test_a_tlog_with_a_preamble_reads_as_without(tmp_path) -> None:
     ("missing.ulg", "missing", "no such log file"),
     ("header.bin", b"\xa3\x95" + bytes(300), "a DataFlash header, then no readable message"),
     ("truncated.ulg", "ulog-head", "a PX4 ULog corrupt before its first data"),
-])
+]
+
+
+@pytest.mark.parametrize(("name", "content", "says"), NOT_LOGS, ids=[n for n, _, _ in NOT_LOGS])
 def test_what_is_not_a_flight_log_says_what_it_is(tmp_path, name, content, says) -> None:
     import subprocess
     import sys
