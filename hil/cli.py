@@ -408,11 +408,10 @@ def _campaign_fit(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from hil.campaigns import diagnosis as campaign
+    from hil.online.diagnoser import model_name
     from hil.records import jsonout
 
-    name = ("flea_nominal_model.json" if args.environment == "clean"
-            else f"flea_nominal_model_{Path(args.environment).stem}.json")
-    out = Path(args.out) / name
+    out = Path(args.out) / model_name(args.environment)
     if not 0.0 < args.scale <= 1.0:
         print("error: --scale must be in (0, 1] for fit", file=sys.stderr)
         return 2

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drivers.ni6259 import thermocouple
 from hil.campaigns.calibration import (
     COOLDOWN,
     MOTION,
@@ -34,8 +35,8 @@ from hil.records.prognosis_report import table8
 
 #: The 1 kHz card's samples in one control cycle's block: the prognoser sees their mean.
 SAMPLES_PER_BLOCK = 10
-#: V/K of a type T thermocouple near 60 °C (NIST ITS-90 tables: 40.6 µV/K at 25 °C, 46 at 100)
-TYPE_T_VOLTS_PER_K = 43.5e-6
+#: °C where a thermocouple spike's height is turned into kelvin (the housing's mid-run)
+SPIKE_AT_C = 60.0
 #: s between the points of each run's housing curve kept for Fig. 11
 CURVE_STEP = 5.0
 
@@ -57,8 +58,10 @@ def run_case(case: Case) -> dict:
     noise = params.noise.thermocouple / math.sqrt(SAMPLES_PER_BLOCK)
     env = params.environment
     # a spike on the thermocouple's line lands in one sample of one block: its share of the
-    # block's mean, in kelvin at a type T pair's sensitivity near 60 °C
-    spike_k = env.spike * env.thermocouple_pickup / TYPE_T_VOLTS_PER_K / SAMPLES_PER_BLOCK
+    # block's mean, in kelvin at the type T pair's sensitivity (the driver's EMF table)
+    table_t, table_e = thermocouple.emf_table("T")
+    volts_per_k = float(np.interp(SPIKE_AT_C, table_t, np.gradient(table_e, table_t)))
+    spike_k = env.spike * env.thermocouple_pickup / volts_per_k / SAMPLES_PER_BLOCK
     spike_p = env.spike_rate * SAMPLES_PER_BLOCK / 1000.0  # per block of 1 kHz samples
     rng = np.random.default_rng(case.seed + 7_000_003)
     times: list[float] = []
