@@ -8,7 +8,8 @@ field mapping), the stream types and the clocks that the other packages share.
 
 def warm_up() -> None:
     """Load the drivers' compiled codecs before a real-time loop starts (see
-    :func:`drivers.ni6259.frames.warm_up`)."""
+    :func:`drivers.ni6259.frames.warm_up`).
+    """
     from .galil import datarecord_stream
     from .ni6259 import frames
 

@@ -16,7 +16,8 @@ import numpy as np
 
 class Stream:
     """The stand's streams by the names they are recorded under: one spelling for the
-    drivers that make them, the bridge that records them and the reasoning that reads them."""
+    drivers that make them, the bridge that records them and the reasoning that reads them.
+    """
 
     DATA_RECORD = "galil.dr"  # the DMC-4030's data records
     DAQ_LOW = "daq_low"  # Dev1, 1 kHz: load cell, thermocouples
@@ -137,7 +138,8 @@ def _joined(group: list[SampleBlock]) -> tuple[float, SampleBlock]:
 
 def _continues(prev: SampleBlock, b: SampleBlock) -> bool:
     """Whether ``b`` carries on where ``prev`` ended: the same channels, and for a regular
-    stream the same rate with no gap."""
+    stream the same rate with no gap.
+    """
     if prev.channels != b.channels:
         return False
     if prev.timestamps is not None or b.timestamps is not None:
@@ -151,7 +153,8 @@ def coalesce(blocks: Sequence[SampleBlock], span: float) -> list[SampleBlock]:
     ``span`` seconds: offline consumers pay their per-block cost once per span instead of
     once per driver read (a Galil data record block holds 10 ms). A block that does not
     continue the one before it (another channel set, or a gap in a regular stream) starts a
-    new block. The result is ordered by each block's last sample, as a live run delivers."""
+    new block. The result is ordered by each block's last sample, as a live run delivers.
+    """
     by_stream: dict[str, list[SampleBlock]] = {}
     for b in blocks:
         if b.n_samples:

@@ -166,7 +166,8 @@ def _fly(args: argparse.Namespace) -> int:
 
     def flight_blocks() -> list:
         """The flight as received, and the adapter's setpoints of it (flags included): a
-        live flight plays exactly these, 0.5 s behind the vehicle."""
+        live flight plays exactly these, 0.5 s behind the vehicle.
+        """
         log = source.result()
         if log.state is None:
             return []
@@ -356,7 +357,8 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _campaign_prognosis(args: argparse.Namespace) -> int:
     """``hil campaign prognosis``: the paper's three runs to failure on ``--runs`` articles
-    each, predicted all the way; how often the 90 % EOL band held the actual failure."""
+    each, predicted all the way; how often the 90 % EOL band held the actual failure.
+    """
     from concurrent.futures import ProcessPoolExecutor
     from pathlib import Path
 
@@ -626,7 +628,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _join_load(argv: list[str]) -> list[str]:
     """``--load -50lb`` as the paper's cases are written: argparse would take ``-50lb`` for
-    an option, so it is joined to ``--load=-50lb`` first."""
+    an option, so it is joined to ``--load=-50lb`` first.
+    """
     out: list[str] = []
     it = iter(argv)
     for arg in it:

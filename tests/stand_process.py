@@ -137,11 +137,19 @@ def start_run(scenario: Path, out: Path, script: Path | None = None,
                             stderr=subprocess.STDOUT, text=True)
 
 
-def wait_for_heartbeat(url: str, above: int = 100, timeout: float = 180.0) -> None:
-    """Until the bridge's loop has run ``above`` cycles (its heartbeat on the controller)."""
+def wait_for_heartbeat(url: str, above: int = 100, timeout: float = 180.0,
+                       proc: subprocess.Popen | None = None) -> None:
+    """Until the bridge's loop has run ``above`` cycles (its heartbeat on the controller).
+
+    With ``proc``, a bridge that has already ended is reported with its output at once.
+    """
     deadline = time.monotonic() + timeout
     with Galil.open(url, timeout=2.0) as g:
         while time.monotonic() < deadline:
+            if proc is not None and proc.poll() is not None:
+                out = proc.stdout.read() if proc.stdout is not None else ""
+                raise RuntimeError(f"the bridge ended (exit {proc.returncode}) before "
+                                   f"{above} cycles: {out}")
             try:
                 if g.number("MG hb") > above:
                     return

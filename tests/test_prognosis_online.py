@@ -43,7 +43,9 @@ def _run(speed, seconds):
         result = run.run()
     finally:
         bench.close()
-    assert started.is_set()  # a prediction was under way during the run...
+    # a prediction was under way during the run (its thread may be scheduled only now, on
+    # a loaded machine: what matters is that the run did not wait for it)...
+    assert started.wait(30.0)
     waiting = [f for f in online._pending if not f.done()]
     assert waiting  # ...and still is: the loop went on without it
     assert result.end == "complete", result.reason

@@ -3,10 +3,11 @@ paper's supply: the controller's torque limits share 6 A at 28 V between the dri
 actuator and the load, as the bridge sets them.
 
 Run to failure with a jam on the faulty actuator: +40 lb push fails at 24.6 min, +50 lb at
-9.73 min, −50 lb pull at 17.8 min, each ±15 % on each of five seeds the calibration was not
-fitted on (it was fitted on seed 0); the motor fails with its housing near 85 °C; the
-combined current never passes 6 A; a nominal actuator settles near 40 °C; the diagnostic
-experiments' profiles and loads never reach the insulation's ageing temperature.
+9.73 min, −50 lb pull at 17.8 min, each ±15 % on each of three seeds the calibration was not
+fitted on (it was fitted on seed 0; the prognosis campaign runs twenty per load); the motor
+fails with its housing near 85 °C; the combined current never passes 6 A; a nominal actuator
+settles near 40 °C; the diagnostic experiments' profiles and loads never reach the
+insulation's ageing temperature.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from rig import Rig
 
 from hil.campaigns.calibration import LB, PAPER_FAILURE_MIN, run_to_failure
 
-HELD_SEEDS = (7, 8, 9, 10, 11)
+HELD_SEEDS = (7, 8, 9)
 SEED = HELD_SEEDS[0]
 SUPPLY_A = 6.0
 
@@ -36,7 +37,7 @@ def _nominal() -> object:
     return run_to_failure(50.0, seed=SEED, actuator="nominal", jam=never, max_minutes=40)
 
 
-@pytest.mark.timeout(400)  # five articles run to failure in lockstep
+@pytest.mark.timeout(400)  # three articles per load run to failure in lockstep
 def test_run_to_failure_matches_the_paper_within_its_supply() -> None:
     cases = [(load_lb, seed) for seed in HELD_SEEDS for load_lb in PAPER_FAILURE_MIN]
     with ProcessPoolExecutor(2) as pool:

@@ -58,7 +58,7 @@ def finish(proc: subprocess.Popen) -> tuple[int, str]:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_stops_the_stand(stand, tmp_path, sig) -> None:
     proc = start_run(write_scenario(tmp_path, stand), tmp_path, stand=stand)
-    wait_for_heartbeat(stand.galil)
+    wait_for_heartbeat(stand.galil, proc=proc)
     proc.send_signal(sig)
     code, out = finish(proc)
     assert code == EXIT_OPERATOR, out
@@ -69,7 +69,7 @@ def test_a_signal_stops_the_stand(stand, tmp_path, sig) -> None:
 
 def test_ctrl_c_twice_cannot_skip_the_safe_stop(stand, tmp_path) -> None:
     proc = start_run(write_scenario(tmp_path, stand), tmp_path, stand=stand)
-    wait_for_heartbeat(stand.galil)
+    wait_for_heartbeat(stand.galil, proc=proc)
     for _ in range(3):
         proc.send_signal(signal.SIGINT)
         time.sleep(0.005)
@@ -121,7 +121,7 @@ def test_a_failing_part_stops_the_stand(stand, tmp_path, what, module, cls, meth
 
 def test_a_dead_writer_process_stops_the_stand(stand, tmp_path) -> None:
     proc = start_run(write_scenario(tmp_path, stand), tmp_path, stand=stand)
-    wait_for_heartbeat(stand.galil)
+    wait_for_heartbeat(stand.galil, proc=proc)
     writers = [c for c in psutil.Process(proc.pid).children()
                if "hil.records.recording" in " ".join(c.cmdline())]
     assert len(writers) == 1
@@ -160,7 +160,7 @@ def test_a_full_disk_stops_the_stand(stand, tmp_path, small_disk, min_free_mb) -
 
 def test_kill_9_of_the_host_leaves_the_controller_to_its_watchdog(stand, tmp_path) -> None:
     proc = start_run(write_scenario(tmp_path, stand, watchdog_ms=100.0), tmp_path, stand=stand)
-    wait_for_heartbeat(stand.galil)
+    wait_for_heartbeat(stand.galil, proc=proc)
     assert stand_state(stand.galil)["off_B"] == 0  # the test axis is running
     proc.kill()
     proc.wait(timeout=RUN_TIMEOUT)

@@ -107,6 +107,15 @@ def test_the_cli_imports_no_emulator() -> None:
     assert not {m for m in imported(ROOT / "hil" / "cli.py") if m.startswith("emulators")}
 
 
+def test_one_module_closes_the_servo_on_the_stand_physics() -> None:
+    """The servo-with-plant kernel is the only module that imports both the controller's
+    servo and the stand's physics: neither model reaches into the other."""
+    graph = import_graph()
+    both = sorted(m for m, deps in graph.items()
+                  if {"emulators.galil.servo", "emulators.plant.physics"} <= deps)
+    assert both == ["emulators.plant.kernel"], both
+
+
 def test_only_the_factory_wires_cards_to_a_plant() -> None:
     """``flea_rack`` (cards on a bus, sampling a plant) is called by the factory alone."""
     callers = []

@@ -159,7 +159,8 @@ class Galil:
     def replies(self, text: str, timeout: float | None = None) -> list:
         """Send a command line and return its :class:`~.protocol.Reply` objects, one per
         instruction, ``?`` included, without asking ``TC1`` (which would clear the code a
-        caller such as a gclib-style script asks for itself)."""
+        caller such as a gclib-style script asks for itself).
+        """
         timeout = self.timeout if timeout is None else timeout
         with self._lock:
             return self._exchange(text, timeout)

@@ -119,7 +119,8 @@ def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float
 
 def warm_up() -> None:
     """Load the compiled record decoder (the first call in a process costs up to half a
-    second)."""
+    second).
+    """
     records_to_block([DataRecord(axes={a: AxisRecord() for a in "ABC"})], 1 / 1024)
 
 
@@ -137,7 +138,8 @@ def _le(buf, offset: int, width: int, signed: bool) -> int:
 def _decode(buf, size: int, general, first: int, n_axes: int, start: int,
             sample_period: float, data, times) -> None:
     """Records (``size`` bytes each) into block rows: sample, inputs, outputs, then per
-    axis :data:`AXIS_CHANNELS`; ``times`` from the unwrapped sample numbers."""
+    axis :data:`AXIS_CHANNELS`; ``times`` from the unwrapped sample numbers.
+    """
     step = _AXIS_STEP
     total = previous = 0
     for r in range(data.shape[0]):

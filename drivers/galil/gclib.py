@@ -70,7 +70,8 @@ class GclibError(Exception):
 
 def parse_address(address: str) -> tuple[str, dict[str, str]]:
     """Split a gclib address (``"192.168.0.2 --direct -s ALL"``) into the host or device and
-    its switches, with short forms mapped to long ones (``-t`` → ``timeout``)."""
+    its switches, with short forms mapped to long ones (``-t`` → ``timeout``).
+    """
     words = address.split()
     short = {"-a": "address", "-b": "baud", "-c": "command", "-d": "direct", "-s": "subscribe",
              "-t": "timeout", "-u": "unsolicited"}
@@ -116,7 +117,8 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
         """Open ``address``: an IP (``:port`` or ``--p1 port`` for another port than 23), a
         serial device with ``--baud``, switches ``--timeout``, ``--subscribe`` (MG routes
         unsolicited messages to this connection; DR allows GRecord(1)), ``--direct`` (always:
-        there is no gcaps server here). ``--command UDP`` is refused."""
+        there is no gcaps server here). ``--command UDP`` is refused.
+        """
         target, options = parse_address(address)
         if options.get("command", "TCP").upper() != "TCP":
             raise GclibError(G_BAD_ADDRESS)
@@ -175,7 +177,8 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     def GCommand(self, command: str) -> str:  # noqa: N802
         """One command-and-response transaction; the response trimmed of its ``\\r\\n:`` and
         leading space. A ``?`` raises GclibError; ask ``TC1`` for the reason, as with gclib
-        (nothing here reads TC before the script does)."""
+        (nothing here reads TC before the script does).
+        """
         if command.strip()[:2].upper() in _ILLEGAL_IN_COMMAND:
             raise GclibError(G_COMMAND_CALLED_WITH_ILLEGAL_COMMAND)
         replies = self._replies(command)
@@ -211,7 +214,8 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
 
     def GMotionComplete(self, axes: str) -> None:  # noqa: N802
         """Block until every named axis has ended its profile (``MG _BGm`` polled, as
-        gclib's own implementation does)."""
+        gclib's own implementation does).
+        """
         for axis in axes.replace(",", "").replace(" ", "").upper() or "A":
             while float(self.GCommand(f"MG _BG{axis}")) != 0:
                 time.sleep(0.01)
@@ -219,9 +223,11 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     # -- programs and arrays --------------------------------------------------------------
 
     def GProgramDownload(self, program: str, preprocessor: str = "") -> None:  # noqa: N802
-        """Download a program (lines separated by ``\\n`` or ``\\r\\n``). The preprocessor's
-        compression (``--max``) is not done: a line past 80 characters is the controller's
-        error, as without a preprocessor."""
+        """Download a program (lines separated by ``\\n`` or ``\\r\\n``).
+
+        The preprocessor's compression (``--max``) is not done: a line past 80 characters is the
+        controller's error, as without a preprocessor.
+        """
         if preprocessor.strip() and not preprocessor.strip().startswith("--max"):
             raise GclibError(G_INVALID_PREPROCESSOR_OPTIONS)
         text = program.replace("\r\n", "\n").replace("\r", "\n")
@@ -236,7 +242,8 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
 
     def GProgramUpload(self) -> str:  # noqa: N802
         """The program in the controller, read with ``LS`` and stripped of its line
-        numbers (the controller's UL framing is not needed for that)."""
+        numbers (the controller's UL framing is not needed for that).
+        """
         listing = self.GCommand("LS")
         lines = [_LISTED_LINE.match(line) for line in listing.split("\r\n") if line.strip()]
         return "\r\n".join(m.group(1) for m in lines if m) + ("\r\n" if lines else "")
@@ -258,7 +265,8 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     def GArrayDownload(self, name: str, first: int, last: int,  # noqa: N802
                        array_data) -> None:
         """Write ``array_data`` into ``name[first..last]`` (first/last −1: the whole
-        array), a few ``name[i]=v`` assignments per command line."""
+        array), a few ``name[i]=v`` assignments per command line.
+        """
         span = self._span(name, first, last)
         values = list(array_data)
         if len(values) > len(span):
@@ -284,7 +292,8 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
         """A data record: method 0 asks ``QR``; method 1 (``--subscribe DR`` or ``ALL``)
         takes the next record of a ``DR`` stream to a UDP handle of this connection, started
         at the first call. Returns the project's :class:`DataRecord` (its fields carry the
-        record's names), not gclib's C union."""
+        record's names), not gclib's C union.
+        """
         g = self._link()
         try:
             if method == 0:
@@ -308,13 +317,15 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     def GMessage(self) -> str:  # noqa: N802
         """Unsolicited messages received so far (program ``MG`` output), each line ended by
         ``\\r\\n``; empty when there are none (``--subscribe MG`` or ``ALL`` routes them to
-        this connection)."""
+        this connection).
+        """
         lines = self._link().messages(timeout=0.0)
         return "".join(line + "\r\n" for line in lines)
 
     def GInterrupt(self) -> int:  # noqa: N802
         """Not supported: the emulator has no event interrupts (EI, UI), and the bridge
-        does not route them from a real controller either."""
+        does not route them from a real controller either.
+        """
         self._link()
         raise GclibError(G_UNSUPPORTED_FUNCTION)
 

@@ -106,7 +106,8 @@ _MAVLINK_MAGIC = (0xFE, 0xFD)
 
 def _tlog_start(path: Path) -> int:
     """Where a tlog's first record begins: 0, or past a few bytes some tools write first
-    (pymavlink's file reader would read them as a timestamp and lose its footing)."""
+    (pymavlink's file reader would read them as a timestamp and lose its footing).
+    """
     with path.open("rb") as f:
         head = f.read(65536)
     for i in range(max(0, len(head) - 9)):

@@ -40,7 +40,8 @@ class DaqSystem:
              url: str | None = None, devices: dict[str, int] | None = None,
              grpc: str | None = None) -> DaqSystem:
         """``grpc="HOST:PORT"`` with the nidaqmx backend reaches cards behind NI's gRPC
-        Device Server (no NI driver on this machine; ``nidaqmx[grpc]``)."""
+        Device Server (no NI driver on this machine; ``nidaqmx[grpc]``).
+        """
         if backend == "can":
             return cls("can", CanDevices(open_bus(bus, channel, url), devices))
         if backend == "nidaqmx":

@@ -97,7 +97,8 @@ def coerce_range(min_val: float, max_val: float, task: str) -> int:
 
 def voltage_range(min_val: float, max_val: float, scale: Scale | None, task: str) -> int:
     """The range of a voltage channel whose limits are in its units (volts, or a custom
-    scale's units, carried back to volts through the scale's reverse)."""
+    scale's units, carried back to volts through the scale's reverse).
+    """
     if not min_val < max_val:
         raise DaqError("min_val must be below max_val", DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
     volts = (min_val, max_val) if scale is None else sorted(
@@ -159,7 +160,8 @@ class AIChannel:
     def thermocouple_code(self) -> tuple[str, float, float] | None:
         """(type, cold junction °C, volts per code) when the reading in °C is a function of
         the card's code alone (a constant junction): a recorder can keep it compactly and
-        give back the same floats, as :func:`thermocouple.from_code` computes them."""
+        give back the same floats, as :func:`thermocouple.from_code` computes them.
+        """
         if (self.kind != "thermocouple" or self.cjc_source == CJCSource.SCANNABLE_CHANNEL
                 or self.temperature_units != TemperatureUnits.DEG_C):
             return None
@@ -349,7 +351,8 @@ class AIChannelCollection:
 
     def find(self, names: str) -> AIChannel | ChannelGroup:
         """The channel (or channels) a name list gives: virtual names, ranges of them, or
-        physical channels, as DAQmx resolves a channel string."""
+        physical channels, as DAQmx resolves a channel string.
+        """
         wanted = unflatten(names)
         found = []
         for want in wanted:
@@ -443,7 +446,8 @@ class AIChannelCollection:
         """A thermocouple: a constant cold junction, or one measured by another channel of
         the task (SCANNABLE_CHANNEL — on this stand, a temperature sensor on a spare input
         read through a custom scale in °C, or a thermocouple channel). A 6259 has no
-        built-in cold-junction sensor (−200576)."""
+        built-in cold-junction sensor (−200576).
+        """
         task = self._task.name
         kind = member(ThermocoupleType, thermocouple_type).name
         units = member(TemperatureUnits, TemperatureUnits.DEG_C if units is None else units)

@@ -121,7 +121,8 @@ def pack_scans(seq: int, first_scan: int, codes: np.ndarray) -> list[bytes]:
 @njit(cache=True)
 def _pack_words(seq: int, first_scan: int, codes, words) -> None:
     """The frames of :func:`pack_scans` as little-endian u16 words (the layout
-    :func:`store_frames` reads; the last frame's unused codes stay zero)."""
+    :func:`store_frames` reads; the last frame's unused codes stay zero).
+    """
     scans, channels = codes.shape
     per = max(1, CODES_PER_FRAME // channels)
     slot = FRAME_BYTES // 2
@@ -193,7 +194,8 @@ def store_frames(words, n_channels: int, ring, filled, position: int, expected_s
 def scale_codes(codes, spans, thermocouple_rows, junction_emfs, table_e, table_t, out) -> None:
     """Raw codes (scans × channels) to readings (channels × scans): volts per code for each
     channel, then the thermocouple rows cold-junction compensated into °C (the type T table
-    inverted: T = E⁻¹(E_measured + E(T_cjc)))."""
+    inverted: T = E⁻¹(E_measured + E(T_cjc))).
+    """
     n, n_ch = codes.shape
     for c in range(n_ch):
         for i in range(n):

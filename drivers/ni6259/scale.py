@@ -111,7 +111,8 @@ class Scale:
                                      max_val_x: float = 5.0, num_points_to_compute: int = 1000,
                                      reverse_poly_order: int = -1) -> list[float]:
         """The reverse polynomial by least squares over [min_val_x, max_val_x], as DAQmx's
-        DAQmxCalculateReversePolyCoeff (order −1: that of the forward polynomial)."""
+        DAQmxCalculateReversePolyCoeff (order −1: that of the forward polynomial).
+        """
         order = len(forward_coeffs) - 1 if reverse_poly_order < 0 else reverse_poly_order
         x = np.linspace(min_val_x, max_val_x, max(int(num_points_to_compute), order + 1))
         y = np.polynomial.polynomial.polyval(x, np.asarray(forward_coeffs, float))

@@ -140,7 +140,8 @@ class StartTrigger:
 
 class ReferenceTrigger(StartTrigger):
     """``task.triggers.reference_trigger``: a finite acquisition that keeps
-    ``pretrigger_samples`` scans from before the edge and the rest after it."""
+    ``pretrigger_samples`` scans from before the edge and the rest after it.
+    """
 
     def __init__(self, task: Task) -> None:
         super().__init__(task)
@@ -194,7 +195,8 @@ class InStream:
 
     def cfg_input_buffer(self, num_samps_per_chan: int) -> None:
         """The input buffer's size, per channel, for the next start (DAQmx's
-        ``DAQmxCfgInputBuffer``); 0 goes back to DAQmx's automatic size."""
+        ``DAQmxCfgInputBuffer``); 0 goes back to DAQmx's automatic size.
+        """
         self._task._check_idle()
         if num_samps_per_chan < 0:
             raise DaqError("the buffer size cannot be negative",
@@ -203,7 +205,8 @@ class InStream:
 
     def read(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE) -> np.ndarray:
         """Raw samples: the card's 16-bit codes, scan-interleaved (a 6259's raw order), as
-        nidaqmx's ``in_stream.read`` returns them; ``timeout`` is this stream's."""
+        nidaqmx's ``in_stream.read`` returns them; ``timeout`` is this stream's.
+        """
         data, _ = self._task._read_array(number_of_samples_per_channel, self.timeout, raw=True)
         return data
 
@@ -216,7 +219,8 @@ class InStream:
                           group_name: str = "",
                           operation: LoggingOperation = LoggingOperation.OPEN_OR_CREATE) -> None:
         """DAQmx's TDMS logging: ``LOG`` writes every sample as it is acquired (the task
-        cannot be read), ``LOG_AND_READ`` every sample as it is read, ``OFF`` stops it."""
+        cannot be read), ``LOG_AND_READ`` every sample as it is read, ``OFF`` stops it.
+        """
         self._task._check_idle()
         mode = member(LoggingMode, logging_mode)
         self._task._log = None if mode == LoggingMode.OFF else TdmsLog(
@@ -519,7 +523,8 @@ class Task:
         """Look for the armed trigger in the scans received; True once it has fired.
 
         Scans that can no longer hold it (or its pretrigger samples) are dropped, so the
-        ring never fills while the task waits for its edge."""
+        ring never fills while the task waits for its edge.
+        """
         trigger = self._armed
         assert trigger is not None and self._ring is not None and self._filled is not None
         pretrigger = getattr(trigger, "pretrig_samples", 0)
@@ -575,7 +580,8 @@ class Task:
 
     def control(self, action: int) -> None:
         """DAQmx's task state changes (``TaskMode``): start, stop and abort act; verify,
-        commit, reserve and unreserve have nothing to prepare on these cards."""
+        commit, reserve and unreserve have nothing to prepare on these cards.
+        """
         action = int(action)
         if action == TASK_START:
             self.start()
@@ -598,7 +604,8 @@ class Task:
 
     def _take(self, n: int, raw: bool = False) -> tuple[np.ndarray, int]:
         """Scale and remove ``n`` scans from the ring: (channels × n array, first index);
-        ``raw``: the card's codes instead, scan-interleaved as a 6259 delivers them."""
+        ``raw``: the card's codes instead, scan-interleaved as a 6259 delivers them.
+        """
         with self._lock:
             return self._take_scans(n, raw)
 
@@ -715,7 +722,8 @@ class Task:
     def read_waveform(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                       timeout: float = 10.0):
         """nidaqmx's ``read_waveform``: an ``nitypes`` AnalogWaveform per channel (one
-        waveform for one channel, else a list), with t0, Δt, channel name and units."""
+        waveform for one channel, else a list), with t0, Δt, channel name and units.
+        """
         from .waveform import waveforms
 
         data, first = self._read_array(number_of_samples_per_channel, timeout)
@@ -727,7 +735,8 @@ class Task:
     def register_every_n_samples_acquired_into_buffer_event(self, sample_interval: int,
                                                             callback_method) -> None:
         """``callback_method(task, event_type, number_of_samples, callback_data)`` each
-        time another ``sample_interval`` scans are in the buffer; None unregisters."""
+        time another ``sample_interval`` scans are in the buffer; None unregisters.
+        """
         self._events.register_every_n(sample_interval, callback_method)
 
     def register_every_n_samples_transferred_from_buffer_event(self, sample_interval: int,
@@ -738,12 +747,14 @@ class Task:
 
     def register_done_event(self, callback_method) -> None:
         """``callback_method(task, status, callback_data)`` once a finite acquisition has
-        taken its scans; None unregisters."""
+        taken its scans; None unregisters.
+        """
         self._events.register_done(callback_method)
 
     def align(self, host_time: float) -> None:
         """The task's first sample was taken at host time ``host_time`` (its start): blocks
-        are then on the host's time base instead of the card's own clock."""
+        are then on the host's time base instead of the card's own clock.
+        """
         self.time_offset = host_time - self.t_start
 
     def read_block(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,

@@ -43,7 +43,8 @@ def temperature_range(kind: str = "T") -> tuple[float, float]:
 
 def reference_emf(temperature, kind: str = "T") -> np.ndarray:
     """EMF in volts at ``temperature`` °C (reference junction at 0 °C), from the ITS-90
-    polynomials themselves; outside the type's range the nearest piece is extrapolated."""
+    polynomials themselves; outside the type's range the nearest piece is extrapolated.
+    """
     t = np.asarray(temperature, dtype=float)
     out = np.zeros_like(t)
     pieces = _functions()[kind]
@@ -64,7 +65,8 @@ def reference_emf(temperature, kind: str = "T") -> np.ndarray:
 def emf_table(kind: str = "T") -> tuple[np.ndarray, np.ndarray]:
     """A :data:`STEP` table of the type's reference function (°C, volts); read the other way,
     volts to °C, it is the driver's inverse. Types B and R/S are not monotonic near 0 °C;
-    the table keeps the rising part, where the inverse is defined."""
+    the table keeps the rising part, where the inverse is defined.
+    """
     lo, hi = temperature_range(kind)
     t = np.arange(lo, hi + STEP / 2, STEP)
     e = reference_emf(t, kind)
@@ -93,7 +95,8 @@ def to_celsius(volts: np.ndarray, junction_emf: float | np.ndarray, kind: str = 
 
 def from_code(codes: np.ndarray, kind: str, cjc: float, volts_per_code: float) -> np.ndarray:
     """°C from the card's codes exactly as the driver computes them (the compiled scaling
-    for type T, the same interpolation for the rest), NaN where a code is NaN."""
+    for type T, the same interpolation for the rest), NaN where a code is NaN.
+    """
     from . import frames
 
     codes = np.asarray(codes, dtype=np.float64)
@@ -109,7 +112,8 @@ def from_code(codes: np.ndarray, kind: str, cjc: float, volts_per_code: float) -
 
 def to_code(celsius: np.ndarray, kind: str, cjc: float, volts_per_code: float) -> np.ndarray:
     """The codes a reading came from (its inverse): a °C reading kept as float32 is within a
-    millionth of a code step of its own, so rounding the inverse finds the code exactly."""
+    millionth of a code step of its own, so rounding the inverse finds the code exactly.
+    """
     table_t, table_e = emf_table(kind)
     volts = np.interp(np.asarray(celsius, dtype=np.float64), table_t, table_e)
     return np.rint((volts - cold_junction_emf(float(cjc), kind)) / volts_per_code)

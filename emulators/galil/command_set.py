@@ -17,7 +17,8 @@ END = "<!-- /galil-command-set -->"
 
 def markdown() -> str:
     """The README block: what is emulated, what runs only in programs, what is refused
-    and why (one row per reason)."""
+    and why (one row per reason).
+    """
     emulated = [k for k, v in COMMAND_SET.items() if v["status"] == "emulated"]
     program = [k for k, v in COMMAND_SET.items() if v["status"] == "program"]
     refused: dict[str, list[str]] = defaultdict(list)

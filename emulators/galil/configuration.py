@@ -109,7 +109,8 @@ for _name in VECTOR_DEFAULTS:
 @command("BA")
 def brushless_axis(ctl: Controller, rest: str, port: Port) -> None:
     """BA: the named axes are driven by sine commutation (a brushless motor on the
-    controller's own commutation); each must then be zeroed with BZ before SH."""
+    controller's own commutation); each must then be zeroed with BZ before SH.
+    """
     axes = ctl.axis_letters(rest)
     if not rest.strip():
         raise CommandRejected(50)
@@ -124,7 +125,8 @@ def brushless_axis(ctl: Controller, rest: str, port: Port) -> None:
 @command("BZ")
 def brushless_zero(ctl: Controller, rest: str, port: Port) -> str | None:
     """BZ: drive each named brushless axis to its magnetic zero with the given voltage,
-    then leave it servoing there (``BZ <t >u`` sets the hold time and the voltage)."""
+    then leave it servoing there (``BZ <t >u`` sets the hold time and the voltage).
+    """
     timing = _BZ_TIMING.match(rest)
     if timing:
         ctl.bz_time = int(_value(ctl, timing.group(1)))
@@ -156,7 +158,8 @@ def brushless_zero(ctl: Controller, rest: str, port: Port) -> str | None:
 @command("GA")
 def gear_master(ctl: Controller, rest: str, port: Port) -> str | None:
     """GA: each axis's gearing master: ``A``–``C`` its encoder, ``CA``–``CC`` its commanded
-    position, ``N`` none. GR then sets the ratio and the follower moves with its master."""
+    position, ``N`` none. GR then sets the ratio and the follower moves with its master.
+    """
     out = []
     for k, text in fields(rest):
         a = ctl.axes[k]
@@ -183,7 +186,8 @@ def gear_master(ctl: Controller, rest: str, port: Port) -> str | None:
 @command("FI")
 def find_index(ctl: Controller, rest: str, port: Port) -> None:
     """FI: the next BG creeps at HV (in the direction of JG's sign) to the encoder's index
-    pulse and defines that position as 0 (stop code 10)."""
+    pulse and defines that position as 0 (stop code 10).
+    """
     axes = ctl.axis_letters(rest)
     if any(a.profiling for a in axes):
         raise CommandRejected(7)
@@ -197,7 +201,9 @@ def find_index(ctl: Controller, rest: str, port: Port) -> None:
 @command("IA")
 def ip_address(ctl: Controller, rest: str, port: Port) -> str | None:
     """IA: the controller's IP address; ``IA ?`` reads it as four comma-separated bytes.
-    Setting it is accepted and kept; the emulator stays on the server's socket."""
+
+    Setting it is accepted and kept; the emulator stays on the server's socket.
+    """
     arg = rest.strip()
     if arg == "?":
         return ", ".join(numfmt.integer(b).strip() for b in ctl.ip_address)

@@ -47,7 +47,8 @@ Interpreter = Callable[["Controller", str, Port], object]
 
 class Controller:
     """A Galil DMC-4030 in software, given its command table (:class:`DMC4030` is the one
-    with the shipped table). Thread-safe: every entry point takes the lock."""
+    with the shipped table). Thread-safe: every entry point takes the lock.
+    """
 
     def __init__(self, execute: Interpreter, plant: AxisPlant | None = None,
                  serial_number: int = 4030) -> None:
@@ -150,7 +151,8 @@ class Controller:
 
     def _run(self, n: int, dt: float, end: float) -> None:
         """``n`` servo samples on the plant (to servo time ``end``), then the data records
-        they took."""
+        they took.
+        """
         if self._sensor_error is not None:
             for k, axis in enumerate(self.axes):
                 axis.sensor_error = self._sensor_error(k)
@@ -390,7 +392,8 @@ class Controller:
     def _pack_records(self, numbers: np.ndarray, rows: np.ndarray,
                       analog_volts: np.ndarray) -> list[bytes]:
         """Records of samples ``numbers`` from the axes' :data:`servo.RECORD_FIELDS` and
-        their analog inputs (volts); the rest is what the controller holds now."""
+        their analog inputs (volts); the rest is what the controller holds now.
+        """
         held = (self.plant.digital_inputs(), self.outputs, tuple(self.handle_status), self.tc,
                 self.threads.mask())
         base = self._record_bases.get(held)

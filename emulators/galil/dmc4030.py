@@ -14,7 +14,8 @@ from .plant import AxisPlant
 
 class DMC4030(Controller):
     """A Galil DMC-4030 in software (``plant``: what its axes drive; the built-in axis model
-    by default)."""
+    by default).
+    """
 
     def __init__(self, plant: AxisPlant | None = None, serial_number: int = 4030) -> None:
         super().__init__(execute, plant, serial_number)

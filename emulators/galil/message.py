@@ -98,7 +98,8 @@ def parse(args: str) -> tuple[tuple[Item, ...], bool]:
 
 def _leading_formats(item: str) -> tuple[Format, bool, str]:
     """The ``{…}`` formats before an item: its number format, whether ``{N}`` suppressed
-    the newline, and the rest of the item."""
+    the newline, and the rest of the item.
+    """
     fmt: Format = (None, None, None)
     no_newline = False
     while item.startswith("{"):

@@ -1,7 +1,8 @@
 """The DMC-4030 as a model: what it is (name, firmware, axes), its parameters' table, and
 the :class:`Port` a connection reaches it through — the vocabulary the controller, its
 command table and its servers share, kept apart so that none of them imports another to
-learn it."""
+learn it.
+"""
 
 from __future__ import annotations
 

@@ -38,7 +38,8 @@ class AxisPlant(Protocol):
 
     def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
         """Analog inputs 1–3 (the current monitors), volts, for motor currents ``amps``
-        (samples × axes) at ``times``: what the records of those samples carry."""
+        (samples × axes) at ``times``: what the records of those samples carry.
+        """
 
     def analog_input(self, channel: int) -> float:
         """Analog input 1–8 now, volts."""

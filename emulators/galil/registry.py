@@ -1,6 +1,8 @@
-"""A command table filled by a decorator: ``@command("SH")`` puts the handler under its
-mnemonics. Shared by the command table and the modules whose handlers it merges, so none of
-them needs another to register."""
+"""A command table filled by a decorator: ``@command("SH")`` puts the handler under its mnemonics.
+
+Shared by the command table and the modules whose handlers it merges, so none of them needs another
+to register.
+"""
 
 from __future__ import annotations
 

@@ -149,7 +149,8 @@ class NI6259Card:
 
     def _add_ai(self, session: int, data: bytes) -> tuple[int, float]:
         """One analog input into the scan list: a free channel, a range and a terminal
-        configuration the card has (differential only on the pairs that have a partner)."""
+        configuration the card has (differential only on the pairs that have a partner).
+        """
         if len(data) < 3:
             return frames.BAD_FRAME, 0.0
         ai, rng, term = data[0], data[1], data[2]
@@ -168,7 +169,8 @@ class NI6259Card:
 
     def _timing(self, session: int, data: bytes) -> tuple[int, float]:
         """The sample clock: a rate within the card's aggregate limit, made a divisor of the
-        timebase (the value answered is the rate the card really runs at)."""
+        timebase (the value answered is the rate the card really runs at).
+        """
         if len(data) < frames.TIMING_BODY.size:
             return frames.BAD_FRAME, 0.0
         rate, samples = frames.TIMING_BODY.unpack_from(data)
@@ -351,10 +353,12 @@ class CardRack:
         return next(c for c in self.cards if c.wiring.device == device)
 
     def _settle(self) -> None:
-        """Lockstep: every frame already sent to the cards is handled before stand time
-        moves on. The notifier's thread hands frames over asynchronously; a lockstep clock
-        races through stand time, so a frame sent at stand second 1 (a lease renewal, a
-        stray STOP) could otherwise be judged at second 4."""
+        """Lockstep: every frame already sent to the cards is handled before stand time moves on.
+
+        The notifier's thread hands frames over asynchronously; a lockstep clock races through stand
+        time, so a frame sent at stand second 1 (a lease renewal, a stray STOP) could otherwise be
+        judged at second 4.
+        """
         queue = getattr(self.bus, "queue", None)  # python-can's virtual bus
         if queue is None:
             return

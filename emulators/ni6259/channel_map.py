@@ -61,7 +61,8 @@ def scan_codes(readings, kinds, gains, offsets, junctions, table_t, table_e, col
     """One scan: each wire's ``readings`` row through its transfer into ``volts[:, column]``
     (the unwired columns already hold their noise), plus ``pickup_gains[k]·pickup`` (the
     rack's interference; ``pickup`` empty: none), then every channel's volts into ADC
-    codes (rounded to nearest, clipped to the 16-bit range) in ``codes``."""
+    codes (rounded to nearest, clipped to the 16-bit range) in ``codes``.
+    """
     n = volts.shape[0]
     picked = pickup.size > 0
     for k in range(kinds.size):

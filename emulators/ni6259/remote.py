@@ -77,7 +77,8 @@ def _bounded_websocket(ws):
 
 def _handler_class(remote, ws, socket_class):
     """python-can-remote's request handler, serving only the token's websocket, to at most
-    MAX_CLIENTS clients at once."""
+    MAX_CLIENTS clients at once.
+    """
 
     class Handler(remote.ClientRequestHandler):
         def do_GET(self) -> None:  # noqa: N802 - http.server's name

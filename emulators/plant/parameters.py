@@ -122,7 +122,8 @@ ENVIRONMENTS = ("clean", "realistic")
 
 def load_environment(name_or_path: str | Path | None) -> EnvironmentParameters:
     """An environment by name (``clean``, ``realistic``) or from a TOML file's
-    ``[environment]`` table; unknown keys are refused with their names."""
+    ``[environment]`` table; unknown keys are refused with their names.
+    """
     if name_or_path in (None, "clean"):
         return EnvironmentParameters()
     if name_or_path in ENVIRONMENTS:

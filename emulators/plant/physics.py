@@ -1,4 +1,4 @@
-"""The stand's per-servo-sample physics, compiled, and the loop that runs it with the servo.
+"""The stand's per-servo-sample physics, compiled.
 
 Why compiled: the Galil servo closes its loop on this physics 1024 times a stand second, and
 a lockstep run goes as fast as the two together. The actuators' state lives in a structured
@@ -7,9 +7,7 @@ DAQ cards' history in a numpy ring (:data:`TRACKS` columns); :class:`~.actuator.
 :class:`~.stand.Stand` are the views the rest of the code reads. The equations are the ones
 :mod:`.actuator` documents (the paper's Model 1 and eq. 5).
 
-:func:`run_samples` is the servo loop of a lockstep or real-time stand: sense, the
-controller's servo sample on each axis (:func:`emulators.galil.servo.sample`), one step of
-this physics, and a data record where the controller asked for one.
+The physics knows nothing of the controller: :mod:`.kernel` closes the servo's loop on it.
 """
 
 from __future__ import annotations
@@ -18,8 +16,6 @@ import math
 
 import numpy as np
 from numba import njit
-
-from emulators.galil import servo
 
 TWO_PI = 2.0 * math.pi
 #: Below this speed Coulomb friction fades linearly (keeps the explicit step from chattering).
@@ -282,35 +278,3 @@ def stand_step(acts, s, faults, history, volts, dt: float) -> None:
     s.t = t + dt
     s.ticks += 1
     record_history(acts, s, faults, history)
-
-
-@njit(cache=True)
-def run_samples(acts, s, faults, history, axes, axis_history, n: int, dt: float,
-                first_sample: int, record_every: int, records, monitors) -> int:
-    """``n`` servo samples of the controller on this stand; returns the records taken.
-
-    Each sample every axis senses its actuator (encoder, stroke-end limit switches, home
-    below mid-stroke), the servo computes its command voltage, and the stand steps. Every
-    ``record_every`` samples (0: none) the axes' record fields go to ``records[m]`` and the
-    stand time and three motor currents to ``monitors[m]``.
-    """
-    volts = np.zeros(3)
-    m = 0
-    for j in range(n):
-        servo.gear(axes)
-        for k in range(3):
-            a = acts[k]
-            raw = encoder(a)
-            x = a.angle * a.metres_per_rad
-            volts[k] = servo.sample(axes[k], axis_history[k], dt, raw, raw,
-                                    x >= a.half_stroke, x <= -a.half_stroke, x < 0.0)
-        stand_step(acts, s, faults, history, volts, dt)
-        number = first_sample + j + 1
-        if record_every and number % record_every == 0:
-            servo.record_all(axes, records[m])
-            monitors[m, 0] = s.t
-            monitors[m, 1] = acts[0].current
-            monitors[m, 2] = acts[1].current
-            monitors[m, 3] = acts[2].current
-            m += 1
-    return m

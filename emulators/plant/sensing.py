@@ -35,7 +35,8 @@ def plan(sensor: str, noise: NoiseParameters, vibration: VibrationParameters,
     """How :func:`readings` computes ``sensor``: ((kind, track or speed column, phase column,
     spall column), its noise σ); a ``KeyError`` names a sensor the stand does not have.
     ``structure``: g rms of broadband structure-borne vibration, which an accelerometer
-    reads on top of its own noise (the two are independent: their variances add)."""
+    reads on top of its own noise (the two are independent: their variances add).
+    """
     if sensor == "load_cell":
         return (TRACK, _COLUMN["force"], 0, 0), noise.load_cell
     if sensor.startswith("tc_") and sensor in _COLUMN:

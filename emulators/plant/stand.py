@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import physics, sensing
+from . import kernel, physics, sensing
 from .actuator import TWO_PI, Actuator, initial_state
 from .faults import FaultSchedule
 from .parameters import EnvironmentParameters, StandParameters, load_parameters
@@ -93,7 +93,8 @@ class Stand:
     def _set_environment(self, env: EnvironmentParameters, seed: int) -> None:
         """The environment's figures into the compiled state; the tones' phases drawn by the
         seed from a generator of their own (a clean stand draws nothing: its readings stay
-        those of the same seed without an environment)."""
+        those of the same seed without an environment).
+        """
         s = self._state
         s["ambient0"] = self.params.ambient_temperature
         s["ambient_swing"] = env.ambient_swing
@@ -164,9 +165,9 @@ class Stand:
                     first_sample: int, record_every: int, records: np.ndarray,
                     monitors: np.ndarray) -> int:
         """The controller's servo and this stand together for ``n`` samples (compiled)."""
-        return physics.run_samples(self._acts, self._state, self._faults, self._history,
-                                   axes, axis_history, n, dt, first_sample, record_every,
-                                   records, monitors)
+        return kernel.run_samples(self._acts, self._state, self._faults, self._history,
+                                  axes, axis_history, n, dt, first_sample, record_every,
+                                  records, monitors)
 
     def _window(self, first_tick: int, last_tick: int) -> np.ndarray:
         """History rows of ticks ``first_tick..last_tick`` as a (rows, tracks) array."""
@@ -206,7 +207,8 @@ class Stand:
 
     def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
         """The three current monitors for ``amps`` (samples × actuators) at ``times``: each
-        reading with its noise and any sensor fault, clamped to the input's ±10 V."""
+        reading with its noise and any sensor fault, clamped to the input's ±10 V.
+        """
         return self._monitor(amps, times, (0, 1, 2))
 
     def _monitor(self, amps: np.ndarray, times: np.ndarray,
@@ -292,7 +294,8 @@ class Stand:
         The FLEA injected its sensor faults in the data-acquisition software, after the
         card: a stuck reading is the acquisition repeating one value, which the line's
         interference then cannot move. The card holds it (:class:`~emulators.ni6259.card.
-        NI6259Card`); the other kinds act on the sensor's value here."""
+        NI6259Card`); the other kinds act on the sensor's value here.
+        """
         onsets = [f.onset for f in self._sensor_faults.get(sensor, ()) if f.kind == "stuck"]
         return min(onsets) if onsets else None
 

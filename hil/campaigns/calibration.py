@@ -61,7 +61,8 @@ def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty
                    environment: str | None = None) -> RunResult:
     """Drive ``actuator`` through the run-to-failure profile under ``load_lb`` until failure;
     ``on_cycle(t, stand)`` after every control cycle (a prognoser fed as the DAQ would);
-    ``environment``: the stand's surroundings (None: clean)."""
+    ``environment``: the stand's surroundings (None: clean).
+    """
     from emulators.galil import LocalLink
     from emulators.stand import EmulatedStand
 

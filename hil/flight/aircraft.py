@@ -84,14 +84,17 @@ def isa_density(press_hpa: float) -> float:
 
 def table_load(cfg: dict, regime: str, value: float, column: str = "load") -> float:
     """Pitch-link peak-to-peak load (``load``) or mean (``mean``) at ``value`` ERITS; clamps
-    to the table's ends."""
+    to the table's ends.
+    """
     table = cfg["loads"][regime]
     return float(np.interp(value, table["erits"], table[column]))
 
 
 def variation(t: float, mean: float, amplitude: float, hz: float) -> float:
-    """The delivered load at stand time ``t``: the regime's mean plus its variation. Live and
-    replay both call this with stand time, so the same bytes give the same force."""
+    """The delivered load at stand time ``t``: the regime's mean plus its variation.
+
+    Live and replay both call this with stand time, so the same bytes give the same force.
+    """
     return mean + amplitude * math.sin(2.0 * math.pi * hz * t)
 
 
@@ -154,7 +157,8 @@ class AircraftAdapter:
 
     def map_sample(self, t: float, state: dict[str, float]) -> tuple[float, ...]:
         """One state sample → the :data:`OUT_CHANNELS` (force: the mean; the variation is
-        added at stand time by :meth:`force_at`)."""
+        added at stand time by :meth:`force_at`).
+        """
         cfg = self.cfg
         m, rotor, stand = cfg["mapping"], cfg["rotor"], cfg["stand"]
         flags = int(state.get("flags", 0))

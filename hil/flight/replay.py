@@ -33,7 +33,8 @@ def flight_scenario(log: AircraftLog, name: str, control_rate: float = 100.0,
                     seed: int = 0, injections: str | None = None) -> tuple[Scenario, Inputs]:
     """A scenario playing ``log``, and what its recording and results take from the flight;
     ``injections`` names an injection file (:func:`hil.scenario.config.load_injections`): the
-    faults, load switches and limits the flight is flown with."""
+    faults, load switches and limits the flight is flown with.
+    """
     if log.state is None:
         raise ValueError(f"{log.report.source}: no servo outputs in the log, nothing to replay")
     cfg = load_config()
@@ -69,7 +70,8 @@ ASSUMED = {"airspeed": "no airspeed in the log: {missing_airspeed_kt:g} KIAS ass
 
 def read_report(log: AircraftLog, setpoints, cfg: dict) -> dict:
     """The read report of a flight: what was read, what was missing and assumed instead, and
-    what the adapter made of it (ERITS range, time in each regime, bounds that acted)."""
+    what the adapter made of it (ERITS range, time in each regime, bounds that acted).
+    """
     report = log.report.as_dict()
     report["warnings"] = [ASSUMED[m].format(**cfg["mapping"]) for m in log.report.missing]
     if log.report.other_heartbeats:
@@ -120,7 +122,8 @@ SYNTHETIC = "synthetic"
 def read_flight(source: str | Path) -> tuple[AircraftLog, str]:
     """A flight log by path, or ``synthetic[:SEED[:SECONDS]]`` (a seeded flight with
     manoeuvres, turbulence and pull-ups, written as a tlog and read like any other); also
-    its short name for the recording."""
+    its short name for the recording.
+    """
     text = str(source)
     if not text.startswith(SYNTHETIC) or Path(text).exists():
         return read_log(text), Path(text).stem
@@ -192,7 +195,8 @@ class LiveFlightProfile:
 
     def fault(self, t: float) -> str | None:
         """Why the aircraft can no longer give setpoints (None while it can): holding the
-        last one and calling the run complete would fly a stand nobody is steering."""
+        last one and calling the run complete would fly a stand nobody is steering.
+        """
         silent = time.monotonic() - self.source.last_receive
         if not self.source.report.messages:
             if t > self.FIRST_MESSAGE:
@@ -205,7 +209,8 @@ class LiveFlightProfile:
 
     def _calibrate(self, params: dict[str, float]) -> None:
         """The vehicle's SERVOn_MIN/TRIM/MAX/REVERSED as they have arrived on the link: the
-        calibration a replay of the same bytes takes from the log."""
+        calibration a replay of the same bytes takes from the log.
+        """
         if len(params) == self._params_seen:
             return
         self._params_seen = len(params)
@@ -214,7 +219,8 @@ class LiveFlightProfile:
 
     def _map_up_to(self, target: float) -> None:
         """Map every arrived sample up to vehicle time ``target`` (and the one after it, so
-        the held one is known to be the last at or before it)."""
+        the held one is known to be the last at or before it).
+        """
         from drivers.mavlink import STATE_CHANNELS
 
         with self.source.lock:

@@ -23,7 +23,8 @@ from reasoning.diagnosis.residuals import ResidualGenerator
 def estimates_of(path: Path, which: int = 1, nominal: str | None = None) -> dict:
     """The recording's estimated and measured series (see
     :meth:`~reasoning.diagnosis.residuals.ResidualGenerator.estimates`), judged against the
-    nominal model of the recorded stand's environment unless ``nominal`` names one."""
+    nominal model of the recorded stand's environment unless ``nominal`` names one.
+    """
     blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])
     environment = stand.get("links", {}).get("environment", "clean")
     frames, _ = frames_of(blocks, stand_wiring(stand, actuator))

@@ -33,5 +33,6 @@ def finite(value: Any) -> Any:
 
 def dumps(value: Any, **kwargs: Any) -> str:
     """JSON text of ``value``: non-finite numbers as null, anything else as ``json`` writes
-    it (paths and other objects by ``str``)."""
+    it (paths and other objects by ``str``).
+    """
     return json.dumps(finite(value), allow_nan=False, default=str, **kwargs)

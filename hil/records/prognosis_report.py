@@ -69,7 +69,8 @@ def table8(predictions: list[Prediction], true_eol: float) -> dict:
 
 def _convergence(preds: list[Prediction], true_eol: float) -> float:
     """Convergence over the predictions that crossed the threshold (an infinite RUL has no
-    finite error to converge)."""
+    finite error to converge).
+    """
     finite = [p for p in preds if np.isfinite(p.eol_mean)]
     if len(finite) < 2:
         return float("nan")
@@ -104,7 +105,8 @@ def table_text(t: dict, title: str = "") -> str:
 
 def _percent(value: float, digits: int = 1) -> str:
     """A fraction as a percentage, or "n/a" where it could not be computed (a CRA over a
-    prediction that never crossed is −∞: the mean has no meaning)."""
+    prediction that never crossed is −∞: the mean has no meaning).
+    """
     return f"{100 * value:.{digits}f} %" if np.isfinite(value) else "n/a"
 
 
@@ -129,7 +131,8 @@ def plot(predictions: list[Prediction], t: dict, housing: tuple[np.ndarray, np.n
          threshold: float, path_rul: Path, path_traj: Path) -> None:
     """The paper's Fig. 12 for one run: the RUL against time in the α cone, and the predicted
     trajectories at 50, 70 and 85 % of the life from the first prediction (λ = 0.5, 0.7,
-    0.85; the prediction at or just before each)."""
+    0.85; the prediction at or just before each).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -213,7 +216,8 @@ def write_rtf_outputs(predictions: list[Prediction], blocks, channel: str, thres
 
     The true end of life is the actuator's failure where the run reached it (the paper
     compares its predictions with the actual failure times); a run stopped at a temperature
-    has only the crossing of ``threshold`` to go by."""
+    has only the crossing of ``threshold`` to go by.
+    """
     th, yh = housing_series(blocks, channel)
     eol = failure_time if failure_time is not None else true_end_of_life(th, yh, threshold)
     if eol is None or not predictions:
@@ -233,7 +237,8 @@ def flight_plot(predictions: list[Prediction], housing: tuple[np.ndarray, np.nda
                 onset: float, threshold: float, path: Path) -> None:
     """The paper's Fig. 16 for a flight: the housing temperature as the flight went, the
     prognoser's onset and the flight's abort, each prediction's EOL (mean and 90 % band)
-    at its t_p, and the predicted trajectories of the first, middle and last prediction."""
+    at its t_p, and the predicted trajectories of the first, middle and last prediction.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

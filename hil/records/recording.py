@@ -107,7 +107,8 @@ class Recorder:
 
     def event(self, t: float, kind: str, text: str, candidates: tuple[str, ...] = ()) -> None:
         """An event at stand time ``t``; ``candidates`` (a diagnosis's) are for the
-        collection policy, which triggers on detections (:mod:`hil.records.collection`)."""
+        collection policy, which triggers on detections (:mod:`hil.records.collection`).
+        """
         self._events.append((t, kind, text))
 
     def tick(self, t: float) -> None:
@@ -289,7 +290,8 @@ class SegmentWriter:
 
     def _split_at_jumps(self, stream: str, batch: Batch) -> list[tuple[int, Batch]]:
         """The batch cut where a regular stream's time does not run on (a block that does
-        not start half a sample from where the last ended); each cut opens the next part."""
+        not start half a sample from where the last ended); each cut opens the next part.
+        """
         part = self._part.get(stream, 0)
         rate = batch.header.rate
         if not rate:
@@ -439,7 +441,8 @@ def _from_tc32(stored: np.ndarray, scale: tuple) -> np.ndarray:
 
 def _column(channel) -> np.ndarray:
     """A channel's values as the live run had them (card volts back on their 16-bit code,
-    which is what the driver gave; older recordings kept the codes themselves)."""
+    which is what the driver gave; older recordings kept the codes themselves).
+    """
     props = channel.properties
     if "hil_tc_type" in props:
         return _from_tc32(np.asarray(channel[:], dtype=np.float64),
@@ -526,7 +529,8 @@ def _whole_segments(data: bytes) -> tuple[list[bytes], list[str]]:
 
 def read_blocks(path: str | Path) -> dict[str, list[SampleBlock]]:
     """Every recorded stream as the list of blocks the live run produced (its parts, the
-    waveforms a time jump started, joined in the order they were written)."""
+    waveforms a time jump started, joined in the order they were written).
+    """
     tdms = open_tdms(path)
     groups = {g.name: g for g in tdms.groups()}
     out: dict[str, list[SampleBlock]] = {}

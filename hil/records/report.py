@@ -152,7 +152,8 @@ def _load_panel(ax, low, sp, cell_volts_per_newton: float) -> None:
 def _vibration_panel(ax, high_blocks) -> None:
     """The accelerometers' windowed RMS: one line per channel across every stretch the
     recording holds (a policy recording has snapshots and a triggered stretch), NaN
-    between them so no line bridges a gap."""
+    between them so no line bridges a gap.
+    """
     if high_blocks:
         lines: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
         for piece in coalesce(high_blocks, np.inf):
@@ -177,7 +178,8 @@ def _events_panel(ax, events: list[dict], t_end: float) -> None:
     """One lane per kind of event, in the order the kinds first happened, a tick at each
     event and the text of the last one of its kind: readable with five events or five
     hundred (a run's prognosis alone writes one every 30 s), where one label per event ran
-    into the next. Every event's full text is in the summary file."""
+    into the next. Every event's full text is in the summary file.
+    """
     kinds = list(dict.fromkeys(e["kind"] for e in events))
     lane = {k: n for n, k in enumerate(kinds)}
     for kind in kinds:

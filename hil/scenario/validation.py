@@ -274,7 +274,8 @@ COUPLING = Table({"at": Value(float, 0.0), "actuator": Value(str, choices=("nomi
 
 def scenario_schema(shapes: tuple[str, ...], faults: Table) -> Table:
     """The scenario file's own keys; ``[stand]`` is checked merged with the embedded stand,
-    against :data:`STAND`."""
+    against :data:`STAND`.
+    """
     return Table({
         "name": Value(str, check=lambda v: None if re.match(r"^[\w.+-]{1,64}$", str(v))
                       else "must be 1–64 letters, digits, '.', '+', '-' or '_' (it names "

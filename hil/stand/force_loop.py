@@ -50,7 +50,8 @@ class ForceLoop:
     def feed_forward(self, force: float, velocity: float) -> float:
         """OF volts that hold ``force`` N while the test actuator moves at ``velocity`` m/s
         (positive extends it, into a push load). The load nut moves the other way: a push
-        load is back-driven while the test actuator extends and driven while it retracts."""
+        load is back-driven while the test actuator extends and driven while it retracts.
+        """
         drive = -velocity  # the load nut's velocity, in the sense that pushes the load
         share = _clamp(drive / self.blend_speed, 1.0) if self.blend_speed > 0 else (
             1.0 if drive > 0 else -1.0 if drive < 0 else 0.0)
@@ -61,7 +62,8 @@ class ForceLoop:
 
     def command(self, target: float, measured: float, velocity: float = 0.0) -> float:
         """The OF volts for this cycle, toward ``target`` N with ``measured`` N on the cell,
-        the test actuator commanded at ``velocity`` m/s."""
+        the test actuator commanded at ``velocity`` m/s.
+        """
         self.setpoint += _clamp(target - self.setpoint, self.slew * self.dt)
         error = self.setpoint - measured
         self.integral = _clamp(self.integral

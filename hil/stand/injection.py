@@ -46,7 +46,8 @@ class HostInjector:
     @classmethod
     def from_scenario(cls, faults: list[dict], stand: dict) -> HostInjector:
         """The sensor faults of ``faults`` on the stand's wiring; a component fault is a
-        ``ValueError`` (the caller refuses the scenario)."""
+        ``ValueError`` (the caller refuses the scenario).
+        """
         component = [f["kind"] for f in faults if f.get("kind") in COMPONENT_KINDS]
         if component:
             raise ValueError(f"{', '.join(component)}: a component fault cannot be injected "
@@ -55,7 +56,9 @@ class HostInjector:
 
     def apply(self, block: SampleBlock, event=None) -> SampleBlock:
         """``block`` as the reasoning should see it (a new block; the original untouched).
-        ``event(t, kind, text)`` is told once when each injection starts to act."""
+
+        ``event(t, kind, text)`` is told once when each injection starts to act.
+        """
         if self.start is None:
             self.start = block.t0
         mine = [j for j in self.injections if j.stream == block.stream

@@ -18,7 +18,8 @@ SHAPES = ("sine", "trapezoid", "triangle", "sweep", "hold")
 @runtime_checkable
 class MotionProfile(Protocol):
     """What the loop and the reasoning ask of a profile, whatever makes it: the paper's
-    shapes (:class:`Profile`), a logged flight, a live link."""
+    shapes (:class:`Profile`), a logged flight, a live link.
+    """
 
     shape: str
     duration: float  # s
@@ -40,7 +41,8 @@ class MotionProfile(Protocol):
 
 def duty_period(motion: float, cooldown: float) -> float | None:
     """The motion-and-cooldown cycle (s), or None for a profile that never rests: the
-    period the prognoser's covariance repeats."""
+    period the prognoser's covariance repeats.
+    """
     return motion + cooldown if motion > 0 and cooldown > 0 else None
 
 

@@ -242,9 +242,10 @@ class StandRun:
 
     def _keep(self, block: SampleBlock | None) -> SampleBlock | None:
         """Record, keep and hand on ``block``; the loop gets it back as the sensors gave it.
-        On real links a scenario's sensor faults are applied to what is recorded and
-        reasoned on (:mod:`hil.stand.injection`), never to what the loop and the supervisor
-        act on."""
+
+        On real links a scenario's sensor faults are applied to what is recorded and reasoned on
+        (:mod:`hil.stand.injection`), never to what the loop and the supervisor act on.
+        """
         if block is None or block.n_samples == 0:
             return None
         shown = block
@@ -262,7 +263,8 @@ class StandRun:
     def run(self, guard: StopGuard | None = None) -> RunResult:
         """Set up, run the loop, and stop the stand through :func:`~hil.stand.stop.safe_stop`
         whatever ended it: the supervisor, the profile's end, a signal (``guard``) or an
-        exception from any part the loop calls (drivers, recorder, reasoning)."""
+        exception from any part the loop calls (drivers, recorder, reasoning).
+        """
         guard = guard or StopGuard()
         self._loop_state = _LoopState()
         warm_up()  # the drivers' compiled codecs, before the loop's first deadline
@@ -363,7 +365,8 @@ class StandRun:
 
     def _switch_coupling(self, t_cmd: float, actuator: str, loop: ForceLoop) -> None:
         """Move the load's coupling to ``actuator``: the old test actuator to rest, the new
-        coupling engaged at zero force."""
+        coupling engaged at zero force.
+        """
         self.bench.galil.command(f"PA{self.test_axis}=0")
         self._couple(actuator)
         loop.reset()
@@ -374,7 +377,8 @@ class StandRun:
     def _read_streams(self, k: int, t: float) -> tuple[SampleBlock | None, SampleBlock | None]:
         """Every stream's new samples, kept and counted; the supervisor told which stream
         delivered (on the first cycle every stream counts as fed: its silence is timed from
-        the start). Returns the low-rate card's block and the data record's."""
+        the start). Returns the low-rate card's block and the data record's.
+        """
         low, high = (self._keep(task.read_block(timeout=0.0)) for task in self.tasks)
         record = self._keep(self.dr.read_block())
         samples = self._loop_state.samples
@@ -391,7 +395,8 @@ class StandRun:
                    counts_per_m: float) -> tuple[list[float] | None, dict[str, float],
                                                  int | None]:
         """From the newest data record: the three motor currents, the test actuators'
-        positions and the test axis's stop code (None, empty, None without a record)."""
+        positions and the test axis's stop code (None, empty, None without a record).
+        """
         if record is None:
             return None, {}, None
         last = record.data[-1]
@@ -405,7 +410,8 @@ class StandRun:
     def _judge_load(self, t: float, force: float, f_set: float, held: bool,
                     beyond: bool) -> bool:
         """The load error against its setpoint, and an event each time the measured load
-        leaves the stand's range; returns whether it is now beyond it."""
+        leaves the stand's range; returns whether it is now beyond it.
+        """
         st = self._loop_state
         if f_set:
             st.force_err.append(force - f_set)
@@ -509,7 +515,8 @@ def tracking_error(blocks: dict[str, list[SampleBlock]], axis: str | list[tuple[
     """RMS and max of (measured − commanded) position of the driven test axis, from recorded
     streams. ``axis`` is one axis, or the driven axis from each stand time on (a
     ``[[coupling]]`` switch moves the profile to the other actuator); each stretch is judged
-    from ``start`` seconds after it begins, the new actuator's own settling."""
+    from ``start`` seconds after it begins, the new actuator's own settling.
+    """
     from drivers.streams import concatenate
 
     rec = concatenate(blocks[Stream.DATA_RECORD])

@@ -50,7 +50,8 @@ RECONNECT_SECONDS = 3.0
 
 class StopRequested(BaseException):
     """A signal ended the program while nothing was armed (a BaseException, as Ctrl-C is:
-    no ``except Exception`` on the way out may swallow it)."""
+    no ``except Exception`` on the way out may swallow it).
+    """
 
     def __init__(self, name: str) -> None:
         super().__init__(f"stopped by {name}")
@@ -84,7 +85,8 @@ class StopGuard:
     def request(self, name: str) -> None:
         """A stop asked for from elsewhere than a signal (the live view's stop button): the
         loop answers it as it answers Ctrl-C, with the safe stop. Ignored while nothing is
-        armed (before the run, or after its recording closed, the stand is already safe)."""
+        armed (before the run, or after its recording closed, the stand is already safe).
+        """
         if self.armed and self.requested is None:
             self.requested = name
             self._say(f"{name}: stopping the stand safely (load off, AB, MO)…")
@@ -107,7 +109,8 @@ class StopGuard:
     @contextlib.contextmanager
     def arming(self) -> Iterator[None]:
         """While inside (nested or not), signals only ask for the stop, which the caller
-        answers; the bridge stays armed from the run's start to its recording's close."""
+        answers; the bridge stays armed from the run's start to its recording's close.
+        """
         self._depth += 1
         try:
             yield

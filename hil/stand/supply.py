@@ -17,7 +17,8 @@ TL_MAX = 9.9982
 def torque_limits(galil: dict, axes: str = "ABC") -> str:
     """``TL`` of the nominal, faulty and load axes (``axes`` in that order) from a stand
     file's ``[galil]``: ``torque_limit`` in amps over ``amplifier_amps_per_volt``; without
-    ``torque_limit`` every axis gets the controller's full range."""
+    ``torque_limit`` every axis gets the controller's full range.
+    """
     limit = galil.get("torque_limit")
     if limit is None:
         return ";".join(f"TL{a}={TL_MAX:.4f}" for a in axes)

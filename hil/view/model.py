@@ -109,7 +109,8 @@ class ViewModel:
 
     def rows_at(self, t: float, latest: dict[str, SampleBlock]) -> None:
         """The rows up to ``t`` from each stream's newest block (what the bridge's tap keeps
-        instead of every block: the same rows, for a fraction of the work)."""
+        instead of every block: the same rows, for a fraction of the work).
+        """
         for block in latest.values():
             if block.n_samples:
                 self.update(block)
@@ -125,7 +126,8 @@ class ViewModel:
 
     def _from_record(self, block: SampleBlock) -> None:
         """Positions and motor currents (and their sum, the supply's load) from the
-        controller's data record."""
+        controller's data record.
+        """
         last, ch, v, c = block.data[-1], block.channels, self._latest, self.config
         for role in ("nominal", "faulty"):
             name = f"{c.axes[role]}.motor_position"

@@ -33,8 +33,11 @@ def _origins(host: str, port: int) -> list[str]:
 
 
 def serve(store: Store, host: str, port: int, stop) -> tuple[object, str]:
-    """Start the Bokeh server (not its loop); returns it and the page's URL. Port 0 picks a
-    free port first (the allowed websocket origins name the port, so it is known before)."""
+    """Start the Bokeh server (not its loop); returns it and the page's URL.
+
+    Port 0 picks a free port first (the allowed websocket origins name the port, so it is known
+    before).
+    """
     from bokeh.server.server import Server
 
     for attempt in range(BIND_ATTEMPTS):

@@ -129,9 +129,11 @@ class Diagnoser:
         return new
 
     def finish(self, cut_short: bool = False) -> list[DiagnosisEvent]:
-        """End of data: settle the set and say the diagnosis. ``cut_short``: the run was
-        stopped by its supervisor, so the last (partial) window is all the evidence there
-        will be and one window confirms."""
+        """End of data: settle the set and say the diagnosis.
+
+        ``cut_short``: the run was stopped by its supervisor, so the last (partial) window is all
+        the evidence there will be and one window confirms.
+        """
         new: list[DiagnosisEvent] = []
         r = self.result
         for w in self.residuals.flush():  # the data after the last full window
@@ -195,7 +197,8 @@ class Diagnoser:
 
     def mode(self) -> str | None:
         """The operating mode since detection (the median load decides), fixed once
-        MODE_TIME of data after the detection are in."""
+        MODE_TIME of data after the detection are in.
+        """
         if self._mode is not None:
             return self._mode or None
         r = self.result
@@ -252,7 +255,8 @@ class Diagnoser:
     def current_saturation(self, amps: float = SATURATION_CURRENT) -> float | None:
         """Longest unbroken time (s) from a second before detection on that the motor
         current sat at the amplifier's limit: a motor that makes no torque has its servo
-        hold it there, where a stiff profile's reversals touch it for a frame or two."""
+        hold it there, where a stiff profile's reversals touch it for a frame or two.
+        """
         r = self.result
         fr = Frames.join(self._history)
         m = (fr.t >= (r.detected_at or self.t) - 1.0) & (fr.t < self.t)

@@ -36,11 +36,13 @@ def frames_of(blocks: Iterable[SampleBlock], wiring: Wiring | None = None) -> Ru
 
 def fit(runs: list[Run], settings: DetectionSettings | None = None,
         source: list[str] | None = None, groups: list[str] | None = None) -> NominalModel:
-    """A nominal model from nominal runs. ``groups`` labels each run's kind (``lab``,
-    ``flight``): a channel's spread is then the widest of the groups' (each group's RMS
-    deviation from the pooled centre), since pooled, the many quiet windows of one kind
-    narrowed the spread the other kind needs — the temperature slopes of slowly heating
-    flights narrowed the lab's by 15 %, and a lab thermocouple bias read as a drift."""
+    """A nominal model from nominal runs.
+
+    ``groups`` labels each run's kind (``lab``, ``flight``): a channel's spread is then the widest
+    of the groups' (each group's RMS deviation from the pooled centre), since pooled, the many quiet
+    windows of one kind narrowed the spread the other kind needs — the temperature slopes of slowly
+    heating flights narrowed the lab's by 15 %, and a lab thermocouple bias read as a drift.
+    """
     if not runs:
         raise ValueError("fit needs at least one nominal run")
     s = settings or DetectionSettings()
@@ -147,7 +149,8 @@ def load_spread(deviation: np.ndarray, load: np.ndarray) -> tuple[float, float]:
 def scaled_spread(deviation: np.ndarray, factors: list[np.ndarray]) -> tuple[float, list[float]]:
     """σ₀ and κ₁… of a spread σ² = σ₀² + Σ (κⱼ·xⱼ)² by maximum likelihood on nominal windows'
     deviations from their centre and what the spread grows with (their mean load |F| in N,
-    their agility in m/s²), each independent of the others."""
+    their agility in m/s²), each independent of the others.
+    """
     d2 = deviation ** 2
     x2 = [f ** 2 for f in factors]
 

@@ -202,7 +202,8 @@ class FrameBuilder:
 def _bin(t: np.ndarray, v: np.ndarray, edges: np.ndarray, centres: np.ndarray,
          mean: bool) -> np.ndarray:
     """Bin means of the finite samples (NaN for a bin with none: a transfer gap stays a gap),
-    or linear interpolation at the centres."""
+    or linear interpolation at the centres.
+    """
     good = np.isfinite(v)
     if mean:
         cut = edges - EDGE_TOLERANCE * (edges[1] - edges[0])  # on an edge: the later bin

@@ -55,7 +55,8 @@ def heading(v: np.ndarray, v_cmd: np.ndarray) -> np.ndarray:
     direction, else the nut's own if it moves, else 0: the frames the current split is made on.
     The command decides first so that a nut which stalls while commanded to move (a failed
     motor under a light load, its servo at the current limit) keeps its frames in the split:
-    judged on the nut's speed alone, it had no current residual at all."""
+    judged on the nut's speed alone, it had no current residual at all.
+    """
     cmd = np.where(np.abs(np.nan_to_num(v_cmd)) >= MOVING_SPEED, np.sign(v_cmd), 0.0)
     own = np.where(np.abs(np.nan_to_num(v)) >= MOVING_SPEED, np.sign(v), 0.0)
     return np.where(cmd != 0, cmd, own)
@@ -101,7 +102,8 @@ class ResidualGenerator:
         difference is then a central one, whatever size the chunks arrive in, and a run
         diagnosed live (blocks of 10 ms) gives the residuals its recording gives offline
         (joined into 2 s blocks) and the nominal fit assumed (whole runs). The stateful observers
-        see each frame once."""
+        see each frame once.
+        """
         v, a = kinematics(fr["position"], self.dt)
         part = slice(skip, len(fr) - 2)
         v, a = v[part], a[part]
@@ -132,7 +134,8 @@ class ResidualGenerator:
         """The model's estimates beside what was measured, over a whole run (the paper's
         Fig. 9): ``t``, ``current`` and ``current_hat`` (Model 1) or ``position`` and
         ``position_hat`` (Model 2), ``temperature`` and ``temperature_hat``. A generator of
-        its own state: call it on a fresh one, not on one that is diagnosing."""
+        its own state: call it on a fresh one, not on one that is diagnosing.
+        """
         out = self._residuals(frames, 0)
         est = {"t": out["t"], "temperature": out["temperature"],
                "temperature_hat": out["temperature"] - out["r_temperature"]}
@@ -146,7 +149,8 @@ class ResidualGenerator:
     def _position_innovation(self, x: np.ndarray, i: np.ndarray, F: np.ndarray) -> np.ndarray:
         """Model 2's mechanics driven by the measured current, corrected by the measured
         position (a Luenberger observer with poles near 6 rad/s, so a sensor that stops
-        following the motion shows as a growing innovation, not a drifting estimate)."""
+        following the motion shows as a growing innovation, not a drifting estimate).
+        """
         c_a, c_v, c_c, c_d, c_b, c_0 = self.model.current[:6]
         dt = self.dt
         l1, l2 = 12.0, 36.0
@@ -213,7 +217,8 @@ class ResidualGenerator:
 
     def flush(self) -> list[Window]:
         """At the end of the data: one last window up to the last frame, if frames came
-        after the last full one (a run cut short by a trip)."""
+        after the last full one (a run cut short by a trip).
+        """
         data = self._joined()
         t = data.get("t", np.zeros(0))
         if t.size == 0 or self._next_t1 is None:

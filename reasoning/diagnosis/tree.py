@@ -74,7 +74,8 @@ class FeatureTable:
 
 def partition(group: list[str], feature: str, ft: FeatureTable) -> dict[str, list[str]]:
     """The group split by the level each fault predicts; a fault whose level is ``?`` (the
-    feature says nothing about it) belongs to every part."""
+    feature says nothing about it) belongs to every part.
+    """
     parts: dict[str, list[str]] = {}
     anywhere = [f for f in group if ft.level_of(f, feature) == "?"]
     for fault in group:
@@ -124,7 +125,8 @@ def build_tree(group: list[str], ft: FeatureTable, features: list[str] | None = 
     * ``depth_first``: each split's parts in turn, to the bottom, as a recursion grows it.
 
     Without ``max_splits`` both grow the same, whole tree; the order matters when building
-    is bounded (a feature budget, a deadline)."""
+    is bounded (a feature budget, a deadline).
+    """
     if search not in ("best_first", "depth_first"):
         raise ValueError(f"search must be best_first or depth_first, not {search!r}")
     features = list(ft.features) if features is None else features
@@ -164,7 +166,8 @@ def eager_isolate(group: list[str], ft: FeatureTable,
     """Eager mode: the whole tree is built over ``group`` first and every feature it uses
     is computed up front (the cost lazy mode saves), then the tree is walked with those
     levels. A feature the data cannot give (None) grows that node's subtree again without
-    it, so the walk ends where :func:`lazy_isolate`'s does."""
+    it, so the walk ends where :func:`lazy_isolate`'s does.
+    """
     tree = build_tree(group, ft, search=search)
     levels: dict[str, str | None] = {}
 
@@ -202,7 +205,8 @@ def eager_isolate(group: list[str], ft: FeatureTable,
 def lazy_isolate(group: list[str], ft: FeatureTable,
                  evaluate: Callable[[str], str | None]) -> tuple[list[str], list[tuple[str, str]]]:
     """Walk the tree along the data: ``evaluate(feature)`` computes one feature's level (or
-    None when the data cannot say). Returns the final group and the (feature, level) asked."""
+    None when the data cannot say). Returns the final group and the (feature, level) asked.
+    """
     features = list(ft.features)
     asked: list[tuple[str, str]] = []
     while len(group) > 1:

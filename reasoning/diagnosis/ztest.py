@@ -22,7 +22,8 @@ def spread(sigma: float, per_newton: float, load: float) -> float:
     """A channel's nominal spread at a window's mean load (N): its spread at no load and a
     part proportional to the load, independent of each other (the current offset's: two
     articles' torque constants differ by about 1 %, and so do the currents they need to hold
-    the same load)."""
+    the same load).
+    """
     return float(np.hypot(sigma, per_newton * load)) if per_newton else sigma
 
 
@@ -93,7 +94,8 @@ class SymbolGenerator:
 
     def feed(self, w: Window, last: bool = False) -> list[tuple[str, object]]:
         """New facts from one window: ``("detection", (channel, mark))``, ``("symbol",
-        Symbol)``, ``("slope", Symbol)`` and ``("stuck", sensor)``."""
+        Symbol)``, ``("slope", Symbol)`` and ``("stuck", sensor)``.
+        """
         news: list[tuple[str, object]] = []
         for c in self.channels:
             value = w.values.get(c, np.nan)
@@ -137,7 +139,8 @@ class SymbolGenerator:
 
     def flush(self) -> list[tuple[str, object]]:
         """At the end of the data: symbols from the last window for channels still waiting
-        (a run cut short by the supervisor leaves no clean window)."""
+        (a run cut short by the supervisor leaves no clean window).
+        """
         news: list[tuple[str, object]] = []
         if self.detected is None:
             return news

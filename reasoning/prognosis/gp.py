@@ -138,7 +138,8 @@ def rbf_series(u: np.ndarray, ell: np.ndarray, terms: int) -> np.ndarray:
 def _cholesky(K: np.ndarray, rebuild: Callable[[int], np.ndarray]) -> np.ndarray:
     """Every matrix's lower Cholesky factor, in place, one LAPACK call each (at k = 100 a
     loop of ``potrf`` beats numpy's batched routine). One that rounding leaves indefinite
-    is rebuilt (``rebuild(b)`` gives K[b] again) and factored with a small jitter."""
+    is rebuilt (``rebuild(b)`` gives K[b] again) and factored with a small jitter.
+    """
     n = K.shape[-1]
     for b in range(K.shape[0]):
         # K[b] in C order is Kᵀ = K in Fortran order: its upper factor U is L in C order
@@ -160,7 +161,8 @@ def _cho_solve(L: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def _forward(L: np.ndarray, ks: np.ndarray) -> np.ndarray:
     """L⁻¹k*ᵀ for every GP, from cross-covariances ks (q, m, k): (q, k, m); one BLAS
-    triangular solve each, on the transposed views, so nothing is copied."""
+    triangular solve each, on the transposed views, so nothing is copied.
+    """
     out = np.empty((ks.shape[0], ks.shape[2], ks.shape[1]))
     for b in range(L.shape[0]):
         # ks[b] (m, k) in C order is k*ᵀ (k, m) in Fortran order; L[b]ᵀ is upper there
@@ -184,7 +186,8 @@ def _dense_solve(V: np.ndarray, s: np.ndarray, k_rbf: np.ndarray, noise: np.ndar
     """log|K|, K⁻¹y and K⁻¹ from K's Cholesky factor L: K⁻¹ = L⁻ᵀL⁻¹, through LAPACK's
     triangular inverse in place (faster than ``potri``, whose triangular product is
     slower than a plain one at this size, and than numpy's batched inverse, which
-    factors K again)."""
+    factors K again).
+    """
     L = _dense_factor(V, s, k_rbf, noise)
     alpha = _cho_solve(L, y)
     logdet = 2.0 * np.log(np.einsum("bii->bi", L)).sum(axis=1)
@@ -197,7 +200,8 @@ def _woodbury_solve(W: np.ndarray, noise: np.ndarray,
                     y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """log|K|, K⁻¹y and K⁻¹ for K = σₙ²I + W·Wᵀ (W: q, k, m): with S = W/σₙ and the
     small C = I + SᵀS, K⁻¹ = (I − S·C⁻¹·Sᵀ)/σₙ² and log|K| = k·log σₙ² + log|C|.
-    One (k × m)(m × k) product is all the k×k work."""
+    One (k × m)(m × k) product is all the k×k work.
+    """
     n = W.shape[1]
     S = W / np.sqrt(noise)[:, None, None]
     St = np.ascontiguousarray(np.transpose(S, (0, 2, 1)))
@@ -226,7 +230,8 @@ def _subset(state: dict, index: np.ndarray) -> dict:
 def _psd_factor(cov: np.ndarray) -> np.ndarray:
     """A square root of every posterior covariance: Cholesky with a jitter scaled to the
     diagonal, and for the rare one rounding leaves indefinite (a long extrapolation of a
-    near-noiseless fit), the eigen-decomposition with its negative roundings set to zero."""
+    near-noiseless fit), the eigen-decomposition with its negative roundings set to zero.
+    """
     m = cov.shape[-1]
     scale = np.maximum(np.einsum("bii->b", cov) / m, 1e-12)
     jittered = cov + (1e-9 * scale)[:, None, None] * np.eye(m)[None]
@@ -398,7 +403,8 @@ class GPBatch:
 
     def _atom_weights(self, n_par: int, low: list[int], noise: np.ndarray) -> np.ndarray:
         """C: each A_i as a combination of the atoms I, N, E and the low-rank ones (in
-        ``low``'s order after the first three), per GP: (q, n_par, 3 + len(low))."""
+        ``low``'s order after the first three), per GP: (q, n_par, 3 + len(low)).
+        """
         q = noise.size
         C = np.zeros((q, n_par, 3 + len(low)))
         col = {i: a for a, i in enumerate(low, start=3)}
@@ -517,7 +523,8 @@ class GPBatch:
 
     def held(self, theta: np.ndarray, grad: np.ndarray) -> np.ndarray:
         """Which hyperparameters sit on a bound that the gradient pushes further out: the
-        projected step holds them there and is solved for the others."""
+        projected step holds them there and is solved for the others.
+        """
         lo, hi = self._bounds[:, 0], self._bounds[:, 1]
         return ((theta <= lo + 1e-9) & (grad > 0)) | ((theta >= hi - 1e-9) & (grad < 0))
 

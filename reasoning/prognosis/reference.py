@@ -27,7 +27,8 @@ from .gp import (
 
 class SaturatingTrend(Kernel):
     """k(x, x') = 1 + g(x)·g(x'), g(x) = τ(1 − e^{−x/τ}): a Bayesian linear model on the
-    first-order thermal response [1, g]; τ → ∞ gives scikit-learn's DotProduct(σ₀ = 1)."""
+    first-order thermal response [1, g]; τ → ∞ gives scikit-learn's DotProduct(σ₀ = 1).
+    """
 
     def __init__(self, tau: float = 5.0, tau_bounds=(0.05, 100.0)) -> None:
         self.tau = tau
@@ -64,7 +65,8 @@ class SaturatingTrend(Kernel):
 class DutyCycle(Kernel):
     """k(x, x') = Σ_{h=1…H} r^{h−1}·cos(hω(x − x')), ω = 2π/period: the duty cycle's
     periodic term as a Fourier series with geometrically falling weights; the period is
-    the profile's, not a hyperparameter."""
+    the profile's, not a hyperparameter.
+    """
 
     def __init__(self, decay: float = 0.5, period: float = 1.0, harmonics: int = HARMONICS,
                  decay_bounds=(0.05, 1.0)) -> None:
@@ -104,7 +106,8 @@ class DutyCycle(Kernel):
 
 def reference_kernel(period: float | None = None) -> Kernel:
     """The GPBatch covariance, at its initial point and within its bounds; ``period`` in
-    the scaled input, as GPBatch takes it."""
+    the scaled input, as GPBatch takes it.
+    """
     b = np.exp(LOG_BOUNDS)
     c1, ell, c2, noise, tau = np.exp(INITIAL)
     kernel = (C(c1, tuple(b[0])) * RBF(ell, tuple(b[1]))
