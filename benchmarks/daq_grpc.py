@@ -38,8 +38,9 @@ def _stand() -> tuple[EmulatedStand, LockstepClock]:
 
 
 def _read_for(task, clock: LockstepClock) -> float:
-    """Configure ``task`` (either API: the calls are the same), then step and read 5 s of
-    samples; samples per wall second.
+    """Samples per wall second of 5 s read through ``task`` in lockstep.
+
+    The task is configured with either API (the calls are the same), then stepped and read.
     """
     task.ai_channels.add_ai_voltage_chan("Dev2/ai0:1", min_val=-10, max_val=10)
     task.timing.cfg_samp_clk_timing(RATE, sample_mode=AcquisitionType.CONTINUOUS,

@@ -28,8 +28,9 @@ PERIOD = 45.0  # s: the run-to-failure duty cycle, 30 s of motion and 15 s of co
 
 
 def housing(seed: int = 0, duration: float = 600.0) -> tuple[np.ndarray, np.ndarray]:
-    """A jammed housing from 40 °C: first-order heating (τ = 1000 s) while it moves,
-    none in cooldown, thermocouple noise 0.1 °C; 5 samples per second.
+    """A jammed housing heating from 40 °C, sampled 5 times a second.
+
+    First-order heating (τ = 1000 s) while it moves, none in cooldown, thermocouple noise 0.1 °C.
     """
     rng = np.random.default_rng(seed)
     dt = 0.2
@@ -51,9 +52,11 @@ def data(seed: int = 0, q: int = 50, k: int = 100):
 
 
 def measure(period: float | None) -> dict:
-    """One cold update of GPBatch (converged: up to 30 Newton steps) against the sklearn
-    loop, and one warm update as the prognoser runs it (at most 6 steps from the last
-    optimum), with or without the duty-cycle term (``period`` in the scaled input).
+    """GPBatch's cold and warm updates against the sklearn loop.
+
+    One cold update (converged: up to 30 Newton steps) and one warm update as the prognoser runs it
+    (at most 6 steps from the last optimum), with or without the duty-cycle term (``period`` in the
+    scaled input).
     """
     from sklearn.gaussian_process import GaussianProcessRegressor
 
@@ -114,8 +117,9 @@ def measure(period: float | None) -> dict:
 
 
 def prognoser_update_ms() -> float:
-    """A whole warm prediction of the prognoser as the run-to-failure runs use it: subsets,
-    fit, the mean and band, and the sampled trajectories' crossings of 85 °C.
+    """A whole warm prediction of the prognoser, as the run-to-failure runs use it.
+
+    Subsets, fit, the mean and band, and the sampled trajectories' crossings of 85 °C.
     """
     from reasoning.prognosis import GPPrognoser, PrognosisConfig
 

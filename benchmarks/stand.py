@@ -42,8 +42,10 @@ def _scenario(duration: float):
 
 def run(duration: float, speed: float | None, one_core: bool = True,
         view: bool = False) -> dict:
-    """One run; ``view``: with the live view served and a headless browser showing it
-    (when Debian's chromium is there), as ``--view`` runs.
+    """One run, with or without the live view.
+
+    ``view``: with the live view served and a headless browser showing it (when Debian's chromium is
+    there), as ``--view`` runs.
     """
     from hil.records.recording import Recorder
     from hil.stand.assembly import assemble
@@ -85,9 +87,10 @@ def run(duration: float, speed: float | None, one_core: bool = True,
 
 
 def _browser(url: str, niceness: int = 0):
-    """A headless chromium on the view's page, or None where there is none; ``niceness``:
-    the browser started at that niceness (as an operator sharing the stand's machine would
-    start it: ``nice -n 10 chromium``).
+    """A headless chromium on the view's page, or None where there is none.
+
+    ``niceness``: the browser started at that niceness (as an operator sharing the stand's machine
+    would start it: ``nice -n 10 chromium``).
     """
     import shutil
 
@@ -116,10 +119,11 @@ def _browser(url: str, niceness: int = 0):
 
 
 def view_overhead(rounds: int = 3) -> dict:
-    """Lockstep speed and real-time jitter with the live view against without, interleaved
-    (this machine's speed drifts): medians of ``rounds`` triples — no view, the view served
-    with no browser on it, the view with a headless browser showing it — and one real-time
-    triple. The browser's own rendering shares this machine's two cores with the stand.
+    """Lockstep speed and real-time jitter with the live view against without.
+
+    Interleaved, since this machine's speed drifts: medians of ``rounds`` triples — no view, the
+    view served with no browser on it, the view with a headless browser showing it — and one
+    real-time triple. The browser's own rendering shares this machine's two cores with the stand.
     """
     import statistics
 

@@ -7,8 +7,9 @@ field mapping), the stream types and the clocks that the other packages share.
 
 
 def warm_up() -> None:
-    """Load the drivers' compiled codecs before a real-time loop starts (see
-    :func:`drivers.ni6259.frames.warm_up`).
+    """Load the drivers' compiled codecs before a real-time loop starts.
+
+    See :func:`drivers.ni6259.frames.warm_up`.
     """
     from .galil import datarecord_stream
     from .ni6259 import frames

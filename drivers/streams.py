@@ -15,8 +15,10 @@ import numpy as np
 
 
 class Stream:
-    """The stand's streams by the names they are recorded under: one spelling for the
-    drivers that make them, the bridge that records them and the reasoning that reads them.
+    """The stand's streams by the names they are recorded under.
+
+    One spelling for the drivers that make them, the bridge that records them and the reasoning that
+    reads them.
     """
 
     DATA_RECORD = "galil.dr"  # the DMC-4030's data records
@@ -137,8 +139,9 @@ def _joined(group: list[SampleBlock]) -> tuple[float, SampleBlock]:
 
 
 def _continues(prev: SampleBlock, b: SampleBlock) -> bool:
-    """Whether ``b`` carries on where ``prev`` ended: the same channels, and for a regular
-    stream the same rate with no gap.
+    """Whether ``b`` carries on where ``prev`` ended.
+
+    The same channels, and for a regular stream the same rate with no gap.
     """
     if prev.channels != b.channels:
         return False
@@ -149,11 +152,12 @@ def _continues(prev: SampleBlock, b: SampleBlock) -> bool:
 
 
 def coalesce(blocks: Sequence[SampleBlock], span: float) -> list[SampleBlock]:
-    """The blocks of many streams, in time order, joined per stream into blocks of about
-    ``span`` seconds: offline consumers pay their per-block cost once per span instead of
-    once per driver read (a Galil data record block holds 10 ms). A block that does not
-    continue the one before it (another channel set, or a gap in a regular stream) starts a
-    new block. The result is ordered by each block's last sample, as a live run delivers.
+    """The blocks of many streams, in time order, joined per stream into ``span`` s blocks.
+
+    Offline consumers pay their per-block cost once per span instead of once per driver read (a
+    Galil data record block holds 10 ms). A block that does not continue the one before it (another
+    channel set, or a gap in a regular stream) starts a new block. The result is ordered by each
+    block's last sample, as a live run delivers.
     """
     by_stream: dict[str, list[SampleBlock]] = {}
     for b in blocks:

@@ -1,5 +1,7 @@
-"""The emulated FLEA stand, built in one place: the physics, the DMC-4030 driving it, both
-NI-6259 cards on a CAN bus, and the servers other processes reach them through.
+"""The emulated FLEA stand, built in one place.
+
+The physics, the DMC-4030 driving it, both NI-6259 cards on a CAN bus, and the servers other
+processes reach them through.
 
 Every user of an emulated stand — the bridge's assembly, ``hil emulate stand`` and ``hil
 emulate daq``, the tests' rig — builds it here, so the wiring (which card samples which

@@ -165,8 +165,9 @@ def _fly(args: argparse.Namespace) -> int:
         return 2
 
     def flight_blocks() -> list:
-        """The flight as received, and the adapter's setpoints of it (flags included): a
-        live flight plays exactly these, 0.5 s behind the vehicle.
+        """The flight as received, and the adapter's setpoints of it (flags included).
+
+        A live flight plays exactly these, 0.5 s behind the vehicle.
         """
         log = source.result()
         if log.state is None:
@@ -356,8 +357,10 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _campaign_prognosis(args: argparse.Namespace) -> int:
-    """``hil campaign prognosis``: the paper's three runs to failure on ``--runs`` articles
-    each, predicted all the way; how often the 90 % EOL band held the actual failure.
+    """``hil campaign prognosis``: the paper's three runs to failure, predicted.
+
+    On ``--runs`` articles each, predicted all the way; how often the 90 % EOL band held the actual
+    failure.
     """
     from concurrent.futures import ProcessPoolExecutor
     from pathlib import Path
@@ -627,8 +630,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _join_load(argv: list[str]) -> list[str]:
-    """``--load -50lb`` as the paper's cases are written: argparse would take ``-50lb`` for
-    an option, so it is joined to ``--load=-50lb`` first.
+    """``--load -50lb`` as the paper's cases are written.
+
+    argparse would take ``-50lb`` for an option, so it is joined to ``--load=-50lb`` first.
     """
     out: list[str] = []
     it = iter(argv)

@@ -157,8 +157,9 @@ class Galil:
             return "\r\n".join(r.text.strip() for r in replies if r.text)
 
     def replies(self, text: str, timeout: float | None = None) -> list:
-        """Send a command line and return its :class:`~.protocol.Reply` objects, one per
-        instruction, ``?`` included, without asking ``TC1`` (which would clear the code a
+        """Send a command line and return its :class:`~.protocol.Reply` objects.
+
+        One per instruction, ``?`` included, without asking ``TC1`` (which would clear the code a
         caller such as a gclib-style script asks for itself).
         """
         timeout = self.timeout if timeout is None else timeout

@@ -118,8 +118,9 @@ def array_to_block(raw: list[bytes], byte0: int, mask: int, sample_period: float
 
 
 def warm_up() -> None:
-    """Load the compiled record decoder (the first call in a process costs up to half a
-    second).
+    """Load the compiled record decoder.
+
+    The first call in a process costs up to half a second.
     """
     records_to_block([DataRecord(axes={a: AxisRecord() for a in "ABC"})], 1 / 1024)
 
@@ -137,8 +138,10 @@ def _le(buf, offset: int, width: int, signed: bool) -> int:
 @njit(cache=True)
 def _decode(buf, size: int, general, first: int, n_axes: int, start: int,
             sample_period: float, data, times) -> None:
-    """Records (``size`` bytes each) into block rows: sample, inputs, outputs, then per
-    axis :data:`AXIS_CHANNELS`; ``times`` from the unwrapped sample numbers.
+    """Records (``size`` bytes each) into block rows.
+
+    Sample, inputs, outputs, then per axis :data:`AXIS_CHANNELS`; ``times`` from the unwrapped
+    sample numbers.
     """
     step = _AXIS_STEP
     total = previous = 0
@@ -310,8 +313,10 @@ class DataRecordStream:
         return out
 
     def align(self, controller_sample: int, host_time: float) -> None:
-        """Put the records on the host's time base: the controller's servo-sample counter
-        (``MG TIME``) read ``controller_sample`` at host time ``host_time``.
+        """Put the records on the host's time base.
+
+        ``controller_sample`` is the controller's servo-sample counter (``MG TIME``) read at host
+        time ``host_time``.
 
         The data record carries only the counter's low 16 bits, which wrap every 64 s; the
         unwrap then starts from that reading, and every record's time is its sample count

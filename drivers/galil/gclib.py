@@ -1,6 +1,7 @@
-"""gclib's Python API on the project's own client: a script written for Galil's ``gclib``
-runs against the emulator or a real controller with only its import line changed
-(``from drivers.galil import gclib``) and no binary library installed.
+"""gclib's Python API on the project's own client.
+
+A script written for Galil's ``gclib`` runs against the emulator or a real controller with only its
+import line changed (``from drivers.galil import gclib``) and no binary library installed.
 
 The names, arguments, return values and error messages are those of Galil's ``gclib.py``
 wrapper (``py()`` with ``GOpen``, ``GCommand``, ``GMotionComplete``, …, and ``GclibError``
@@ -69,8 +70,9 @@ class GclibError(Exception):
 
 
 def parse_address(address: str) -> tuple[str, dict[str, str]]:
-    """Split a gclib address (``"192.168.0.2 --direct -s ALL"``) into the host or device and
-    its switches, with short forms mapped to long ones (``-t`` → ``timeout``).
+    """Split a gclib address into the host or device and its switches.
+
+    ``"192.168.0.2 --direct -s ALL"``; short forms are mapped to long ones (``-t`` → ``timeout``).
     """
     words = address.split()
     short = {"-a": "address", "-b": "baud", "-c": "command", "-d": "direct", "-s": "subscribe",
@@ -114,10 +116,12 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     # -- connection -----------------------------------------------------------------------
 
     def GOpen(self, address: str) -> None:  # noqa: N802 - gclib's names throughout
-        """Open ``address``: an IP (``:port`` or ``--p1 port`` for another port than 23), a
-        serial device with ``--baud``, switches ``--timeout``, ``--subscribe`` (MG routes
-        unsolicited messages to this connection; DR allows GRecord(1)), ``--direct`` (always:
-        there is no gcaps server here). ``--command UDP`` is refused.
+        """Open ``address``, a gclib address string.
+
+        An IP (``:port`` or ``--p1 port`` for another port than 23), a serial device with
+        ``--baud``, switches ``--timeout``, ``--subscribe`` (MG routes unsolicited messages to this
+        connection; DR allows GRecord(1)), ``--direct`` (always: there is no gcaps server here).
+        ``--command UDP`` is refused.
         """
         target, options = parse_address(address)
         if options.get("command", "TCP").upper() != "TCP":
@@ -175,9 +179,10 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     # -- commands -----------------------------------------------------------------------
 
     def GCommand(self, command: str) -> str:  # noqa: N802
-        """One command-and-response transaction; the response trimmed of its ``\\r\\n:`` and
-        leading space. A ``?`` raises GclibError; ask ``TC1`` for the reason, as with gclib
-        (nothing here reads TC before the script does).
+        """One command-and-response transaction; the response trimmed of its frame.
+
+        The trailing ``\\r\\n:`` and the leading space go. A ``?`` raises GclibError; ask ``TC1``
+        for the reason, as with gclib (nothing here reads TC before the script does).
         """
         if command.strip()[:2].upper() in _ILLEGAL_IN_COMMAND:
             raise GclibError(G_COMMAND_CALLED_WITH_ILLEGAL_COMMAND)
@@ -213,8 +218,9 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
         time.sleep(ms / 1000.0)
 
     def GMotionComplete(self, axes: str) -> None:  # noqa: N802
-        """Block until every named axis has ended its profile (``MG _BGm`` polled, as
-        gclib's own implementation does).
+        """Block until every named axis has ended its profile.
+
+        ``MG _BGm`` is polled, as gclib's own implementation does.
         """
         for axis in axes.replace(",", "").replace(" ", "").upper() or "A":
             while float(self.GCommand(f"MG _BG{axis}")) != 0:
@@ -241,8 +247,9 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
             raise GclibError(G_TIMEOUT) from None
 
     def GProgramUpload(self) -> str:  # noqa: N802
-        """The program in the controller, read with ``LS`` and stripped of its line
-        numbers (the controller's UL framing is not needed for that).
+        """The program in the controller, without its line numbers.
+
+        Read with ``LS``: the controller's UL framing is not needed for that.
         """
         listing = self.GCommand("LS")
         lines = [_LISTED_LINE.match(line) for line in listing.split("\r\n") if line.strip()]
@@ -264,8 +271,9 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
 
     def GArrayDownload(self, name: str, first: int, last: int,  # noqa: N802
                        array_data) -> None:
-        """Write ``array_data`` into ``name[first..last]`` (first/last −1: the whole
-        array), a few ``name[i]=v`` assignments per command line.
+        """Write ``array_data`` into ``name[first..last]``.
+
+        First/last −1: the whole array. A few ``name[i]=v`` assignments go per command line.
         """
         span = self._span(name, first, last)
         values = list(array_data)
@@ -289,10 +297,11 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     # -- records, messages, interrupts ------------------------------------------------------
 
     def GRecord(self, method: int = 0) -> DataRecord:  # noqa: N802
-        """A data record: method 0 asks ``QR``; method 1 (``--subscribe DR`` or ``ALL``)
-        takes the next record of a ``DR`` stream to a UDP handle of this connection, started
-        at the first call. Returns the project's :class:`DataRecord` (its fields carry the
-        record's names), not gclib's C union.
+        """A data record, by QR or from a DR stream.
+
+        Method 0 asks ``QR``; method 1 (``--subscribe DR`` or ``ALL``) takes the next record of a
+        ``DR`` stream to a UDP handle of this connection, started at the first call. Returns the
+        project's :class:`DataRecord` (its fields carry the record's names), not gclib's C union.
         """
         g = self._link()
         try:
@@ -315,16 +324,18 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
             raise GclibError(G_DATA_RECORD_ERROR) from None
 
     def GMessage(self) -> str:  # noqa: N802
-        """Unsolicited messages received so far (program ``MG`` output), each line ended by
-        ``\\r\\n``; empty when there are none (``--subscribe MG`` or ``ALL`` routes them to
-        this connection).
+        """Unsolicited messages received so far (program ``MG`` output).
+
+        Each line is ended by ``\\r\\n``; empty when there are none (``--subscribe MG`` or ``ALL``
+        routes them to this connection).
         """
         lines = self._link().messages(timeout=0.0)
         return "".join(line + "\r\n" for line in lines)
 
     def GInterrupt(self) -> int:  # noqa: N802
-        """Not supported: the emulator has no event interrupts (EI, UI), and the bridge
-        does not route them from a real controller either.
+        """Not supported: the emulator has no event interrupts (EI, UI).
+
+        The bridge does not route them from a real controller either.
         """
         self._link()
         raise GclibError(G_UNSUPPORTED_FUNCTION)

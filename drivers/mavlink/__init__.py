@@ -1,5 +1,6 @@
-"""Flights in: MAVLink tlogs, ArduPilot DataFlash logs (binary and text), PX4 ULogs and live
-MAVLink over UDP, as one aircraft-state stream.
+"""Flights in, as one aircraft-state stream.
+
+MAVLink tlogs, ArduPilot DataFlash logs (binary and text), PX4 ULogs and live MAVLink over UDP.
 """
 
 from .log import AircraftLog, LogReport, MavlinkSourceError

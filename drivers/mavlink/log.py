@@ -1,5 +1,7 @@
-"""What reading a flight gives, whatever its format: the aircraft-state block, the
-vehicle's parameters, and the read report (what was read, what was missing).
+"""What reading a flight gives, whatever its format.
+
+The aircraft-state block, the vehicle's parameters, and the read report (what was read, what was
+missing).
 """
 
 from __future__ import annotations

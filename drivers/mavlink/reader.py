@@ -1,7 +1,8 @@
-"""Reading a flight into an aircraft-state stream: a MAVLink tlog (with or without a
-preamble), an ArduPilot DataFlash log of any generation (binary ``.bin`` or text ``.log``), a
-PX4 ULog (``.ulg``, through pyulog), or live UDP (:mod:`.live`). The format is told from the
-file's first bytes, not its name.
+"""Reading a flight into an aircraft-state stream.
+
+A MAVLink tlog (with or without a preamble), an ArduPilot DataFlash log of any generation (binary
+``.bin`` or text ``.log``), a PX4 ULog (``.ulg``, through pyulog), or live UDP (:mod:`.live`). The
+format is told from the file's first bytes, not its name.
 
 What pymavlink does on damaged logs (shared/reference/mavlink-erits.md §1.5) is handled here:
 BAD_DATA messages are counted and reported; the tlog reader's silent early stop after a
@@ -105,8 +106,10 @@ _MAVLINK_MAGIC = (0xFE, 0xFD)
 
 
 def _tlog_start(path: Path) -> int:
-    """Where a tlog's first record begins: 0, or past a few bytes some tools write first
-    (pymavlink's file reader would read them as a timestamp and lose its footing).
+    """Where a tlog's first record begins.
+
+    0, or past a few bytes some tools write first (pymavlink's file reader would read them as a
+    timestamp and lose its footing).
     """
     with path.open("rb") as f:
         head = f.read(65536)

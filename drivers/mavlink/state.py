@@ -64,9 +64,10 @@ class StateBuilder:
         self._servo_t: float | None = None
 
     def servo_time(self, time_usec: int) -> float:
-        """SERVO_OUTPUT_RAW's time (s since boot) unwrapped: its ``time_usec`` is a uint32,
-        which a vehicle's clock carries past every 71.6 minutes; a flight longer than that
-        would otherwise jump back to zero in mid-air.
+        """SERVO_OUTPUT_RAW's time (s since boot), unwrapped.
+
+        Its ``time_usec`` is a uint32, which a vehicle's clock carries past every 71.6 minutes; a
+        flight longer than that would otherwise jump back to zero in mid-air.
         """
         t = time_usec / 1e6 + self._servo_wraps * SERVO_TIME_WRAP
         if self._servo_t is not None and t < self._servo_t - SERVO_TIME_WRAP / 2:
@@ -167,8 +168,10 @@ def apply_mavlink(sb: StateBuilder, msg) -> None:
 
 
 def dataflash_time(msg) -> float:
-    """A DataFlash message's vehicle time (s): ``TimeUS`` since ArduPilot 3.3, ``TimeMS``
-    before it (the log's FMT records say which a log has).
+    """A DataFlash message's vehicle time (s).
+
+    ``TimeUS`` since ArduPilot 3.3, ``TimeMS`` before it (the log's FMT records say which a log
+    has).
     """
     us = getattr(msg, "TimeUS", None)
     if us is not None:

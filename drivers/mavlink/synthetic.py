@@ -57,8 +57,9 @@ def make_tlog(path: Path, seconds: float = 10.0, airspeed: float = 25.0, nz: flo
 
 
 def _band_noise(rng: np.random.Generator, n: int, rate: float, corner_hz: float) -> np.ndarray:
-    """Unit-variance noise low-passed at ``corner_hz`` (two first-order stages): turbulence
-    and a pilot's corrections are smooth at a servo's update rate.
+    """Unit-variance noise low-passed at ``corner_hz`` (two first-order stages).
+
+    Turbulence and a pilot's corrections are smooth at a servo's update rate.
     """
     alpha = 1.0 - np.exp(-2.0 * np.pi * corner_hz / rate)
     x = rng.standard_normal(n)
@@ -73,8 +74,9 @@ def _band_noise(rng: np.random.Generator, n: int, rate: float, corner_hz: float)
 
 
 def flight_history(seconds: float, seed: int, rate: float = 25.0) -> dict[str, np.ndarray]:
-    """The seeded flight of :func:`make_flight` as arrays on its ``rate`` grid: t (s), airspeed
-    (m/s), nz (g), press (hPa), pwm (servo 1, µs).
+    """The seeded flight of :func:`make_flight` as arrays on its ``rate`` grid.
+
+    t (s), airspeed (m/s), nz (g), press (hPa), pwm (servo 1, µs).
     """
     rng = np.random.default_rng(seed)
     n = int(seconds * rate)
@@ -121,8 +123,9 @@ def flight_history(seconds: float, seed: int, rate: float = 25.0) -> dict[str, n
 
 
 def make_flight(path: Path, seconds: float = 120.0, seed: int = 0, rate: float = 25.0) -> Path:
-    """A tlog of the seeded flight of :func:`flight_history`, written as pymavlink writes one
-    (a heartbeat a second, the servo parameters, then the messages at ``rate``).
+    """A tlog of the seeded flight of :func:`flight_history`, as pymavlink writes one.
+
+    A heartbeat a second, the servo parameters, then the messages at ``rate``.
     """
     h = flight_history(seconds, seed, rate)
     mav = mavlink.MAVLink(_Sink(), srcSystem=1, srcComponent=1)
@@ -189,8 +192,10 @@ def _dataflash_rows(generation: str, seconds: float, airspeed: float, nz: float,
 def make_dataflash_text(path: Path, generation: str = "new", seconds: float = 10.0,
                         airspeed: float = 25.0, nz: float = 1.0, press: float = 1013.25,
                         pwm: int = 1700, rate: float = 20.0) -> Path:
-    """The same flight as :func:`make_dataflash` as a DataFlash *text* log (``.log``, what
-    Mission Planner exports): ``FMT`` lines, then one comma-separated line per message.
+    """The flight of :func:`make_dataflash` as a DataFlash *text* log.
+
+    A ``.log``, what Mission Planner exports: ``FMT`` lines, then one comma-separated line per
+    message.
     """
     layouts = _DATAFLASH[generation]
     lines = ["FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns"]
@@ -210,8 +215,10 @@ def make_dataflash_text(path: Path, generation: str = "new", seconds: float = 10
 def make_dataflash(path: Path, generation: str = "new", seconds: float = 10.0,
                    airspeed: float = 25.0, nz: float = 1.0, press: float = 1013.25,
                    pwm: int = 1700, rate: float = 20.0) -> Path:
-    """A DataFlash ``.bin`` of a steady flight, as ``generation`` (``old``: TimeMS, RCOU
-    Ch1…Ch8; ``new``: TimeUS, C1…C14) writes it: its FMT records first, then the data.
+    """A DataFlash ``.bin`` of a steady flight, as ``generation`` writes it.
+
+    ``old``: TimeMS, RCOU Ch1…Ch8; ``new``: TimeUS, C1…C14. Its FMT records come first, then the
+    data.
     """
     layouts = _DATAFLASH[generation]
     out = bytearray()

@@ -39,8 +39,9 @@ class DaqSystem:
     def open(cls, backend: str = "can", bus: str = "virtual", channel: str = "flea",
              url: str | None = None, devices: dict[str, int] | None = None,
              grpc: str | None = None) -> DaqSystem:
-        """``grpc="HOST:PORT"`` with the nidaqmx backend reaches cards behind NI's gRPC
-        Device Server (no NI driver on this machine; ``nidaqmx[grpc]``).
+        """``grpc="HOST:PORT"``: cards behind NI's gRPC Device Server.
+
+        With the nidaqmx backend, no NI driver is needed on this machine (``nidaqmx[grpc]``).
         """
         if backend == "can":
             return cls("can", CanDevices(open_bus(bus, channel, url), devices))

@@ -96,8 +96,9 @@ def coerce_range(min_val: float, max_val: float, task: str) -> int:
 
 
 def voltage_range(min_val: float, max_val: float, scale: Scale | None, task: str) -> int:
-    """The range of a voltage channel whose limits are in its units (volts, or a custom
-    scale's units, carried back to volts through the scale's reverse).
+    """The range of a voltage channel whose limits are in its units.
+
+    Volts, or a custom scale's units, carried back to volts through the scale's reverse.
     """
     if not min_val < max_val:
         raise DaqError("min_val must be below max_val", DAQmxErrors.INVALID_ATTRIBUTE_VALUE, task)
@@ -158,9 +159,10 @@ class AIChannel:
 
     @property
     def thermocouple_code(self) -> tuple[str, float, float] | None:
-        """(type, cold junction °C, volts per code) when the reading in °C is a function of
-        the card's code alone (a constant junction): a recorder can keep it compactly and
-        give back the same floats, as :func:`thermocouple.from_code` computes them.
+        """(type, cold junction °C, volts per code) when °C is a function of the code alone.
+
+        That is, with a constant junction: a recorder can keep such a channel compactly and give
+        back the same floats, as :func:`thermocouple.from_code` computes them.
         """
         if (self.kind != "thermocouple" or self.cjc_source == CJCSource.SCANNABLE_CHANNEL
                 or self.temperature_units != TemperatureUnits.DEG_C):
@@ -350,8 +352,9 @@ class AIChannelCollection:
         return ChannelGroup(", ".join(self.channel_names), list(self._channels))
 
     def find(self, names: str) -> AIChannel | ChannelGroup:
-        """The channel (or channels) a name list gives: virtual names, ranges of them, or
-        physical channels, as DAQmx resolves a channel string.
+        """The channel (or channels) a name list gives, as DAQmx resolves a channel string.
+
+        Virtual names, ranges of them, or physical channels.
         """
         wanted = unflatten(names)
         found = []
@@ -443,10 +446,11 @@ class AIChannelCollection:
                             cjc_source: CJCSource = CJCSource.CONSTANT_USER_VALUE,
                             cjc_val: float = 25.0,
                             cjc_channel: str = "") -> AIChannel | ChannelGroup:
-        """A thermocouple: a constant cold junction, or one measured by another channel of
-        the task (SCANNABLE_CHANNEL — on this stand, a temperature sensor on a spare input
-        read through a custom scale in °C, or a thermocouple channel). A 6259 has no
-        built-in cold-junction sensor (−200576).
+        """A thermocouple with a constant cold junction, or one measured by another channel.
+
+        The other channel is one of the task's (SCANNABLE_CHANNEL — on this stand, a temperature
+        sensor on a spare input read through a custom scale in °C, or a thermocouple channel). A
+        6259 has no built-in cold-junction sensor (−200576).
         """
         task = self._task.name
         kind = member(ThermocoupleType, thermocouple_type).name

@@ -13,8 +13,10 @@ E = TypeVar("E", bound=IntEnum)
 
 
 def member(enum: type[E], value: Any) -> E:
-    """``value`` as ``enum``'s member: ours, an int, or nidaqmx's own enum member (code that
-    imports its constants from nidaqmx passes those).
+    """``value`` as ``enum``'s member.
+
+    Ours, an int, or nidaqmx's own enum member (code that imports its constants from nidaqmx passes
+    those).
     """
     return enum(getattr(value, "value", value))
 

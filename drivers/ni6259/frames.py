@@ -120,8 +120,9 @@ def pack_scans(seq: int, first_scan: int, codes: np.ndarray) -> list[bytes]:
 
 @njit(cache=True)
 def _pack_words(seq: int, first_scan: int, codes, words) -> None:
-    """The frames of :func:`pack_scans` as little-endian u16 words (the layout
-    :func:`store_frames` reads; the last frame's unused codes stay zero).
+    """The frames of :func:`pack_scans` as little-endian u16 words.
+
+    The layout :func:`store_frames` reads; the last frame's unused codes stay zero.
     """
     scans, channels = codes.shape
     per = max(1, CODES_PER_FRAME // channels)
@@ -150,8 +151,10 @@ def join_frames(payloads: list[bytes]) -> bytes:
 @njit(cache=True)
 def store_frames(words, n_channels: int, ring, filled, position: int, expected_seq: int,
                  counts) -> tuple[int, int]:
-    """Write joined data frames (``words``: their bytes as little-endian u16) into a task's
-    ring, by scan index, so the order the frames arrive in does not matter.
+    """Write joined data frames into a task's ring, by scan index.
+
+    ``words``: their bytes as little-endian u16. By index, so the order the frames arrive in does
+    not matter.
 
     Frames that cannot be this task's (channel count, scan count) are skipped. A frame
     whose scans all lie before ``position`` (already read) is late and dropped. A sequence
@@ -192,9 +195,10 @@ def store_frames(words, n_channels: int, ring, filled, position: int, expected_s
 
 @njit(cache=True)
 def scale_codes(codes, spans, thermocouple_rows, junction_emfs, table_e, table_t, out) -> None:
-    """Raw codes (scans × channels) to readings (channels × scans): volts per code for each
-    channel, then the thermocouple rows cold-junction compensated into °C (the type T table
-    inverted: T = E⁻¹(E_measured + E(T_cjc))).
+    """Raw codes (scans × channels) to readings (channels × scans).
+
+    Volts per code for each channel, then the thermocouple rows cold-junction compensated into °C
+    (the type T table inverted: T = E⁻¹(E_measured + E(T_cjc))).
     """
     n, n_ch = codes.shape
     for c in range(n_ch):

@@ -1,7 +1,8 @@
-"""DAQmx's own TDMS logging (``task.in_stream.configure_logging``), as NI-DAQmx writes it:
-one group per task (the group name, or the task's), one channel per task channel with its
-waveform properties, every sample logged as it is acquired (``LOG``) or as it is read
-(``LOG_AND_READ``). npTDMS, LabVIEW and DIAdem read the file like one DAQmx wrote.
+"""DAQmx's own TDMS logging (``task.in_stream.configure_logging``), as NI-DAQmx writes it.
+
+One group per task (the group name, or the task's), one channel per task channel with its waveform
+properties, every sample logged as it is acquired (``LOG``) or as it is read (``LOG_AND_READ``).
+npTDMS, LabVIEW and DIAdem read the file like one DAQmx wrote.
 """
 
 from __future__ import annotations

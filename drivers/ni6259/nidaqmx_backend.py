@@ -76,8 +76,9 @@ class NidaqmxTask:
                 self._channel = None
 
     def _units(self) -> tuple[str, ...]:
-        """Each channel's unit as a SampleBlock names it: °C, °F, K, °R for thermocouples
-        (their temperature units), V for the rest.
+        """Each channel's unit as a SampleBlock names it.
+
+        °C, °F, K, °R for thermocouples (their temperature units), V for the rest.
         """
         if self._unit_cache is None:
             names = {10143: "degC", 10144: "degF", 10325: "K", 10145: "degR"}
@@ -95,8 +96,10 @@ class NidaqmxTask:
         self._t0 = host_time
 
     def _layout(self) -> tuple[float, tuple[str, ...], Any]:
-        """Rate, channel names and a stream reader, asked of the task once: they cannot
-        change while it runs, and each question is a round trip to a remote device server.
+        """Rate, channel names and a stream reader, asked of the task once.
+
+        They cannot change while it runs, and each question is a round trip to a remote device
+        server.
         """
         if self._layout_cache is None:
             from nidaqmx.stream_readers import AnalogMultiChannelReader
@@ -109,9 +112,10 @@ class NidaqmxTask:
 
     def read_block(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                    timeout: float = 10.0) -> SampleBlock:
-        """What is there (or ``number_of_samples_per_channel`` scans) as a SampleBlock: two
-        calls into NI-DAQmx (samples available, one read into our array) where
-        ``task.read`` makes eight, which over gRPC is most of a 10 ms control cycle.
+        """What is there (or ``number_of_samples_per_channel`` scans) as a SampleBlock.
+
+        Two calls into NI-DAQmx (samples available, one read into our array) where ``task.read``
+        makes eight, which over gRPC is most of a 10 ms control cycle.
         """
         if self._t_start is None:
             self._t_start = time.monotonic()

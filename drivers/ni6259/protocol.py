@@ -1,5 +1,6 @@
-"""What the bridge asks of a DAQ task, met by both backends: the CAN task
-(:class:`drivers.ni6259.task.Task`) and NI's own through
+"""What the bridge asks of a DAQ task, met by both backends.
+
+The CAN task (:class:`drivers.ni6259.task.Task`) and NI's own through
 :class:`drivers.ni6259.nidaqmx_backend.NidaqmxTask`.
 
 The channel and timing set-up is nidaqmx's own shape (``ai_channels.add_ai_…``,

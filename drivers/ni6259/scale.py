@@ -47,7 +47,7 @@ class Scale:
     @staticmethod
     def create_lin_scale(scale_name: str, slope: float, y_intercept: float = 0.0,
                          pre_scaled_units=None, scaled_units: str | None = None) -> Scale:
-        """y = slope·x + y_intercept (DAQmxCreateLinScale)."""
+        """Y = slope·x + y_intercept (DAQmxCreateLinScale)."""
         if slope == 0:
             raise DaqError("a linear scale cannot have a slope of zero",
                            DAQmxErrors.ZERO_SLOPE_LINEAR_SCALE)
@@ -76,7 +76,7 @@ class Scale:
     def create_polynomial_scale(scale_name: str, forward_coeffs: Sequence[float],
                                 reverse_coeffs: Sequence[float], pre_scaled_units=None,
                                 scaled_units: str | None = None) -> Scale:
-        """y = Σ forward[i]·xⁱ; DAQmx needs the reverse too, to size the input range."""
+        """Y = Σ forward[i]·xⁱ; DAQmx needs the reverse too, to size the input range."""
         if not len(forward_coeffs):
             raise DaqError("no forward coefficients", DAQmxErrors.NO_FORWARD_POLY_SCALE_COEFFS)
         if not len(reverse_coeffs):
@@ -110,8 +110,9 @@ class Scale:
     def calculate_reverse_poly_coeff(forward_coeffs: Sequence[float], min_val_x: float = -5.0,
                                      max_val_x: float = 5.0, num_points_to_compute: int = 1000,
                                      reverse_poly_order: int = -1) -> list[float]:
-        """The reverse polynomial by least squares over [min_val_x, max_val_x], as DAQmx's
-        DAQmxCalculateReversePolyCoeff (order −1: that of the forward polynomial).
+        """The reverse polynomial by least squares over [min_val_x, max_val_x].
+
+        As DAQmx's DAQmxCalculateReversePolyCoeff (order −1: that of the forward polynomial).
         """
         order = len(forward_coeffs) - 1 if reverse_poly_order < 0 else reverse_poly_order
         x = np.linspace(min_val_x, max_val_x, max(int(num_points_to_compute), order + 1))

@@ -84,9 +84,10 @@ _default_lock = threading.Lock()
 
 
 def default_devices() -> CanDevices:
-    """The system a bare ``Task()`` uses, as nidaqmx uses the local DAQmx system: the
-    in-process virtual bus on channel ``flea`` (where ``DaqSystem.open()`` and an emulated
-    stand built in this process with ``channel="flea"`` put the cards), opened once.
+    """The system a bare ``Task()`` uses, as nidaqmx uses the local DAQmx system.
+
+    The in-process virtual bus on channel ``flea`` (where ``DaqSystem.open()`` and an emulated stand
+    built in this process with ``channel="flea"`` put the cards), opened once.
     """
     global _default
     with _default_lock:

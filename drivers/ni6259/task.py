@@ -139,8 +139,9 @@ class StartTrigger:
 
 
 class ReferenceTrigger(StartTrigger):
-    """``task.triggers.reference_trigger``: a finite acquisition that keeps
-    ``pretrigger_samples`` scans from before the edge and the rest after it.
+    """``task.triggers.reference_trigger``: a finite acquisition around an edge.
+
+    It keeps ``pretrigger_samples`` scans from before the edge and the rest after it.
     """
 
     def __init__(self, task: Task) -> None:
@@ -194,8 +195,9 @@ class InStream:
         return self._task._highest - self.curr_read_pos
 
     def cfg_input_buffer(self, num_samps_per_chan: int) -> None:
-        """The input buffer's size, per channel, for the next start (DAQmx's
-        ``DAQmxCfgInputBuffer``); 0 goes back to DAQmx's automatic size.
+        """The input buffer's size, per channel, for the next start.
+
+        DAQmx's ``DAQmxCfgInputBuffer``; 0 goes back to DAQmx's automatic size.
         """
         self._task._check_idle()
         if num_samps_per_chan < 0:
@@ -204,8 +206,9 @@ class InStream:
         self._requested_buf_size = int(num_samps_per_chan)
 
     def read(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE) -> np.ndarray:
-        """Raw samples: the card's 16-bit codes, scan-interleaved (a 6259's raw order), as
-        nidaqmx's ``in_stream.read`` returns them; ``timeout`` is this stream's.
+        """Raw samples: the card's 16-bit codes, scan-interleaved (a 6259's raw order).
+
+        As nidaqmx's ``in_stream.read`` returns them; ``timeout`` is this stream's.
         """
         data, _ = self._task._read_array(number_of_samples_per_channel, self.timeout, raw=True)
         return data
@@ -218,8 +221,10 @@ class InStream:
     def configure_logging(self, file_path, logging_mode: LoggingMode = LoggingMode.LOG_AND_READ,
                           group_name: str = "",
                           operation: LoggingOperation = LoggingOperation.OPEN_OR_CREATE) -> None:
-        """DAQmx's TDMS logging: ``LOG`` writes every sample as it is acquired (the task
-        cannot be read), ``LOG_AND_READ`` every sample as it is read, ``OFF`` stops it.
+        """DAQmx's TDMS logging.
+
+        ``LOG`` writes every sample as it is acquired (the task cannot be read), ``LOG_AND_READ``
+        every sample as it is read, ``OFF`` stops it.
         """
         self._task._check_idle()
         mode = member(LoggingMode, logging_mode)
@@ -579,8 +584,10 @@ class Task:
             self._devices.pump(0.002)
 
     def control(self, action: int) -> None:
-        """DAQmx's task state changes (``TaskMode``): start, stop and abort act; verify,
-        commit, reserve and unreserve have nothing to prepare on these cards.
+        """DAQmx's task state changes (``TaskMode``).
+
+        Start, stop and abort act; verify, commit, reserve and unreserve have nothing to prepare on
+        these cards.
         """
         action = int(action)
         if action == TASK_START:
@@ -603,7 +610,8 @@ class Task:
         return self._highest >= self._window[1]
 
     def _take(self, n: int, raw: bool = False) -> tuple[np.ndarray, int]:
-        """Scale and remove ``n`` scans from the ring: (channels × n array, first index);
+        """Scale and remove ``n`` scans from the ring: (channels × n array, first index).
+
         ``raw``: the card's codes instead, scan-interleaved as a 6259 delivers them.
         """
         with self._lock:
@@ -711,7 +719,7 @@ class Task:
             self._devices.pump(0.002)
 
     def read(self, number_of_samples_per_channel=None, timeout: float = 10.0):
-        """nidaqmx's ``read``: scalars and lists shaped as nidaqmx returns them."""
+        """Nidaqmx's ``read``: scalars and lists shaped as nidaqmx returns them."""
         n = 1 if number_of_samples_per_channel is None else number_of_samples_per_channel
         data, _ = self._read_array(n, timeout)
         n_ch = data.shape[0]
@@ -721,8 +729,9 @@ class Task:
 
     def read_waveform(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                       timeout: float = 10.0):
-        """nidaqmx's ``read_waveform``: an ``nitypes`` AnalogWaveform per channel (one
-        waveform for one channel, else a list), with t0, Δt, channel name and units.
+        """Nidaqmx's ``read_waveform``: an ``nitypes`` AnalogWaveform per channel.
+
+        One waveform for one channel, else a list, with t0, Δt, channel name and units.
         """
         from .waveform import waveforms
 
@@ -734,8 +743,9 @@ class Task:
 
     def register_every_n_samples_acquired_into_buffer_event(self, sample_interval: int,
                                                             callback_method) -> None:
-        """``callback_method(task, event_type, number_of_samples, callback_data)`` each
-        time another ``sample_interval`` scans are in the buffer; None unregisters.
+        """Call ``callback_method`` each time another ``sample_interval`` scans are in.
+
+        ``callback_method(task, event_type, number_of_samples, callback_data)``; None unregisters.
         """
         self._events.register_every_n(sample_interval, callback_method)
 
@@ -746,14 +756,16 @@ class Task:
                        self.name)
 
     def register_done_event(self, callback_method) -> None:
-        """``callback_method(task, status, callback_data)`` once a finite acquisition has
-        taken its scans; None unregisters.
+        """Call ``callback_method`` once a finite acquisition has taken its scans.
+
+        ``callback_method(task, status, callback_data)``; None unregisters.
         """
         self._events.register_done(callback_method)
 
     def align(self, host_time: float) -> None:
-        """The task's first sample was taken at host time ``host_time`` (its start): blocks
-        are then on the host's time base instead of the card's own clock.
+        """The task's first sample was taken at host time ``host_time`` (its start).
+
+        Blocks are then on the host's time base instead of the card's own clock.
         """
         self.time_offset = host_time - self.t_start
 

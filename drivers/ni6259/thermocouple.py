@@ -1,5 +1,6 @@
-"""Thermocouple EMF for the types DAQmx offers (B, E, J, K, N, R, S, T), from the NIST ITS-90
-reference functions (``data/thermocouples_its90.toml``).
+"""Thermocouple EMF for the types DAQmx offers (B, E, J, K, N, R, S, T).
+
+From the NIST ITS-90 reference functions (``data/thermocouples_its90.toml``).
 
 The card measures volts; the driver turns a thermocouple channel's volts into °C with cold-
 junction compensation, as DAQmx does: E_measured + E(T_cjc) = E(T), solved for T in the
@@ -42,8 +43,10 @@ def temperature_range(kind: str = "T") -> tuple[float, float]:
 
 
 def reference_emf(temperature, kind: str = "T") -> np.ndarray:
-    """EMF in volts at ``temperature`` °C (reference junction at 0 °C), from the ITS-90
-    polynomials themselves; outside the type's range the nearest piece is extrapolated.
+    """EMF in volts at ``temperature`` °C (reference junction at 0 °C).
+
+    From the ITS-90 polynomials themselves; outside the type's range the nearest piece is
+    extrapolated.
     """
     t = np.asarray(temperature, dtype=float)
     out = np.zeros_like(t)
@@ -63,9 +66,10 @@ def reference_emf(temperature, kind: str = "T") -> np.ndarray:
 
 @lru_cache(maxsize=len(TYPES))
 def emf_table(kind: str = "T") -> tuple[np.ndarray, np.ndarray]:
-    """A :data:`STEP` table of the type's reference function (°C, volts); read the other way,
-    volts to °C, it is the driver's inverse. Types B and R/S are not monotonic near 0 °C;
-    the table keeps the rising part, where the inverse is defined.
+    """A :data:`STEP` table of the type's reference function (°C, volts).
+
+    Read the other way, volts to °C, it is the driver's inverse. Types B and R/S are not monotonic
+    near 0 °C; the table keeps the rising part, where the inverse is defined.
     """
     lo, hi = temperature_range(kind)
     t = np.arange(lo, hi + STEP / 2, STEP)
@@ -94,8 +98,9 @@ def to_celsius(volts: np.ndarray, junction_emf: float | np.ndarray, kind: str = 
 
 
 def from_code(codes: np.ndarray, kind: str, cjc: float, volts_per_code: float) -> np.ndarray:
-    """°C from the card's codes exactly as the driver computes them (the compiled scaling
-    for type T, the same interpolation for the rest), NaN where a code is NaN.
+    """°C from the card's codes exactly as the driver computes them.
+
+    The compiled scaling for type T, the same interpolation for the rest; NaN where a code is NaN.
     """
     from . import frames
 
@@ -111,8 +116,10 @@ def from_code(codes: np.ndarray, kind: str, cjc: float, volts_per_code: float) -
 
 
 def to_code(celsius: np.ndarray, kind: str, cjc: float, volts_per_code: float) -> np.ndarray:
-    """The codes a reading came from (its inverse): a °C reading kept as float32 is within a
-    millionth of a code step of its own, so rounding the inverse finds the code exactly.
+    """The codes a reading came from (its inverse).
+
+    A °C reading kept as float32 is within a millionth of a code step of its own, so rounding the
+    inverse finds the code exactly.
     """
     table_t, table_e = emf_table(kind)
     volts = np.interp(np.asarray(celsius, dtype=np.float64), table_t, table_e)

@@ -1,8 +1,9 @@
-"""Samples as NI's waveforms (``nitypes.waveform.AnalogWaveform``), as nidaqmx's
-``read_waveform`` returns them: t0 the absolute time of the first sample, Δt the sample
-clock's period, and the channel's name and units in NI's extended properties
-(``NI_ChannelName``, ``NI_UnitDescription``), which is what LabVIEW and DIAdem read too.
-nitypes ships with nidaqmx; the driver imports it only here, when a waveform is asked for.
+"""Samples as NI's waveforms (``nitypes.waveform.AnalogWaveform``).
+
+As nidaqmx's ``read_waveform`` returns them: t0 the absolute time of the first sample, Δt the sample
+clock's period, and the channel's name and units in NI's extended properties (``NI_ChannelName``,
+``NI_UnitDescription``), which is what LabVIEW and DIAdem read too. nitypes ships with nidaqmx; the
+driver imports it only here, when a waveform is asked for.
 """
 
 from __future__ import annotations

@@ -16,8 +16,9 @@ END = "<!-- /galil-command-set -->"
 
 
 def markdown() -> str:
-    """The README block: what is emulated, what runs only in programs, what is refused
-    and why (one row per reason).
+    """The README block: what is emulated, what runs only in programs, what is refused.
+
+    One row per reason, with the reason.
     """
     emulated = [k for k, v in COMMAND_SET.items() if v["status"] == "emulated"]
     program = [k for k, v in COMMAND_SET.items() if v["status"] == "program"]

@@ -1,6 +1,7 @@
-"""Set-up commands real clients send before they move anything: commutation (BA, BM, BZ),
-gearing (GA, GR), find index (FI), vector rates (VS, VA, VD), output bits (OB), the user
-record variables (ZA), the IP address (IA), listings (LV, LA, LL) and NO.
+"""Set-up commands real clients send before they move anything.
+
+Commutation (BA, BM, BZ), gearing (GA, GR), find index (FI), vector rates (VS, VA, VD), output bits
+(OB), the user record variables (ZA), the IP address (IA), listings (LV, LA, LL) and NO.
 
 Each handler has the command table's signature and is registered in :data:`HANDLERS`, which
 :mod:`emulators.galil.commands` merges into its own; this module imports nothing of that
@@ -108,8 +109,10 @@ for _name in VECTOR_DEFAULTS:
 
 @command("BA")
 def brushless_axis(ctl: Controller, rest: str, port: Port) -> None:
-    """BA: the named axes are driven by sine commutation (a brushless motor on the
-    controller's own commutation); each must then be zeroed with BZ before SH.
+    """BA: the named axes are driven by sine commutation.
+
+    A brushless motor on the controller's own commutation; each must then be zeroed with BZ before
+    SH.
     """
     axes = ctl.axis_letters(rest)
     if not rest.strip():
@@ -124,8 +127,10 @@ def brushless_axis(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("BZ")
 def brushless_zero(ctl: Controller, rest: str, port: Port) -> str | None:
-    """BZ: drive each named brushless axis to its magnetic zero with the given voltage,
-    then leave it servoing there (``BZ <t >u`` sets the hold time and the voltage).
+    """BZ: drive each named brushless axis to its magnetic zero.
+
+    With the given voltage, then leave it servoing there (``BZ <t >u`` sets the hold time and the
+    voltage).
     """
     timing = _BZ_TIMING.match(rest)
     if timing:
@@ -157,8 +162,10 @@ def brushless_zero(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("GA")
 def gear_master(ctl: Controller, rest: str, port: Port) -> str | None:
-    """GA: each axis's gearing master: ``A``–``C`` its encoder, ``CA``–``CC`` its commanded
-    position, ``N`` none. GR then sets the ratio and the follower moves with its master.
+    """GA: each axis's gearing master.
+
+    ``A``–``C`` its encoder, ``CA``–``CC`` its commanded position, ``N`` none. GR then sets the
+    ratio and the follower moves with its master.
     """
     out = []
     for k, text in fields(rest):
@@ -185,8 +192,10 @@ def gear_master(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("FI")
 def find_index(ctl: Controller, rest: str, port: Port) -> None:
-    """FI: the next BG creeps at HV (in the direction of JG's sign) to the encoder's index
-    pulse and defines that position as 0 (stop code 10).
+    """FI: the next BG finds the encoder's index pulse.
+
+    It creeps at HV (in the direction of JG's sign) to the index and defines that position as 0
+    (stop code 10).
     """
     axes = ctl.axis_letters(rest)
     if any(a.profiling for a in axes):

@@ -46,8 +46,10 @@ Interpreter = Callable[["Controller", str, Port], object]
 
 
 class Controller:
-    """A Galil DMC-4030 in software, given its command table (:class:`DMC4030` is the one
-    with the shipped table). Thread-safe: every entry point takes the lock.
+    """A Galil DMC-4030 in software, given its command table.
+
+    :class:`DMC4030` is the one with the shipped table. Thread-safe: every entry point takes the
+    lock.
     """
 
     def __init__(self, execute: Interpreter, plant: AxisPlant | None = None,
@@ -150,8 +152,9 @@ class Controller:
                 self._run(n, dt, end)
 
     def _run(self, n: int, dt: float, end: float) -> None:
-        """``n`` servo samples on the plant (to servo time ``end``), then the data records
-        they took.
+        """``n`` servo samples on the plant (to servo time ``end``).
+
+        Then the data records they took.
         """
         if self._sensor_error is not None:
             for k, axis in enumerate(self.axes):
@@ -391,8 +394,10 @@ class Controller:
 
     def _pack_records(self, numbers: np.ndarray, rows: np.ndarray,
                       analog_volts: np.ndarray) -> list[bytes]:
-        """Records of samples ``numbers`` from the axes' :data:`servo.RECORD_FIELDS` and
-        their analog inputs (volts); the rest is what the controller holds now.
+        """Records of samples ``numbers``.
+
+        From the axes' :data:`servo.RECORD_FIELDS` and their analog inputs (volts); the rest is what
+        the controller holds now.
         """
         held = (self.plant.digital_inputs(), self.outputs, tuple(self.handle_status), self.tc,
                 self.threads.mask())

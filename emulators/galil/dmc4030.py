@@ -13,8 +13,9 @@ from .plant import AxisPlant
 
 
 class DMC4030(Controller):
-    """A Galil DMC-4030 in software (``plant``: what its axes drive; the built-in axis model
-    by default).
+    """A Galil DMC-4030 in software, with its shipped command table.
+
+    ``plant``: what its axes drive; the built-in axis model by default.
     """
 
     def __init__(self, plant: AxisPlant | None = None, serial_number: int = 4030) -> None:

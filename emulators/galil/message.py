@@ -97,8 +97,9 @@ def parse(args: str) -> tuple[tuple[Item, ...], bool]:
 
 
 def _leading_formats(item: str) -> tuple[Format, bool, str]:
-    """The ``{…}`` formats before an item: its number format, whether ``{N}`` suppressed
-    the newline, and the rest of the item.
+    """The ``{…}`` formats before an item.
+
+    Its number format, whether ``{N}`` suppressed the newline, and the rest of the item.
     """
     fmt: Format = (None, None, None)
     no_newline = False

@@ -1,7 +1,8 @@
-"""The DMC-4030 as a model: what it is (name, firmware, axes), its parameters' table, and
-the :class:`Port` a connection reaches it through — the vocabulary the controller, its
-command table and its servers share, kept apart so that none of them imports another to
-learn it.
+"""The DMC-4030 as a model: what it is, its parameters and its :class:`Port`.
+
+What it is: name, firmware, axes. The :class:`Port` is what a connection reaches it through. This is
+the vocabulary the controller, its command table and its servers share, kept apart so that none of
+them imports another to learn it.
 """
 
 from __future__ import annotations

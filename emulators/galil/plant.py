@@ -37,8 +37,9 @@ class AxisPlant(Protocol):
         """
 
     def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
-        """Analog inputs 1–3 (the current monitors), volts, for motor currents ``amps``
-        (samples × axes) at ``times``: what the records of those samples carry.
+        """Analog inputs 1–3 (the current monitors), volts, for motor currents ``amps``.
+
+        ``amps`` is samples × axes at ``times``: what the records of those samples carry.
         """
 
     def analog_input(self, channel: int) -> float:

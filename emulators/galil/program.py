@@ -66,9 +66,10 @@ class Threads:
         return sum(1 << n for n in self.threads)
 
     def idle_samples(self) -> int:
-        """Samples from now during which no thread can run a line: every thread waits on a
-        ``WT`` that ends later. The servo may run that many in one compiled batch (a
-        watchdog polling every 25 ms would otherwise cost the per-sample path all run).
+        """Samples from now during which no thread can run a line.
+
+        Every thread waits on a ``WT`` that ends later. The servo may run that many in one compiled
+        batch (a watchdog polling every 25 ms would otherwise cost the per-sample path all run).
         """
         sample = self.ctl.sample
         waits = [t.wait_until - sample for t in self.threads.values()]

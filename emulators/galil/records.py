@@ -50,9 +50,10 @@ def _put(buf, offset: int, value: int, width: int) -> None:
 
 @njit(cache=True)
 def pack(base, numbers, rows, analog, user, offsets, widths, out) -> None:
-    """Records ``out[r]`` from the batch's ``base`` bytes: sample ``numbers[r]``, each axis's
-    servo fields ``rows[r, k]``, analog input ``analog[r, k]`` (volts, AQ2: ±10 V in 16
-    bits) and user variable ``user[k]``.
+    """Records ``out[r]`` from the batch's ``base`` bytes.
+
+    Sample ``numbers[r]``, each axis's servo fields ``rows[r, k]``, analog input ``analog[r, k]``
+    (volts, AQ2: ±10 V in 16 bits) and user variable ``user[k]``.
     """
     n_fields = rows.shape[2]
     for r in range(numbers.size):

@@ -101,8 +101,10 @@ class _TcpHandle:
 
 
 def _keep_alive(sock: socket.socket) -> None:
-    """TCP keep-alive probes after 10 s of silence: a peer that vanished (a killed host, a
-    pulled cable) frees its handle within about 40 s instead of never.
+    """TCP keep-alive probes after 10 s of silence.
+
+    A peer that vanished (a killed host, a pulled cable) frees its handle within about 40 s instead
+    of never.
     """
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE, 1)
     for name, value in (("TCP_KEEPIDLE", 10), ("TCP_KEEPINTVL", 10), ("TCP_KEEPCNT", 3)):

@@ -294,8 +294,9 @@ def _check_limits(a) -> None:
 
 @njit(cache=True)
 def gear(axes) -> None:
-    """Electronic gearing (GA/GR), once per sample before the axes' servo samples: each
-    follower's reference moves by GR times its master's step since the last sample.
+    """Electronic gearing (GA/GR), once per sample before the axes' servo samples.
+
+    Each follower's reference moves by GR times its master's step since the last sample.
     """
     for k in range(axes.size):
         a = axes[k]

@@ -148,8 +148,10 @@ class NI6259Card:
         return frames.BAD_FRAME, 0.0
 
     def _add_ai(self, session: int, data: bytes) -> tuple[int, float]:
-        """One analog input into the scan list: a free channel, a range and a terminal
-        configuration the card has (differential only on the pairs that have a partner).
+        """One analog input into the scan list.
+
+        A free channel, a range and a terminal configuration the card has (differential only on the
+        pairs that have a partner).
         """
         if len(data) < 3:
             return frames.BAD_FRAME, 0.0
@@ -168,8 +170,10 @@ class NI6259Card:
         return frames.OK, 0.0
 
     def _timing(self, session: int, data: bytes) -> tuple[int, float]:
-        """The sample clock: a rate within the card's aggregate limit, made a divisor of the
-        timebase (the value answered is the rate the card really runs at).
+        """The sample clock, made a divisor of the timebase.
+
+        A rate within the card's aggregate limit; the value answered is the rate the card really
+        runs at.
         """
         if len(data) < frames.TIMING_BODY.size:
             return frames.BAD_FRAME, 0.0

@@ -58,10 +58,12 @@ class Transfers:
 @njit(cache=True)
 def scan_codes(readings, kinds, gains, offsets, junctions, table_t, table_e, columns, volts,
                codes_per_volt, codes, pickup, pickup_gains) -> None:
-    """One scan: each wire's ``readings`` row through its transfer into ``volts[:, column]``
-    (the unwired columns already hold their noise), plus ``pickup_gains[k]·pickup`` (the
-    rack's interference; ``pickup`` empty: none), then every channel's volts into ADC
-    codes (rounded to nearest, clipped to the 16-bit range) in ``codes``.
+    """One scan: each wire's reading through its transfer, then ADC codes.
+
+    Each wire's ``readings`` row goes through its transfer into ``volts[:, column]`` (the unwired
+    columns already hold their noise), plus ``pickup_gains[k]·pickup`` (the rack's interference;
+    ``pickup`` empty: none), then every channel's volts into ADC codes (rounded to nearest, clipped
+    to the 16-bit range) in ``codes``.
     """
     n = volts.shape[0]
     picked = pickup.size > 0

@@ -76,8 +76,9 @@ def _bounded_websocket(ws):
 
 
 def _handler_class(remote, ws, socket_class):
-    """python-can-remote's request handler, serving only the token's websocket, to at most
-    MAX_CLIENTS clients at once.
+    """python-can-remote's request handler, serving only the token's websocket.
+
+    To at most MAX_CLIENTS clients at once.
     """
 
     class Handler(remote.ClientRequestHandler):

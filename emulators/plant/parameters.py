@@ -74,9 +74,11 @@ class NoiseParameters:
 
 @dataclass(frozen=True)
 class EnvironmentParameters:
-    """What a real stand adds to the clean physics: the paper's first challenge (Sec. I) is
-    realism, a lab or an airframe shaking, humming and warming the sensors. Every figure is
-    zero on the clean stand; ``environments/realistic.toml`` sets them.
+    """What a real stand adds to the clean physics.
+
+    The paper's first challenge (Sec. I) is realism, a lab or an airframe shaking, humming and
+    warming the sensors. Every figure is zero on the clean stand; ``environments/realistic.toml``
+    sets them.
     """
 
     #: K, amplitude of the room's (or bay's) temperature cycle about ``ambient_temperature``
@@ -121,8 +123,9 @@ ENVIRONMENTS = ("clean", "realistic")
 
 
 def load_environment(name_or_path: str | Path | None) -> EnvironmentParameters:
-    """An environment by name (``clean``, ``realistic``) or from a TOML file's
-    ``[environment]`` table; unknown keys are refused with their names.
+    """An environment by name (``clean``, ``realistic``) or from a TOML file.
+
+    From the file's ``[environment]`` table; unknown keys are refused with their names.
     """
     if name_or_path in (None, "clean"):
         return EnvironmentParameters()

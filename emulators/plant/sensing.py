@@ -32,10 +32,12 @@ ROLES = ("nominal", "faulty", "load")
 
 def plan(sensor: str, noise: NoiseParameters, vibration: VibrationParameters,
          structure: float = 0.0) -> tuple[tuple[int, int, int, int], float]:
-    """How :func:`readings` computes ``sensor``: ((kind, track or speed column, phase column,
-    spall column), its noise σ); a ``KeyError`` names a sensor the stand does not have.
-    ``structure``: g rms of broadband structure-borne vibration, which an accelerometer
-    reads on top of its own noise (the two are independent: their variances add).
+    """How :func:`readings` computes ``sensor``.
+
+    ((kind, track or speed column, phase column, spall column), its noise σ); a ``KeyError`` names a
+    sensor the stand does not have. ``structure``: g rms of broadband structure-borne vibration,
+    which an accelerometer reads on top of its own noise (the two are independent: their variances
+    add).
     """
     if sensor == "load_cell":
         return (TRACK, _COLUMN["force"], 0, 0), noise.load_cell
@@ -50,11 +52,12 @@ def plan(sensor: str, noise: NoiseParameters, vibration: VibrationParameters,
 
 @njit(cache=True)
 def readings(window, times, plans, sigmas, coupled, noise, vibration, tones, out) -> None:
-    """Each planned sensor's reading at ``times`` into ``out[s]``, plus ``sigmas[s]·noise[s]``
-    (``noise`` empty: noise-free). ``coupled[s]``: the accelerometer's actuator carries the
-    load. ``vibration``: gain, balls per turn, spall impulse, spall decay, resonance, noise.
-    ``tones``: the structure's tones every accelerometer also reads, rows of (ω, g, phase);
-    each accelerometer sits elsewhere on the frame, so each sees its own phase.
+    """Each planned sensor's reading at ``times`` into ``out[s]``, with its noise.
+
+    Plus ``sigmas[s]·noise[s]`` (``noise`` empty: noise-free). ``coupled[s]``: the accelerometer's
+    actuator carries the load. ``vibration``: gain, balls per turn, spall impulse, spall decay,
+    resonance, noise. ``tones``: the structure's tones every accelerometer also reads, rows of (ω,
+    g, phase); each accelerometer sits elsewhere on the frame, so each sees its own phase.
     """
     ts = window[:, 0]
     # (vibration[5], the accelerometers' noise, comes with each one's plan as its σ)

@@ -91,9 +91,10 @@ class Stand:
         physics.record_history(self._acts, s, self._faults, self._history)
 
     def _set_environment(self, env: EnvironmentParameters, seed: int) -> None:
-        """The environment's figures into the compiled state; the tones' phases drawn by the
-        seed from a generator of their own (a clean stand draws nothing: its readings stay
-        those of the same seed without an environment).
+        """The environment's figures into the compiled state.
+
+        The tones' phases are drawn by the seed from a generator of their own (a clean stand draws
+        nothing: its readings stay those of the same seed without an environment).
         """
         s = self._state
         s["ambient0"] = self.params.ambient_temperature
@@ -206,8 +207,9 @@ class Stand:
         return 0.0
 
     def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
-        """The three current monitors for ``amps`` (samples × actuators) at ``times``: each
-        reading with its noise and any sensor fault, clamped to the input's ±10 V.
+        """The three current monitors for ``amps`` (samples × actuators) at ``times``.
+
+        Each reading with its noise and any sensor fault, clamped to the input's ±10 V.
         """
         return self._monitor(amps, times, (0, 1, 2))
 
@@ -262,8 +264,9 @@ class Stand:
 
     def sample_many(self, sensors: tuple[str, ...] | list[str], times: np.ndarray,
                     noise: bool = True) -> np.ndarray:
-        """:meth:`sample` for several sensors at the same ``times`` (one card scan): one row
-        per sensor, computed together (:func:`.sensing.readings`) from one history window.
+        """:meth:`sample` for several sensors at the same ``times`` (one card scan).
+
+        One row per sensor, computed together (:func:`.sensing.readings`) from one history window.
         """
         if times.size == 0:
             return np.zeros((len(sensors), 0))

@@ -59,7 +59,8 @@ def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty
                    stand: Stand | None = None,
                    on_cycle: Callable[[float, Stand], None] | None = None,
                    environment: str | None = None) -> RunResult:
-    """Drive ``actuator`` through the run-to-failure profile under ``load_lb`` until failure;
+    """Drive ``actuator`` through the run-to-failure profile under ``load_lb`` to failure.
+
     ``on_cycle(t, stand)`` after every control cycle (a prognoser fed as the DAQ would);
     ``environment``: the stand's surroundings (None: clean).
     """

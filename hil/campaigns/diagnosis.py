@@ -128,8 +128,9 @@ FLIGHT_SECONDS = 60.0
 
 def flight_segments(paths: list[str], seconds: float = FLIGHT_SECONDS
                     ) -> tuple[list[tuple[str, float]], list[str]]:
-    """Each log cut into whole ``seconds``-long segments (a shorter log is one segment), and
-    one line for each log that cannot be read.
+    """Each log cut into whole ``seconds``-long segments.
+
+    A shorter log is one segment; one line for each log that cannot be read.
     """
     from drivers.mavlink import MavlinkSourceError, read_log
 
@@ -149,8 +150,9 @@ def flight_segments(paths: list[str], seconds: float = FLIGHT_SECONDS
 
 
 def _segment(log, start: float, seconds: float):
-    """``log`` cut to the ``seconds`` of its flight from ``start`` (vehicle time from its
-    first state sample).
+    """``log`` cut to the ``seconds`` of its flight from ``start``.
+
+    Vehicle time from its first state sample.
     """
     from dataclasses import replace
 
@@ -162,8 +164,10 @@ def _segment(log, start: float, seconds: float):
 
 
 def flight_of(spec: Spec):
-    """The flight of ``spec``: its segment of a log, or the synthetic flight of its seed
-    (``hil.flight.replay.read_flight``: written as a tlog, read back as a user's log is).
+    """The flight of ``spec``: its segment of a log, or the synthetic flight of its seed.
+
+    The synthetic one through ``hil.flight.replay.read_flight``: written as a tlog, read back as a
+    user's log is.
     """
     from drivers.mavlink import read_log
     from hil.flight.replay import flight_scenario, read_flight
@@ -413,9 +417,11 @@ FIT_FLIGHT_SEEDS = range(200, 216)
 
 
 def nominal_specs(environment: str = "clean") -> list[Spec]:
-    """Every shape under five loads, two long runs that heat the housing, and synthetic
-    flights (manoeuvres, turbulence, regime changes, a varying load): the spread of every
-    test must hold what the diagnoser will see in flight as well as in the lab.
+    """The nominal training set: every shape, five loads, long runs and flights.
+
+    Every shape under five loads, two long runs that heat the housing, and synthetic flights
+    (manoeuvres, turbulence, regime changes, a varying load): the spread of every test must hold
+    what the diagnoser will see in flight as well as in the lab.
     """
     specs = []
     loads = (-70.0, -35.0, 0.0, 35.0, 70.0)
@@ -441,8 +447,10 @@ def nominal_specs(environment: str = "clean") -> list[Spec]:
 
 def fit_nominal(executor: Executor, out: Path, scale: float = 1.0,
                 environment: str = "clean") -> Path:
-    """Run the nominal training set (every ``1/scale``-th of it) and fit a model to ``out``
-    (a stand in another ``environment`` is fitted on runs in it, as a real stand would be).
+    """Run the nominal training set and fit a model to ``out``.
+
+    Every ``1/scale``-th of the set; a stand in another ``environment`` is fitted on runs in it, as
+    a real stand would be.
     """
     from reasoning.diagnosis.fit import fit
 

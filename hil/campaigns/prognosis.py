@@ -50,8 +50,9 @@ class Case:
 
 
 def run_case(case: Case) -> dict:
-    """One article run to failure under ``case.load_lb``, predicted all the way; a plain
-    dict (picklable) with its Table 8 figures and its band coverage from λ = 0.5.
+    """One article run to failure under ``case.load_lb``, predicted all the way.
+
+    A plain dict (picklable) with its Table 8 figures and its band coverage from λ = 0.5.
     """
     from emulators.plant import load_parameters
 
@@ -108,8 +109,10 @@ def run_case(case: Case) -> dict:
 
 
 def summarise(results: list[dict]) -> dict:
-    """Coverage per load and over all: the share of predictions from λ = 0.5 whose 90 %
-    EOL interval held the actual failure (the issue's target: 80–97 %).
+    """Coverage per load and over all.
+
+    The share of predictions from λ = 0.5 whose 90 % EOL interval held the actual failure (the
+    issue's target: 80–97 %).
     """
     by_load: dict[str, dict] = {}
     for load_lb in sorted({r["load_lb"] for r in results}):
@@ -162,8 +165,9 @@ def cases(runs: int, first_seed: int, loads: tuple[float, ...] | None = None,
 
 
 def fig11(results: list[dict], path) -> None:
-    """The paper's Fig. 11: the housing temperature to failure of the three runs to failure
-    (the first article of each load), with where each failed and the 85 °C the paper gives.
+    """The paper's Fig. 11: the housing temperature to failure of the three runs.
+
+    The first article of each load, with where each failed and the 85 °C the paper gives.
     """
     import matplotlib
 

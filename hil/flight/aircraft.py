@@ -83,8 +83,9 @@ def isa_density(press_hpa: float) -> float:
 
 
 def table_load(cfg: dict, regime: str, value: float, column: str = "load") -> float:
-    """Pitch-link peak-to-peak load (``load``) or mean (``mean``) at ``value`` ERITS; clamps
-    to the table's ends.
+    """Pitch-link peak-to-peak load (``load``) or mean (``mean``) at ``value`` ERITS.
+
+    Clamps to the table's ends.
     """
     table = cfg["loads"][regime]
     return float(np.interp(value, table["erits"], table[column]))
@@ -156,8 +157,9 @@ class AircraftAdapter:
         self.classifier = RegimeClassifier(self.cfg)
 
     def map_sample(self, t: float, state: dict[str, float]) -> tuple[float, ...]:
-        """One state sample → the :data:`OUT_CHANNELS` (force: the mean; the variation is
-        added at stand time by :meth:`force_at`).
+        """One state sample → the :data:`OUT_CHANNELS`.
+
+        Force: the mean; the variation is added at stand time by :meth:`force_at`.
         """
         cfg = self.cfg
         m, rotor, stand = cfg["mapping"], cfg["rotor"], cfg["stand"]

@@ -31,7 +31,8 @@ from hil.stand.session import Inputs
 
 def flight_scenario(log: AircraftLog, name: str, control_rate: float = 100.0,
                     seed: int = 0, injections: str | None = None) -> tuple[Scenario, Inputs]:
-    """A scenario playing ``log``, and what its recording and results take from the flight;
+    """A scenario playing ``log``, and what its recording and results take from it.
+
     ``injections`` names an injection file (:func:`hil.scenario.config.load_injections`): the
     faults, load switches and limits the flight is flown with.
     """
@@ -69,8 +70,10 @@ ASSUMED = {"airspeed": "no airspeed in the log: {missing_airspeed_kt:g} KIAS ass
 
 
 def read_report(log: AircraftLog, setpoints, cfg: dict) -> dict:
-    """The read report of a flight: what was read, what was missing and assumed instead, and
-    what the adapter made of it (ERITS range, time in each regime, bounds that acted).
+    """The read report of a flight.
+
+    What was read, what was missing and assumed instead, and what the adapter made of it (ERITS
+    range, time in each regime, bounds that acted).
     """
     report = log.report.as_dict()
     report["warnings"] = [ASSUMED[m].format(**cfg["mapping"]) for m in log.report.missing]
@@ -120,9 +123,10 @@ SYNTHETIC = "synthetic"
 
 
 def read_flight(source: str | Path) -> tuple[AircraftLog, str]:
-    """A flight log by path, or ``synthetic[:SEED[:SECONDS]]`` (a seeded flight with
-    manoeuvres, turbulence and pull-ups, written as a tlog and read like any other); also
-    its short name for the recording.
+    """A flight log by path, or ``synthetic[:SEED[:SECONDS]]``; and its short name.
+
+    The synthetic one is a seeded flight with manoeuvres, turbulence and pull-ups, written as a tlog
+    and read like any other. The short name is for the recording.
     """
     text = str(source)
     if not text.startswith(SYNTHETIC) or Path(text).exists():
@@ -194,8 +198,9 @@ class LiveFlightProfile:
         self._f = 0.0  # the slewed load setpoint (the stand starts unloaded)
 
     def fault(self, t: float) -> str | None:
-        """Why the aircraft can no longer give setpoints (None while it can): holding the
-        last one and calling the run complete would fly a stand nobody is steering.
+        """Why the aircraft can no longer give setpoints (None while it can).
+
+        Holding the last one and calling the run complete would fly a stand nobody is steering.
         """
         silent = time.monotonic() - self.source.last_receive
         if not self.source.report.messages:
@@ -208,8 +213,9 @@ class LiveFlightProfile:
         return None
 
     def _calibrate(self, params: dict[str, float]) -> None:
-        """The vehicle's SERVOn_MIN/TRIM/MAX/REVERSED as they have arrived on the link: the
-        calibration a replay of the same bytes takes from the log.
+        """The vehicle's SERVOn_MIN/TRIM/MAX/REVERSED as they have arrived on the link.
+
+        The calibration a replay of the same bytes takes from the log.
         """
         if len(params) == self._params_seen:
             return
@@ -218,8 +224,9 @@ class LiveFlightProfile:
         self.adapter.servo = ServoCalibration.from_params(params, channel)
 
     def _map_up_to(self, target: float) -> None:
-        """Map every arrived sample up to vehicle time ``target`` (and the one after it, so
-        the held one is known to be the last at or before it).
+        """Map every arrived sample up to vehicle time ``target``.
+
+        And the one after it, so the held one is known to be the last at or before it.
         """
         from drivers.mavlink import STATE_CHANNELS
 

@@ -1,3 +1,4 @@
-"""Reasoning riding along a run: the diagnoser and the prognoser wired to the stand's streams
-(the algorithms themselves are the ``reasoning`` package).
+"""Reasoning riding along a run: the diagnoser and the prognoser on the streams.
+
+The algorithms themselves are the ``reasoning`` package.
 """

@@ -1,5 +1,7 @@
-"""The diagnoser inside the bridge: wiring from the stand's configuration, the shipped
-nominal model, and an online hook that shows and records every diagnosis event.
+"""The diagnoser inside the bridge.
+
+Wiring from the stand's configuration, the shipped nominal model, and an online hook that shows and
+records every diagnosis event.
 """
 
 from __future__ import annotations
@@ -18,9 +20,10 @@ NOMINAL_MODEL = "flea_nominal_model.json"
 
 
 def model_name(environment: str = "clean") -> str:
-    """The shipped model's file for a stand in ``environment``: a stand that shakes and hums
-    is fitted on its own nominal runs, as a real stand is (``hil campaign fit
-    --environment``).
+    """The shipped model's file for a stand in ``environment``.
+
+    A stand that shakes and hums is fitted on its own nominal runs, as a real stand is (``hil
+    campaign fit --environment``).
     """
     if environment in ("", "clean"):
         return NOMINAL_MODEL
@@ -50,9 +53,10 @@ def stand_wiring(stand: dict, actuator: str) -> Wiring:
 
 
 def saturation_current(stand: dict) -> float:
-    """A, where the watched motor's current counts as saturated: 90 % of the test axes'
-    torque limit on a stand whose controller shares the supply (``[galil] torque_limit``),
-    else the diagnoser's own default (90 % of the amplifiers' 10 A).
+    """A, where the watched motor's current counts as saturated.
+
+    90 % of the test axes' torque limit on a stand whose controller shares the supply (``[galil]
+    torque_limit``), else the diagnoser's own default (90 % of the amplifiers' 10 A).
     """
     galil = stand.get("galil", {})
     limit = galil.get("torque_limit")
@@ -70,8 +74,9 @@ FEED_SPAN = 0.5
 
 
 class OnlineDiagnosis:
-    """Feeds a run's blocks to one diagnoser per model; events go to the recorder and a
-    callback (the status line).
+    """Feeds a run's blocks to one diagnoser per model.
+
+    Events go to the recorder and a callback (the status line).
     """
 
     def __init__(self, stand: dict, actuator: str, models: tuple[int, ...] = (1,),

@@ -1,7 +1,8 @@
-"""The prognoser inside the bridge: fed the health feature, armed by the diagnosis, run on a
-worker thread so a prediction (a few hundred milliseconds of GP fitting) never holds up the
-control loop, and turned into a prediction stream for the status line, the recording and
-the report.
+"""The prognoser inside the bridge, on a worker thread.
+
+Fed the health feature, armed by the diagnosis, run on a worker thread so a prediction (a few
+hundred milliseconds of GP fitting) never holds up the control loop, and turned into a prediction
+stream for the status line, the recording and the report.
 
 Predictions are made at fixed stand times (every ``PrognosisConfig``-independent
 ``interval`` seconds after the trigger), each from the history up to its own time, so a

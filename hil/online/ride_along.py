@@ -23,10 +23,11 @@ from reasoning.prognosis import PrognosisConfig
 
 
 def prognosis_config(sc: Scenario) -> PrognosisConfig:
-    """What the prognoser predicts: in a run to failure the crossing of the failure
-    temperature, with the article spread of that temperature (:class:`PrognosisConfig`'s
-    defaults, the stand's); otherwise the crossing of the run's own stop temperature (a
-    flight stopped at 60 °C), which is a set figure with no spread.
+    """What the prognoser predicts: the crossing of a failure or stop temperature.
+
+    In a run to failure the crossing of the failure temperature, with the article spread of that
+    temperature (:class:`PrognosisConfig`'s defaults, the stand's); otherwise the crossing of the
+    run's own stop temperature (a flight stopped at 60 °C), which is a set figure with no spread.
     """
     if sc.safety.failure_is_end:
         return PrognosisConfig(period=sc.profile.duty_period)

@@ -83,8 +83,10 @@ def _cut(block: SampleBlock, i0: int, i1: int, channels: tuple[str, ...] | None 
 
 
 class PolicyRecorder:
-    """Between the run and its :class:`~hil.records.recording.Recorder`: passes the slow streams on,
-    and keeps of the fast ones what the policy says. Everything else is the recorder's.
+    """Between the run and its :class:`~hil.records.recording.Recorder`.
+
+    Passes the slow streams on, and keeps of the fast ones what the policy says. Everything else is
+    the recorder's.
     """
 
     def __init__(self, recorder, policy: CollectionPolicy, actuator: str) -> None:
@@ -132,8 +134,10 @@ class PolicyRecorder:
                 self._snapshot_until = None
 
     def _keep_triggered(self, block: SampleBlock, trig) -> None:
-        """The block's relevant channels, less what a snapshot or an earlier hand-over
-        already holds (each sample once in the file, as the diagnoser saw it once).
+        """The block's relevant channels, less what is already held.
+
+        Less what a snapshot or an earlier hand-over already holds: each sample once in the file, as
+        the diagnoser saw it once.
         """
         start, end, channels = trig
         channels = tuple(c for c in channels if c in block.channels)
@@ -158,8 +162,9 @@ class PolicyRecorder:
             self.trigger(t, candidates)
 
     def trigger(self, t: float, candidates: tuple[str, ...]) -> None:
-        """A fault detected at stand time ``t``: keep its relevant channels from
-        ``pre_trigger_seconds`` before it, out of the blocks still held.
+        """A fault detected at stand time ``t``: keep its relevant channels.
+
+        From ``pre_trigger_seconds`` before it, out of the blocks still held.
         """
         channels = self.policy.channels_for(candidates, self.actuator)
         if not channels:

@@ -1,5 +1,6 @@
-"""The paper's Fig. 9 for a recording: what the nominal model estimated beside what was
-measured (``hil diagnose REC --fig9 OUT.png``).
+"""The paper's Fig. 9 for a recording.
+
+What the nominal model estimated beside what was measured (``hil diagnose REC --fig9 OUT.png``).
 
 Model 1 estimates the motor current from the measured position and load, and the housing
 temperature from that estimated current; Model 2 the position from the measured current,
@@ -21,8 +22,9 @@ from reasoning.diagnosis.residuals import ResidualGenerator
 
 
 def estimates_of(path: Path, which: int = 1, nominal: str | None = None) -> dict:
-    """The recording's estimated and measured series (see
-    :meth:`~reasoning.diagnosis.residuals.ResidualGenerator.estimates`), judged against the
+    """The recording's estimated and measured series.
+
+    See :meth:`~reasoning.diagnosis.residuals.ResidualGenerator.estimates`; judged against the
     nominal model of the recorded stand's environment unless ``nominal`` names one.
     """
     blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])

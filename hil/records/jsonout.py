@@ -32,7 +32,8 @@ def finite(value: Any) -> Any:
 
 
 def dumps(value: Any, **kwargs: Any) -> str:
-    """JSON text of ``value``: non-finite numbers as null, anything else as ``json`` writes
-    it (paths and other objects by ``str``).
+    """JSON text of ``value``: non-finite numbers as null.
+
+    Anything else as ``json`` writes it (paths and other objects by ``str``).
     """
     return json.dumps(finite(value), allow_nan=False, default=str, **kwargs)

@@ -91,9 +91,10 @@ def fit_recordings(paths: list[Path], out: Path) -> Path:
 
 def prognose_recording(path: Path, fault: str = "jam", onset: float = 40.0,
                        threshold: float | None = None, interval: float = 30.0):
-    """Predictions every ``interval`` s of the recording, armed from the start by ``fault``
-    (the diagnosis of the run, or the user's word for it); the recorded profile's duty
-    cycle, if it has one, is the covariance's period.
+    """Predictions every ``interval`` s of the recording, armed by ``fault``.
+
+    Armed from the start by ``fault`` (the diagnosis of the run, or the user's word for it); the
+    recorded profile's duty cycle, if it has one, is the covariance's period.
 
     A run to failure (``failure_is_end``) is predicted as it was online: the crossing of
     the failure temperature with its article spread, scored against the failure the run

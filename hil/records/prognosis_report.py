@@ -68,8 +68,9 @@ def table8(predictions: list[Prediction], true_eol: float) -> dict:
 
 
 def _convergence(preds: list[Prediction], true_eol: float) -> float:
-    """Convergence over the predictions that crossed the threshold (an infinite RUL has no
-    finite error to converge).
+    """Convergence over the predictions that crossed the threshold.
+
+    An infinite RUL has no finite error to converge.
     """
     finite = [p for p in preds if np.isfinite(p.eol_mean)]
     if len(finite) < 2:
@@ -104,8 +105,9 @@ def table_text(t: dict, title: str = "") -> str:
 
 
 def _percent(value: float, digits: int = 1) -> str:
-    """A fraction as a percentage, or "n/a" where it could not be computed (a CRA over a
-    prediction that never crossed is −∞: the mean has no meaning).
+    """A fraction as a percentage, or "n/a" where it could not be computed.
+
+    A CRA over a prediction that never crossed is −∞: the mean has no meaning.
     """
     return f"{100 * value:.{digits}f} %" if np.isfinite(value) else "n/a"
 
@@ -129,9 +131,10 @@ def write_csv(t: dict, path: Path) -> None:
 
 def plot(predictions: list[Prediction], t: dict, housing: tuple[np.ndarray, np.ndarray],
          threshold: float, path_rul: Path, path_traj: Path) -> None:
-    """The paper's Fig. 12 for one run: the RUL against time in the α cone, and the predicted
-    trajectories at 50, 70 and 85 % of the life from the first prediction (λ = 0.5, 0.7,
-    0.85; the prediction at or just before each).
+    """The paper's Fig. 12 for one run: the RUL in the α cone, and trajectories.
+
+    The predicted trajectories at 50, 70 and 85 % of the life from the first prediction (λ = 0.5,
+    0.7, 0.85; the prediction at or just before each).
     """
     import matplotlib
 
@@ -235,9 +238,11 @@ def write_rtf_outputs(predictions: list[Prediction], blocks, channel: str, thres
 
 def flight_plot(predictions: list[Prediction], housing: tuple[np.ndarray, np.ndarray],
                 onset: float, threshold: float, path: Path) -> None:
-    """The paper's Fig. 16 for a flight: the housing temperature as the flight went, the
-    prognoser's onset and the flight's abort, each prediction's EOL (mean and 90 % band)
-    at its t_p, and the predicted trajectories of the first, middle and last prediction.
+    """The paper's Fig. 16 for a flight.
+
+    The housing temperature as the flight went, the prognoser's onset and the flight's abort, each
+    prediction's EOL (mean and 90 % band) at its t_p, and the predicted trajectories of the first,
+    middle and last prediction.
     """
     import matplotlib
 

@@ -106,8 +106,10 @@ class Recorder:
             self._pending[block.stream].append(block)
 
     def event(self, t: float, kind: str, text: str, candidates: tuple[str, ...] = ()) -> None:
-        """An event at stand time ``t``; ``candidates`` (a diagnosis's) are for the
-        collection policy, which triggers on detections (:mod:`hil.records.collection`).
+        """An event at stand time ``t``.
+
+        ``candidates`` (a diagnosis's) are for the collection policy, which triggers on detections
+        (:mod:`hil.records.collection`).
         """
         self._events.append((t, kind, text))
 
@@ -159,8 +161,9 @@ class Recorder:
 
 @dataclass
 class Batch:
-    """One stream's blocks of a segment, joined for the pipe: pickling a hundred small
-    blocks a second per stream cost more than joining them.
+    """One stream's blocks of a segment, joined for the pipe.
+
+    Pickling a hundred small blocks a second per stream cost more than joining them.
 
     ``header`` is the first block without its samples (rate, channels, units, meta).
     """
@@ -289,8 +292,10 @@ class SegmentWriter:
             self._writer.write_segment(objects)
 
     def _split_at_jumps(self, stream: str, batch: Batch) -> list[tuple[int, Batch]]:
-        """The batch cut where a regular stream's time does not run on (a block that does
-        not start half a sample from where the last ended); each cut opens the next part.
+        """The batch cut where a regular stream's time does not run on.
+
+        That is, at a block that does not start half a sample from where the last ended; each cut
+        opens the next part.
         """
         part = self._part.get(stream, 0)
         rate = batch.header.rate
@@ -440,8 +445,10 @@ def _from_tc32(stored: np.ndarray, scale: tuple) -> np.ndarray:
 
 
 def _column(channel) -> np.ndarray:
-    """A channel's values as the live run had them (card volts back on their 16-bit code,
-    which is what the driver gave; older recordings kept the codes themselves).
+    """A channel's values as the live run had them.
+
+    Card volts back on their 16-bit code, which is what the driver gave; older recordings kept the
+    codes themselves.
     """
     props = channel.properties
     if "hil_tc_type" in props:
@@ -528,8 +535,9 @@ def _whole_segments(data: bytes) -> tuple[list[bytes], list[str]]:
 
 
 def read_blocks(path: str | Path) -> dict[str, list[SampleBlock]]:
-    """Every recorded stream as the list of blocks the live run produced (its parts, the
-    waveforms a time jump started, joined in the order they were written).
+    """Every recorded stream as the list of blocks the live run produced.
+
+    Its parts, the waveforms a time jump started, joined in the order they were written.
     """
     tdms = open_tdms(path)
     groups = {g.name: g for g in tdms.groups()}

@@ -150,9 +150,10 @@ def _load_panel(ax, low, sp, cell_volts_per_newton: float) -> None:
 
 
 def _vibration_panel(ax, high_blocks) -> None:
-    """The accelerometers' windowed RMS: one line per channel across every stretch the
-    recording holds (a policy recording has snapshots and a triggered stretch), NaN
-    between them so no line bridges a gap.
+    """The accelerometers' windowed RMS, one line per channel.
+
+    Across every stretch the recording holds (a policy recording has snapshots and a triggered
+    stretch), NaN between them so no line bridges a gap.
     """
     if high_blocks:
         lines: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -175,10 +176,11 @@ EVENT_TEXT = 60
 
 
 def _events_panel(ax, events: list[dict], t_end: float) -> None:
-    """One lane per kind of event, in the order the kinds first happened, a tick at each
-    event and the text of the last one of its kind: readable with five events or five
-    hundred (a run's prognosis alone writes one every 30 s), where one label per event ran
-    into the next. Every event's full text is in the summary file.
+    """One lane per kind of event, a tick at each and the text of the last.
+
+    Lanes in the order the kinds first happened: readable with five events or five hundred (a run's
+    prognosis alone writes one every 30 s), where one label per event ran into the next. Every
+    event's full text is in the summary file.
     """
     kinds = list(dict.fromkeys(e["kind"] for e in events))
     lane = {k: n for n, k in enumerate(kinds)}

@@ -73,9 +73,11 @@ def _merge(base: dict, over: dict) -> dict:
 
 
 def parse_daq_link(link: str) -> dict:
-    """``can:remote:ws://…``, ``can:socketcan:can0``, ``can:virtual:NAME``, ``nidaqmx`` (a
-    card in this PC) or ``nidaqmx-grpc://HOST:PORT`` (cards behind NI's gRPC Device Server,
-    e.g. a Windows PC in the lab, or ``hil emulate daq --grpc``).
+    """The DAQ link schemes.
+
+    ``can:remote:ws://…``, ``can:socketcan:can0``, ``can:virtual:NAME``, ``nidaqmx`` (a card in this
+    PC) or ``nidaqmx-grpc://HOST:PORT`` (cards behind NI's gRPC Device Server, e.g. a Windows PC in
+    the lab, or ``hil emulate daq --grpc``).
     """
     if link == "nidaqmx":
         return {"backend": "nidaqmx"}
@@ -145,10 +147,11 @@ def _safe_name(stem: str) -> str:
 
 
 def _supply_checks(stand: dict, safety: SafetyLimits, problems) -> None:
-    """The paper's supply rule: the controller's torque limits keep the driven test actuator
-    and the load actuator together within the supply's current, so the supervisor's trip is
-    the backstop, not the limit; and an abort above the failure temperature only where the
-    failure itself is the run's end.
+    """The paper's supply rule, and where an abort above the failure temperature fits.
+
+    The controller's torque limits keep the driven test actuator and the load actuator together
+    within the supply's current, so the supervisor's trip is the backstop, not the limit; and an
+    abort above the failure temperature only where the failure itself is the run's end.
     """
     from hil.scenario.validation import MOTOR_FAILURE_C
 
@@ -177,8 +180,9 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
 
 def _profile_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimits,
                     problems) -> None:
-    """The profile within the stroke, the travel limit and what the load path can apply;
-    timed events within the run.
+    """The profile within the stroke, the travel limit and the load path's reach.
+
+    And timed events within the run.
     """
     from hil.scenario.validation import LOAD_CELL_RANGE_V, OF_LIMIT_V
 
@@ -260,8 +264,9 @@ def _link_checks(stand: dict, problems) -> bool:
 
 
 def _fault_checks(faults: list, emulated: bool, problems) -> None:
-    """A component fault names an actuator and needs the emulated physics; a sensor fault
-    names its sensor.
+    """A component fault names an actuator and needs the emulated physics.
+
+    A sensor fault names its sensor.
     """
     from emulators.plant import faults as plant_faults
 
@@ -293,8 +298,9 @@ def _shipped(folder: str) -> list[str]:
 
 
 def _read_toml(name_or_path: str | Path, folder: str, what: str) -> tuple[dict, str]:
-    """A ``.toml`` file by path, or a shipped one by name from ``hil/data/<folder>``; its
-    table and the source name every error gives.
+    """A ``.toml`` file by path, or a shipped one by name from ``hil/data/<folder>``.
+
+    Returns its table and the source name every error gives.
     """
     path = Path(name_or_path)
     if path.suffix == ".toml" and path.exists():
@@ -312,8 +318,9 @@ def _read_toml(name_or_path: str | Path, folder: str, what: str) -> tuple[dict, 
 
 
 def set_environment(scenario: Scenario, environment: str) -> None:
-    """Put an already validated scenario's emulated stand in ``environment`` (checked as
-    the stand file's ``links.environment`` is).
+    """Put an already validated scenario's emulated stand in ``environment``.
+
+    Checked as the stand file's ``links.environment`` is.
     """
     from hil.scenario import validation as v
 
@@ -327,7 +334,8 @@ def set_environment(scenario: Scenario, environment: str) -> None:
 
 
 def load_scenario(name_or_path: str | Path, environment: str | None = None) -> Scenario:
-    """A scenario file by path, or a shipped one by name (``demo``, ``sine_60s``, …);
+    """A scenario file by path, or a shipped one by name (``demo``, ``sine_60s``, …).
+
     ``environment`` sets its stand's ``links.environment`` before it is validated.
     """
     data, source = _read_toml(name_or_path, "scenarios", "scenario")
@@ -351,10 +359,11 @@ class Injections:
 
 
 def load_injections(name_or_path: str | Path, duration: float) -> Injections:
-    """An injection file by path, or a shipped one by name (``flight_jam``): a scenario's
-    ``[[fault]]``, ``[[coupling]]``, ``[safety]`` and ``seed`` without its ``[profile]`` (the
-    flight is the profile). It is checked by the scenario's own schema and cross-checks,
-    with the flight's ``duration`` standing in for the profile's.
+    """An injection file by path, or a shipped one by name (``flight_jam``).
+
+    A scenario's ``[[fault]]``, ``[[coupling]]``, ``[safety]`` and ``seed`` without its
+    ``[profile]`` (the flight is the profile). It is checked by the scenario's own schema and
+    cross-checks, with the flight's ``duration`` standing in for the profile's.
     """
     data, source = _read_toml(name_or_path, "injections", "injection file")
     unknown = sorted(set(data) - {"fault", "coupling", "safety", "seed", "name", "stand"})

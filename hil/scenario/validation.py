@@ -273,8 +273,9 @@ COUPLING = Table({"at": Value(float, 0.0), "actuator": Value(str, choices=("nomi
 
 
 def scenario_schema(shapes: tuple[str, ...], faults: Table) -> Table:
-    """The scenario file's own keys; ``[stand]`` is checked merged with the embedded stand,
-    against :data:`STAND`.
+    """The scenario file's own keys.
+
+    ``[stand]`` is checked merged with the embedded stand, against :data:`STAND`.
     """
     return Table({
         "name": Value(str, check=lambda v: None if re.match(r"^[\w.+-]{1,64}$", str(v))

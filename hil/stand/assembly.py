@@ -1,5 +1,7 @@
-"""Putting a stand together: real links where the configuration gives addresses, emulators
-where it says ``emulated``. The only module of the bridge that imports ``emulators``.
+"""Putting a stand together: real links where given, emulators where ``emulated``.
+
+Real links where the configuration gives addresses, emulators where it says ``emulated``. The only
+module of the bridge that imports ``emulators``.
 
 An emulated Galil is a DMC-4030 emulator serving TCP/UDP on 127.0.0.1 with the stand's
 physics behind its axes; emulated DAQ cards sit on a virtual CAN bus (or behind a remote-bus

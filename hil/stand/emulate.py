@@ -86,8 +86,9 @@ def daq(args: argparse.Namespace) -> int:
 
 
 def _with_grpc(stand, address: str, bus: str) -> Callable[[], None]:
-    """Serve the stand's cards to nidaqmx on ``address`` (NI's gRPC Device Server protocol)
-    when asked; the closer stops the service, then the stand.
+    """Serve the stand's cards to nidaqmx on ``address`` when asked.
+
+    NI's gRPC Device Server protocol; the closer stops the service, then the stand.
     """
     if not address:
         return stand.close

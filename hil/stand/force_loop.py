@@ -1,6 +1,7 @@
-"""The load actuator's force loop: feed-forward of the force and of the test actuator's
-motion, plus a small, clamped integral on the load cell, through the load axis's torque
-command (``OF``); the same for the bridge's runs and the stand's calibration.
+"""The load actuator's force loop, for the bridge's runs and the calibration alike.
+
+Feed-forward of the force and of the test actuator's motion, plus a small, clamped integral on the
+load cell, through the load axis's torque command (``OF``).
 
 Why feed-forward of the motion: the load axis has no servo gains (it holds force, not
 position), and the torque its screw needs for a force depends on which way the test
@@ -48,8 +49,9 @@ class ForceLoop:
         self.setpoint = self.integral = 0.0
 
     def feed_forward(self, force: float, velocity: float) -> float:
-        """OF volts that hold ``force`` N while the test actuator moves at ``velocity`` m/s
-        (positive extends it, into a push load). The load nut moves the other way: a push
+        """OF volts that hold ``force`` N while the test actuator moves at ``velocity`` m/s.
+
+        Positive velocity extends it, into a push load. The load nut moves the other way: a push
         load is back-driven while the test actuator extends and driven while it retracts.
         """
         drive = -velocity  # the load nut's velocity, in the sense that pushes the load
@@ -61,8 +63,9 @@ class ForceLoop:
         return (force * gain + self.friction * share) * self.volts_per_newton
 
     def command(self, target: float, measured: float, velocity: float = 0.0) -> float:
-        """The OF volts for this cycle, toward ``target`` N with ``measured`` N on the cell,
-        the test actuator commanded at ``velocity`` m/s.
+        """The OF volts for this cycle, toward ``target`` N.
+
+        With ``measured`` N on the cell, the test actuator commanded at ``velocity`` m/s.
         """
         self.setpoint += _clamp(target - self.setpoint, self.slew * self.dt)
         error = self.setpoint - measured

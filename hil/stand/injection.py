@@ -45,8 +45,9 @@ class HostInjector:
 
     @classmethod
     def from_scenario(cls, faults: list[dict], stand: dict) -> HostInjector:
-        """The sensor faults of ``faults`` on the stand's wiring; a component fault is a
-        ``ValueError`` (the caller refuses the scenario).
+        """The sensor faults of ``faults`` on the stand's wiring.
+
+        A component fault is a ``ValueError`` (the caller refuses the scenario).
         """
         component = [f["kind"] for f in faults if f.get("kind") in COMPONENT_KINDS]
         if component:

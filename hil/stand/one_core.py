@@ -37,10 +37,11 @@ from pathlib import Path
 log = logging.getLogger(__name__)
 
 def _claims_folder() -> Path:
-    """The user's own folder for the per-core claim files (one per core, shared by every
-    process of the user): ``$XDG_RUNTIME_DIR/hil-cores`` or ``hil-cores-UID`` in the temp
-    folder, made 0700 and refused if it is a link or another user's — a world-writable
-    folder would let anyone plant a link where the claim is opened.
+    """The user's own folder for the per-core claim files.
+
+    One per core, shared by every process of the user: ``$XDG_RUNTIME_DIR/hil-cores`` or
+    ``hil-cores-UID`` in the temp folder, made 0700 and refused if it is a link or another user's —
+    a world-writable folder would let anyone plant a link where the claim is opened.
     """
     runtime = os.environ.get("XDG_RUNTIME_DIR")
     base = Path(runtime) if runtime and Path(runtime).is_dir() else Path(tempfile.gettempdir())

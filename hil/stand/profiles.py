@@ -1,5 +1,6 @@
-"""Motion and load profiles for the test actuator: the paper's diagnostic and run-to-failure
-shapes, as functions of stand time.
+"""Motion and load profiles for the test actuator, as functions of stand time.
+
+The paper's diagnostic and run-to-failure shapes.
 
 A profile gives the test actuator's position (m from mid-stroke) and whether it is in its
 motion or its cooldown phase; the load follows the duty cycle (applied while moving, released
@@ -17,8 +18,9 @@ SHAPES = ("sine", "trapezoid", "triangle", "sweep", "hold")
 
 @runtime_checkable
 class MotionProfile(Protocol):
-    """What the loop and the reasoning ask of a profile, whatever makes it: the paper's
-    shapes (:class:`Profile`), a logged flight, a live link.
+    """What the loop and the reasoning ask of a profile, whatever makes it.
+
+    The paper's shapes (:class:`Profile`), a logged flight, a live link.
     """
 
     shape: str
@@ -40,8 +42,9 @@ class MotionProfile(Protocol):
 
 
 def duty_period(motion: float, cooldown: float) -> float | None:
-    """The motion-and-cooldown cycle (s), or None for a profile that never rests: the
-    period the prognoser's covariance repeats.
+    """The motion-and-cooldown cycle (s), or None for a profile that never rests.
+
+    The period the prognoser's covariance repeats.
     """
     return motion + cooldown if motion > 0 and cooldown > 0 else None
 

@@ -1,5 +1,6 @@
-"""The bridge's control loop: profiles to the Galil, force loop on the load cell, safety,
-recording — one scenario from start to its end or its trip.
+"""The bridge's control loop: one scenario from start to its end or its trip.
+
+Profiles to the Galil, force loop on the load cell, safety, recording.
 
 Why position tracking (PT) at 100 Hz: in PT mode the host sends absolute targets whenever it
 likes and the controller's profiler moves to each within AC/DC/SP while its own 1 kHz servo
@@ -189,8 +190,9 @@ class StandRun:
                 task.align((before + clock.now()) / 2)
 
     def _to_start(self, guard: StopGuard) -> None:
-        """The driven actuator to the profile's first position, slowly, before the load is
-        coupled and before the run's clock starts.
+        """The driven actuator to the profile's first position, slowly.
+
+        Before the load is coupled and before the run's clock starts.
 
         Why: a stand is left where its last run stopped — mid-stroke after a trip, a
         signal or the watchdog — and position tracking would take the profile's first
@@ -261,9 +263,11 @@ class StandRun:
         return block
 
     def run(self, guard: StopGuard | None = None) -> RunResult:
-        """Set up, run the loop, and stop the stand through :func:`~hil.stand.stop.safe_stop`
-        whatever ended it: the supervisor, the profile's end, a signal (``guard``) or an
-        exception from any part the loop calls (drivers, recorder, reasoning).
+        """Set up, run the loop, and stop the stand through the one safe stop.
+
+        :func:`~hil.stand.stop.safe_stop`, whatever ended it: the supervisor, the profile's end, a
+        signal (``guard``) or an exception from any part the loop calls (drivers, recorder,
+        reasoning).
         """
         guard = guard or StopGuard()
         self._loop_state = _LoopState()
@@ -364,8 +368,9 @@ class StandRun:
         return None
 
     def _switch_coupling(self, t_cmd: float, actuator: str, loop: ForceLoop) -> None:
-        """Move the load's coupling to ``actuator``: the old test actuator to rest, the new
-        coupling engaged at zero force.
+        """Move the load's coupling to ``actuator``.
+
+        The old test actuator to rest, the new coupling engaged at zero force.
         """
         self.bench.galil.command(f"PA{self.test_axis}=0")
         self._couple(actuator)
@@ -375,9 +380,11 @@ class StandRun:
                                 f"actuator (axis {self.test_axis})")
 
     def _read_streams(self, k: int, t: float) -> tuple[SampleBlock | None, SampleBlock | None]:
-        """Every stream's new samples, kept and counted; the supervisor told which stream
-        delivered (on the first cycle every stream counts as fed: its silence is timed from
-        the start). Returns the low-rate card's block and the data record's.
+        """Every stream's new samples, kept and counted.
+
+        The supervisor is told which stream delivered (on the first cycle every stream counts as
+        fed: its silence is timed from the start). Returns the low-rate card's block and the data
+        record's.
         """
         low, high = (self._keep(task.read_block(timeout=0.0)) for task in self.tasks)
         record = self._keep(self.dr.read_block())
@@ -394,8 +401,10 @@ class StandRun:
     def _latest_of(self, record: SampleBlock | None, amps_per_volt: float,
                    counts_per_m: float) -> tuple[list[float] | None, dict[str, float],
                                                  int | None]:
-        """From the newest data record: the three motor currents, the test actuators'
-        positions and the test axis's stop code (None, empty, None without a record).
+        """From the newest data record: currents, positions and the test axis's stop code.
+
+        The three motor currents, the test actuators' positions and the test axis's stop code (None,
+        empty, None without a record).
         """
         if record is None:
             return None, {}, None
@@ -409,8 +418,10 @@ class StandRun:
 
     def _judge_load(self, t: float, force: float, f_set: float, held: bool,
                     beyond: bool) -> bool:
-        """The load error against its setpoint, and an event each time the measured load
-        leaves the stand's range; returns whether it is now beyond it.
+        """The load error against its setpoint, and an event when the load leaves its range.
+
+        An event each time the measured load leaves the stand's range; returns whether it is now
+        beyond it.
         """
         st = self._loop_state
         if f_set:
@@ -512,10 +523,11 @@ def _means(block: SampleBlock, channels: tuple[str, ...]) -> list[float]:
 
 def tracking_error(blocks: dict[str, list[SampleBlock]], axis: str | list[tuple[float, str]],
                    counts_per_m: float, start: float = 1.0) -> tuple[float, float]:
-    """RMS and max of (measured − commanded) position of the driven test axis, from recorded
-    streams. ``axis`` is one axis, or the driven axis from each stand time on (a
-    ``[[coupling]]`` switch moves the profile to the other actuator); each stretch is judged
-    from ``start`` seconds after it begins, the new actuator's own settling.
+    """RMS and max of (measured − commanded) position of the driven test axis.
+
+    From recorded streams. ``axis`` is one axis, or the driven axis from each stand time on (a
+    ``[[coupling]]`` switch moves the profile to the other actuator); each stretch is judged from
+    ``start`` seconds after it begins, the new actuator's own settling.
     """
     from drivers.streams import concatenate
 

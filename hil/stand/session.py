@@ -69,8 +69,10 @@ def _properties(sc: Scenario) -> dict[str, object]:
 
 @dataclass
 class Inputs:
-    """What a run's source adds to its recording and results beside the stand's own (a
-    flight: the aircraft state, the adapter's setpoints, its bound events, its read report).
+    """What a run's source adds to its recording and results.
+
+    Beside the stand's own; a flight: the aircraft state, the adapter's setpoints, its bound events,
+    its read report.
     """
 
     blocks: list = field(default_factory=list)  # recorded before the run starts
@@ -83,8 +85,9 @@ class Inputs:
 def execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path | None = None,
             console: Console | None = None, inputs: Inputs | None = None,
             view: str | None = None) -> int:
-    """Run ``sc`` and answer with the exit status of :mod:`hil.stand.stop`, whatever happens;
-    ``view`` (HOST:PORT) serves the live view there while it runs.
+    """Run ``sc`` and answer with the exit status of :mod:`hil.stand.stop`.
+
+    Whatever happens; ``view`` (HOST:PORT) serves the live view there while it runs.
     """
     console = console or Console()
     with StopGuard(say=lambda text: console.print(f"[yellow]{text}[/]")) as guard:
@@ -246,7 +249,8 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
 
 
 def _figure(value: float, spec: str, unit: str) -> str:
-    """A run's figure, or "n/a" where the run gave nothing to compute it from (a run
-    shorter than the tracking's settling, a run with no load).
+    """A run's figure, or "n/a" where the run gave nothing to compute it from.
+
+    A run shorter than the tracking's settling, a run with no load.
     """
     return f"{value:{spec}}{unit}" if value == value and abs(value) != float("inf") else "n/a"

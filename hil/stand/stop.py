@@ -1,5 +1,7 @@
-"""The one way out of a run: every end — planned, tripped, signalled or failed — stops the
-stand the same way, and the exit status says which kind of end it was.
+"""The one way out of a run.
+
+Every end — planned, tripped, signalled or failed — stops the stand the same way, and the exit
+status says which kind of end it was.
 
 Why one place: a bridge that stops the stand on a safety trip but not on Ctrl-C, a full disk
 or a bug in the recorder leaves a real load pushing against a real actuator. So the signals
@@ -49,8 +51,9 @@ RECONNECT_SECONDS = 3.0
 
 
 class StopRequested(BaseException):
-    """A signal ended the program while nothing was armed (a BaseException, as Ctrl-C is:
-    no ``except Exception`` on the way out may swallow it).
+    """A signal ended the program while nothing was armed.
+
+    A BaseException, as Ctrl-C is: no ``except Exception`` on the way out may swallow it.
     """
 
     def __init__(self, name: str) -> None:
@@ -83,9 +86,10 @@ class StopGuard:
                       "this cannot be skipped, please wait")
 
     def request(self, name: str) -> None:
-        """A stop asked for from elsewhere than a signal (the live view's stop button): the
-        loop answers it as it answers Ctrl-C, with the safe stop. Ignored while nothing is
-        armed (before the run, or after its recording closed, the stand is already safe).
+        """A stop asked for from elsewhere than a signal (the live view's stop button).
+
+        The loop answers it as it answers Ctrl-C, with the safe stop. Ignored while nothing is armed
+        (before the run, or after its recording closed, the stand is already safe).
         """
         if self.armed and self.requested is None:
             self.requested = name
@@ -108,8 +112,9 @@ class StopGuard:
 
     @contextlib.contextmanager
     def arming(self) -> Iterator[None]:
-        """While inside (nested or not), signals only ask for the stop, which the caller
-        answers; the bridge stays armed from the run's start to its recording's close.
+        """While inside (nested or not), signals only ask for the stop.
+
+        The caller answers it; the bridge stays armed from the run's start to its recording's close.
         """
         self._depth += 1
         try:

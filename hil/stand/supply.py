@@ -1,5 +1,6 @@
-"""The paper's supply rule on the controller: 6 A at 28 V to the load and test actuators
-together (Sec. VIII), shared by the DMC-4030's continuous torque limits (TL).
+"""The paper's supply rule on the controller: 6 A at 28 V (Sec. VIII).
+
+To the load and test actuators together, shared by the DMC-4030's continuous torque limits (TL).
 
 Why on the controller and not only in the supervisor: the supervisor sees the motor
 currents a control cycle late and can only stop the run; TL clamps every servo sample, so a
@@ -15,8 +16,9 @@ TL_MAX = 9.9982
 
 
 def torque_limits(galil: dict, axes: str = "ABC") -> str:
-    """``TL`` of the nominal, faulty and load axes (``axes`` in that order) from a stand
-    file's ``[galil]``: ``torque_limit`` in amps over ``amplifier_amps_per_volt``; without
+    """``TL`` of the nominal, faulty and load axes from a stand file's ``[galil]``.
+
+    ``axes`` in that order; ``torque_limit`` in amps over ``amplifier_amps_per_volt``; without
     ``torque_limit`` every axis gets the controller's full range.
     """
     limit = galil.get("torque_limit")

@@ -52,8 +52,10 @@ def _event_columns(events: list[tuple[float, str, str]]) -> dict[str, list]:
 
 
 def _cone(predictions: list[dict]) -> dict[str, list]:
-    """The α-cone about the latest EOL: RUL = EOL − t ± α·(EOL − t), over the predictions'
-    times (the true EOL is not known while the run goes on; the newest estimate stands in).
+    """The α-cone about the latest EOL: RUL = EOL − t ± α·(EOL − t).
+
+    Over the predictions' times (the true EOL is not known while the run goes on; the newest
+    estimate stands in).
     """
     if not predictions:
         return {"t": [], "rul": [], "lower": [], "upper": []}
@@ -99,8 +101,9 @@ def _state_html(state: dict, config: dict, ended: bool) -> tuple[str, str]:
 
 
 def make_document(store: Store, stop: Callable[[], None] | None) -> Callable:
-    """A Bokeh application function over ``store``; ``stop`` is the stop button's action
-    (None: a recording, which has a time slider instead).
+    """A Bokeh application function over ``store``.
+
+    ``stop`` is the stop button's action (None: a recording, which has a time slider instead).
     """
 
     def build(doc) -> None:
@@ -160,8 +163,10 @@ def make_document(store: Store, stop: Callable[[], None] | None) -> Callable:
 
 
 def _stand_panels(src, x, config: dict) -> list:
-    """The stand's time series on one shared time axis: positions, currents with the
-    combined limit, load, temperatures with the abort lines, vibration energy.
+    """The stand's time series on one shared time axis.
+
+    Positions, currents with the combined limit, load, temperatures with the abort lines, vibration
+    energy.
     """
     from bokeh.models import Span
     from bokeh.plotting import figure

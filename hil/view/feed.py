@@ -90,8 +90,10 @@ class ViewFeed:
     # -- the loop's side -----------------------------------------------------------------
 
     def block(self, block) -> None:
-        """The loop's cost: keep the stream's newest block; at a row time of the 1 kHz card,
-        queue a reference to the newest of each (the model's rows need no more).
+        """The loop's cost: keep the stream's newest block.
+
+        At a row time of the 1 kHz card, queue a reference to the newest of each (the model's rows
+        need no more).
         """
         stream = block.stream
         if stream == "prognosis":  # every prediction is shown
@@ -169,8 +171,10 @@ class ViewFeed:
 
 
 def _yield_to_stand(cores: set[int]) -> None:
-    """In the view's process before it runs: the cores the stand leaves, if it pinned any,
-    and a niceness that gives the stand the CPU whenever both want it.
+    """In the view's process before it runs: the stand's spare cores and a niceness.
+
+    The cores the stand leaves, if it pinned any, and a niceness that gives the stand the CPU
+    whenever both want it.
     """
     if cores:
         with contextlib.suppress(OSError, AttributeError):

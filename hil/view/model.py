@@ -1,5 +1,6 @@
-"""What the live view shows, made from the run's own blocks and events: rows at 10 Hz of
-stand time, the diagnoser's state and the prognoser's predictions.
+"""What the live view shows, made from the run's own blocks and events.
+
+Rows at 10 Hz of stand time, the diagnoser's state and the prognoser's predictions.
 
 The same model runs in the bridge (fed as the loop records) and in ``hil view`` (fed from a
 recording's blocks in time order), so a recording is shown as its run was. It takes only
@@ -108,8 +109,10 @@ class ViewModel:
             self._rows_to(block.t_last)
 
     def rows_at(self, t: float, latest: dict[str, SampleBlock]) -> None:
-        """The rows up to ``t`` from each stream's newest block (what the bridge's tap keeps
-        instead of every block: the same rows, for a fraction of the work).
+        """The rows up to ``t`` from each stream's newest block.
+
+        What the bridge's tap keeps instead of every block: the same rows, for a fraction of the
+        work.
         """
         for block in latest.values():
             if block.n_samples:
@@ -125,8 +128,9 @@ class ViewModel:
             taker(block)
 
     def _from_record(self, block: SampleBlock) -> None:
-        """Positions and motor currents (and their sum, the supply's load) from the
-        controller's data record.
+        """Positions and motor currents from the controller's data record.
+
+        And their sum, the supply's load.
         """
         last, ch, v, c = block.data[-1], block.channels, self._latest, self.config
         for role in ("nominal", "faulty"):

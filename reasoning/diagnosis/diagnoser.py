@@ -196,8 +196,9 @@ class Diagnoser:
                                tuple(kept))]
 
     def mode(self) -> str | None:
-        """The operating mode since detection (the median load decides), fixed once
-        MODE_TIME of data after the detection are in.
+        """The operating mode since detection (the median load decides).
+
+        Fixed once MODE_TIME of data after the detection are in.
         """
         if self._mode is not None:
             return self._mode or None
@@ -253,9 +254,10 @@ class Diagnoser:
         raise KeyError(f"no extractor for feature {feature!r}")
 
     def current_saturation(self, amps: float = SATURATION_CURRENT) -> float | None:
-        """Longest unbroken time (s) from a second before detection on that the motor
-        current sat at the amplifier's limit: a motor that makes no torque has its servo
-        hold it there, where a stiff profile's reversals touch it for a frame or two.
+        """Longest time (s) the motor current sat at the amplifier's limit.
+
+        Unbroken, from a second before detection on: a motor that makes no torque has its servo hold
+        it there, where a stiff profile's reversals touch it for a frame or two.
         """
         r = self.result
         fr = Frames.join(self._history)

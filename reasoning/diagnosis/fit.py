@@ -147,9 +147,10 @@ def load_spread(deviation: np.ndarray, load: np.ndarray) -> tuple[float, float]:
 
 
 def scaled_spread(deviation: np.ndarray, factors: list[np.ndarray]) -> tuple[float, list[float]]:
-    """σ₀ and κ₁… of a spread σ² = σ₀² + Σ (κⱼ·xⱼ)² by maximum likelihood on nominal windows'
-    deviations from their centre and what the spread grows with (their mean load |F| in N,
-    their agility in m/s²), each independent of the others.
+    """σ₀ and κ₁… of a spread σ² = σ₀² + Σ (κⱼ·xⱼ)² by maximum likelihood.
+
+    On nominal windows' deviations from their centre and what the spread grows with (their mean load
+    |F| in N, their agility in m/s²), each independent of the others.
     """
     d2 = deviation ** 2
     x2 = [f ** 2 for f in factors]

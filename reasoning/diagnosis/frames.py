@@ -201,8 +201,9 @@ class FrameBuilder:
 
 def _bin(t: np.ndarray, v: np.ndarray, edges: np.ndarray, centres: np.ndarray,
          mean: bool) -> np.ndarray:
-    """Bin means of the finite samples (NaN for a bin with none: a transfer gap stays a gap),
-    or linear interpolation at the centres.
+    """Bin means of the finite samples, or linear interpolation at the centres.
+
+    NaN for a bin with none: a transfer gap stays a gap.
     """
     good = np.isfinite(v)
     if mean:

@@ -159,8 +159,10 @@ class NominalModel:
 
 
 def fit_current(runs: list[Frames], dt: float, settle: float = 1.0) -> np.ndarray:
-    """Least squares (soft-L1, so the odd servo transient does not pull it) on the moving
-    frames (:data:`MOVING_SPEED`) of nominal runs.
+    """The current model by least squares on the moving frames of nominal runs.
+
+    Soft-L1, so the odd servo transient does not pull it; the moving frames are those at
+    :data:`MOVING_SPEED` or faster.
     """
     rows, targets = [], []
     for fr in runs:
@@ -212,8 +214,9 @@ def fit_thermal(runs: list[Frames], dt: float, currents: list[np.ndarray],
 
 def fit_vibration(runs: list[Frames], accel: list[tuple[np.ndarray, np.ndarray]],
                   window: float = 1.0) -> list[float]:
-    """Healthy vibration energy per window against ẋ² and ẋ²|F| (the nut's ball-pass energy
-    grows with speed and with the load on the balls).
+    """Healthy vibration energy per window against ẋ² and ẋ²|F|.
+
+    The nut's ball-pass energy grows with speed and with the load on the balls.
     """
     rows, targets = [], []
     for fr, (ta, va) in zip(runs, accel, strict=True):

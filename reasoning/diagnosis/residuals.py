@@ -51,11 +51,13 @@ CHANNELS = {1: ("current_offset", "current_friction", "current_shape", "temperat
 
 
 def heading(v: np.ndarray, v_cmd: np.ndarray) -> np.ndarray:
-    """+1/−1 for the frames whose command moves (at ``MOVING_SPEED`` or faster) and its
-    direction, else the nut's own if it moves, else 0: the frames the current split is made on.
-    The command decides first so that a nut which stalls while commanded to move (a failed
-    motor under a light load, its servo at the current limit) keeps its frames in the split:
-    judged on the nut's speed alone, it had no current residual at all.
+    """+1/−1 for the frames that move and their direction, else 0.
+
+    Frames whose command moves (at ``MOVING_SPEED`` or faster) take its direction, else the nut's
+    own if it moves: the frames the current split is made on. The command decides first so that a
+    nut which stalls while commanded to move (a failed motor under a light load, its servo at the
+    current limit) keeps its frames in the split: judged on the nut's speed alone, it had no current
+    residual at all.
     """
     cmd = np.where(np.abs(np.nan_to_num(v_cmd)) >= MOVING_SPEED, np.sign(v_cmd), 0.0)
     own = np.where(np.abs(np.nan_to_num(v)) >= MOVING_SPEED, np.sign(v), 0.0)
@@ -97,10 +99,11 @@ class ResidualGenerator:
     # -- per-frame residuals ------------------------------------------------------------------
 
     def _residuals(self, fr: Frames, skip: int) -> dict[str, np.ndarray]:
-        """Residuals of frames ``skip`` … ``len − 3`` of ``fr``: a frame's speed needs the
-        next frame and its acceleration the next speed, so the last two wait for more. Every
-        difference is then a central one, whatever size the chunks arrive in, and a run
-        diagnosed live (blocks of 10 ms) gives the residuals its recording gives offline
+        """Residuals of frames ``skip`` … ``len − 3`` of ``fr``.
+
+        A frame's speed needs the next frame and its acceleration the next speed, so the last two
+        wait for more. Every difference is then a central one, whatever size the chunks arrive in,
+        and a run diagnosed live (blocks of 10 ms) gives the residuals its recording gives offline
         (joined into 2 s blocks) and the nominal fit assumed (whole runs). The stateful observers
         see each frame once.
         """
@@ -131,10 +134,11 @@ class ResidualGenerator:
         return out
 
     def estimates(self, frames: Frames) -> dict[str, np.ndarray]:
-        """The model's estimates beside what was measured, over a whole run (the paper's
-        Fig. 9): ``t``, ``current`` and ``current_hat`` (Model 1) or ``position`` and
-        ``position_hat`` (Model 2), ``temperature`` and ``temperature_hat``. A generator of
-        its own state: call it on a fresh one, not on one that is diagnosing.
+        """The model's estimates beside what was measured, over a whole run (Fig. 9).
+
+        ``t``, ``current`` and ``current_hat`` (Model 1) or ``position`` and ``position_hat`` (Model
+        2), ``temperature`` and ``temperature_hat``. A generator of its own state: call it on a
+        fresh one, not on one that is diagnosing.
         """
         out = self._residuals(frames, 0)
         est = {"t": out["t"], "temperature": out["temperature"],
@@ -147,9 +151,10 @@ class ResidualGenerator:
         return est
 
     def _position_innovation(self, x: np.ndarray, i: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """Model 2's mechanics driven by the measured current, corrected by the measured
-        position (a Luenberger observer with poles near 6 rad/s, so a sensor that stops
-        following the motion shows as a growing innovation, not a drifting estimate).
+        """Model 2's mechanics driven by the measured current, corrected by the position.
+
+        A Luenberger observer with poles near 6 rad/s, so a sensor that stops following the motion
+        shows as a growing innovation, not a drifting estimate.
         """
         c_a, c_v, c_c, c_d, c_b, c_0 = self.model.current[:6]
         dt = self.dt
@@ -216,8 +221,9 @@ class ResidualGenerator:
         return out
 
     def flush(self) -> list[Window]:
-        """At the end of the data: one last window up to the last frame, if frames came
-        after the last full one (a run cut short by a trip).
+        """At the end of the data: one last window up to the last frame.
+
+        If frames came after the last full one (a run cut short by a trip).
         """
         data = self._joined()
         t = data.get("t", np.zeros(0))

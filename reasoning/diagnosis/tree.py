@@ -73,8 +73,9 @@ class FeatureTable:
 
 
 def partition(group: list[str], feature: str, ft: FeatureTable) -> dict[str, list[str]]:
-    """The group split by the level each fault predicts; a fault whose level is ``?`` (the
-    feature says nothing about it) belongs to every part.
+    """The group split by the level each fault predicts.
+
+    A fault whose level is ``?`` (the feature says nothing about it) belongs to every part.
     """
     parts: dict[str, list[str]] = {}
     anywhere = [f for f in group if ft.level_of(f, feature) == "?"]
@@ -163,10 +164,11 @@ def build_tree(group: list[str], ft: FeatureTable, features: list[str] | None = 
 def eager_isolate(group: list[str], ft: FeatureTable,
                   evaluate: Callable[[str], str | None], search: str = "best_first"
                   ) -> tuple[list[str], list[tuple[str, str]]]:
-    """Eager mode: the whole tree is built over ``group`` first and every feature it uses
-    is computed up front (the cost lazy mode saves), then the tree is walked with those
-    levels. A feature the data cannot give (None) grows that node's subtree again without
-    it, so the walk ends where :func:`lazy_isolate`'s does.
+    """Eager mode: the whole tree over ``group`` first, every feature up front.
+
+    Every feature the tree uses is computed up front (the cost lazy mode saves), then the tree is
+    walked with those levels. A feature the data cannot give (None) grows that node's subtree again
+    without it, so the walk ends where :func:`lazy_isolate`'s does.
     """
     tree = build_tree(group, ft, search=search)
     levels: dict[str, str | None] = {}
@@ -204,8 +206,10 @@ def eager_isolate(group: list[str], ft: FeatureTable,
 
 def lazy_isolate(group: list[str], ft: FeatureTable,
                  evaluate: Callable[[str], str | None]) -> tuple[list[str], list[tuple[str, str]]]:
-    """Walk the tree along the data: ``evaluate(feature)`` computes one feature's level (or
-    None when the data cannot say). Returns the final group and the (feature, level) asked.
+    """Walk the tree along the data.
+
+    ``evaluate(feature)`` computes one feature's level (or None when the data cannot say). Returns
+    the final group and the (feature, level) asked.
     """
     features = list(ft.features)
     asked: list[tuple[str, str]] = []

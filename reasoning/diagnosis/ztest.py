@@ -19,10 +19,11 @@ from .residuals import ENERGY, LENGTH, Window
 
 
 def spread(sigma: float, per_newton: float, load: float) -> float:
-    """A channel's nominal spread at a window's mean load (N): its spread at no load and a
-    part proportional to the load, independent of each other (the current offset's: two
-    articles' torque constants differ by about 1 %, and so do the currents they need to hold
-    the same load).
+    """A channel's nominal spread at a window's mean load (N).
+
+    Its spread at no load and a part proportional to the load, independent of each other (the
+    current offset's: two articles' torque constants differ by about 1 %, and so do the currents
+    they need to hold the same load).
     """
     return float(np.hypot(sigma, per_newton * load)) if per_newton else sigma
 
@@ -93,8 +94,10 @@ class SymbolGenerator:
         return "+" if z > self.s.z else "-" if z < -self.s.z else ""
 
     def feed(self, w: Window, last: bool = False) -> list[tuple[str, object]]:
-        """New facts from one window: ``("detection", (channel, mark))``, ``("symbol",
-        Symbol)``, ``("slope", Symbol)`` and ``("stuck", sensor)``.
+        """New facts from one window.
+
+        ``("detection", (channel, mark))``, ``("symbol", Symbol)``, ``("slope", Symbol)`` and
+        ``("stuck", sensor)``.
         """
         news: list[tuple[str, object]] = []
         for c in self.channels:
@@ -138,8 +141,9 @@ class SymbolGenerator:
         return news
 
     def flush(self) -> list[tuple[str, object]]:
-        """At the end of the data: symbols from the last window for channels still waiting
-        (a run cut short by the supervisor leaves no clean window).
+        """At the end of the data: symbols from the last window for channels still waiting.
+
+        A run cut short by the supervisor leaves no clean window.
         """
         news: list[tuple[str, object]] = []
         if self.detected is None:

@@ -100,7 +100,7 @@ def cycle_basis(x: np.ndarray, period: float, harmonics: int = HARMONICS) -> np.
 
 
 def cycle_order(harmonics: int = HARMONICS) -> np.ndarray:
-    """h − 1 of every column of :func:`cycle_basis`: the exponent of the decay r."""
+    """H − 1 of every column of :func:`cycle_basis`: the exponent of the decay r."""
     return np.repeat(np.arange(harmonics, dtype=float), 2)
 
 
@@ -136,9 +136,10 @@ def rbf_series(u: np.ndarray, ell: np.ndarray, terms: int) -> np.ndarray:
 
 
 def _cholesky(K: np.ndarray, rebuild: Callable[[int], np.ndarray]) -> np.ndarray:
-    """Every matrix's lower Cholesky factor, in place, one LAPACK call each (at k = 100 a
-    loop of ``potrf`` beats numpy's batched routine). One that rounding leaves indefinite
-    is rebuilt (``rebuild(b)`` gives K[b] again) and factored with a small jitter.
+    """Every matrix's lower Cholesky factor, in place, one LAPACK call each.
+
+    At k = 100 a loop of ``potrf`` beats numpy's batched routine. One that rounding leaves
+    indefinite is rebuilt (``rebuild(b)`` gives K[b] again) and factored with a small jitter.
     """
     n = K.shape[-1]
     for b in range(K.shape[0]):
@@ -160,8 +161,9 @@ def _cho_solve(L: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def _forward(L: np.ndarray, ks: np.ndarray) -> np.ndarray:
-    """L⁻¹k*ᵀ for every GP, from cross-covariances ks (q, m, k): (q, k, m); one BLAS
-    triangular solve each, on the transposed views, so nothing is copied.
+    """L⁻¹k*ᵀ for every GP, from cross-covariances ks (q, m, k): (q, k, m).
+
+    One BLAS triangular solve each, on the transposed views, so nothing is copied.
     """
     out = np.empty((ks.shape[0], ks.shape[2], ks.shape[1]))
     for b in range(L.shape[0]):
@@ -183,10 +185,11 @@ def _dense_factor(V: np.ndarray, s: np.ndarray, k_rbf: np.ndarray,
 
 def _dense_solve(V: np.ndarray, s: np.ndarray, k_rbf: np.ndarray, noise: np.ndarray,
                  y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """log|K|, K⁻¹y and K⁻¹ from K's Cholesky factor L: K⁻¹ = L⁻ᵀL⁻¹, through LAPACK's
-    triangular inverse in place (faster than ``potri``, whose triangular product is
-    slower than a plain one at this size, and than numpy's batched inverse, which
-    factors K again).
+    """log|K|, K⁻¹y and K⁻¹ from K's Cholesky factor L.
+
+    K⁻¹ = L⁻ᵀL⁻¹, through LAPACK's triangular inverse in place (faster than ``potri``, whose
+    triangular product is slower than a plain one at this size, and than numpy's batched inverse,
+    which factors K again).
     """
     L = _dense_factor(V, s, k_rbf, noise)
     alpha = _cho_solve(L, y)
@@ -198,9 +201,10 @@ def _dense_solve(V: np.ndarray, s: np.ndarray, k_rbf: np.ndarray, noise: np.ndar
 
 def _woodbury_solve(W: np.ndarray, noise: np.ndarray,
                     y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """log|K|, K⁻¹y and K⁻¹ for K = σₙ²I + W·Wᵀ (W: q, k, m): with S = W/σₙ and the
-    small C = I + SᵀS, K⁻¹ = (I − S·C⁻¹·Sᵀ)/σₙ² and log|K| = k·log σₙ² + log|C|.
-    One (k × m)(m × k) product is all the k×k work.
+    """log|K|, K⁻¹y and K⁻¹ for K = σₙ²I + W·Wᵀ (W: q, k, m), through a small matrix.
+
+    With S = W/σₙ and the small C = I + SᵀS, K⁻¹ = (I − S·C⁻¹·Sᵀ)/σₙ² and log|K| = k·log σₙ² +
+    log|C|. One (k × m)(m × k) product is all the k×k work.
     """
     n = W.shape[1]
     S = W / np.sqrt(noise)[:, None, None]
@@ -228,9 +232,11 @@ def _subset(state: dict, index: np.ndarray) -> dict:
 
 
 def _psd_factor(cov: np.ndarray) -> np.ndarray:
-    """A square root of every posterior covariance: Cholesky with a jitter scaled to the
-    diagonal, and for the rare one rounding leaves indefinite (a long extrapolation of a
-    near-noiseless fit), the eigen-decomposition with its negative roundings set to zero.
+    """A square root of every posterior covariance.
+
+    Cholesky with a jitter scaled to the diagonal, and for the rare one rounding leaves indefinite
+    (a long extrapolation of a near-noiseless fit), the eigen-decomposition with its negative
+    roundings set to zero.
     """
     m = cov.shape[-1]
     scale = np.maximum(np.einsum("bii->b", cov) / m, 1e-12)
@@ -402,8 +408,10 @@ class GPBatch:
         return B, M
 
     def _atom_weights(self, n_par: int, low: list[int], noise: np.ndarray) -> np.ndarray:
-        """C: each A_i as a combination of the atoms I, N, E and the low-rank ones (in
-        ``low``'s order after the first three), per GP: (q, n_par, 3 + len(low)).
+        """C: each A_i as a combination of the atoms, per GP.
+
+        The atoms are I, N, E and the low-rank ones (in ``low``'s order after the first three): (q,
+        n_par, 3 + len(low)).
         """
         q = noise.size
         C = np.zeros((q, n_par, 3 + len(low)))
@@ -522,8 +530,9 @@ class GPBatch:
         return grad, fisher, hessian
 
     def held(self, theta: np.ndarray, grad: np.ndarray) -> np.ndarray:
-        """Which hyperparameters sit on a bound that the gradient pushes further out: the
-        projected step holds them there and is solved for the others.
+        """Which hyperparameters sit on a bound that the gradient pushes further out.
+
+        The projected step holds them there and is solved for the others.
         """
         lo, hi = self._bounds[:, 0], self._bounds[:, 1]
         return ((theta <= lo + 1e-9) & (grad > 0)) | ((theta >= hi - 1e-9) & (grad < 0))
@@ -539,8 +548,10 @@ class GPBatch:
         return part
 
     def fit(self, x: np.ndarray, y: np.ndarray) -> GPBatch:
-        """Fit q GPs on (q, k) inputs ``x`` and outputs ``y``: maximise every GP's marginal
-        likelihood by damped Newton / Fisher scoring. The fitted θ is ``theta_`` (q, n).
+        """Fit q GPs on (q, k) inputs ``x`` and outputs ``y``.
+
+        Every GP's marginal likelihood is maximised by damped Newton / Fisher scoring. The fitted θ
+        is ``theta_`` (q, n).
 
         The steps work on a compact batch of the GPs still converging: a GP that has
         converged is written back into the whole batch's state at once, and the compact

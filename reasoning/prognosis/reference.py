@@ -26,8 +26,10 @@ from .gp import (
 
 
 class SaturatingTrend(Kernel):
-    """k(x, x') = 1 + g(x)·g(x'), g(x) = τ(1 − e^{−x/τ}): a Bayesian linear model on the
-    first-order thermal response [1, g]; τ → ∞ gives scikit-learn's DotProduct(σ₀ = 1).
+    """k(x, x') = 1 + g(x)·g(x'), g(x) = τ(1 − e^{−x/τ}).
+
+    A Bayesian linear model on the first-order thermal response [1, g]; τ → ∞ gives scikit-learn's
+    DotProduct(σ₀ = 1).
     """
 
     def __init__(self, tau: float = 5.0, tau_bounds=(0.05, 100.0)) -> None:
@@ -63,9 +65,10 @@ class SaturatingTrend(Kernel):
 
 
 class DutyCycle(Kernel):
-    """k(x, x') = Σ_{h=1…H} r^{h−1}·cos(hω(x − x')), ω = 2π/period: the duty cycle's
-    periodic term as a Fourier series with geometrically falling weights; the period is
-    the profile's, not a hyperparameter.
+    """k(x, x') = Σ_{h=1…H} r^{h−1}·cos(hω(x − x')), ω = 2π/period.
+
+    The duty cycle's periodic term as a Fourier series with geometrically falling weights; the
+    period is the profile's, not a hyperparameter.
     """
 
     def __init__(self, decay: float = 0.5, period: float = 1.0, harmonics: int = HARMONICS,
@@ -105,8 +108,9 @@ class DutyCycle(Kernel):
 
 
 def reference_kernel(period: float | None = None) -> Kernel:
-    """The GPBatch covariance, at its initial point and within its bounds; ``period`` in
-    the scaled input, as GPBatch takes it.
+    """The GPBatch covariance, at its initial point and within its bounds.
+
+    ``period`` in the scaled input, as GPBatch takes it.
     """
     b = np.exp(LOG_BOUNDS)
     c1, ell, c2, noise, tau = np.exp(INITIAL)
