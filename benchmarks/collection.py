@@ -62,6 +62,7 @@ def _results(value):
 
 
 def main() -> None:
+    """Time the collection policy against full-rate recording; print the figures."""
     parser = argparse.ArgumentParser()
     parser.add_argument("--flight", type=float, default=0.0,
                         help="also replay a synthetic flight this long with the policy on")

@@ -56,6 +56,7 @@ def _read_for(task, clock: LockstepClock) -> float:
 
 
 def can_path() -> float:
+    """Samples per wall second read through the project's CAN task."""
     stand, clock = _stand()
     try:
         with DaqSystem.open("can", channel=stand.channel) as daq:
@@ -69,6 +70,7 @@ def can_path() -> float:
 
 
 def grpc_path() -> float:
+    """Samples per wall second read through nidaqmx over NI's gRPC protocol."""
     stand, clock = _stand()
     devices = CanDevices(open_bus("virtual", stand.channel))
     server = DaqmxGrpcServer(devices)
@@ -84,6 +86,7 @@ def grpc_path() -> float:
 
 
 def main() -> None:
+    """Both DAQ paths and their ratio; print the figures and one JSON line."""
     can_rate = can_path()
     grpc_rate = grpc_path()
     result = {

@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 
 def raw_bus_rate(n: int = 100_000) -> float:
+    """Frames per second through a bare python-can virtual bus: the baseline."""
     tx = can.Bus(interface="virtual", channel="bench-raw", ignore_config=True)
     rx = can.Bus(interface="virtual", channel="bench-raw", ignore_config=True)
     msg = can.Message(arbitration_id=0x202, is_extended_id=False, is_fd=True,
@@ -79,6 +80,7 @@ def suite_factor(seconds: float = 30.0, step: float = 0.1,
 
 
 def main() -> None:
+    """The DAQ stream's rates against the bare bus; print the figures and one JSON line."""
     raw = raw_bus_rate()
     suite = suite_factor()
     with_galil = suite_factor(with_galil=True)

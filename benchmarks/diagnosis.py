@@ -20,6 +20,7 @@ from pathlib import Path
 
 
 def record(path: Path) -> float:
+    """Record a run to diagnose offline; returns its duration in stand seconds."""
     from hil.records.recording import Recorder
     from hil.scenario.config import scenario_from_dict
     from hil.stand.assembly import assemble
@@ -41,6 +42,7 @@ def record(path: Path) -> float:
 
 
 def throughput(path: Path, duration: float) -> dict:
+    """Offline diagnosis of the recording at ``path``, both models, as recorded and chunked."""
     from hil.online.diagnoser import nominal_model, stand_wiring
     from hil.records.offline import recording_context
     from reasoning.diagnosis.diagnoser import diagnose
@@ -63,6 +65,7 @@ def throughput(path: Path, duration: float) -> dict:
 
 
 def campaign(scale: float, workers: int) -> dict:
+    """A Table 5 campaign at ``scale`` on ``workers`` processes: its wall time and accuracy."""
     from hil.campaigns import diagnosis as c
 
     specs = c.make_mix(1, seed=77, scale=scale)
@@ -76,6 +79,7 @@ def campaign(scale: float, workers: int) -> dict:
 
 
 def main() -> None:
+    """Diagnosis throughput and campaign rate; print the figures and one JSON line."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--scale", type=float, default=1.0, help="campaign size (1 = 320 scenarios)")
     ap.add_argument("--workers", type=int, default=2)

@@ -54,6 +54,7 @@ def _driver_batch(galil, n: int) -> float:
 
 
 def main() -> None:
+    """Galil round trips, QR and DR rates against the bare echo; print the figures."""
     from drivers.galil import Galil
 
     rounds, batch = 15, 2000

@@ -45,6 +45,7 @@ def housing(seed: int = 0, duration: float = 600.0) -> tuple[np.ndarray, np.ndar
 
 
 def data(seed: int = 0, q: int = 50, k: int = 100):
+    """``q`` subsets of ``k`` points of the housing curve, inputs scaled to [0, 1]."""
     t, y = housing()
     rng = np.random.default_rng(seed)
     idx = np.sort(np.array([rng.choice(t.size, k, replace=False) for _ in range(q)]), axis=1)
@@ -134,6 +135,7 @@ def prognoser_update_ms() -> float:
 
 
 def main() -> None:
+    """GPBatch against the sklearn loop, with and without the duty cycle; print the figures."""
     figures: dict = {"q": 50, "k": 100}
     for name, period in (("trend", None), ("duty_cycle", PERIOD / 600.0)):
         for key, value in measure(period).items():

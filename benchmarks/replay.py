@@ -20,6 +20,7 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "flightlogs" 
 
 
 def bare_read(path: Path) -> float:
+    """Seconds for pymavlink alone to read every message of ``path``: the baseline."""
     from pymavlink import mavutil
 
     t = time.perf_counter()
@@ -31,6 +32,7 @@ def bare_read(path: Path) -> float:
 
 
 def adapter_read(path: Path) -> tuple[float, float]:
+    """Seconds to read and map ``path`` through the adapter, and the flight's seconds."""
     from drivers.mavlink import read_log
     from hil.flight.aircraft import AircraftAdapter, load_config
 
@@ -41,6 +43,7 @@ def adapter_read(path: Path) -> tuple[float, float]:
 
 
 def stand_replay(path: Path, seconds: float = 30.0) -> float:
+    """Stand seconds per wall second replaying ``seconds`` of ``path`` in lockstep."""
     from hil.flight.aircraft import FlightProfile
     from hil.flight.replay import replay_scenario
     from hil.records.recording import Recorder
@@ -65,6 +68,7 @@ def stand_replay(path: Path, seconds: float = 30.0) -> float:
 
 
 def main() -> None:
+    """The replay's read, adapter and stand rates against bare pymavlink; print the figures."""
     if SHARED.is_file():
         path = SHARED
     else:

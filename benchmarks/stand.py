@@ -205,6 +205,7 @@ def breakdown(duration: float) -> dict[str, float]:
 
 
 def main() -> None:
+    """Lockstep speed and real-time jitter (``--view``: the live view's cost); print the figures."""
     import sys
 
     if "--view" in sys.argv[1:]:  # only the live view's cost

@@ -58,9 +58,11 @@ class RealTimeClock(Clock):
         self._origin = time.monotonic()
 
     def now(self) -> float:
+        """Seconds of stand time since the clock started."""
         return (time.monotonic() - self._origin) * self.speed
 
     def sleep_until(self, t: float) -> None:
+        """Block until stand time ``t``."""
         # Sleep most of the way, then spin briefly: time.sleep alone overshoots by up to the
         # scheduler's slice, which is the jitter a 1 kHz control loop cannot afford.
         while True:
@@ -84,13 +86,16 @@ class LockstepClock(Clock):
         self._lock = threading.Lock()
 
     def attach(self, device: Steppable) -> None:
+        """Step ``device`` with this clock from now on."""
         with self._lock:
             self._devices.append(device)
 
     def now(self) -> float:
+        """The stand time the clock has reached."""
         return self._t
 
     def sleep_until(self, t: float) -> None:
+        """Advance every attached device to ``t``, then the clock (never backwards)."""
         with self._lock:
             if t < self._t:
                 return

@@ -62,6 +62,7 @@ class SampleBlock:
 
     @property
     def n_samples(self) -> int:
+        """Samples (rows) in the block."""
         return int(self.data.shape[0])
 
     def shifted(self, dt: float) -> SampleBlock:

@@ -84,12 +84,14 @@ class EmulatedStand:
 
     @property
     def galil_url(self) -> str:
+        """The URL the stand's DMC-4030 is served at."""
         if self.galil_server is None:
             raise RuntimeError("this stand serves no Galil link (built with galil=None)")
         return self.galil_server.url
 
     @property
     def bus_url(self) -> str:
+        """The URL the stand's CAN bus is served at (websocket)."""
         if self.bus_server is None:
             raise RuntimeError("this stand serves no remote bus (built with remote=None)")
         return self.bus_server.url

@@ -440,6 +440,7 @@ def _emulate(what: str):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``hil`` command line: every sub-command and its options."""
     parser = argparse.ArgumentParser(prog="hil", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
 
@@ -646,6 +647,7 @@ def _join_load(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``hil``: parse the arguments and run the sub-command; returns the exit status."""
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(_join_load(list(argv)))
     return int(args.func(args))

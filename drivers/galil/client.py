@@ -75,6 +75,7 @@ class Galil:
             self._connect()
 
     def close(self) -> None:
+        """Close the link; a later command raises GalilConnectionError."""
         with self._lock:
             if self._link is not None:
                 self._link.close()
@@ -83,6 +84,7 @@ class Galil:
 
     @property
     def connected(self) -> bool:
+        """Whether a link is open."""
         return self._link is not None
 
     def __enter__(self) -> Galil:
@@ -203,6 +205,7 @@ class Galil:
         return int(self.number(f"TP{_axis(axis)}"))
 
     def reference_position(self, axis: str = "A") -> int:
+        """``RP``: the commanded (reference) position in counts."""
         return int(self.number(f"RP{_axis(axis)}"))
 
     def error(self, axis: str = "A") -> int:
@@ -218,19 +221,24 @@ class Galil:
         return self.number(f"TT{_axis(axis)}")
 
     def stop_code(self, axis: str = "A") -> int:
+        """``SC``: the axis's stop code."""
         return int(self.number(f"SC{_axis(axis)}"))
 
     def moving(self, axis: str = "A") -> bool:
+        """Whether the axis is profiling a move (``_BG``)."""
         return self.number(f"MG _BG{_axis(axis)}") != 0
 
     def servo_here(self, axes: str = "") -> None:
+        """``SH``: servo here on ``axes`` (all when empty)."""
         self.command(f"SH {_axes(axes)}".rstrip())
 
     def motor_off(self, axes: str = "") -> None:
+        """``MO``: motor off on ``axes`` (all when empty)."""
         self.command(f"MO {_axes(axes)}".rstrip())
 
     def move_absolute(self, axis: str, counts: int, speed: float | None = None,
                       begin: bool = True) -> None:
+        """``PA`` to ``counts``, at ``speed`` when given, and ``BG`` unless ``begin`` is False."""
         a = _axis(axis)
         line = f"PA{a}={int(counts)}"
         if speed is not None:
@@ -239,6 +247,7 @@ class Galil:
 
     def move_relative(self, axis: str, counts: int, speed: float | None = None,
                       begin: bool = True) -> None:
+        """``PR`` by ``counts``, at ``speed`` when given, and ``BG`` unless ``begin`` is False."""
         a = _axis(axis)
         line = f"PR{a}={int(counts)}"
         if speed is not None:
@@ -246,19 +255,24 @@ class Galil:
         self.command(line + (f";BG{a}" if begin else ""))
 
     def jog(self, axis: str, speed: float, begin: bool = True) -> None:
+        """``JG`` at ``speed`` counts/s, and ``BG`` unless ``begin`` is False."""
         a = _axis(axis)
         self.command(f"JG{a}={int(speed)}" + (f";BG{a}" if begin else ""))
 
     def begin(self, axes: str = "") -> None:
+        """``BG`` on ``axes`` (all when empty)."""
         self.command(f"BG {_axes(axes)}".rstrip())
 
     def stop(self, axes: str = "") -> None:
+        """``ST`` on ``axes`` (all when empty): a decelerated stop."""
         self.command(f"ST {_axes(axes)}".rstrip())
 
     def abort(self, motion_only: bool = False) -> None:
+        """``AB``: abort motion and programs (``AB1``: motion only)."""
         self.command("AB1" if motion_only else "AB")
 
     def set_output(self, bit: int, on: bool) -> None:
+        """``SB``/``CB``: set or clear digital output ``bit``."""
         self.command(f"{'SB' if on else 'CB'} {int(bit)}")
 
     def outputs(self) -> int:

@@ -340,6 +340,7 @@ class DataRecordStream:
         return block
 
     def close(self) -> None:
+        """Stop the stream, close its handle on the controller and its socket."""
         if self._stop.is_set():
             return
         self._stop.set()

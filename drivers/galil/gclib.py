@@ -152,6 +152,7 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
             raise GclibError(G_OPEN_ERROR) from None
 
     def GClose(self) -> None:  # noqa: N802
+        """Close the connection and any record stream it started."""
         if self._records is not None:
             self._records.close()
             self._records = None
@@ -179,9 +180,9 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     # -- commands -----------------------------------------------------------------------
 
     def GCommand(self, command: str) -> str:  # noqa: N802
-        """One command-and-response transaction; the response trimmed of its frame.
+        r"""One command-and-response transaction; the response trimmed of its frame.
 
-        The trailing ``\\r\\n:`` and the leading space go. A ``?`` raises GclibError; ask ``TC1``
+        The trailing ``\r\n:`` and the leading space go. A ``?`` raises GclibError; ask ``TC1``
         for the reason, as with gclib (nothing here reads TC before the script does).
         """
         if command.strip()[:2].upper() in _ILLEGAL_IN_COMMAND:
@@ -198,6 +199,7 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
 
     @property
     def timeout(self) -> int:
+        """The timeout in ms (gclib's ``--timeout``)."""
         return self._timeout
 
     @timeout.setter
@@ -205,6 +207,7 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
         self.GTimeout(value)
 
     def GVersion(self) -> str:  # noqa: N802
+        """The library's version string, as gclib's GVersion returns one."""
         return f"py.{VERSION} (flea-hil-bridge gclib-compatible, no native library)"
 
     def GInfo(self) -> str:  # noqa: N802
@@ -215,6 +218,7 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
         return f"{self._address}, {revision or g.revision()}, {serial}"
 
     def GSleep(self, ms: int) -> None:  # noqa: N802
+        """Sleep ``ms`` milliseconds (gclib's GSleep)."""
         time.sleep(ms / 1000.0)
 
     def GMotionComplete(self, axes: str) -> None:  # noqa: N802
@@ -229,7 +233,7 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
     # -- programs and arrays --------------------------------------------------------------
 
     def GProgramDownload(self, program: str, preprocessor: str = "") -> None:  # noqa: N802
-        """Download a program (lines separated by ``\\n`` or ``\\r\\n``).
+        r"""Download a program (lines separated by ``\n`` or ``\r\n``).
 
         The preprocessor's compression (``--max``) is not done: a line past 80 characters is the
         controller's error, as without a preprocessor.
@@ -324,9 +328,9 @@ class py:  # noqa: N801 - gclib's own class name, so scripts run unchanged
             raise GclibError(G_DATA_RECORD_ERROR) from None
 
     def GMessage(self) -> str:  # noqa: N802
-        """Unsolicited messages received so far (program ``MG`` output).
+        r"""Unsolicited messages received so far (program ``MG`` output).
 
-        Each line is ended by ``\\r\\n``; empty when there are none (``--subscribe MG`` or ``ALL``
+        Each line is ended by ``\r\n``; empty when there are none (``--subscribe MG`` or ``ALL``
         routes them to this connection).
         """
         lines = self._link().messages(timeout=0.0)

@@ -1,9 +1,9 @@
-"""The Galil ASCII wire format, shared by the driver and the emulator (one definition).
+r"""The Galil ASCII wire format, shared by the driver and the emulator (one definition).
 
 Host → controller: ASCII instructions, each ended by ``;`` or CR (the manuals: "a semicolon or
 carriage return terminates the instruction"); LF is ignored, so CR LF ends one instruction.
 Controller → host, per command: ``:`` (accepted), ``?`` (rejected, ask ``TC1``), or data then
-``\\r\\n:``. Unsolicited output (program ``MG``, program errors) carries the high bit of every
+``\r\n:``. Unsolicited output (program ``MG``, program errors) carries the high bit of every
 byte when ``CW1`` is set, which is how a host tells it apart from replies on the same socket.
 """
 
@@ -75,18 +75,18 @@ def count_replies(line: str) -> int:
 
 @dataclass(frozen=True)
 class Reply:
-    """One command's reply: ``ok`` False for ``?``; ``text`` without the ``\\r\\n:`` frame."""
+    r"""One command's reply: ``ok`` False for ``?``; ``text`` without the ``\r\n:`` frame."""
 
     ok: bool
     text: str
 
 
 class ReplyFramer:
-    """Incremental parser of what a controller sends: replies and unsolicited lines.
+    r"""Incremental parser of what a controller sends: replies and unsolicited lines.
 
     Bytes with the high bit set are unsolicited (``CW1``); they are stripped of the bit and
     collected into lines. The rest is cut into replies: a reply ends at a ``:`` or ``?`` that
-    starts it, or at ``:`` right after ``\\r\\n`` (so a ``:`` inside ``MG`` text is data).
+    starts it, or at ``:`` right after ``\r\n`` (so a ``:`` inside ``MG`` text is data).
     """
 
     def __init__(self) -> None:
@@ -97,9 +97,11 @@ class ReplyFramer:
 
     @property
     def partial(self) -> bytes:
+        """The bytes of a reply not yet ended by ``:`` or ``?``."""
         return bytes(self._reply)
 
     def feed(self, data: bytes) -> None:
+        """Take bytes from the link: replies, and unsolicited messages (high bit set) apart."""
         if not data.isascii():
             solicited = bytearray()
             for b in data:

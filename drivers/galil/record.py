@@ -87,6 +87,7 @@ class AxisRecord:
         return self.analog_code / ANALOG_COUNTS_PER_VOLT
 
     def pack(self) -> bytes:
+        """The axis block as the record's bytes."""
         return AXIS.pack(
             self.status & 0xFFFF, self.switches & 0xFF, self.stop_code & 0xFF,
             self.reference_position, self.motor_position, self.position_error,

@@ -126,12 +126,14 @@ class LiveSource:
             time.sleep(0.05)
 
     def result(self) -> AircraftLog:
+        """The flight so far as an AircraftLog, with its read report concluded."""
         with self.lock:
             self.report.conclude(self.builder)
             return AircraftLog(state_block(self.builder, self.stream),
                                dict(self.builder.params), self.report)
 
     def close(self) -> None:
+        """Stop listening and close the link and any tlog being written."""
         self._stop.set()
         self._thread.join(timeout=2.0)
         self.link.close()

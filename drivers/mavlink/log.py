@@ -21,6 +21,7 @@ class MavlinkSourceError(StandError):
 
 @dataclass
 class LogReport:
+    """What a read found: messages, bad data, what was missing and what was assumed."""
     source: str
     messages: int = 0
     bad_data: int = 0
@@ -35,6 +36,7 @@ class LogReport:
     other_heartbeats: int = 0
 
     def as_dict(self) -> dict:
+        """The report as a plain dict (for JSON output)."""
         return dict(self.__dict__)
 
     def conclude(self, sb: StateBuilder) -> None:
@@ -53,12 +55,14 @@ class LogReport:
 
 @dataclass
 class AircraftLog:
+    """One flight: its aircraft-state block, the vehicle's parameters and the read report."""
     state: SampleBlock | None
     params: dict[str, float]
     report: LogReport
 
 
 def state_block(sb: StateBuilder, stream: str) -> SampleBlock | None:
+    """The builder's rows as one aircraft-state block in vehicle-time order; None if empty."""
     if not sb.rows:
         return None
     rows = sorted(sb.rows, key=lambda r: r[0])  # vehicle time, not arrival order

@@ -87,6 +87,7 @@ class StateBuilder:
         return good
 
     def accel(self, t: float, nz_raw: float) -> None:
+        """A normal-load-factor sample at vehicle time ``t`` (a bad one flags the next row)."""
         if not self._ok("nz", nz_raw):
             self.pending_flags |= FLAG_NZ
             return
@@ -100,12 +101,14 @@ class StateBuilder:
         self._nz_t = t
 
     def set_airspeed(self, v: float) -> None:
+        """An airspeed sample (m/s); a bad one flags the next row."""
         if self._ok("airspeed", v):
             self.airspeed = v
         else:
             self.pending_flags |= FLAG_AIRSPEED
 
     def set_pressure(self, hpa: float, temperature: float) -> None:
+        """A static pressure (hPa) and the barometer's temperature; a bad one flags the next row."""
         if self._ok("press_abs", hpa):
             self.press_abs = hpa
             self.baro_temperature = temperature
@@ -113,10 +116,12 @@ class StateBuilder:
             self.pending_flags |= FLAG_PRESSURE
 
     def set_rpm(self, rpm: float) -> None:
+        """A rotor speed (rpm); −1, the vehicle's "no sensor", is ignored."""
         if rpm >= 0 and self._ok("rpm", rpm):  # −1 means "no sensor"
             self.rpm = rpm
 
     def servos(self, t: float, values: list[float]) -> None:
+        """The servo outputs at vehicle time ``t``: one state row."""
         flags = self.pending_flags
         self.pending_flags = 0
         for i, v in enumerate(values[:N_SERVOS]):

@@ -53,6 +53,7 @@ class DaqSystem:
         raise ValueError(f"unknown DAQ backend {backend!r}: use 'can' or 'nidaqmx'")
 
     def task(self, name: str = "") -> DaqTask:
+        """A new task on this system's backend."""
         if self.backend == "nidaqmx":
             from .nidaqmx_backend import NidaqmxTask
 
@@ -60,6 +61,7 @@ class DaqSystem:
         return Task(name, devices=self.devices)
 
     def close(self) -> None:
+        """Close the CAN bus (nothing to close for the nidaqmx backend)."""
         if self.devices is not None:
             self.devices.close()
 

@@ -140,16 +140,19 @@ class AIChannel:
 
     @property
     def physical_channel(self) -> str:
+        """The physical channel, ``DevN/aiK``."""
         return f"{self.device}/ai{self.ai}"
 
     @property
     def unit(self) -> str:
+        """The channel's unit: a temperature unit for thermocouples, else V or the scale's."""
         if self.kind == "thermocouple":
             return _UNIT_TEXT[self.temperature_units]
         return self.scale.scaled_units if self.scale is not None else "V"
 
     @property
     def span(self) -> float:
+        """The input range's half span in volts."""
         return frames.RANGES[self.range_index]
 
     @property
@@ -189,6 +192,7 @@ class AIChannel:
 
     @property
     def ai_max(self) -> float:
+        """DAQmx's ``ai_max``: the top of the channel's range in its units."""
         return self.max_val
 
     @ai_max.setter
@@ -198,6 +202,7 @@ class AIChannel:
 
     @property
     def ai_min(self) -> float:
+        """DAQmx's ``ai_min``: the bottom of the channel's range in its units."""
         return self.min_val
 
     @ai_min.setter
@@ -212,10 +217,12 @@ class AIChannel:
 
     @property
     def ai_rng_low(self) -> float:
+        """DAQmx's ``ai_rng_low``: the bottom of the card's input range in volts."""
         return -self.span
 
     @property
     def ai_term_cfg(self) -> TerminalConfiguration:
+        """DAQmx's ``ai_term_cfg``: the terminal configuration."""
         return _WIRE_TERMINAL[self.terminal]
 
     @ai_term_cfg.setter
@@ -227,30 +234,37 @@ class AIChannel:
 
     @property
     def ai_meas_type(self) -> int:
+        """DAQmx's ``ai_meas_type``: voltage or thermocouple."""
         return MEAS_THERMOCOUPLE if self.kind == "thermocouple" else MEAS_VOLTAGE
 
     @property
     def ai_voltage_units(self) -> VoltageUnits:
+        """DAQmx's ``ai_voltage_units``: volts, or from a custom scale."""
         return VoltageUnits.VOLTS if self.scale is None else VoltageUnits.FROM_CUSTOM_SCALE
 
     @property
     def ai_custom_scale_name(self) -> str:
+        """DAQmx's ``ai_custom_scale_name`` ("" without a scale)."""
         return "" if self.scale is None else self.scale.name
 
     @property
     def ai_temp_units(self) -> TemperatureUnits:
+        """DAQmx's ``ai_temp_units`` of a thermocouple channel."""
         return self.temperature_units
 
     @property
     def ai_thrmcpl_type(self) -> ThermocoupleType:
+        """DAQmx's ``ai_thrmcpl_type``."""
         return ThermocoupleType[self.thermocouple_type]
 
     @property
     def ai_thrmcpl_cjc_src(self) -> CJCSource:
+        """DAQmx's ``ai_thrmcpl_cjc_src``: constant or a channel."""
         return self.cjc_source
 
     @property
     def ai_thrmcpl_cjc_val(self) -> float:
+        """DAQmx's ``ai_thrmcpl_cjc_val``: the constant cold junction (°C)."""
         return self.cjc
 
     @ai_thrmcpl_cjc_val.setter
@@ -260,14 +274,17 @@ class AIChannel:
 
     @property
     def ai_thrmcpl_cjc_chan(self) -> str:
+        """DAQmx's ``ai_thrmcpl_cjc_chan``: the channel that measures the cold junction."""
         return self.cjc_channel
 
     @property
     def ai_raw_samp_size(self) -> int:
+        """DAQmx's ``ai_raw_samp_size``: a 6259's 16 bits."""
         return 16
 
     @property
     def ai_resolution(self) -> float:
+        """DAQmx's ``ai_resolution``: 16 bits."""
         return 16.0
 
 
@@ -295,6 +312,7 @@ class ChannelGroup:
 
     @property
     def channel_names(self) -> list[str]:
+        """The names of the channels in this group."""
         return [c.name for c in self._channels]
 
     def __getattr__(self, attr: str):
@@ -344,6 +362,7 @@ class AIChannelCollection:
 
     @property
     def channel_names(self) -> list[str]:
+        """The names of the task's channels, in scan order."""
         return [c.name for c in self._channels]
 
     @property
@@ -416,6 +435,7 @@ class AIChannelCollection:
                             min_val: float = -5.0, max_val: float = 5.0,
                             units: VoltageUnits = VoltageUnits.VOLTS,
                             custom_scale_name: str = "") -> AIChannel | ChannelGroup:
+        """Add voltage channels on the named inputs (nidaqmx's ``add_ai_voltage_chan``)."""
         task = self._task.name
         units = member(VoltageUnits, VoltageUnits.VOLTS if units is None else units)
         if units == VoltageUnits.FROM_TEDS:

@@ -22,6 +22,7 @@ def member(enum: type[E], value: Any) -> E:
 
 
 class TerminalConfiguration(IntEnum):
+    """DAQmx's terminal configurations (their DAQmx values)."""
     DEFAULT = -1
     RSE = 10083
     NRSE = 10078
@@ -30,12 +31,14 @@ class TerminalConfiguration(IntEnum):
 
 
 class AcquisitionType(IntEnum):
+    """DAQmx's sample modes."""
     FINITE = 10178
     CONTINUOUS = 10123
     HW_TIMED_SINGLE_POINT = 12522
 
 
 class ThermocoupleType(IntEnum):
+    """DAQmx's thermocouple types."""
     B = 10047
     E = 10055
     J = 10072
@@ -47,23 +50,27 @@ class ThermocoupleType(IntEnum):
 
 
 class CJCSource(IntEnum):
+    """DAQmx's cold-junction sources."""
     BUILT_IN = 10200
     CONSTANT_USER_VALUE = 10116
     SCANNABLE_CHANNEL = 10113
 
 
 class VoltageUnits(IntEnum):
+    """DAQmx's voltage units."""
     VOLTS = 10348
     FROM_CUSTOM_SCALE = 10065
     FROM_TEDS = 12516
 
 
 class EveryNSamplesEventType(IntEnum):
+    """DAQmx's Every N Samples event types."""
     ACQUIRED_INTO_BUFFER = 1
     TRANSFERRED_FROM_BUFFER = 2
 
 
 class TemperatureUnits(IntEnum):
+    """DAQmx's temperature units."""
     DEG_C = 10143
     DEG_F = 10144
     K = 10325
@@ -71,17 +78,20 @@ class TemperatureUnits(IntEnum):
 
 
 class Edge(IntEnum):
+    """DAQmx's digital edges."""
     RISING = 10280
     FALLING = 10171
 
 
 class LoggingMode(IntEnum):
+    """DAQmx's TDMS logging modes."""
     OFF = 10231
     LOG = 15844
     LOG_AND_READ = 15842
 
 
 class LoggingOperation(IntEnum):
+    """DAQmx's TDMS logging file operations."""
     OPEN = 10437
     OPEN_OR_CREATE = 15846
     CREATE_OR_REPLACE = 15847
@@ -89,6 +99,7 @@ class LoggingOperation(IntEnum):
 
 
 class Slope(IntEnum):
+    """DAQmx's analog trigger slopes."""
     RISING = 10280
     FALLING = 10171
 

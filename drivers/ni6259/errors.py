@@ -11,6 +11,7 @@ class Error(StandError):
 
 
 class DaqError(Error, DeviceError):
+    """A DAQmx error: its code and type, as nidaqmx's DaqError carries them."""
     def __init__(self, message: str, error_code: int, task_name: str = "") -> None:
         self.error_code = error_code
         try:
@@ -25,6 +26,7 @@ class DaqError(Error, DeviceError):
 
 
 class DaqReadError(DaqError):
+    """A failed read, with the samples per channel it did read (nidaqmx's DaqReadError)."""
     def __init__(self, message: str, error_code: int, samps_per_chan_read: int,
                  task_name: str = "") -> None:
         self.samps_per_chan_read = samps_per_chan_read

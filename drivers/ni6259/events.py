@@ -40,6 +40,7 @@ class TaskEvents:
         self._stop = threading.Event()
 
     def register_every_n(self, sample_interval: int, callback: Callable | None) -> None:
+        """Call ``callback`` every ``sample_interval`` scans acquired; None unregisters."""
         task = self._task
         task._check_idle()
         if callback is None:
@@ -57,6 +58,7 @@ class TaskEvents:
         self.every_n = (int(sample_interval), callback)
 
     def register_done(self, callback: Callable | None) -> None:
+        """Call ``callback`` when a finite acquisition is done; None unregisters."""
         task = self._task
         task._check_idle()
         if callback is not None and self.done is not None:
@@ -67,6 +69,7 @@ class TaskEvents:
     # -- while the task runs ---------------------------------------------------------------
 
     def start(self) -> None:
+        """Start the thread that delivers the registered events."""
         if self.every_n is None and self.done is None:
             return
         self._stop.clear()
@@ -75,6 +78,7 @@ class TaskEvents:
         self._thread.start()
 
     def stop(self) -> None:
+        """Stop delivering events (from any thread, the event thread included)."""
         self._stop.set()
         thread, self._thread = self._thread, None
         if thread is not None and thread is not threading.current_thread():

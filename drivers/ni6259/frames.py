@@ -65,6 +65,7 @@ STATUS_BODY = struct.Struct("<BBIxxd")  # opcode, status, session, pad, value (f
 
 
 def config(opcode: int, body: bytes = b"", session: int = 0) -> bytes:
+    """A configuration frame: ``opcode``, ``session`` and its body."""
     return CONFIG_HEAD.pack(opcode, session) + body
 
 
@@ -77,14 +78,17 @@ def parse_config(data: bytes) -> tuple[int, int, bytes]:
 
 
 def add_ai(channel: int, range_index: int, terminal: int, session: int = 0) -> bytes:
+    """The frame that adds analog input ``channel`` to the scan list."""
     return config(ADD_AI, bytes([channel, range_index, terminal]), session)
 
 
 def timing(rate: float, samples_per_channel: int, session: int = 0) -> bytes:
+    """The frame that sets the sample clock and the samples per channel."""
     return config(TIMING, TIMING_BODY.pack(rate, samples_per_channel), session)
 
 
 def status(opcode: int, code: int, value: float = 0.0, session: int = 0) -> bytes:
+    """A status frame from the card: ``opcode`` answered with ``code`` and ``value``."""
     return STATUS_BODY.pack(opcode, code, session, value)
 
 
@@ -94,6 +98,7 @@ def parse_status(data: bytes) -> tuple[int, int, int, float]:
 
 
 def scans_per_frame(n_channels: int) -> int:
+    """Scans of ``n_channels`` codes that fit in one data frame."""
     return max(1, CODES_PER_FRAME // n_channels)
 
 

@@ -146,6 +146,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def GetSystemInfoAttributeUInt32(self, request, context):  # noqa: N802 - NI's names
+        """DAQmx's system attributes (the driver version's parts)."""
         value = DRIVER_VERSION.get(_raw(request, "attribute"))
         if value is None:
             raise _Abort.of(DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT)
@@ -153,12 +154,14 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def GetSystemInfoAttributeString(self, request, context):  # noqa: N802
+        """DAQmx's system string attributes (the device names)."""
         if _raw(request, "attribute") == 0x193B:  # DevNames
             return pb.GetSystemInfoAttributeStringResponse(value=", ".join(self.devices.devices))
         raise _Abort.of(DAQmxErrors.ATTRIBUTE_NOT_SUPPORTED_IN_TASK_CONTEXT)
 
     @_daqmx
     def GetDeviceAttributeString(self, request, context):  # noqa: N802
+        """A device's string attributes (product type, serial number, channels)."""
         if request.device_name not in self.devices.devices:
             raise _Abort(DAQmxErrors.INVALID_DEVICE_ID, f"Device {request.device_name} "
                          "does not exist.")
@@ -172,6 +175,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def GetErrorString(self, request, context):  # noqa: N802
+        """The text of a DAQmx error code."""
         text = MESSAGES.get(request.error_code, f"DAQmx error {request.error_code}.")
         return pb.GetErrorStringResponse(error_string=text)
 
@@ -179,6 +183,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CreateTask(self, request, context):  # noqa: N802
+        """Create a task on the CAN cards under the session's name."""
         name = request.session_name or f"_unnamedTask<{next(self._names)}>"
         if name in self.tasks:
             raise _Abort.of(DAQmxErrors.DUPLICATE_TASK)
@@ -188,6 +193,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def ClearTask(self, request, context):  # noqa: N802
+        """Clear a task: stop it and forget it."""
         task = self.tasks.pop(request.task.name, None)
         if task is not None:
             task.close()
@@ -195,21 +201,25 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def StartTask(self, request, context):  # noqa: N802
+        """Start the task."""
         self._task(request).start()
         return pb.StartTaskResponse()
 
     @_daqmx
     def StopTask(self, request, context):  # noqa: N802
+        """Stop the task."""
         self._task(request).stop()
         return pb.StopTaskResponse()
 
     @_daqmx
     def TaskControl(self, request, context):  # noqa: N802
+        """DAQmx's task control: start, stop, abort, verify, commit, reserve, unreserve."""
         self._task(request).control(_raw(request, "action"))
         return pb.TaskControlResponse()
 
     @_daqmx
     def IsTaskDone(self, request, context):  # noqa: N802
+        """Whether the task's acquisition is done."""
         return pb.IsTaskDoneResponse(is_task_done=_done(self._task(request)))
 
     def WaitUntilTaskDone(self, request, context):  # noqa: N802
@@ -238,6 +248,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CreateAIVoltageChan(self, request, context):  # noqa: N802
+        """Add voltage channels to the task."""
         units = _raw(request, "units") or VOLTS
         if units not in VoltageUnits.__members__.values():
             raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "Voltage units not valid.")
@@ -253,12 +264,14 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CreateLinScale(self, request, context):  # noqa: N802
+        """Create a linear custom scale."""
         Scale.create_lin_scale(request.name, request.slope, request.y_intercept,
                                scaled_units=request.scaled_units)
         return pb.CreateLinScaleResponse()
 
     @_daqmx
     def CreateMapScale(self, request, context):  # noqa: N802
+        """Create a map custom scale."""
         Scale.create_map_scale(request.name, request.prescaled_min, request.prescaled_max,
                                request.scaled_min, request.scaled_max,
                                scaled_units=request.scaled_units)
@@ -266,6 +279,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CreatePolynomialScale(self, request, context):  # noqa: N802
+        """Create a polynomial custom scale."""
         Scale.create_polynomial_scale(request.name, list(request.forward_coeffs),
                                       list(request.reverse_coeffs),
                                       scaled_units=request.scaled_units)
@@ -273,12 +287,14 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CreateTableScale(self, request, context):  # noqa: N802
+        """Create a table custom scale."""
         Scale.create_table_scale(request.name, list(request.prescaled_vals),
                                  list(request.scaled_vals), scaled_units=request.scaled_units)
         return pb.CreateTableScaleResponse()
 
     @_daqmx
     def CalculateReversePolyCoeff(self, request, context):  # noqa: N802
+        """The reverse coefficients of a polynomial scale."""
         coeffs = Scale.calculate_reverse_poly_coeff(
             list(request.forward_coeffs), request.min_val_x, request.max_val_x,
             request.num_points_to_compute, request.reverse_poly_order)
@@ -286,6 +302,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CreateAIThrmcplChan(self, request, context):  # noqa: N802
+        """Add thermocouple channels to the task."""
         units = _raw(request, "units") or DEG_C
         if units not in TemperatureUnits.__members__.values():
             raise _Abort(DAQmxErrors.INVALID_ATTRIBUTE_VALUE, "Temperature units not valid.")
@@ -299,6 +316,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CfgSampClkTiming(self, request, context):  # noqa: N802
+        """Configure the task's sample clock."""
         self._task(request).timing.cfg_samp_clk_timing(
             request.rate, request.source,
             sample_mode=AcquisitionType(_raw(request, "sample_mode")),
@@ -307,6 +325,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def ConfigureLogging(self, request, context):  # noqa: N802
+        """Configure the task's TDMS logging."""
         self._task(request).in_stream.configure_logging(
             request.file_path, LoggingMode(_raw(request, "logging_mode")),
             request.group_name, LoggingOperation(_raw(request, "operation")))
@@ -316,6 +335,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CfgAnlgEdgeStartTrig(self, request, context):  # noqa: N802
+        """An analog edge start trigger."""
         self._task(request).triggers.start_trigger.cfg_anlg_edge_start_trig(
             request.trigger_source, Slope(_raw(request, "trigger_slope") or Slope.RISING),
             request.trigger_level)
@@ -323,17 +343,20 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CfgDigEdgeStartTrig(self, request, context):  # noqa: N802
+        """A digital edge start trigger."""
         self._task(request).triggers.start_trigger.cfg_dig_edge_start_trig(
             request.trigger_source, Edge(_raw(request, "trigger_edge") or Edge.RISING))
         return pb.CfgDigEdgeStartTrigResponse()
 
     @_daqmx
     def DisableStartTrig(self, request, context):  # noqa: N802
+        """No start trigger."""
         self._task(request).triggers.start_trigger.disable_start_trig()
         return pb.DisableStartTrigResponse()
 
     @_daqmx
     def CfgAnlgEdgeRefTrig(self, request, context):  # noqa: N802
+        """An analog edge reference trigger."""
         self._task(request).triggers.reference_trigger.cfg_anlg_edge_ref_trig(
             request.trigger_source, request.pretrigger_samples,
             Slope(_raw(request, "trigger_slope") or Slope.RISING), request.trigger_level)
@@ -341,6 +364,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def CfgDigEdgeRefTrig(self, request, context):  # noqa: N802
+        """A digital edge reference trigger."""
         self._task(request).triggers.reference_trigger.cfg_dig_edge_ref_trig(
             request.trigger_source, request.pretrigger_samples,
             Edge(_raw(request, "trigger_edge") or Edge.RISING))
@@ -348,6 +372,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def DisableRefTrig(self, request, context):  # noqa: N802
+        """No reference trigger."""
         self._task(request).triggers.reference_trigger.disable_ref_trig()
         return pb.DisableRefTrigResponse()
 
@@ -355,6 +380,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def ReadAnalogF64(self, request, context):  # noqa: N802
+        """Read scaled samples, channel by channel (grouped by channel) or interleaved."""
         task = self._task(request)
         n = request.num_samps_per_chan
         data, _ = task._read_array(READ_ALL_AVAILABLE if n < 0 else n, request.timeout)
@@ -402,6 +428,7 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def ReadAnalogScalarF64(self, request, context):  # noqa: N802
+        """Read one scaled sample of a one-channel task."""
         task = self._task(request)
         data, _ = task._read_array(1, request.timeout)
         return pb.ReadAnalogScalarF64Response(value=float(data[0, 0]))
@@ -485,11 +512,13 @@ class DaqmxService(pb_grpc.NiDAQmxServicer):
 
     @_daqmx
     def SetChanAttributeDouble(self, request, context):  # noqa: N802
+        """Set a channel's float attribute."""
         self._set_chan(request, request.value)
         return pb.SetChanAttributeDoubleResponse()
 
     @_daqmx
     def SetChanAttributeInt32(self, request, context):  # noqa: N802
+        """Set a channel's integer attribute (its terminal configuration)."""
         self._set_chan(request, TerminalConfiguration(_raw(request, "value")))
         return pb.SetChanAttributeInt32Response()
 
@@ -591,9 +620,11 @@ class DaqmxGrpcServer:
 
     @property
     def address(self) -> str:
+        """The service's ``host:port``."""
         return f"{self.host}:{self.port}"
 
     def close(self) -> None:
+        """Stop the service and close every task it created."""
         self.server.stop(grace=0.5).wait(2.0)
         with self.service.lock:
             for task in self.service.tasks.values():

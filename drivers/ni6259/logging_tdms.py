@@ -31,6 +31,7 @@ class TdmsLog:
         self._samples = 0
 
     def open(self, channels: list[str], units: list[str], rate: float, t0: float) -> None:
+        """Start logging ``channels`` at ``rate`` from host time ``t0`` into the TDMS file."""
         exists = self.path.exists()
         if self.operation == LoggingOperation.OPEN and not exists:
             raise DaqError(f"{self.path}: the TDMS file to log to does not exist",
@@ -62,6 +63,7 @@ class TdmsLog:
             for j, (name, props) in enumerate(zip(self._channels, self._props, strict=True))])
 
     def close(self) -> None:
+        """Close the TDMS file."""
         if self._writer is not None:
             self._writer.__exit__(None, None, None)
             self._writer = None

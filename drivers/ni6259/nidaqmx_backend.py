@@ -68,6 +68,7 @@ class NidaqmxTask:
         self.close()
 
     def close(self) -> None:
+        """Close the NI-DAQmx task and the gRPC channel it uses."""
         try:
             self._task.close()
         finally:

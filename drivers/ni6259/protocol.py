@@ -18,6 +18,7 @@ from .constants import READ_ALL_AVAILABLE
 
 @runtime_checkable
 class DaqTask(Protocol):
+    """What the bridge asks of a DAQ task, whichever backend meets it."""
     name: str
 
     def start(self) -> None:

@@ -9,6 +9,7 @@ from .errors import DaqError
 
 
 class AnalogMultiChannelReader:
+    """nidaqmx's AnalogMultiChannelReader: reads into a caller's array, channels × samples."""
     def __init__(self, in_stream) -> None:
         self._task = in_stream._task
         self.verify_array_shape = True
@@ -16,6 +17,7 @@ class AnalogMultiChannelReader:
     def read_many_sample(self, data: np.ndarray,
                          number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                          timeout: float = 10.0) -> int:
+        """Read up to the array's samples per channel into ``data``; returns the samples read."""
         _check_array(data, self._task.name)
         n_ch = self._task.number_of_channels
         n = data.shape[1] if number_of_samples_per_channel == READ_ALL_AVAILABLE else (
@@ -29,6 +31,7 @@ class AnalogMultiChannelReader:
         return values.shape[1]
 
     def read_one_sample(self, data: np.ndarray, timeout: float = 10.0) -> None:
+        """Read one sample per channel into ``data``."""
         values, _ = self._task._read_array(1, timeout)
         data[:] = values[:, 0]
 
@@ -51,6 +54,7 @@ class AnalogSingleChannelReader:
     def read_many_sample(self, data: np.ndarray,
                          number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                          timeout: float = 10.0) -> int:
+        """Read up to ``data``'s length of a one-channel task's samples; returns how many."""
         _check_array(data, self._task.name)
         if self.verify_array_shape and (data.ndim != 1 or self._task.number_of_channels != 1):
             raise DaqError("a single-channel reader needs a one-channel task and a 1-D array",
@@ -65,6 +69,7 @@ class AnalogSingleChannelReader:
         return values.shape[1]
 
     def read_one_sample(self, timeout: float = 10.0) -> float:
+        """Read one sample of a one-channel task."""
         values, _ = self._task._read_array(1, timeout)
         return float(values[0, 0])
 

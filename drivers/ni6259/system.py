@@ -69,11 +69,13 @@ class CanDevices:
         return n
 
     def send_config(self, device: str, payload: bytes) -> None:
+        """Send a configuration frame to ``device``."""
         msg = can.Message(arbitration_id=self.devices[device] + frames.CONFIG,
                           is_extended_id=False, is_fd=True, bitrate_switch=True, data=payload)
         self.bus.send(msg, timeout=1.0)
 
     def close(self) -> None:
+        """Shut the CAN bus down (once)."""
         if not self._closed:
             self._closed = True
             self.bus.shutdown()

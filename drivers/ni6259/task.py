@@ -76,6 +76,7 @@ def default_buffer(rate: float) -> int:
 
 
 class Timing:
+    """A task's sample clock: nidaqmx's ``task.timing``."""
     def __init__(self, task: Task) -> None:
         self._task = task
         self.samp_clk_rate = 1000.0
@@ -86,6 +87,7 @@ class Timing:
     def cfg_samp_clk_timing(self, rate: float, source: str = "", active_edge=None,
                             sample_mode: AcquisitionType = AcquisitionType.FINITE,
                             samps_per_chan: int = 1000) -> None:
+        """Configure the sample clock: rate, sample mode and samples per channel."""
         self._task._check_idle()
         if source:
             raise DaqError("only the onboard sample clock is available",
@@ -123,17 +125,20 @@ class StartTrigger:
     def cfg_anlg_edge_start_trig(self, trigger_source: str = "",
                                  trigger_slope: Slope = Slope.RISING,
                                  trigger_level: float = 0.0) -> None:
+        """Start on an analog edge of ``trigger_source`` at ``trigger_level``."""
         self._task._check_idle()
         self.trig_type, self.source = "analog", trigger_source
         self.slope, self.level = member(Slope, trigger_slope), float(trigger_level)
 
     def cfg_dig_edge_start_trig(self, trigger_source: str,
                                 trigger_edge: Edge = Edge.RISING) -> None:
+        """Start on a digital edge of ``trigger_source``."""
         self._task._check_idle()
         self.trig_type, self.source = "digital", trigger_source
         self.slope = Slope.RISING if member(Edge, trigger_edge) == Edge.RISING else Slope.FALLING
 
     def disable_start_trig(self) -> None:
+        """Start at once, with no trigger."""
         self._task._check_idle()
         self.trig_type = None
 
@@ -151,19 +156,23 @@ class ReferenceTrigger(StartTrigger):
     def cfg_anlg_edge_ref_trig(self, trigger_source: str, pretrigger_samples: int,
                                trigger_slope: Slope = Slope.RISING,
                                trigger_level: float = 0.0) -> None:
+        """A reference trigger on an analog edge, ``pretrigger_samples`` scans kept before it."""
         self.cfg_anlg_edge_start_trig(trigger_source, trigger_slope, trigger_level)
         self.pretrig_samples = int(pretrigger_samples)
 
     def cfg_dig_edge_ref_trig(self, trigger_source: str, pretrigger_samples: int,
                               trigger_edge: Edge = Edge.RISING) -> None:
+        """A reference trigger on a digital edge, ``pretrigger_samples`` scans kept before it."""
         self.cfg_dig_edge_start_trig(trigger_source, trigger_edge)
         self.pretrig_samples = int(pretrigger_samples)
 
     def disable_ref_trig(self) -> None:
+        """No reference trigger."""
         self.disable_start_trig()
 
 
 class Triggers:
+    """nidaqmx's ``task.triggers``: the start and the reference trigger."""
     def __init__(self, task: Task) -> None:
         self.start_trigger = StartTrigger(task)
         self.reference_trigger = ReferenceTrigger(task)
@@ -191,6 +200,7 @@ class InStream:
 
     @property
     def avail_samp_per_chan(self) -> int:
+        """Scans per channel acquired and not yet read."""
         self._task._collect()
         return self._task._highest - self.curr_read_pos
 
@@ -274,14 +284,17 @@ class Task:
 
     @property
     def channel_names(self) -> list[str]:
+        """The names of the task's channels, in scan order."""
         return [c.name for c in self.ai_channels]
 
     @property
     def number_of_channels(self) -> int:
+        """How many channels the task scans."""
         return len(self.ai_channels)
 
     @property
     def device(self) -> str:
+        """The device the task's channels are on."""
         return self.ai_channels[0].device
 
     def _check_idle(self) -> None:
@@ -323,6 +336,7 @@ class Task:
                                DAQmxErrors.OPERATION_TIMED_OUT, self.name)
 
     def start(self) -> None:
+        """Start the acquisition: send the scan list and the clock to the card and start it."""
         if self._closed:
             raise DaqError("the task is closed", DAQmxErrors.INVALID_TASK, self.name)
         if self._running:
@@ -408,6 +422,7 @@ class Task:
                               tuple(c.thermocouple_code for c in channels))
 
     def stop(self) -> None:
+        """Stop the acquisition; the task can be started again."""
         self._events.stop()
         if self._running:
             self._running = False
@@ -429,6 +444,7 @@ class Task:
             self._take(n)
 
     def close(self) -> None:
+        """Stop and release the task (a second close warns, as nidaqmx's does)."""
         if self._closed:
             warnings.warn(f"task {self.name} already closed", ResourceWarning, stacklevel=2)
             return
@@ -571,6 +587,7 @@ class Task:
             self.in_stream.curr_read_pos = upto
 
     def is_task_done(self) -> bool:
+        """Whether a finite acquisition has taken all its scans."""
         return self.acquisition_done()
 
     def wait_until_done(self, timeout: float = 10.0) -> None:
@@ -719,7 +736,7 @@ class Task:
             self._devices.pump(0.002)
 
     def read(self, number_of_samples_per_channel=None, timeout: float = 10.0):
-        """Nidaqmx's ``read``: scalars and lists shaped as nidaqmx returns them."""
+        """Read samples: scalars and lists shaped as nidaqmx's ``read`` returns them."""
         n = 1 if number_of_samples_per_channel is None else number_of_samples_per_channel
         data, _ = self._read_array(n, timeout)
         n_ch = data.shape[0]
@@ -729,7 +746,7 @@ class Task:
 
     def read_waveform(self, number_of_samples_per_channel: int = READ_ALL_AVAILABLE,
                       timeout: float = 10.0):
-        """Nidaqmx's ``read_waveform``: an ``nitypes`` AnalogWaveform per channel.
+        """Read an ``nitypes`` AnalogWaveform per channel, as nidaqmx's ``read_waveform`` does.
 
         One waveform for one channel, else a list, with t0, Δt, channel name and units.
         """
@@ -751,6 +768,7 @@ class Task:
 
     def register_every_n_samples_transferred_from_buffer_event(self, sample_interval: int,
                                                                callback_method) -> None:
+        """Refused: an output task's event (DAQmx's error for an input task)."""
         raise DaqError("Every N Samples Transferred From Buffer is an output task's event",
                        DAQmxErrors.EVERY_N_SAMPS_TRANSFERRED_FROM_BUFFER_NOT_FOR_INPUT,
                        self.name)

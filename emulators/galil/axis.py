@@ -65,6 +65,7 @@ class Axis:
     # -- commands ---------------------------------------------------------------------
 
     def servo_here(self) -> None:
+        """``SH``: hold where the axis is, with the servo on."""
         self.ref = self.rp = float(self.tp)
         self.vel = 0.0
         self.integral = 0.0
@@ -74,6 +75,7 @@ class Axis:
         self.error_exceeded = False
 
     def turn_off(self) -> None:
+        """``MO``: the motor off."""
         servo.turn_off(self._state)
 
     def begin(self, mode: str) -> None:
@@ -101,6 +103,7 @@ class Axis:
         servo.stop(self._state, code, self.dc if decel is None else decel)
 
     def abort(self) -> None:
+        """``AB``: end the axis's profile at once."""
         servo.abort(self._state)
 
     def direction(self) -> int:
@@ -108,6 +111,7 @@ class Axis:
         return servo.direction(self._state)
 
     def pending_direction(self, mode: str) -> int:
+        """The direction the next BG would move in (−1, 0, +1), for the limit-switch check."""
         if mode == "JG":
             return (self.jg > 0) - (self.jg < 0)
         if mode == "PA":
@@ -130,9 +134,11 @@ class Axis:
         return servo.switches(self._state)
 
     def record_switches(self) -> int:
+        """The record's switch byte of this axis."""
         return servo.record_switches(self._state)
 
     def status_word(self) -> int:
+        """The record's status word of this axis."""
         return servo.status_word(self._state)
 
 

@@ -1,7 +1,7 @@
-"""The DMC-4030 command table: one handler per two-letter mnemonic.
+r"""The DMC-4030 command table: one handler per two-letter mnemonic.
 
 A handler takes the controller, the text after the mnemonic and the port, and returns the
-reply data (``str``; the frame ``\\r\\n:`` is added by the caller), raw ``bytes`` (``QR``) or
+reply data (``str``; the frame ``\r\n:`` is added by the caller), raw ``bytes`` (``QR``) or
 ``None`` for a bare ``:``; it raises :class:`CommandRejected` with the TC code for ``?``.
 Per-axis parameters (KP, SP, AC, …) are not handlers but rows of ``parameters.toml``.
 """
@@ -68,6 +68,7 @@ def execute(ctl: Controller, text: str, port: Port) -> str | bytes | None:
 
 
 def axis_parameter(ctl: Controller, name: str, rest: str) -> str | None:
+    """An axis parameter command (``KP``, ``AC``, …): its query or its assignment per axis."""
     spec = PARAMETERS[name]
     pairs = fields(rest)
     if not pairs:
@@ -86,6 +87,7 @@ def axis_parameter(ctl: Controller, name: str, rest: str) -> str | None:
 
 
 def format_parameter(ctl: Controller, spec: dict, value: float) -> str:
+    """A parameter's value as the controller prints it (gain, volts, integer or decimal)."""
     kind = spec["format"]
     if kind == "gain":
         return numfmt.gain(value)
@@ -101,6 +103,7 @@ def format_parameter(ctl: Controller, spec: dict, value: float) -> str:
 
 
 def set_parameter(ctl: Controller, axis: Axis, name: str, spec: dict, value: float) -> None:
+    """Set one axis's parameter, with the controller's checks (motor off, moving)."""
     if spec.get("needs_motor_off") and not axis.motor_off:
         raise CommandRejected(135)
     if spec.get("moving_pa") is False and axis.profiling and axis.mode in ("PA", "PR"):
@@ -138,10 +141,12 @@ def start_tracking(axis: Axis) -> None:
 
 
 def operands(ctl: Controller) -> Operands:
+    """The operand and function view of the controller that expressions read."""
     return Operands(ctl)
 
 
 def assign(ctl: Controller, name: str, index: str | None, value: str) -> str | None:
+    """``name=value`` or ``name[index]=value``: a variable or an array element."""
     ctx = operands(ctl)
     if index is not None:
         array = ctl.arrays.get(name)
@@ -174,6 +179,7 @@ def _not_moving(axes: list[Axis]) -> None:
 
 @command("SH")
 def servo_here(ctl: Controller, rest: str, port: Port) -> None:
+    """``SH``: servo here on the named axes."""
     axes = ctl.axis_letters(rest)
     _not_moving(axes)
     for a in axes:
@@ -182,6 +188,7 @@ def servo_here(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("MO")
 def motor_off(ctl: Controller, rest: str, port: Port) -> None:
+    """``MO``: motor off on the named axes."""
     axes = ctl.axis_letters(rest)
     _not_moving(axes)
     for a in axes:
@@ -190,6 +197,7 @@ def motor_off(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("BG")
 def begin(ctl: Controller, rest: str, port: Port) -> None:
+    """``BG``: begin the named axes' motion, once every one of them may move."""
     axes = ctl.axis_letters(rest)
     for a in axes:  # every axis must pass before any starts
         if a.motor_off:
@@ -208,6 +216,7 @@ def begin(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("ST")
 def stop(ctl: Controller, rest: str, port: Port) -> None:
+    """``ST``: decelerate the named axes to a stop (with no axes, programs halt too)."""
     axes = ctl.axis_letters(rest)
     if not rest.strip():
         ctl.threads.halt_all()
@@ -218,6 +227,7 @@ def stop(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("AB")
 def abort(ctl: Controller, rest: str, port: Port) -> None:
+    """``AB``: abort motion and programs (``AB1``: motion only)."""
     arg = rest.strip()
     if arg not in ("", "0", "1"):
         raise CommandRejected(6)
@@ -316,6 +326,7 @@ HANDLERS.update(configuration.HANDLERS)
 
 @command("HM")
 def home(ctl: Controller, rest: str, port: Port) -> None:
+    """``HM``: the next BG homes the named axes."""
     axes = ctl.axis_letters(rest)
     _not_moving(axes)
     for a in axes:
@@ -369,6 +380,7 @@ for _name in _TELL:
 
 @command("TC")
 def tell_code(ctl: Controller, rest: str, port: Port) -> str:
+    """``TC``: the last error code (``TC1`` with its text); reading it clears it."""
     arg = rest.strip()
     if arg not in ("", "0", "1", "?"):
         raise CommandRejected(6)
@@ -380,10 +392,12 @@ def tell_code(ctl: Controller, rest: str, port: Port) -> str:
 
 @command("TB")
 def tell_status_byte(ctl: Controller, rest: str, port: Port) -> str:
+    """``TB``: the status byte."""
     return numfmt.integer(status_byte(ctl, port))
 
 
 def status_byte(ctl: Controller, port: Port) -> int:
+    """The status byte: program running (bit 7) and echo (bit 0)."""
     return (0x80 if ctl.threads.running else 0) | (1 if port.echo else 0)
 
 
@@ -399,6 +413,7 @@ def _format_setting(rest: str) -> tuple[int, int] | None:
 
 @command("PF")
 def position_format(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``PF``: the position format (``PF ?`` answers it)."""
     fmt = _format_setting(rest)
     if fmt is None:
         return numfmt.decimal(ctl.pf[0] + ctl.pf[1] / 10, 2, 1)
@@ -408,6 +423,7 @@ def position_format(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("VF")
 def variable_format(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``VF``: the variable format (``VF ?`` answers it)."""
     fmt = _format_setting(rest)
     if fmt is None:
         return numfmt.decimal(ctl.vf[0] + ctl.vf[1] / 10, 2, 1)
@@ -417,6 +433,7 @@ def variable_format(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("LZ")
 def leading_zeros(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``LZ``: leading zeros kept (0) or dropped (1)."""
     arg = rest.strip()
     if arg == "?":
         return numfmt.integer(ctl.lz)
@@ -428,6 +445,7 @@ def leading_zeros(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("EO")
 def echo(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``EO``: echo on this port."""
     arg = rest.strip()
     if arg == "?":
         return numfmt.integer(port.echo)
@@ -440,6 +458,7 @@ def echo(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("TM")
 def sample_time(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``TM``: the servo sample time in µs."""
     arg = rest.strip()
     if arg == "?":
         return numfmt.integer(ctl.tm)
@@ -456,6 +475,7 @@ def sample_time(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("CN")
 def configure(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``CN``: the switch and input polarities (each −1, 0 or 1; ``?`` answers one)."""
     parts = [p.strip() for p in rest.split(",")]
     out = []
     for i, p in enumerate(parts[:5]):
@@ -474,11 +494,13 @@ def configure(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("MG")
 def message(ctl: Controller, rest: str, port: Port) -> str:
+    """``MG``: a message of strings, operands and formatted numbers."""
     return render(rest, operands(ctl), ctl.vf, not ctl.lz).text
 
 
 @command("DM")
 def dimension(ctl: Controller, rest: str, port: Port) -> None:
+    """``DM``: dimension arrays."""
     for item in rest.split(","):
         m = _DM.match(item.strip())
         if not m:
@@ -495,6 +517,7 @@ def dimension(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("DA")
 def deallocate(ctl: Controller, rest: str, port: Port) -> None:
+    """``DA``: deallocate arrays (``DA *`` all of them)."""
     for item in rest.split(","):
         name = item.strip().rstrip("[]")
         if name in ("*", "*[]"):
@@ -517,18 +540,21 @@ def _bit(ctl: Controller, rest: str) -> int:
 
 @command("SB")
 def set_bit(ctl: Controller, rest: str, port: Port) -> None:
+    """``SB``: set an output bit."""
     ctl.outputs |= 1 << (_bit(ctl, rest) - 1)
     ctl.plant.set_outputs(ctl.outputs)
 
 
 @command("CB")
 def clear_bit(ctl: Controller, rest: str, port: Port) -> None:
+    """``CB``: clear an output bit."""
     ctl.outputs &= ~(1 << (_bit(ctl, rest) - 1))
     ctl.plant.set_outputs(ctl.outputs)
 
 
 @command("OP")
 def output_port(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``OP``: write the output port (``OP ?`` reads it)."""
     first = rest.split(",")[0].strip()
     if first == "?":
         return numfmt.integer(ctl.outputs)
@@ -562,6 +588,7 @@ def analog_configuration(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("TI")
 def tell_inputs(ctl: Controller, rest: str, port: Port) -> str:
+    """``TI``: the digital inputs."""
     arg = rest.strip()
     if arg not in ("", "0"):
         raise CommandRejected(6)
@@ -573,6 +600,7 @@ def tell_inputs(ctl: Controller, rest: str, port: Port) -> str:
 
 @command("QR")
 def query_record(ctl: Controller, rest: str, port: Port) -> bytes:
+    """``QR``: one data record, of the named blocks."""
     blocks = rest.replace(" ", "")
     if blocks and not re.fullmatch(r"[A-HSTI]+", blocks):
         raise CommandRejected(1)
@@ -581,11 +609,13 @@ def query_record(ctl: Controller, rest: str, port: Port) -> bytes:
 
 @command("QZ")
 def record_geometry(ctl: Controller, rest: str, port: Port) -> str:
+    """``QZ``: the record's geometry (axes, and the general, coordinated and axis block sizes)."""
     return f"{numfmt.integer(N_AXES)}, 52, 26, 36"
 
 
 @command("DR")
 def data_record_rate(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``DR``: the data record stream's period and handle."""
     parts = [p.strip() for p in rest.split(",")]
     ctx = operands(ctl)
     n0 = parts[0] if parts else ""
@@ -617,6 +647,7 @@ def data_record_rate(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("CF")
 def configure_unsolicited(ctl: Controller, rest: str, port: Port) -> None:
+    """``CF``: where unsolicited messages go."""
     arg = rest.strip()
     if arg == "I":
         arg = port.letter
@@ -627,6 +658,7 @@ def configure_unsolicited(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("CW")
 def copyright_and_msb(ctl: Controller, rest: str, port: Port) -> str | None:
+    """``CW``: the copyright line; with operands, the MSB setting of unsolicited messages."""
     parts = [p.strip() for p in rest.split(",")]
     n0 = parts[0] if parts else ""
     if n0 in ("", "0") and not (len(parts) > 1 and parts[1]):
@@ -646,11 +678,13 @@ def copyright_and_msb(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("WH")
 def which_handle(ctl: Controller, rest: str, port: Port) -> str:
+    """``WH``: which handle this port is."""
     return f"IH{port.letter}" if port.handle is not None else "RS232"
 
 
 @command("TH")
 def tell_handles(ctl: Controller, rest: str, port: Port) -> str:
+    """``TH``: the controller's IP address and its handles' connections."""
     lines = ["CONTROLLER IP ADDRESS 127,0,0,1 ETHERNET ADDRESS 00-50-4C-20-40-30"]
     for h in range(8):
         p = ctl.handles.get(h)
@@ -666,6 +700,7 @@ def tell_handles(ctl: Controller, rest: str, port: Port) -> str:
 
 @command("IH")
 def internet_handles(ctl: Controller, rest: str, port: Port) -> None:
+    """``IH``: close a handle (``IHA=>-1``…); opening outgoing connections is refused."""
     m = re.fullmatch(r"\s*([A-HSTN])\s*=>\s*(-[123])\s*", rest)
     if not m:
         raise CommandRejected(141)  # opening outgoing connections is not emulated
@@ -684,11 +719,13 @@ def internet_handles(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("ID")
 def identify(ctl: Controller, rest: str, port: Port) -> str:
+    """``ID``: the controller's identity (firmware, model, amplifier)."""
     return f"FW, {MODEL} {FIRMWARE}\r\nDMC, 4030, Rev 1\r\nAMP1, 43040, Rev 1"
 
 
 @command("CI")
 def clear_input(ctl: Controller, rest: str, port: Port) -> None:
+    """``CI``: accepted; the half-received input of this port is dropped."""
     port.buffer.clear()
     port.overflow = False
 
@@ -700,6 +737,7 @@ def burn(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("RS")
 def reset(ctl: Controller, rest: str, port: Port) -> None:
+    """``RS``: reset the controller to its power-on state."""
     ctl.reset()
 
 
@@ -717,6 +755,7 @@ def download(ctl: Controller, rest: str, port: Port) -> object:
 
 @command("XQ")
 def execute_program(ctl: Controller, rest: str, port: Port) -> None:
+    """``XQ``: run the program from a label on a thread."""
     parts = [p.strip() for p in rest.split(",")]
     label = parts[0] if parts and parts[0] else ""
     thread = int(evaluate(parts[1], operands(ctl))) if len(parts) > 1 and parts[1] else 0
@@ -727,6 +766,7 @@ def execute_program(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("HX")
 def halt_execution(ctl: Controller, rest: str, port: Port) -> None:
+    """``HX``: halt a program thread (all of them with no operand)."""
     arg = rest.strip()
     if arg:
         ctl.threads.halt(int(evaluate(arg, operands(ctl))))
@@ -736,4 +776,5 @@ def halt_execution(ctl: Controller, rest: str, port: Port) -> None:
 
 @command("LS")
 def list_program(ctl: Controller, rest: str, port: Port) -> str:
+    """``LS``: the program, with line numbers."""
     return "\r\n".join(f"{i} {line}" for i, line in enumerate(ctl.program))

@@ -232,17 +232,20 @@ def ip_address(ctl: Controller, rest: str, port: Port) -> str | None:
 
 @command("LV")
 def list_variables(ctl: Controller, rest: str, port: Port) -> str:
+    """``LV``: the variables and their values."""
     return "\r\n".join(f"{name}= {ctl.format_variable(v).strip()}"
                        for name, v in sorted(ctl.variables.items()))
 
 
 @command("LA")
 def list_arrays(ctl: Controller, rest: str, port: Port) -> str:
+    """``LA``: the arrays and their sizes."""
     return "\r\n".join(f"{name}[{len(a)}]" for name, a in sorted(ctl.arrays.items()))
 
 
 @command("LL")
 def list_labels(ctl: Controller, rest: str, port: Port) -> str:
+    """``LL``: the program's labels and their lines."""
     return "\r\n".join(f"#{label}={line}" for label, line in ctl.threads.labels().items())
 
 

@@ -201,6 +201,7 @@ class Controller:
         self._realtime.start()
 
     def stop_realtime(self) -> None:
+        """Stop the real-time servo thread."""
         self._stop_realtime.set()
         if self._realtime is not None:
             self._realtime.join(timeout=2.0)
@@ -220,6 +221,7 @@ class Controller:
             return False
 
     def close_handle(self, port: Port) -> None:
+        """Free the handle ``port`` held."""
         with self.lock:
             if port.handle is not None and self.handles.get(port.handle) is port:
                 del self.handles[port.handle]
@@ -230,6 +232,7 @@ class Controller:
             port.closed = True
 
     def attach_serial(self, port: Port) -> None:
+        """Take a serial port's commands (echo on, the serial default)."""
         with self.lock:
             port.echo = True  # EO1 is the serial default
             self.serial_ports.append(port)
@@ -237,12 +240,12 @@ class Controller:
     # -- bytes in, bytes out ----------------------------------------------------------------
 
     def receive(self, data: bytes, port: Port) -> bytes:
-        """Feed bytes from a link; return the reply bytes for every instruction they end.
+        r"""Feed bytes from a link; return the reply bytes for every instruction they end.
 
         An instruction ends at ``;`` or CR (outside a ``"`` string or a ``'`` comment) and is
         carried out at once, so ``TPA;`` with no CR is answered. Every instruction, an empty
-        one included, earns one ``:``/``?``: ``TPA;`` then CR is ``<data>\\r\\n::``, the
-        second colon that clients sending ``cmd;\\r`` drain. LF is ignored, so CR LF ends one
+        one included, earns one ``:``/``?``: ``TPA;`` then CR is ``<data>\r\n::``, the
+        second colon that clients sending ``cmd;\r`` drain. LF is ignored, so CR LF ends one
         instruction. A program download (after ``DL``) takes whole CR-ended lines.
         """
         out = bytearray()
@@ -313,7 +316,7 @@ class Controller:
                 port.buffer += chunk[end:end + 1]
 
     def _instruction(self, raw: bytes, port: Port) -> bytes:
-        """Carry out one instruction and give its reply: ``:``, ``?`` or data then ``\\r\\n:``."""
+        r"""Carry out one instruction and give its reply: ``:``, ``?`` or data then ``\r\n:``."""
         if port.download is not None:
             return self._download_line(raw, port)
         if not raw.isascii():
@@ -464,7 +467,9 @@ class Controller:
         return out
 
     def format_position(self, value: float) -> str:
+        """A position as ``PF`` formats it."""
         return numfmt.by_format(value, self.pf, not self.lz)
 
     def format_variable(self, value: float) -> str:
+        """A variable as ``VF`` formats it."""
         return numfmt.by_format(value, self.vf, not self.lz)

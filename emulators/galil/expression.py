@@ -22,11 +22,20 @@ from .numfmt import quantize
 class Context(Protocol):
     """What an expression may read from the controller."""
 
-    def operand(self, name: str) -> float: ...  # "_TPA" → value; raises CommandRejected
-    def function(self, name: str, arg: float) -> float: ...  # "AN", 2 → volts
-    def variable(self, name: str) -> float: ...
-    def array_element(self, name: str, index: float) -> float: ...
-    def time(self) -> float: ...
+    def operand(self, name: str) -> float:
+        """An operand's value (``_TPA``); an unknown one raises CommandRejected."""
+
+    def function(self, name: str, arg: float) -> float:
+        """A function's value (``AN``, 2 → volts)."""
+
+    def variable(self, name: str) -> float:
+        """A variable's value."""
+
+    def array_element(self, name: str, index: float) -> float:
+        """An array element's value."""
+
+    def time(self) -> float:
+        """``TIME``: the servo sample counter."""
 
 
 _NUMBER = re.compile(r"\d+(?:\.\d*)?|\.\d+")
@@ -99,6 +108,7 @@ class Parser:
             self.i += 1
 
     def parse(self) -> Compiled:
+        """The whole expression, compiled; trailing text is an error."""
         fn = self.expression()
         self._skip()
         if self.i != len(self.s):
@@ -106,6 +116,7 @@ class Parser:
         return fn
 
     def expression(self) -> Compiled:
+        """Operators left to right, as Galil evaluates them (no precedence)."""
         fn = self.unary()
         while True:
             self._skip()
@@ -116,6 +127,7 @@ class Parser:
             fn = _binary(_APPLY[op], fn, self.unary())
 
     def unary(self) -> Compiled:
+        """A negated term, a function call or an atom."""
         self._skip()
         if self.s.startswith("-", self.i):
             self.i += 1
@@ -140,6 +152,7 @@ class Parser:
         return fn
 
     def atom(self) -> Compiled:
+        """A number, operand, variable, array element or parenthesised expression."""
         s, i = self.s, self.i
         if i >= len(s):
             raise CommandRejected(50)

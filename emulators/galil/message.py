@@ -24,6 +24,7 @@ _FORMAT = re.compile(r"\{([FZ$])(-?\d+)(?:\.(\d))?\}|\{([NSPE])([0-9A-H]?)\}")
 
 @dataclass
 class Message:
+    """One rendered ``MG`` line and whether it ends with a newline."""
     text: str
     newline: bool = True
 

@@ -27,6 +27,7 @@ NO_REPLY = object()
 
 
 def load_parameters() -> dict[str, dict]:
+    """The axis parameters' table (``parameters.toml``)."""
     text = resources.files("emulators.galil").joinpath("parameters.toml").read_text("utf-8")
     return tomllib.loads(text)
 
@@ -71,4 +72,5 @@ class Port:
 
     @property
     def letter(self) -> str:
+        """The handle's letter (``A``–``H``), ``S`` for the serial port."""
         return "ABCDEFGH"[self.handle] if self.handle is not None else "S"

@@ -25,10 +25,12 @@ _AXIS_ATTRS = {
 
 
 class Operands:
+    """The values expressions read on a controller: operands, functions, variables, arrays."""
     def __init__(self, ctl: Controller) -> None:
         self.ctl = ctl
 
     def operand(self, name: str) -> float:
+        """An operand's value (``_TPA``, ``_BGA``, ``_TC``…)."""
         ctl = self.ctl
         key, suffix = name[1:3], name[3:]
         if suffix and suffix[0] in "ABCDEFGH" and (key in _AXIS_ATTRS or key in _AXIS_DERIVED):
@@ -47,6 +49,7 @@ class Operands:
         return float(getter(ctl, suffix))
 
     def function(self, name: str, arg: float) -> float:
+        """A function's value (``@AN[2]``, ``@IN[1]``…)."""
         ctl = self.ctl
         n = int(arg)
         if name == "AN":
@@ -64,6 +67,7 @@ class Operands:
         raise CommandRejected(57)
 
     def variable(self, name: str) -> float:
+        """A variable's value."""
         try:
             return self.ctl.variables[name]
         except KeyError:
@@ -72,6 +76,7 @@ class Operands:
             raise CommandRejected(1) from None
 
     def array_element(self, name: str, index: float) -> float:
+        """An array element's value."""
         array = self.ctl.arrays.get(name)
         if array is None:  # reading an array never dimensioned: "Bad function or array"
             raise CommandRejected(57)
@@ -83,6 +88,7 @@ class Operands:
         return array[i]
 
     def time(self) -> float:
+        """``TIME``: the servo sample counter."""
         return float(self.ctl.sample)
 
 

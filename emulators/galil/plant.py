@@ -130,19 +130,24 @@ class BuiltinAxisPlant:
 
     def run_samples(self, axes, axis_history, n, dt, first_sample, record_every, records,
                     monitors) -> int:
+        """The controller's servo on the built-in axis model for ``n`` samples (compiled)."""
         return _run_builtin(self.state, axes, axis_history, n, dt, first_sample,
                             record_every, records, monitors)
 
     def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The current monitors' volts: 1 V/A, clamped to ±10 V."""
         return np.clip(amps, -10.0, 10.0)  # current monitor on AN1..3, 1 V/A
 
     def analog_input(self, channel: int) -> float:
+        """An analog input's volts: the axis currents on AN1–3."""
         if 1 <= channel <= self.n_axes:
             return max(-10.0, min(10.0, self.state["current"][channel - 1].item()))
         return 0.0
 
     def digital_inputs(self) -> int:
+        """The digital inputs."""
         return self.inputs
 
     def set_outputs(self, bits: int) -> None:
+        """The output bits."""
         self.outputs = bits

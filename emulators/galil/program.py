@@ -30,6 +30,7 @@ _LABEL = re.compile(r"^#([A-Za-z][A-Za-z0-9]{0,6})")
 
 @dataclass
 class Thread:
+    """One program thread: where it is, what it waits on, its subroutine stack."""
     pc: int
     wait_until: int = 0
     wait_axes: str = ""
@@ -37,6 +38,7 @@ class Thread:
 
 
 class Threads:
+    """The controller's program threads, run a few lines each servo sample."""
     def __init__(self, ctl: Controller) -> None:
         self.ctl = ctl
         self.threads: dict[int, Thread] = {}
@@ -60,9 +62,11 @@ class Threads:
 
     @property
     def running(self) -> bool:
+        """Whether any thread runs."""
         return bool(self.threads)
 
     def mask(self) -> int:
+        """Bit n set for each running thread n (``_XQ``)."""
         return sum(1 << n for n in self.threads)
 
     def idle_samples(self) -> int:
@@ -78,14 +82,17 @@ class Threads:
         return min(waits)
 
     def line(self, n: int) -> int:
+        """The line thread ``n`` is on (−1 when it is not running)."""
         t = self.threads.get(n)
         return t.pc if t else -1
 
     def labels(self) -> dict[str, int]:
+        """The program's labels and their lines."""
         self._parsed()
         return self._labels
 
     def start(self, label: str, n: int) -> None:
+        """``XQ``: start thread ``n`` at ``label``."""
         if n in self.threads:
             raise CommandRejected(19)
         if not self.ctl.program:
@@ -103,12 +110,15 @@ class Threads:
         self.threads[n] = Thread(pc)
 
     def halt(self, n: int) -> None:
+        """End thread ``n``."""
         self.threads.pop(n, None)
 
     def halt_all(self) -> None:
+        """End every thread."""
         self.threads.clear()
 
     def step(self) -> None:
+        """Run each thread's lines due in this sample."""
         for n in list(self.threads):
             t = self.threads.get(n)
             budget = LINES_PER_SAMPLE

@@ -159,6 +159,7 @@ class GalilServer:
 
     @property
     def url(self) -> str:
+        """The controller's URL for the driver (``socket://host:port``)."""
         return f"socket://{self.host}:{self.port}"
 
     def _spawn(self, target, name: str, *args) -> None:
@@ -299,6 +300,7 @@ class GalilServer:
     # -- lifecycle ----------------------------------------------------------------------------
 
     def close(self) -> None:
+        """Stop serving and close every socket."""
         self._closing.set()
         # shut down before closing: on Linux that wakes a thread blocked in accept() or
         # recvfrom() at once, where a close alone leaves it to its 0.1 s timeout
@@ -365,6 +367,7 @@ class PtyServer:
                     self._write(reply)
 
     def close(self) -> None:
+        """Stop serving the pty."""
         self._closing.set()
         self._thread.join(timeout=2.0)
         with self.controller.lock:
@@ -390,7 +393,9 @@ class LocalLink:
         self.port = Port("local", push=self.unsolicited.extend)
 
     def send(self, data: bytes) -> bytes:
+        """Bytes to the controller; returns its reply bytes."""
         return self.controller.receive(data, self.port)
 
     def command(self, line: str) -> bytes:
+        """A command line to the controller; returns its reply bytes."""
         return self.send(line.encode("ascii") + b"\r")

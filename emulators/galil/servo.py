@@ -107,6 +107,7 @@ def new_axes(n_axes: int) -> tuple[np.ndarray, np.ndarray]:
 
 @njit(cache=True)
 def turn_off(a) -> None:
+    """``MO``: motor off, servo and integrator cleared."""
     a.motor_off = True
     a.tt = 0.0
     a.integral = 0.0
@@ -124,6 +125,7 @@ def stop(a, code: int, decel: float) -> None:
 
 @njit(cache=True)
 def finish(a, code: int) -> None:
+    """End the profile with stop code ``code``."""
     a.profiling = False
     a.stopping = False
     a.profile_done = True
@@ -136,6 +138,7 @@ def finish(a, code: int) -> None:
 
 @njit(cache=True)
 def abort(a) -> None:
+    """``AB``: end the profile at once where it is."""
     if a.profiling:
         a.vel = 0.0
         a.rp = a.ref
@@ -392,6 +395,7 @@ def switches(a) -> int:
 
 @njit(cache=True)
 def record_switches(a) -> int:
+    """The record's switch byte of an axis."""
     bits = 0
     if not a.forward_active:
         bits |= rec.SWITCH_FORWARD_LIMIT
@@ -406,6 +410,7 @@ def record_switches(a) -> int:
 
 @njit(cache=True)
 def status_word(a) -> int:
+    """The record's status word of an axis."""
     w = 0
     if a.profiling:
         w |= rec.STATUS_MOVING
@@ -444,5 +449,6 @@ def record_axis(a, out) -> None:
 
 @njit(cache=True)
 def record_all(axes, out) -> None:
+    """Every axis's record fields into ``out``."""
     for k in range(axes.size):
         record_axis(axes[k], out[k])

@@ -67,6 +67,7 @@ _FIELDS = tuple(f for f in can.Message.__slots__ if f not in ("__weakref__", "da
 
 
 class NI6259Card:
+    """One NI-6259 card on a CAN bus: its scan list, its clock and its frames."""
     def __init__(self, wiring: CardWiring, sensors: SensorSource, bus: can.BusABC,
                  seed: int = 0) -> None:
         self.wiring = wiring
@@ -354,6 +355,7 @@ class CardRack:
             self._routing = False
 
     def card(self, device: str) -> NI6259Card:
+        """The card named ``device``."""
         return next(c for c in self.cards if c.wiring.device == device)
 
     def _settle(self) -> None:
@@ -371,6 +373,7 @@ class CardRack:
             time.sleep(0.0001)
 
     def advance_to(self, t: float) -> None:
+        """Every card's samples up to stand time ``t``."""
         if self._thread is None:
             self._settle()
         for card in self.cards:
@@ -388,6 +391,7 @@ class CardRack:
         self._thread.start()
 
     def shutdown(self) -> None:
+        """Stop the real-time thread."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)

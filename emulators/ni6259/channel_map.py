@@ -25,6 +25,7 @@ LINEAR, THERMOCOUPLE_T = range(len(TRANSFERS))
 
 @dataclass(frozen=True)
 class Wire:
+    """One wire from a sensor to an analog input, through its transfer."""
     physical: int  # ai index
     sensor: str
     transfer: str
@@ -87,6 +88,7 @@ def scan_codes(readings, kinds, gains, offsets, junctions, table_t, table_e, col
 
 @dataclass(frozen=True)
 class CardWiring:
+    """One card's wiring: device, CAN id, wires and the noise on unwired inputs."""
     device: str
     can_id: int
     wires: dict[int, Wire]
@@ -95,6 +97,7 @@ class CardWiring:
 
 
 def load_channel_map(path: str | Path | None = None) -> dict[str, CardWiring]:
+    """The cards' wiring (``data/channel_map.toml`` or the file at ``path``)."""
     if path is None:
         text = resources.files("emulators.ni6259").joinpath("data/channel_map.toml").read_text()
     else:

@@ -159,9 +159,11 @@ class RemoteBusServer:
 
     @property
     def url(self) -> str:
+        """The websocket URL other processes reach the bus at."""
         return f"ws://{self.host}:{self.port}/{self.token}"
 
     def close(self) -> None:
+        """Stop serving the bus."""
         self._server.shutdown()
         self._server.server_close()
         self._thread.join(timeout=2.0)

@@ -67,9 +67,11 @@ class Actuator:
 
     @property
     def velocity(self) -> float:
+        """Nut velocity in m/s."""
         return self.speed * self.metres_per_rad
 
     def encoder(self) -> int:
+        """Encoder counts."""
         return physics.encoder(self._state)
 
 

@@ -29,6 +29,7 @@ SENSORS = (
 
 @dataclass(frozen=True)
 class ComponentFault:
+    """A component fault: kind, actuator, onset, magnitude and growth."""
     kind: str
     actuator: str
     onset: float
@@ -44,6 +45,7 @@ class ComponentFault:
 
 @dataclass
 class SensorFault:
+    """A sensor fault: kind, sensor, onset and magnitude."""
     kind: str
     sensor: str
     onset: float
@@ -51,6 +53,7 @@ class SensorFault:
     _stuck: float | None = None
 
     def apply(self, t: float, value: float) -> float:
+        """The reading ``value`` at time ``t`` as the fault leaves it."""
         if t < self.onset:
             return value
         kind = self.kind
@@ -90,11 +93,13 @@ class SensorFault:
 
 @dataclass
 class FaultSchedule:
+    """A run's component and sensor faults."""
     component: list[ComponentFault]
     sensor: list[SensorFault]
 
     @classmethod
     def empty(cls) -> FaultSchedule:
+        """No faults."""
         return cls([], [])
 
     @classmethod
@@ -126,7 +131,9 @@ class FaultSchedule:
         return cls(component, sensor)
 
     def on(self, kind: str, actuator: str) -> list[ComponentFault]:
+        """The component faults of ``kind`` on ``actuator``."""
         return [f for f in self.component if f.kind == kind and f.actuator == actuator]
 
     def for_sensor(self, name: str) -> list[SensorFault]:
+        """The faults on the sensor ``name``."""
         return [f for f in self.sensor if f.sensor == name]

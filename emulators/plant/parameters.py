@@ -22,6 +22,7 @@ else:  # pragma: no cover
 
 @dataclass(frozen=True)
 class ActuatorParameters:
+    """One actuator's parameters: screw, motor, thermal and limits."""
     lead: float
     efficiency: float
     counts_per_rev: float
@@ -47,6 +48,7 @@ class ActuatorParameters:
 
 @dataclass(frozen=True)
 class CouplingParameters:
+    """The load coupling: stiffness, damping and the outputs that engage it."""
     stiffness: float
     damping: float
     nominal_output: int
@@ -55,6 +57,7 @@ class CouplingParameters:
 
 @dataclass(frozen=True)
 class VibrationParameters:
+    """The nut's vibration: ball pass, gain, noise and the spall's impulse."""
     balls_per_turn: float
     gain: float
     noise: float
@@ -67,6 +70,7 @@ class VibrationParameters:
 
 @dataclass(frozen=True)
 class NoiseParameters:
+    """The sensors' noise levels."""
     load_cell: float
     thermocouple: float
     current: float
@@ -115,6 +119,7 @@ class EnvironmentParameters:
 
     @property
     def clean(self) -> bool:
+        """Whether every disturbance is off."""
         return self == EnvironmentParameters()
 
 
@@ -145,6 +150,7 @@ def load_environment(name_or_path: str | Path | None) -> EnvironmentParameters:
 
 @dataclass(frozen=True)
 class StandParameters:
+    """The whole stand's parameters."""
     ambient_temperature: float
     bus_voltage: float
     nominal: ActuatorParameters

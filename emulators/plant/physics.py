@@ -92,6 +92,7 @@ def resistance(a) -> float:
 
 @njit(cache=True)
 def encoder(a) -> int:
+    """Encoder counts, rounded."""
     return math.floor(a.angle * a.counts_per_rad + 0.5)
 
 

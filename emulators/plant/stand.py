@@ -142,6 +142,7 @@ class Stand:
     # -- the axis interface (called by the Galil servo loop) --------------------------------
 
     def set_outputs(self, bits: int) -> None:
+        """Output bits: the coupling's solenoids engage the load on one actuator."""
         c = self.params.coupling
         self.outputs = bits
         if bits & (1 << (c.nominal_output - 1)):
@@ -189,6 +190,7 @@ class Stand:
 
     @property
     def position_sensor_faults(self) -> bool:
+        """Whether a position sensor fault is injected."""
         return self._encoder_faults
 
     def position_sensor_error(self, axis: int) -> int:
@@ -201,6 +203,7 @@ class Stand:
         return self.encoder(axis) - self.actuators[axis].encoder()
 
     def analog_input(self, channel: int) -> float:
+        """An analog input's volts: the current monitors on AN1–3."""
         if 1 <= channel <= 3:
             amps = np.array([[self.actuators[channel - 1].current]])
             return float(self._monitor(amps, np.array([self.t]), (channel - 1,))[0, 0])
@@ -241,6 +244,7 @@ class Stand:
         return np.maximum(np.minimum(readings, 10.0), -10.0, out=readings)
 
     def digital_inputs(self) -> int:
+        """The digital inputs (none active)."""
         return 0xFF
 
     # -- sensors for the DAQ cards ------------------------------------------------------------
@@ -305,14 +309,17 @@ class Stand:
     # -- what the tests and the bridge read directly ---------------------------------------
 
     def temperatures(self, role: str) -> tuple[float, float, float]:
+        """Winding, housing and nut temperature of ``role``."""
         act = self.actuators[ROLES.index(role)]
         return act.t_winding, act.t_housing, act.t_nut
 
     @property
     def motor_failed(self) -> bool:
+        """Whether any motor has failed."""
         return any(a.motor_failed for a in self.actuators)
 
     def describe(self) -> dict[str, float]:
+        """Time, force and currents (for status lines)."""
         return {"t": self.t, "force": self.force,
                 **{f"{r}_current": a.current for r, a in zip(ROLES, self.actuators, strict=True)}}
 

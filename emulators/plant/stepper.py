@@ -21,6 +21,7 @@ class StandStepper:
         self.dt = 1.0 / rate
 
     def advance_to(self, t: float) -> None:
+        """Step the stand at its own rate up to stand time ``t``."""
         stand, dt, command = self.stand, self.dt, self.command
         while stand.t + dt <= t + 1e-12:
             stand.step(command(stand.t), dt)

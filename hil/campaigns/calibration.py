@@ -42,6 +42,7 @@ RTF_JAM = {"kind": "jam", "actuator": "faulty", "onset": 0.0, "magnitude": 1.0,
 
 @dataclass
 class RunResult:
+    """One run to failure: when it failed, its temperatures, currents and tracking."""
     failed_at: float | None  # s
     housing_peak: float  # °C
     housing_at_end: float
@@ -125,6 +126,7 @@ def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty
 
 
 def main() -> int:
+    """The three paper cases on seed 0 against the paper's failure times."""
     for load_lb, minutes in PAPER_FAILURE_MIN.items():
         r = run_to_failure(load_lb, max_minutes=minutes * 2)
         got = "no failure" if r.failed_at is None else f"{r.failed_at / 60:.2f} min"

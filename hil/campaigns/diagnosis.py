@@ -181,6 +181,7 @@ def flight_of(spec: Spec):
 
 
 def scenario_of(spec: Spec):
+    """The scenario a campaign spec runs: a profile or a flight, its fault and its stand."""
     from hil.scenario.config import SafetyLimits, scenario_from_dict
 
     if spec.shape == "flight":
@@ -266,6 +267,7 @@ def executor_for(scheduler: str | None, workers: int | None) -> Executor:
 
 def run_campaign(specs: list[Spec], executor: Executor, model_path: str | None = None,
                  progress: Callable[[int, int], None] | None = None) -> list[dict]:
+    """Run ``specs`` on ``executor``; a spec whose run fails is scored as an error, not lost."""
     futures = {executor.submit(run_scenario, s, model_path): s.index for s in specs}
     results: list[dict] = []
     for k, fut in enumerate(as_completed(futures), 1):
@@ -342,6 +344,7 @@ def score(results: list[dict], model: int) -> dict:
 
 
 def table_text(s: dict) -> str:
+    """A campaign's table as text, in the paper's Table 5/7 columns."""
     lines = [f"Model {s['model']}: {s['scenarios']} scenarios",
              f"{'fault':32s} {'scenarios':>9s} {'correct':>8s} {'% accuracy':>10s} "
              f"{'% singleton':>11s}"]
@@ -363,6 +366,7 @@ def table_text(s: dict) -> str:
 
 
 def write_outputs(s: dict, out_dir: Path, stem: str) -> dict[str, str]:
+    """The campaign's CSV, PNG and JSON in ``out_dir``; returns their paths."""
     import csv
 
     out_dir.mkdir(parents=True, exist_ok=True)

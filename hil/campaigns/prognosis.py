@@ -43,6 +43,7 @@ CURVE_STEP = 5.0
 
 @dataclass(frozen=True)
 class Case:
+    """One article of the prognosis campaign: load, seed, interval and environment."""
     load_lb: float
     seed: int
     interval: float = 30.0  # s between predictions
@@ -139,6 +140,7 @@ def summarise(results: list[dict]) -> dict:
 
 
 def summary_text(s: dict) -> str:
+    """The prognosis campaign's summary as text."""
     lines = [f"{'load':>7s} {'runs':>4s} {'failure (min)':>14s} {'paper':>6s} "
              f"{'housing at failure':>19s} {'90 % band held it':>18s} {'band (min)':>10s}"]
     for name, row in s["by_load"].items():
@@ -159,6 +161,7 @@ def summary_text(s: dict) -> str:
 
 def cases(runs: int, first_seed: int, loads: tuple[float, ...] | None = None,
           interval: float = 30.0, environment: str = "clean") -> list[Case]:
+    """``runs`` articles per load from ``first_seed``."""
     return [Case(load, seed, interval, environment)
             for seed in range(first_seed, first_seed + runs)
             for load in (loads or tuple(PAPER_FAILURE_MIN))]

@@ -1,2 +1,1 @@
-"""Flights: the aircraft adapter (ERITS loads) and flight replay, logged or live.
-"""
+"""Flights: the aircraft adapter (ERITS loads) and flight replay, logged or live."""

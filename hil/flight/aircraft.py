@@ -51,6 +51,7 @@ BOUND_EVENTS = {FLAG_ERITS_BOUND: "ERITS bounded: load factor at or below the ER
 
 
 def load_config(path: str | Path | None = None) -> dict:
+    """The aircraft configuration (``data/aircraft.toml`` or the file at ``path``)."""
     if path is None:
         text = resources.files("hil").joinpath("data/aircraft.toml").read_text()
     else:
@@ -110,6 +111,7 @@ class RegimeClassifier:
         self._above_since: float | None = None
 
     def update(self, t: float, nz: float) -> str:
+        """The regime after a load factor ``nz`` at time ``t`` (with the table's hold times)."""
         if self.regime == "level":
             if nz > self.enter:
                 if self._above_since is None:
@@ -135,11 +137,13 @@ class ServoCalibration:
 
     @classmethod
     def from_params(cls, params: dict[str, float], channel: int) -> ServoCalibration:
+        """The calibration of servo output ``channel`` from the vehicle's parameters."""
         p = f"SERVO{channel}_"
         return cls(params.get(p + "MIN", 1100.0), params.get(p + "TRIM", 1500.0),
                    params.get(p + "MAX", 1900.0), bool(params.get(p + "REVERSED", 0.0)))
 
     def normalise(self, pwm: float) -> float:
+        """A PWM value as −1…+1 about trim (reversed where the vehicle says so)."""
         if pwm >= self.trim:
             x = (pwm - self.trim) / max(self.maximum - self.trim, 1.0)
         else:
@@ -261,13 +265,16 @@ class FlightProfile:
         return max(0, min(self.block.n_samples - 1, math.floor(t * self.rate + 1e-6)))
 
     def position(self, t: float) -> float:
+        """Setpoint position (m) at stand time ``t``."""
         return float(self._x[self._index(t)])
 
     def force(self, t: float) -> float:
+        """Setpoint force (N) at stand time ``t``."""
         return float(self._f[self._index(t)])
 
     #: a flight has no duty cycle for the prognoser's covariance to repeat
     duty_period: float | None = None
 
     def moving(self, t: float) -> bool:
+        """Always True: a flight never rests."""
         return True

@@ -152,6 +152,7 @@ def read_flight(source: str | Path) -> tuple[AircraftLog, str]:
 
 def replay_scenario(path: str | Path, control_rate: float = 100.0,
                     injections: str | None = None) -> tuple[Scenario, Inputs]:
+    """A scenario replaying the flight log at ``path``, and what the run takes from it."""
     log, stem = read_flight(path)
     name = f"replay-{stem}" + (f"-{Path(injections).stem}" if injections else "")
     return flight_scenario(log, name, control_rate, injections=injections)
@@ -272,12 +273,15 @@ class LiveFlightProfile:
         return math.floor(t * self.rate + 1e-6)
 
     def position(self, t: float) -> float:
+        """Setpoint position (m) at stand time ``t``."""
         return self._play(self._k(t))[0]
 
     def force(self, t: float) -> float:
+        """Setpoint force (N) at stand time ``t``."""
         return self._play(self._k(t))[1]
 
     def moving(self, t: float) -> bool:
+        """Always True: a flight never rests."""
         return True
 
 

@@ -96,6 +96,7 @@ class OnlineDiagnosis:
         self._due: float | None = None  # stand time of the next hand-over
 
     def __call__(self, block: SampleBlock) -> None:
+        """Take a block; diagnose what has gathered once a span of it is in."""
         self._gathered.append(block)
         t = block.t_last
         if self._due is None:
@@ -111,6 +112,7 @@ class OnlineDiagnosis:
                 self._emit(m, d.add(block))
 
     def finish(self, cut_short: bool = False) -> None:
+        """Diagnose what is left, and each model's end (``cut_short``: the run was tripped)."""
         self._hand_over()
         for m, d in self.diagnosers.items():
             self._emit(m, d.finish(cut_short))
@@ -125,4 +127,5 @@ class OnlineDiagnosis:
                 self.show(m, e)
 
     def result(self, m: int = 1):
+        """Model ``m``'s diagnosis so far."""
         return self.diagnosers[m].result

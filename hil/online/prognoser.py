@@ -30,6 +30,7 @@ TRAJECTORY_UNITS = ("s", "degC", "degC", "degC")
 
 @dataclass(frozen=True)
 class Schedule:
+    """When predictions are due and whether a busy worker skips one."""
     interval: float = 30.0  # s of stand time between predictions
     keep_all: bool = True  # lockstep: queue every prediction; real time: skip when busy
 
@@ -53,12 +54,14 @@ class OnlinePrognosis:
         self.t = 0.0
 
     def confirm(self, fault: str, t: float) -> None:
+        """Arm the prognoser with a confirmed ``fault`` at time ``t``."""
         if self.prognoser.fault is None:
             self.prognoser.confirm_fault(fault)
             if self.prognoser.fault is not None and self.recorder is not None:
                 self.recorder.event(t, "prognosis.armed", f"prognosis armed by {fault}")
 
     def __call__(self, block: SampleBlock) -> None:
+        """Take a block: add the health feature, collect finished predictions, submit due ones."""
         if block.stream != Stream.DAQ_LOW or self.feature not in block.channels:
             return
         y = block.column(self.feature)
@@ -119,6 +122,7 @@ class OnlinePrognosis:
 
     @staticmethod
     def prediction_block(p: Prediction) -> SampleBlock:
+        """A prediction as a one-row SampleBlock for the recording."""
         lo, hi = p.eol_bounds
         row = [p.t_p, p.eol_mean, lo, hi, p.rul_mean, p.crossing_fraction]
         return SampleBlock("prognosis", p.t_p, None, PREDICTION_CHANNELS, PREDICTION_UNITS,

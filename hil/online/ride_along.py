@@ -36,6 +36,7 @@ def prognosis_config(sc: Scenario) -> PrognosisConfig:
 
 
 class Reasoning:
+    """The reasoning a run carries: the diagnoser, the prognoser and their status and summary."""
     def __init__(self, sc: Scenario, recorder=None, say: Callable[[str], None] | None = None,
                  lockstep: bool = True, config: PrognosisConfig | None = None) -> None:
         self.say = say or (lambda text: None)
@@ -57,6 +58,7 @@ class Reasoning:
                                show=self._diagnosis_event)
 
     def __call__(self, block: SampleBlock) -> None:
+        """Feed a block to the diagnoser and the prognoser (and follow coupling switches)."""
         if self._start is None:
             self._start = block.t0
         if self._switches and block.t0 >= self._start + self._switches[0][0]:
@@ -90,6 +92,7 @@ class Reasoning:
                  f"(90 %: {lo / 60:.2f}–{hi / 60:.2f}), RUL {p.rul_mean / 60:.2f} min")
 
     def status(self) -> str:
+        """The reasoning's status-line text."""
         d = self.diagnosis.result(1)
         if d.detected_at is None:
             text = "diag: nominal"
@@ -101,10 +104,12 @@ class Reasoning:
         return text
 
     def finish(self, cut_short: bool = False) -> None:
+        """Finish both: the diagnoser's last windows, the prognoser's pending predictions."""
         self.diagnosis.finish(cut_short)
         self.prognosis.finish()
 
     def summary(self) -> list[str]:
+        """The reasoning's result as lines for the console."""
         d = self.diagnosis.result(1)
         lines = []
         for seg in self.segments:
@@ -142,6 +147,7 @@ class Reasoning:
         return d
 
     def prognosis_dict(self) -> dict:
+        """The predictions as plain dicts for JSON."""
         out = []
         for p in self.prognosis.predictions:
             lo, hi = p.eol_bounds

@@ -44,6 +44,7 @@ class CollectionPolicy:
 
     @classmethod
     def from_stand(cls, stand: dict) -> CollectionPolicy:
+        """The policy from a stand file's ``[recording]``."""
         rec = stand.get("recording", {})
         return cls(mode=str(rec.get("policy", "full")),
                    snapshot_seconds=float(rec.get("snapshot_seconds", 1.0)),
@@ -53,6 +54,7 @@ class CollectionPolicy:
                    relevant={k: tuple(v) for k, v in rec.get("relevant", {}).items()})
 
     def describe(self) -> str:
+        """The policy in words, for the console and the recording."""
         if self.mode == "full":
             return "full rate: every stream continuously"
         return (f"paper (Sec. III.D): low-rate streams continuously; 20 kHz snapshots of "
@@ -104,6 +106,7 @@ class PolicyRecorder:
         return getattr(self._recorder, name)
 
     def add(self, block: SampleBlock) -> None:
+        """Take a block: slow streams go on, fast ones are kept as the policy says."""
         if self.policy.mode == "full" or block.stream not in self.policy.streams or (
                 not block.rate):
             self._recorder.add(block)
@@ -157,6 +160,7 @@ class PolicyRecorder:
             self._done_until[block.stream] = float(times[np.flatnonzero(keep)[-1]] + 2 * half)
 
     def event(self, t: float, kind: str, text: str, candidates: tuple[str, ...] = ()) -> None:
+        """An event to the recorder; a detection triggers the policy's capture."""
         self._recorder.event(t, kind, text)
         if self.policy.mode != "full" and kind.endswith(".detection"):
             self.trigger(t, candidates)

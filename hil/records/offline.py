@@ -34,6 +34,7 @@ def _json(value, default):
 
 
 class Recording(NamedTuple):
+    """A recording read back: its blocks, stand, watched actuator and properties."""
     blocks: list[SampleBlock]  # every stream's blocks, in time order
     stand: dict  # the stand configuration the run used
     actuator: str  # the watched test actuator
@@ -67,6 +68,7 @@ def recording_context(path: Path, needs: tuple[str, ...] = ()) -> Recording:
 
 def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None,
                        tree: str = "lazy", search: str = "best_first") -> dict:
+    """Diagnose a recording offline, as the run would have; the result as a dict."""
     blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])
     # the recorded stand's environment picks its nominal model, as online
     environment = stand.get("links", {}).get("environment", "clean")
@@ -81,6 +83,7 @@ def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None,
 
 
 def fit_recordings(paths: list[Path], out: Path) -> Path:
+    """Fit a nominal model from recordings of nominal runs; returns the model's path."""
     runs = []
     for p in paths:
         blocks, stand, actuator, _ = recording_context(p, NEEDS["diagnose"])

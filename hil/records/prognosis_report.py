@@ -30,6 +30,7 @@ TRAJECTORY_LAMBDAS = (0.5, 0.7, 0.85)
 
 
 def table8(predictions: list[Prediction], true_eol: float) -> dict:
+    """The paper's Table 8 for ``predictions`` against the ``true_eol``."""
     preds = [p for p in predictions if p.t_p < true_eol]
     if not preds:
         return {"true_eol": true_eol, "rows": [], "note": "no prediction before the end of life"}
@@ -80,6 +81,7 @@ def _convergence(preds: list[Prediction], true_eol: float) -> float:
 
 
 def table_text(t: dict, title: str = "") -> str:
+    """Table 8 as text."""
     lines = [title] if title else []
     lines.append(f"true EOL {t['true_eol'] / 60:.2f} min")
     if not t["rows"]:
@@ -117,6 +119,7 @@ def _minutes(seconds: float) -> str:
 
 
 def write_csv(t: dict, path: Path) -> None:
+    """Table 8 as CSV."""
     import csv
 
     with open(path, "w", newline="") as f:
@@ -209,6 +212,7 @@ def housing_series(blocks, channel: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def true_end_of_life(t: np.ndarray, y: np.ndarray, threshold: float) -> float | None:
+    """When ``y`` first reached ``threshold`` (None if it never did)."""
     above = np.flatnonzero(y >= threshold)
     return float(t[above[0]]) if above.size else None
 

@@ -102,6 +102,7 @@ class Recorder:
             raise RuntimeError(f"TDMS writer for {self.path}: {reply}")
 
     def add(self, block: SampleBlock) -> None:
+        """Queue a block for the next segment."""
         if block.n_samples:
             self._pending[block.stream].append(block)
 
@@ -147,6 +148,7 @@ class Recorder:
         self._expect("flushed")
 
     def close(self, properties: dict[str, object] | None = None) -> None:
+        """Write what is pending and close the file, with ``properties`` at its root."""
         if self.closed:
             return
         self.closed = True
@@ -176,6 +178,7 @@ class Batch:
 
     @classmethod
     def of(cls, blocks: list[SampleBlock]) -> Batch:
+        """Blocks of one stream joined into one batch."""
         first = blocks[0]
         regular = first.rate is not None
         header = replace(first, data=first.data[:0],
@@ -277,6 +280,7 @@ class SegmentWriter:
         self.closed = False
 
     def write(self, batches: dict[str, Batch], events: list[tuple[float, str, str]]) -> None:
+        """One TDMS segment of ``batches`` and ``events``."""
         objects: list = []
         for stream, batch in batches.items():
             for part, piece in self._split_at_jumps(stream, batch):
@@ -411,6 +415,7 @@ class SegmentWriter:
         return self._kinds[key]
 
     def close(self, properties: dict[str, object]) -> None:
+        """Write the root ``properties`` and close the file."""
         if self.closed:
             return
         if properties:
@@ -595,6 +600,7 @@ def _group_blocks(stream: str, group, books) -> list[SampleBlock]:
 
 
 def read_events(path: str | Path) -> list[tuple[float, str, str]]:
+    """A recording's events: time, kind, text."""
     tdms = open_tdms(path)
     if EVENTS not in [g.name for g in tdms.groups()]:
         return []
@@ -604,6 +610,7 @@ def read_events(path: str | Path) -> list[tuple[float, str, str]]:
 
 
 def read_properties(path: str | Path) -> dict[str, object]:
+    """A recording's root properties."""
     return dict(open_tdms(path).properties)
 
 

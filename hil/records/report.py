@@ -201,6 +201,7 @@ def _events_panel(ax, events: list[dict], t_end: float) -> None:
 
 
 def format_summary(summary: dict) -> str:
+    """A run's summary as text."""
     lines = [f"recording  {summary['recording']}",
              f"scenario   {summary.get('scenario')}",
              f"end        {summary.get('end', '?')}: {summary.get('reason', '')}"]

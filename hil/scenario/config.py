@@ -28,6 +28,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class SafetyLimits:
+    """The supervisor's limits: current, temperature, travel, silence and lateness."""
     current_limit: float = 6.0  # A, all three motors together (the 28 V supply)
     current_window: float = 0.1  # s the combined current is averaged over
     temperature_abort: float = 60.0  # °C on either housing thermocouple
@@ -43,6 +44,7 @@ class SafetyLimits:
 
 @dataclass
 class Scenario:
+    """One run: its profile, faults, couplings, limits, stand and links."""
     name: str = "run"
     seed: int = 0
     actuator: str = "faulty"  # the coupled, driven test actuator
@@ -57,10 +59,12 @@ class Scenario:
 
     @property
     def duration(self) -> float:
+        """Seconds the profile lasts."""
         return self.profile.duration
 
 
 def embedded_stand() -> dict:
+    """The shipped stand file (``data/flea.toml``) as a table."""
     text = resources.files("hil").joinpath("data/flea.toml").read_text()
     return tomllib.loads(text)
 
@@ -380,4 +384,5 @@ def load_injections(name_or_path: str | Path, duration: float) -> Injections:
 
 
 def shipped_scenarios() -> list[str]:
+    """The names of the shipped scenarios."""
     return _shipped("scenarios")

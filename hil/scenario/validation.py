@@ -49,6 +49,7 @@ class Problems:
         self.items: list[str] = []
 
     def add(self, key: str, text: str) -> None:
+        """Note a problem with ``key``."""
         self.items.append(f"{self.source}: {key}: {text}")
 
     def __bool__(self) -> bool:
@@ -67,6 +68,7 @@ class Value:
     open_lo: bool = False  # lo itself is not allowed
 
     def problem(self, value: object) -> str | None:
+        """What is wrong with ``value`` (None: nothing)."""
         kind = self.kind
         if kind is float:
             if isinstance(value, bool) or not isinstance(value, int | float):
@@ -230,6 +232,7 @@ STAND = Table({
 
 
 def profile_schema(shapes: tuple[str, ...]) -> Table:
+    """The schema of a ``[profile]`` table."""
     return Table({
         "shape": Value(str, choices=shapes),
         "amplitude": Value(float, 0.0, 0.05),
@@ -258,6 +261,7 @@ SAFETY = Table({
 
 def fault_schema(component: tuple[str, ...], sensor: tuple[str, ...],
                  actuators: tuple[str, ...], sensors: tuple[str, ...]) -> Table:
+    """The schema of a ``[[fault]]`` table."""
     return Table({
         "kind": Value(str, choices=component + sensor),
         "actuator": Value(str, choices=actuators),

@@ -38,6 +38,7 @@ class Bench:
     emulators: dict[str, object] = field(default_factory=dict)
 
     def close(self) -> None:
+        """Close every part, last opened first, whatever one of them raises."""
         for close in reversed(self.closers):
             with contextlib.suppress(Exception):  # closing goes on whatever one part says
                 close()

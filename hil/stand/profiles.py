@@ -51,6 +51,7 @@ def duty_period(motion: float, cooldown: float) -> float | None:
 
 @dataclass(frozen=True)
 class Profile:
+    """One of the paper's shapes: amplitude, frequency, duty cycle and load."""
     shape: str = "sine"
     amplitude: float = 0.040  # m (80 mm peak to peak)
     frequency: float = 0.25  # Hz (the sweep's start)
@@ -71,9 +72,11 @@ class Profile:
 
     @property
     def duty_period(self) -> float | None:
+        """The motion-and-cooldown period (s), or None without a cooldown."""
         return duty_period(self.motion, self.cooldown)
 
     def moving(self, t: float) -> bool:
+        """Whether the profile moves at stand time ``t`` (not in its cooldown)."""
         if self.motion == 0:
             return True
         return (t % (self.motion + self.cooldown)) < self.motion
@@ -98,6 +101,7 @@ class Profile:
         return 0.0
 
     def force(self, t: float) -> float:
+        """Setpoint force (N) at stand time ``t``: the load while moving, none in cooldown."""
         return self.load if self.moving(t) else 0.0
 
 

@@ -65,6 +65,7 @@ FORCE_JUDGED_N = 20.0
 
 @dataclass
 class RunResult:
+    """How a run ended and what it measured."""
     scenario: str
     end: str  # "complete", or the trip kind
     reason: str
@@ -90,6 +91,7 @@ class RunResult:
     failure_time: float | None = None
 
     def as_dict(self) -> dict:
+        """The result as a plain dict (for JSON)."""
         return dict(self.__dict__)
 
 

@@ -41,6 +41,7 @@ class Trip:
 
     @property
     def exit_code(self) -> int:
+        """The exit status of this kind of end."""
         if self.unsafe:
             return EXIT_UNSAFE
         if self.planned:
@@ -49,6 +50,7 @@ class Trip:
 
 
 class Supervisor:
+    """The safety supervisor: every limit of the run, checked each control cycle."""
     def __init__(self, limits: SafetyLimits) -> None:
         self.limits = limits
         self._currents: deque[tuple[float, float]] = deque()
@@ -108,6 +110,7 @@ class Supervisor:
 
     def check(self, now: float, currents: list[float] | None,
               housings: dict[str, float], positions: dict[str, float]) -> Trip | None:
+        """The first limit the cycle's readings pass (None: none)."""
         lim = self.limits
         if currents is not None:
             total = sum(abs(i) for i in currents)

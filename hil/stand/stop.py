@@ -108,6 +108,7 @@ class StopGuard:
 
     @property
     def armed(self) -> bool:
+        """Whether a run is armed (a stop must go through the safe stop)."""
         return self._depth > 0
 
     @contextlib.contextmanager

@@ -67,6 +67,7 @@ class Watchdog:
         ])
 
     def start(self) -> str:
+        """The command that starts the watchdog thread."""
         return f"XQ {LABEL},{THREAD}"
 
     def describe(self, running: bool) -> str:

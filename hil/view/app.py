@@ -37,6 +37,7 @@ class Store:
         self.ended = False
 
     def since(self, rows: int, events: int, predictions: int):
+        """What arrived since the given counts, and the state (for a session's next update)."""
         with self.lock:
             return (self.rows[rows:], self.events[events:], self.predictions[predictions:],
                     dict(self.state), self.ended)

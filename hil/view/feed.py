@@ -105,6 +105,7 @@ class ViewFeed:
             self._next_row = (math.floor(block.t_last * ROW_RATE) + 1) / ROW_RATE
 
     def event(self, t: float, kind: str, text: str) -> None:
+        """Queue an event for the view."""
         self._queue.append(("event", (t, kind, text)))
 
     # -- the sender ------------------------------------------------------------------------
@@ -194,14 +195,17 @@ class ViewTap:
         return getattr(self._recorder, name)
 
     def add(self, block) -> None:
+        """Give a block to the view and the recorder."""
         self._feed.block(block)
         self._recorder.add(block)
 
     def event(self, t: float, kind: str, text: str, candidates: tuple[str, ...] = ()) -> None:
+        """Give an event to the view and the recorder."""
         self._feed.event(t, kind, text)
         self._recorder.event(t, kind, text, candidates)
 
     def close_view(self) -> None:
+        """Stop feeding the view."""
         self._feed.close()
 
 

@@ -46,6 +46,7 @@ class ViewConfig:
 
     @classmethod
     def of(cls, stand: dict, actuator: str, safety, title: str = "") -> ViewConfig:
+        """The view's configuration from the stand file, the watched actuator and the limits."""
         return cls(axes=dict(stand["axes"]), actuator=actuator,
                    counts_per_metre=float(stand["scales"]["counts_per_metre"]),
                    amps_per_volt=float(stand["galil"].get("amplifier_amps_per_volt", 1.0)),
@@ -57,6 +58,7 @@ class ViewConfig:
                    else None, title=title)
 
     def as_dict(self) -> dict:
+        """The configuration as a plain dict (for the view's process)."""
         return {"axes": self.axes, "actuator": self.actuator,
                 "counts_per_metre": self.counts_per_metre, "amps_per_volt": self.amps_per_volt,
                 "load_cell_volts_per_newton": self.load_cell_volts_per_newton,
@@ -191,6 +193,7 @@ class ViewModel:
     # -- events ------------------------------------------------------------------------
 
     def event(self, t: float, kind: str, text: str) -> None:
+        """Take an event: the diagnosis panel follows the diagnoser's events."""
         self.events.append((t, kind, text))
         d = self.diagnosis
         if kind.startswith("diagnosis.model1."):

@@ -150,6 +150,7 @@ def _recording(path: str, address: str) -> int:
 
 
 def main(argv: list[str]) -> int:
+    """The live view's process: ``live`` or ``recording``."""
     if argv and argv[0] == "live":
         return _live(argv[1])
     if argv and argv[0] == "recording":

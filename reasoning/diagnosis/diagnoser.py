@@ -36,6 +36,7 @@ SATURATION_CURRENT = 9.0
 
 @dataclass(frozen=True)
 class DiagnosisEvent:
+    """One event of a diagnosis: detection, ambiguity, feature or diagnosis."""
     t: float
     kind: str  # "detection", "ambiguity", "feature", "diagnosis"
     text: str
@@ -44,6 +45,7 @@ class DiagnosisEvent:
 
 @dataclass
 class Diagnosis:
+    """A diagnosis: when, its candidates, whether final, and the features asked."""
     detected_at: float | None = None
     candidates: list[str] = field(default_factory=list)
     final: bool = False
@@ -55,9 +57,11 @@ class Diagnosis:
 
     @property
     def nominal(self) -> bool:
+        """Whether nothing was detected."""
         return self.detected_at is None
 
     def as_dict(self) -> dict:
+        """The diagnosis as a plain dict (for JSON)."""
         return dict(self.__dict__)
 
 
@@ -247,6 +251,7 @@ class Diagnoser:
         return out
 
     def feature_value(self, feature: str) -> float | None:
+        """A feature's value from the data since detection (None where it cannot say)."""
         if feature == "vibration_energy":
             return self.vibration_ratio()
         if feature == "current_saturation":

@@ -52,11 +52,13 @@ class Wiring:
     accel: Signal = Signal(Stream.DAQ_HIGH, "accel_faulty", 1 / 0.1)  # V → g
 
     def signals(self) -> dict[str, Signal]:
+        """Every column's signal, by name."""
         return {name: getattr(self, name) for name in COLUMNS}
 
 
 def wiring_for(axis: str, role: str, counts_per_metre: float, amps_per_volt: float,
                newtons_per_volt: float, g_per_volt: float) -> Wiring:
+    """The wiring of a test actuator: its axis, role and the stand's scales."""
     return Wiring(Signal(Stream.DATA_RECORD, f"{axis}.motor_position", 1 / counts_per_metre),
                   Signal(Stream.DATA_RECORD, f"{axis}.analog_in", amps_per_volt),
                   Signal(Stream.DAQ_LOW, "load_cell", newtons_per_volt),
@@ -84,6 +86,7 @@ class Frames:
 
     @staticmethod
     def join(parts: Sequence[Frames]) -> Frames:
+        """Frames one after another."""
         if not parts:
             return Frames(np.zeros(0), {c: np.zeros(0) for c in COLUMNS})
         return Frames(np.concatenate([p.t for p in parts]),
@@ -116,6 +119,7 @@ class AccelRing:
         self.n = 0
 
     def add(self, t: np.ndarray, v: np.ndarray) -> None:
+        """Add samples (the oldest go once the ring is full)."""
         if t.size > self.size:
             t, v = t[-self.size:], v[-self.size:]
         k = (self.n + np.arange(t.size)) % self.size
@@ -124,6 +128,7 @@ class AccelRing:
         self.n += t.size
 
     def window(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+        """Samples with ``t0 <= t < t1``, in time order."""
         keep = (self.t >= t0) & (self.t < t1)
         order = np.argsort(self.t[keep])
         return self.t[keep][order], self.v[keep][order]
@@ -151,6 +156,7 @@ class FrameBuilder:
         self._mean: dict[str, bool] = {}
 
     def add(self, block: SampleBlock) -> None:
+        """Take a block: the columns of the frame's signals it carries."""
         columns = self._index.get((block.stream, block.channels))
         if columns is None:
             columns = {name: block.channels.index(s.channel)

@@ -61,6 +61,7 @@ def force_rate(force: np.ndarray, dt: float) -> np.ndarray:
 
 def current_regressors(v: np.ndarray, a: np.ndarray, force: np.ndarray,
                        rate: np.ndarray | None = None) -> np.ndarray:
+    """The current model's regressors: a, v, sign(v), the load driving or driven, 1, dF/dt."""
     drive = force * v >= 0
     rate = np.zeros_like(v) if rate is None else rate
     return np.column_stack([a, v, np.tanh(v / SIGN_SPEED), np.where(drive, force, 0.0),
@@ -69,6 +70,7 @@ def current_regressors(v: np.ndarray, a: np.ndarray, force: np.ndarray,
 
 @dataclass
 class ThermalParameters:
+    """Model 1's thermal parameters: heat in, between the nodes and out."""
     a_cu: float = 0.05  # K/s per A² into the winding
     b_wh: float = 0.057  # 1/s, winding → housing
     b_hw: float = 0.0055  # 1/s, housing ← winding
@@ -101,6 +103,7 @@ class ThermalObserver:
 
     def run(self, current: np.ndarray, work: np.ndarray, dt: float,
             first_reading: float) -> np.ndarray:
+        """The housing temperature from ``current`` and ``work``, sample by sample."""
         if self.t_w is None:
             self.start(first_reading)
         assert self.t_w is not None
@@ -136,10 +139,12 @@ class NominalModel:
     source: list[str] = field(default_factory=list)
 
     def save(self, path: str | Path) -> None:
+        """Write the model as JSON."""
         Path(path).write_text(json.dumps(asdict(self), indent=1))
 
     @classmethod
     def load(cls, path: str | Path) -> NominalModel:
+        """A model saved with :meth:`save`; a file that is not one is a ValueError."""
         try:
             data = json.loads(Path(path).read_text())
             current = list(data["current"])
@@ -155,6 +160,7 @@ class NominalModel:
 
     def predict_current(self, v: np.ndarray, a: np.ndarray, force: np.ndarray,
                         rate: np.ndarray | None = None) -> np.ndarray:
+        """The current the model predicts for the motion and the load."""
         return current_regressors(v, a, force, rate) @ np.asarray(self.current)
 
 

@@ -181,6 +181,7 @@ class ResidualGenerator:
     # -- windows --------------------------------------------------------------------------------
 
     def add(self, frames: Frames) -> list[Window]:
+        """Take frames; the windows they complete."""
         if len(frames) == 0:
             return []
         fr = frames if self._tail is None else Frames.join([self._tail, frames])

@@ -36,6 +36,7 @@ SLOPES = ("+", "-", "0", "*", "=", "?")
 
 @dataclass(frozen=True)
 class Signature:
+    """A fault's signature: magnitude and slope of each residual, its modes and its delay."""
     fault: str
     label: str
     magnitude: dict[str, str]
@@ -45,6 +46,7 @@ class Signature:
     modes: dict[str, dict[str, str]] = field(default_factory=dict)  # mode → channel → symbol
 
     def predicts(self, channel: str, mode: str | None) -> str:
+        """The symbol the fault predicts on ``channel`` in operating ``mode``."""
         if mode is not None and channel in self.modes.get(mode, {}):
             return self.modes[mode][channel]
         return self.magnitude[channel]
@@ -52,6 +54,7 @@ class Signature:
 
 @dataclass
 class SignatureTable:
+    """A model's signature table: channels, delays, modes and the faults' signatures."""
     model: int
     channels: tuple[str, ...]
     delay: dict[str, float]
@@ -61,6 +64,7 @@ class SignatureTable:
     modes: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def mode_of(self, load: float) -> str | None:
+        """The operating mode at ``load`` (None: none of the table's)."""
         for name, cond in self.modes.items():
             if abs(load) >= cond.get("load_above", float("inf")):
                 return name
@@ -68,6 +72,7 @@ class SignatureTable:
 
     @classmethod
     def load(cls, path: str | Path) -> SignatureTable:
+        """A signature table from a TOML file."""
         where = str(path)
         try:
             data = tomllib.loads(Path(path).read_text())
@@ -77,12 +82,14 @@ class SignatureTable:
 
     @classmethod
     def shipped(cls, model: int) -> SignatureTable:
+        """The shipped table of Model ``model``."""
         text = resources.files("reasoning.diagnosis").joinpath(
             f"data/model{model}_signatures.toml").read_text()
         return cls.from_dict(tomllib.loads(text), f"model{model}_signatures.toml")
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "<table>") -> SignatureTable:
+        """A signature table from a parsed table; an error names ``where``."""
         try:
             channels = tuple(data["channels"])
             table = cls(int(data["model"]), channels,
@@ -138,6 +145,7 @@ class SignatureTable:
     def prune(self, candidates: list[str], t: float, t_detect: float,
               magnitudes: dict[str, str], slopes: dict[str, str],
               stuck: set[str], mode: str | None = None) -> list[str]:
+        """The candidates consistent with the symbols seen so far."""
         return [f for f in candidates
                 if self.consistent(f, t, t_detect, magnitudes, slopes, stuck, mode)]
 

@@ -30,12 +30,14 @@ else:  # pragma: no cover
 
 @dataclass(frozen=True)
 class Feature:
+    """A fault feature: its levels and the edges between them."""
     name: str
     levels: tuple[str, ...]
     edges: tuple[float, ...]  # level k covers edges[k-1] ≤ value < edges[k]
     default: str
 
     def level(self, value: float) -> str:
+        """The level of ``value``."""
         for k, edge in enumerate(self.edges):
             if value < edge:
                 return self.levels[k]
@@ -44,20 +46,24 @@ class Feature:
 
 @dataclass
 class FeatureTable:
+    """The fault-feature table: features and each fault's level of each."""
     features: dict[str, Feature]
     table: dict[str, dict[str, str]] = field(default_factory=dict)
 
     @classmethod
     def load(cls, path: str | Path) -> FeatureTable:
+        """A feature table from a TOML file."""
         return cls.from_dict(tomllib.loads(Path(path).read_text()))
 
     @classmethod
     def shipped(cls) -> FeatureTable:
+        """The shipped feature table."""
         text = resources.files("reasoning.diagnosis").joinpath("data/fault_features.toml")
         return cls.from_dict(tomllib.loads(text.read_text()))
 
     @classmethod
     def from_dict(cls, data: dict) -> FeatureTable:
+        """A feature table from a parsed table."""
         features = {}
         for name, spec in data["feature"].items():
             levels = tuple(spec["levels"])
@@ -69,6 +75,7 @@ class FeatureTable:
         return cls(features, {f: dict(v) for f, v in data.get("fault", {}).items()})
 
     def level_of(self, fault: str, feature: str) -> str:
+        """The level ``fault`` has of ``feature`` (the feature's default where not given)."""
         return self.table.get(fault, {}).get(feature, self.features[feature].default)
 
 
@@ -106,11 +113,13 @@ def best_feature(group: list[str], features: list[str], ft: FeatureTable) -> str
 
 @dataclass
 class Node:
+    """A node of the fault-feature tree: its group, the feature it splits on, its children."""
     group: list[str]
     feature: str | None = None
     children: dict[str, Node] = field(default_factory=dict)
 
     def leaves(self) -> list[list[str]]:
+        """The groups at the leaves."""
         if not self.children:
             return [self.group]
         return [leaf for child in self.children.values() for leaf in child.leaves()]
@@ -118,7 +127,7 @@ class Node:
 
 def build_tree(group: list[str], ft: FeatureTable, features: list[str] | None = None,
                search: str = "best_first", max_splits: int | None = None) -> Node:
-    """The diagnoser tree over ``group`` (eager mode), grown by ``search``:
+    """The diagnoser tree over ``group`` (eager mode), grown by ``search``.
 
     * ``best_first``: the open leaf with the largest ambiguity group is split next (ties:
       the one found first), so a tree cut short by ``max_splits`` has spent its splits

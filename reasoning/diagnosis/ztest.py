@@ -30,6 +30,7 @@ def spread(sigma: float, per_newton: float, load: float) -> float:
 
 @dataclass(frozen=True)
 class DetectionSettings:
+    """The Z-tests' settings: threshold, persistence, slope window."""
     z: float = 5.0  # standard deviations of nominal spread
     persist: int = 2  # consecutive windows
     z_big: float = 30.0  # a deviation this large is confirmed by one window
@@ -39,6 +40,7 @@ class DetectionSettings:
 
 @dataclass
 class Symbol:
+    """A residual's symbol: its channel, when, magnitude and slope."""
     channel: str
     t: float  # when the symbol was confirmed
     magnitude: str  # "+", "-" or "X"
@@ -78,6 +80,7 @@ class SymbolGenerator:
 
     def z_score(self, channel: str, value: float, load: float = 0.0,
                 agility: float = 0.0) -> float:
+        """The channel's Z-score at the window's load and agility."""
         sigma = spread(self.sigma.get(channel, 0.0), self.per_newton.get(channel, 0.0), load)
         centre = self.centre.get(channel, 0.0)
         if channel in self.agile:

@@ -70,10 +70,12 @@ HARMONICS = 4  # enough for the rise-and-hold of motion and cooldown (its series
 
 
 def bounds(cycle: bool) -> np.ndarray:
+    """The log-hyperparameters' bounds (with the duty cycle's when ``cycle``)."""
     return np.vstack([LOG_BOUNDS, CYCLE_BOUNDS]) if cycle else LOG_BOUNDS
 
 
 def initial(cycle: bool) -> np.ndarray:
+    """The log-hyperparameters' initial point (with the duty cycle's when ``cycle``)."""
     return np.concatenate([INITIAL, CYCLE_INITIAL]) if cycle else INITIAL
 
 

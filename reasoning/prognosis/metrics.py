@@ -42,12 +42,15 @@ class PredictionSet:
 
     @property
     def t_p(self) -> float:
+        """The first prediction's time."""
         return float(self.times[0])
 
     def rul(self, i: int) -> np.ndarray:
+        """The RUL samples of prediction ``i``."""
         return np.asarray(self.eol_samples[i], dtype=float) - self.times[i]
 
     def true_rul(self, i: int) -> float:
+        """The true RUL at prediction ``i``."""
         return self.true_eol - float(self.times[i])
 
     def index_at(self, lam: float) -> int:
@@ -78,6 +81,7 @@ def prognostic_horizon(ps: PredictionSet, alpha: float = 0.1, beta: float = 0.5,
 
 
 def alpha_lambda(ps: PredictionSet, lam: float, alpha: float = 0.1, beta: float = 0.5) -> bool:
+    """The α-λ test: is the RUL's mass within ±α of the truth at λ at least β?"""
     i = ps.index_at(lam)
     r = ps.true_rul(i)
     return _mass_inside(ps.rul(i), (1 - alpha) * r, (1 + alpha) * r) >= beta
@@ -85,6 +89,7 @@ def alpha_lambda(ps: PredictionSet, lam: float, alpha: float = 0.1, beta: float 
 
 def relative_accuracy(ps: PredictionSet, lam: float | None = None, i: int | None = None,
                       central: str = "mean") -> float:
+    """Relative accuracy at λ (or of prediction ``i``)."""
     if i is None:
         i = ps.index_at(0.0 if lam is None else lam)
     samples = ps.rul(i)
@@ -97,6 +102,7 @@ def relative_accuracy(ps: PredictionSet, lam: float | None = None, i: int | None
 
 
 def cumulative_relative_accuracy(ps: PredictionSet, lam: float = 1.0) -> float:
+    """Cumulative relative accuracy of the predictions up to λ."""
     last = ps.index_at(lam)
     return float(np.mean([relative_accuracy(ps, i=i) for i in range(last + 1)]))
 

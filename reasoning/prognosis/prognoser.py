@@ -26,6 +26,7 @@ from .gp import GPBatch, initial, time_like
 
 @dataclass(frozen=True)
 class PrognosisConfig:
+    """The prognoser's settings: onset, threshold and its spread, the GP ensemble."""
     onset: float = 40.0  # °C, health-feature value that starts prognosis
     threshold: float = 85.0  # °C, failure
     threshold_spread: float = 1.5  # °C, 1σ of the failure temperature from article to article
@@ -47,6 +48,7 @@ class PrognosisConfig:
 
 @dataclass
 class Prediction:
+    """One prediction: its EOL samples, mean trajectory and band."""
     t_p: float
     eol_samples: np.ndarray  # seconds; inf = no crossing within the horizon
     grid: np.ndarray  # times of the mean trajectory and band, from t_p to the horizon
@@ -55,19 +57,23 @@ class Prediction:
 
     @property
     def finite(self) -> np.ndarray:
+        """The EOL samples that crossed the threshold."""
         return self.eol_samples[np.isfinite(self.eol_samples)]
 
     @property
     def crossing_fraction(self) -> float:
+        """The share of samples that crossed the threshold."""
         return float(np.isfinite(self.eol_samples).mean())
 
     @property
     def eol_mean(self) -> float:
+        """Mean EOL of the crossing samples (inf if none crossed)."""
         f = self.finite
         return float(f.mean()) if f.size else float("inf")
 
     @property
     def eol_bounds(self) -> tuple[float, float]:
+        """The 90 % EOL interval (5th and 95th percentiles)."""
         f = self.finite
         if not f.size:
             return float("inf"), float("inf")
@@ -75,10 +81,12 @@ class Prediction:
 
     @property
     def rul_mean(self) -> float:
+        """Mean RUL."""
         return self.eol_mean - self.t_p
 
 
 class GPPrognoser:
+    """The Gaussian-process prognoser: an ensemble of GPs on subsets of the health feature."""
     def __init__(self, config: PrognosisConfig | None = None) -> None:
         self.config = config or PrognosisConfig()
         self.rng = np.random.default_rng(self.config.seed)
@@ -110,6 +118,7 @@ class GPPrognoser:
 
     @property
     def triggered(self) -> bool:
+        """Whether a confirmed fault and the onset have both been seen."""
         return self.fault is not None and self.onset_time is not None
 
     def history(self) -> tuple[np.ndarray, np.ndarray]:

@@ -38,9 +38,11 @@ class SaturatingTrend(Kernel):
 
     @property
     def hyperparameter_tau(self) -> Hyperparameter:
+        """The time constant's hyperparameter."""
         return Hyperparameter("tau", "numeric", self.tau_bounds)
 
     def __call__(self, X, Y=None, eval_gradient: bool = False):
+        """The kernel matrix (and its gradient in log τ when asked)."""
         X = np.asarray(X, dtype=float)[:, 0]
         gx, hx = trend_basis(X, self.tau)
         if Y is None:
@@ -57,10 +59,12 @@ class SaturatingTrend(Kernel):
         return K, (np.outer(hx, gy) + np.outer(gx, hy))[:, :, None]
 
     def diag(self, X) -> np.ndarray:
+        """The kernel's diagonal."""
         g, _ = trend_basis(np.asarray(X, dtype=float)[:, 0], self.tau)
         return 1.0 + g ** 2
 
     def is_stationary(self) -> bool:
+        """False: the trend is not stationary."""
         return False
 
 
@@ -80,12 +84,14 @@ class DutyCycle(Kernel):
 
     @property
     def hyperparameter_decay(self) -> Hyperparameter:
+        """The harmonics' decay hyperparameter."""
         return Hyperparameter("decay", "numeric", self.decay_bounds)
 
     def _features(self, X) -> np.ndarray:
         return cycle_basis(np.asarray(X, dtype=float)[:, 0], self.period, self.harmonics)
 
     def __call__(self, X, Y=None, eval_gradient: bool = False):
+        """The kernel matrix (and its gradient in log decay when asked)."""
         order = cycle_order(self.harmonics)
         w = self.decay ** order
         fx = self._features(X)
@@ -100,10 +106,12 @@ class DutyCycle(Kernel):
         return K, ((fx * (w * order)) @ fx.T)[:, :, None]
 
     def diag(self, X) -> np.ndarray:
+        """The kernel's diagonal."""
         return np.full(np.asarray(X).shape[0], float(np.sum(self.decay ** np.arange(
             self.harmonics))))
 
     def is_stationary(self) -> bool:
+        """True: the periodic term is stationary."""
         return True
 
 
