@@ -357,3 +357,34 @@ def test_the_offset_spread_grows_with_the_load_and_the_fit_recovers_it():
                           per_newton={"current_offset": per_newton})
     assert gen.z_score("current_offset", 0.03, 0.0) > 5.0
     assert abs(gen.z_score("current_offset", 0.03, 300.0)) < 1.5
+
+
+def test_the_nominal_model_is_fitted_as_an_estimator() -> None:
+    """Settings in the constructor and kept as given; ``fit`` returns the estimator, what it
+    learnt in attributes ending in ``_``; the saved model loads as the diagnoser's."""
+    import tempfile
+    from pathlib import Path
+
+    from hil.campaigns.diagnosis import Spec, run_scenario
+    from reasoning.diagnosis.fit import NominalModelEstimator
+    from reasoning.diagnosis.models import NominalModel
+    from reasoning.diagnosis.ztest import DetectionSettings
+
+    runs = [run_scenario(Spec(k, "nominal", shape, load, 0.04, 0.0, 3 + k, None,
+                              duration=10.0), None, True)["run"]
+            for k, (shape, load) in enumerate((("sine", 35.0), ("triangle", -35.0)))]
+    settings = DetectionSettings(slope_window=4.0)
+    estimator = NominalModelEstimator(settings, settle=0.5)
+    assert not hasattr(estimator, "model_")  # nothing is learnt before fit
+    assert estimator.fit(runs, groups=["lab", "lab"], source=["a", "b"]) is estimator
+    assert estimator.settings is settings and estimator.settle == 0.5
+    assert len(estimator.current_) == 7 and estimator.current_ == estimator.model_.current
+    assert "m1.current_offset" in estimator.sigma_ and estimator.slope_sigma_
+    assert estimator.thermal_ is estimator.model_.thermal
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "model.json"
+        estimator.save(path)
+        loaded = NominalModel.load(path)
+    assert loaded.current == estimator.current_ and loaded.source == ["a", "b"]
+    with pytest.raises(ValueError, match="2 group labels for 1 runs"):
+        NominalModelEstimator().fit(runs[:1], groups=["lab", "lab"])

@@ -456,7 +456,7 @@ def fit_nominal(executor: Executor, out: Path, scale: float = 1.0,
     Every ``1/scale``-th of the set; a stand in another ``environment`` is fitted on runs in it, as
     a real stand would be.
     """
-    from reasoning.diagnosis.fit import fit
+    from reasoning.diagnosis.fit import NominalModelEstimator
 
     specs = nominal_specs(environment)
     if scale < 1.0:
@@ -464,9 +464,9 @@ def fit_nominal(executor: Executor, out: Path, scale: float = 1.0,
         specs = specs[::step]
     futures = [executor.submit(run_scenario, s, None, True) for s in specs]
     runs = [f.result()["run"] for f in futures]
-    model = fit(runs, source=[f"{s.shape} {s.load_lb:+.0f} lb {s.duration:.0f} s seed {s.seed}"
-                              for s in specs],
-                groups=["flight" if s.shape == "flight" else "lab" for s in specs])
+    estimator = NominalModelEstimator().fit(
+        runs, groups=["flight" if s.shape == "flight" else "lab" for s in specs],
+        source=[f"{s.shape} {s.load_lb:+.0f} lb {s.duration:.0f} s seed {s.seed}" for s in specs])
     out.parent.mkdir(parents=True, exist_ok=True)
-    model.save(out)
+    estimator.save(out)
     return out

@@ -17,7 +17,7 @@ from hil.records.recording import RecordingError, read_blocks, read_events, read
 from hil.scenario.config import embedded_stand
 from hil.stand.profiles import duty_period
 from reasoning.diagnosis.diagnoser import diagnose
-from reasoning.diagnosis.fit import fit, frames_of
+from reasoning.diagnosis.fit import NominalModelEstimator, frames_of
 from reasoning.prognosis import PrognosisConfig
 
 #: The streams each offline command reads; a recording without them is refused by name.
@@ -88,7 +88,7 @@ def fit_recordings(paths: list[Path], out: Path) -> Path:
     for p in paths:
         blocks, stand, actuator, _ = recording_context(p, NEEDS["diagnose"])
         runs.append(frames_of(blocks, stand_wiring(stand, actuator)))
-    fit(runs, source=[str(p) for p in paths]).save(out)
+    NominalModelEstimator().fit(runs, source=[str(p) for p in paths]).save(out)
     return out
 
 

@@ -1,4 +1,4 @@
-"""``fit``: the nominal model from nominal runs — parameters, then the noise of every test.
+"""The nominal model from nominal runs: its parameters, then the noise of every test.
 
 The parameters come first (current and thermal models by least squares, the healthy
 vibration energy), then every nominal run goes through the residual generator once more and
@@ -10,6 +10,7 @@ diagnoser will see belong in the set: the spread is where the model's own errors
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
@@ -34,33 +35,63 @@ def frames_of(blocks: Iterable[SampleBlock], wiring: Wiring | None = None) -> Ru
     return Frames.join(parts), fb.accel.window(-np.inf, np.inf)
 
 
-def fit(runs: list[Run], settings: DetectionSettings | None = None,
-        source: list[str] | None = None, groups: list[str] | None = None) -> NominalModel:
-    """A nominal model from nominal runs.
+class NominalModelEstimator:
+    """The nominal model as an estimator: settings in the constructor, ``fit(runs)`` → self.
 
-    ``groups`` labels each run's kind (``lab``, ``flight``): a channel's spread is then the widest
-    of the groups' (each group's RMS deviation from the pooled centre), since pooled, the many quiet
-    windows of one kind narrowed the spread the other kind needs — the temperature slopes of slowly
-    heating flights narrowed the lab's by 15 %, and a lab thermocouple bias read as a drift.
+    Shaped as scikit-learn's estimators are. The hyperparameters are given to the constructor
+    and kept as given: ``settings``, the Z-tests' settings (their slope window is the span the
+    slope spreads are measured over), and ``settle``, the seconds at the start of each run the
+    current fit skips (the servo's first transient). :meth:`fit` learns from nominal runs and
+    returns the estimator, with what it learnt in attributes ending in ``_``: ``current_``,
+    ``thermal_``, ``thermal_measured_``, ``vibration_``, ``sigma_``, ``slope_sigma_``, and
+    ``model_``, the :class:`~.models.NominalModel` a diagnoser takes and :meth:`save` writes.
     """
-    if not runs:
-        raise ValueError("fit needs at least one nominal run")
-    s = settings or DetectionSettings()
-    frames = [fr for fr, _ in runs]
-    dt = float(np.median(np.diff(frames[0].t)))
-    model = NominalModel(source=list(source or []))
-    model.current = [float(c) for c in fit_current(frames, dt)]
-    predicted, measured = [], []
-    for fr in frames:
-        v, a = kinematics(fr["position"], dt)
-        predicted.append(model.predict_current(v, a, fr["load"], force_rate(fr["load"], dt)))
-        measured.append(fr["current"])
-    model.thermal = fit_thermal(frames, dt, predicted)
-    model.thermal_measured = fit_thermal(frames, dt, measured, model.thermal)
-    model.vibration = fit_vibration(frames, [acc for _, acc in runs])
-    for which in (1, 2):
-        _noise(model, which, frames, s, groups or ["all"] * len(frames))
-    return model
+
+    def __init__(self, settings: DetectionSettings | None = None, settle: float = 1.0) -> None:
+        self.settings = settings
+        self.settle = settle
+
+    def fit(self, runs: list[Run], groups: list[str] | None = None,
+            source: list[str] | None = None) -> NominalModelEstimator:
+        """Fit the model to nominal ``runs``; returns the estimator.
+
+        ``groups`` labels each run's kind (``lab``, ``flight``): a channel's spread is then the
+        widest of the groups' (each group's RMS deviation from the pooled centre), since pooled,
+        the many quiet windows of one kind narrowed the spread the other kind needs — the
+        temperature slopes of slowly heating flights narrowed the lab's by 15 %, and a lab
+        thermocouple bias read as a drift. ``source`` names the runs in the saved model.
+        """
+        if not runs:
+            raise ValueError("fit needs at least one nominal run")
+        if groups is not None and len(groups) != len(runs):
+            raise ValueError(f"{len(groups)} group labels for {len(runs)} runs")
+        s = self.settings or DetectionSettings()
+        frames = [fr for fr, _ in runs]
+        dt = float(np.median(np.diff(frames[0].t)))
+        model = NominalModel(source=list(source or []))
+        model.current = [float(c) for c in fit_current(frames, dt, self.settle)]
+        predicted, measured = [], []
+        for fr in frames:
+            v, a = kinematics(fr["position"], dt)
+            predicted.append(model.predict_current(v, a, fr["load"], force_rate(fr["load"], dt)))
+            measured.append(fr["current"])
+        model.thermal = fit_thermal(frames, dt, predicted)
+        model.thermal_measured = fit_thermal(frames, dt, measured, model.thermal)
+        model.vibration = fit_vibration(frames, [acc for _, acc in runs])
+        for which in (1, 2):
+            _noise(model, which, frames, s, groups or ["all"] * len(frames))
+        self.model_ = model
+        self.current_ = model.current
+        self.thermal_ = model.thermal
+        self.thermal_measured_ = model.thermal_measured
+        self.vibration_ = model.vibration
+        self.sigma_ = model.sigma
+        self.slope_sigma_ = model.slope_sigma
+        return self
+
+    def save(self, path: str | Path) -> None:
+        """Write the fitted model as JSON (what :meth:`NominalModel.load` reads)."""
+        self.model_.save(path)
 
 
 #: Channels whose nominal spread is fitted as a part at no load and a part proportional to
