@@ -32,7 +32,7 @@ def record(path: Path) -> float:
         "safety": {"current_limit": 15.0},
         "fault": [{"kind": "spall", "actuator": "faulty", "onset": 20.0, "magnitude": 2.0}]})
     bench = assemble(sc, None)
-    rec = Recorder(path, {"scenario": "bench", "stand": sc.stand, "actuator": "faulty"})
+    rec = Recorder(path, {"scenario": "bench", "stand": sc.stand.as_dict(), "actuator": "faulty"})
     try:
         StandRun(sc, bench, rec).run()
     finally:

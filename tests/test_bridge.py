@@ -148,11 +148,11 @@ def test_real_time_twenty_seconds(tmp_path) -> None:
     sc = short("sine_60s", 20.0)
     # the controller's watchdog has tests of its own; on a shared CI machine one stall of the
     # test process past 100 ms fired it and ended this run about the cards (stop code 7)
-    sc.stand["galil"]["watchdog_ms"] = 1000.0
     # ... and the position-error limit too: off-on-error has its own tests, and a loaded
     # two-core machine (another pytest worker beside this one) once held the setpoints back
     # long enough for the 8 mm ER to turn a motor off
-    sc.stand["galil"]["error_limit"] = 200_000
+    sc.stand = replace(sc.stand, galil=replace(sc.stand.galil, watchdog_ms=1000.0,
+                                               error_limit=200_000))
     run, result, _ = run_scenario(sc, tmp_path, speed=1.0)
     assert result.end == "complete", result.reason
     for task in run.tasks:

@@ -40,10 +40,10 @@ TEXT = ("const d = Bokeh.documents[0]; if (!d) return ''; "
         "const m = d.get_model_by_name(arguments[0]); return m ? m.text : '';")
 
 
-def _stand() -> dict:
-    from hil.scenario.config import embedded_stand
+def _stand():
+    from hil.scenario.config import default_stand
 
-    return embedded_stand()
+    return default_stand()
 
 
 def test_the_view_model_makes_rows_states_and_predictions() -> None:
@@ -54,7 +54,7 @@ def test_the_view_model_makes_rows_states_and_predictions() -> None:
     config = ViewConfig.of(stand, "faulty", SafetyLimits(), title="t")
     model = ViewModel(config)
     per_m = config.counts_per_metre
-    axis = stand["axes"]["faulty"]
+    axis = stand.axes.faulty
     for k in range(30):  # 3 s of 0.1 s blocks
         t = k * 0.1
         channels = ("sample", "inputs", "outputs", f"{axis}.motor_position",

@@ -209,3 +209,28 @@ def test_a_misspelt_key_in_a_subprocess(listeners, tmp_path) -> None:
     assert f"error: {path}: profile.amplitde: unknown key; did you mean 'amplitude'?" in (
         run.stderr)
     assert "Traceback" not in run.stderr + run.stdout
+
+
+def test_the_stand_is_frozen_typed_and_round_trips() -> None:
+    """The bridge reads the stand by attribute; a campaign makes a new one instead of
+    changing the one another run holds; a recording's table reads back the same, and one
+    made before a key existed has the shipped stand's value for it."""
+    import dataclasses
+
+    from hil.scenario.config import default_stand, embedded_stand, load_scenario
+    from hil.scenario.stand import StandConfig
+
+    sc = load_scenario("demo")
+    stand = sc.stand
+    assert stand.axes.of("faulty") == "B" and stand.coupling_outputs.of("nominal") == 1
+    assert stand.galil.torque_limit.test + stand.galil.torque_limit.load <= 6.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        stand.galil.data_record_samples = 8  # type: ignore[misc]
+    other = stand.with_environment("realistic")
+    assert other.links.environment == "realistic" and stand.links.environment == "clean"
+    assert StandConfig.from_dict(stand.as_dict()) == stand
+    old = embedded_stand()
+    del old["scales"]["load_friction"], old["recording"]
+    assert StandConfig.from_dict(old, base=embedded_stand()) == default_stand()
+    with pytest.raises(AttributeError):
+        stand.scales.counts_per_meter  # noqa: B018 - the misspelling is the test

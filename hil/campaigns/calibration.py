@@ -22,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from emulators.plant import FaultSchedule, Stand, load_parameters
-from hil.scenario.config import embedded_stand
+from hil.scenario.config import default_stand
 from hil.stand.force_loop import ForceLoop
 from hil.stand.profiles import Profile
 from hil.stand.supply import torque_limits
@@ -78,20 +78,20 @@ def run_to_failure(load_lb: float, seed: int | None = 0, actuator: str = "faulty
     axis = "A" if actuator == "nominal" else "B"
     counts_per_m = stand.params.faulty.counts_per_rev / stand.params.faulty.lead
     send = link.command
-    bridge = embedded_stand()  # the bridge's own settings: gains, profiler, TL, scales
-    galil = bridge["galil"]
-    send(galil["gains"])
-    send(galil["profiler"])
+    bridge = default_stand()  # the bridge's own settings: gains, profiler, TL, scales
+    galil = bridge.galil
+    send(galil.gains)
+    send(galil.profiler)
     send(torque_limits(galil))
     send("KPC=0;KDC=0;KIC=0;SH;PTA=1;PTB=1")
     coupling = stand.params.coupling
     send(f"SB {coupling.nominal_output if axis == 'A' else coupling.faulty_output}")
-    scales = bridge["scales"]
+    scales = bridge.scales
     dt = 1.0 / SETPOINT_RATE
     profile = Profile("sine", AMPLITUDE, FREQUENCY, motion=MOTION, cooldown=COOLDOWN,
                       load=load_lb * LB, duration=max_minutes * 60.0)
-    loop = ForceLoop(scales["load_volts_per_newton"], dt,
-                     efficiency=scales["load_screw_efficiency"], friction=scales["load_friction"])
+    loop = ForceLoop(scales.load_volts_per_newton, dt,
+                     efficiency=scales.load_screw_efficiency, friction=scales.load_friction)
     x_before = 0.0
     t = 0.0
     result = RunResult(None, stand.params.ambient_temperature, 0.0, 0.0)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -188,8 +188,8 @@ def scenario_of(spec: Spec):
         sc = flight_of(spec)
         sc.faults = [spec.entry] if spec.entry else []
         sc.safety = SafetyLimits(temperature_abort=60.0)
-        sc.stand["galil"]["data_record_samples"] = 8
-        sc.stand["links"]["environment"] = spec.environment
+        stand = sc.stand.with_environment(spec.environment)
+        sc.stand = replace(stand, galil=replace(stand.galil, data_record_samples=8))
         return _watched_accelerometer_only(sc)
     data = {"name": f"{spec.fault}-{spec.index}", "seed": spec.seed, "actuator": "faulty",
             "profile": {"shape": spec.shape, "amplitude": spec.amplitude, "frequency": 0.25,
@@ -206,9 +206,10 @@ def scenario_of(spec: Spec):
 def _watched_accelerometer_only(sc):
     # the 20 kHz card samples only the watched actuator's nut: the other accelerometer is
     # read by nothing in a campaign, and it was half of the card's 1 600 CAN frames a second
-    high = sc.stand["daq"]["high"]
+    daq = sc.stand.daq
     watched = f"accel_{sc.actuator}"
-    high["accelerometers"] = {watched: high["accelerometers"][watched]}
+    high = replace(daq.high, accelerometers={watched: daq.high.accelerometers[watched]})
+    sc.stand = replace(sc.stand, daq=replace(daq, high=high))
     return sc
 
 

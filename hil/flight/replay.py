@@ -12,6 +12,7 @@ from __future__ import annotations
 import bisect
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ from hil.flight.aircraft import (
     ServoCalibration,
     load_config,
 )
-from hil.scenario.config import SafetyLimits, Scenario, embedded_stand, load_injections
+from hil.scenario.config import SafetyLimits, Scenario, default_stand, load_injections
 from hil.stand.session import Inputs
 
 
@@ -48,12 +49,12 @@ def flight_scenario(log: AircraftLog, name: str, control_rate: float = 100.0,
     setpoints = adapter.setpoints(log.state, control_rate)
     sc = Scenario(name=name, seed=seed, actuator="faulty", profile=FlightProfile(setpoints),
                   safety=SafetyLimits(temperature_abort=60.0), control_rate=control_rate,
-                  stand=embedded_stand(), source=log.report.source)
+                  stand=default_stand(), source=log.report.source)
     if injections:
         inj = load_injections(injections, sc.profile.duration)
         sc.faults, sc.coupling, sc.safety, sc.seed = inj.faults, inj.coupling, inj.safety, inj.seed
         if inj.recording is not None:
-            sc.stand["recording"] = inj.recording
+            sc.stand = replace(sc.stand, recording=inj.recording)
         sc.source = f"{sc.source} with {inj.source}"
     report = read_report(log, setpoints, cfg)
     return sc, Inputs(blocks=[log.state, setpoints], properties={"flight_log": report},
@@ -298,10 +299,10 @@ def live_scenario(connection: str, tlog: Path, duration: float,
     sc = Scenario(name="fly", actuator="faulty",
                   profile=LiveFlightProfile(source, adapter, duration, quiet),
                   safety=SafetyLimits(temperature_abort=60.0), control_rate=control_rate,
-                  stand=embedded_stand(), source=connection)
+                  stand=default_stand(), source=connection)
     if inj is not None:
         sc.faults, sc.coupling, sc.safety, sc.seed = inj.faults, inj.coupling, inj.safety, inj.seed
         if inj.recording is not None:
-            sc.stand["recording"] = inj.recording
+            sc.stand = replace(sc.stand, recording=inj.recording)
         sc.source = f"{connection} with {inj.source}"
     return sc, source

@@ -10,6 +10,7 @@ from importlib import resources
 from pathlib import Path
 
 from drivers.streams import SampleBlock, coalesce
+from hil.scenario.stand import StandConfig
 from reasoning.diagnosis.diagnoser import SATURATION_CURRENT, Diagnoser, DiagnosisEvent
 from reasoning.diagnosis.frames import Wiring, wiring_for
 from reasoning.diagnosis.models import NominalModel
@@ -42,27 +43,25 @@ def nominal_model(path: str | Path | None = None, environment: str = "clean") ->
     return NominalModel.load(ref)
 
 
-def stand_wiring(stand: dict, actuator: str) -> Wiring:
+def stand_wiring(stand: StandConfig, actuator: str) -> Wiring:
     """The diagnoser's view of ``actuator`` on the stand a scenario describes."""
-    scales = stand["scales"]
-    daq = stand["daq"]
-    return wiring_for(stand["axes"][actuator], actuator, float(scales["counts_per_metre"]),
-                      1.0 / float(scales["current_monitor_volts_per_amp"]),
-                      1.0 / float(scales["load_cell_volts_per_newton"]),
-                      1.0 / float(daq["high"]["accelerometer_volts_per_g"]))
+    scales = stand.scales
+    return wiring_for(stand.axes.of(actuator), actuator, scales.counts_per_metre,
+                      1.0 / scales.current_monitor_volts_per_amp,
+                      1.0 / scales.load_cell_volts_per_newton,
+                      1.0 / stand.daq.high.accelerometer_volts_per_g)
 
 
-def saturation_current(stand: dict) -> float:
+def saturation_current(stand: StandConfig) -> float:
     """A, where the watched motor's current counts as saturated.
 
     90 % of the test axes' torque limit on a stand whose controller shares the supply (``[galil]
     torque_limit``), else the diagnoser's own default (90 % of the amplifiers' 10 A).
     """
-    galil = stand.get("galil", {})
-    limit = galil.get("torque_limit")
+    limit = stand.galil.torque_limit
     if limit is None:
         return SATURATION_CURRENT
-    return 0.9 * float(limit["test"])
+    return 0.9 * limit.test
 
 
 #: Stand seconds of blocks gathered before the diagnoser sees them. The diagnoser decides on
@@ -79,11 +78,10 @@ class OnlineDiagnosis:
     Events go to the recorder and a callback (the status line).
     """
 
-    def __init__(self, stand: dict, actuator: str, models: tuple[int, ...] = (1,),
+    def __init__(self, stand: StandConfig, actuator: str, models: tuple[int, ...] = (1,),
                  model: NominalModel | None = None, recorder=None, show=None,
                  span: float = FEED_SPAN) -> None:
-        nominal = model or nominal_model(
-            environment=stand.get("links", {}).get("environment", "clean"))
+        nominal = model or nominal_model(environment=stand.links.environment)
         wiring = stand_wiring(stand, actuator)
         self.diagnosers = {m: Diagnoser(nominal, m, wiring,
                                         saturation_current=saturation_current(stand))

@@ -23,6 +23,7 @@ import numpy as np
 
 from drivers.streams import SampleBlock, Stream
 from hil.records.recording import TRIGGERED
+from hil.scenario.stand import StandConfig
 
 #: extra seconds of 20 kHz blocks held beyond the pre-trigger: a detection reaches the
 #: recorder after the diagnoser has seen the data, up to a few of its hops later
@@ -43,15 +44,13 @@ class CollectionPolicy:
     streams: tuple[str, ...] = (Stream.DAQ_HIGH,)
 
     @classmethod
-    def from_stand(cls, stand: dict) -> CollectionPolicy:
-        """The policy from a stand file's ``[recording]``."""
-        rec = stand.get("recording", {})
-        return cls(mode=str(rec.get("policy", "full")),
-                   snapshot_seconds=float(rec.get("snapshot_seconds", 1.0)),
-                   snapshot_interval=float(rec.get("snapshot_interval", 60.0)),
-                   pre_trigger_seconds=float(rec.get("pre_trigger_seconds", 2.0)),
-                   triggered_seconds=float(rec.get("triggered_seconds", 20.0)),
-                   relevant={k: tuple(v) for k, v in rec.get("relevant", {}).items()})
+    def from_stand(cls, stand: StandConfig) -> CollectionPolicy:
+        """The policy from a stand's ``[recording]``."""
+        rec = stand.recording
+        return cls(mode=rec.policy, snapshot_seconds=rec.snapshot_seconds,
+                   snapshot_interval=rec.snapshot_interval,
+                   pre_trigger_seconds=rec.pre_trigger_seconds,
+                   triggered_seconds=rec.triggered_seconds, relevant=dict(rec.relevant))
 
     def describe(self) -> str:
         """The policy in words, for the console and the recording."""

@@ -28,7 +28,7 @@ def estimates_of(path: Path, which: int = 1, nominal: str | None = None) -> dict
     nominal model of the recorded stand's environment unless ``nominal`` names one.
     """
     blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])
-    environment = stand.get("links", {}).get("environment", "clean")
+    environment = stand.links.environment
     frames, _ = frames_of(blocks, stand_wiring(stand, actuator))
     est = ResidualGenerator(nominal_model(nominal, environment), which).estimates(frames)
     return {"actuator": actuator, **est}

@@ -15,6 +15,7 @@ from hil.online.diagnoser import nominal_model, saturation_current, stand_wiring
 from hil.online.prognoser import OnlinePrognosis, Schedule
 from hil.records.recording import RecordingError, read_blocks, read_events, read_properties
 from hil.scenario.config import embedded_stand
+from hil.scenario.stand import StandConfig
 from hil.stand.profiles import duty_period
 from reasoning.diagnosis.diagnoser import diagnose
 from reasoning.diagnosis.fit import NominalModelEstimator, frames_of
@@ -36,9 +37,24 @@ def _json(value, default):
 class Recording(NamedTuple):
     """A recording read back: its blocks, stand, watched actuator and properties."""
     blocks: list[SampleBlock]  # every stream's blocks, in time order
-    stand: dict  # the stand configuration the run used
+    stand: StandConfig  # the stand configuration the run used
     actuator: str  # the watched test actuator
     properties: dict  # the file's properties as recorded
+
+
+def recorded_stand(props: dict, path: Path | str) -> StandConfig:
+    """The stand a recording was made on, from its ``stand`` property.
+
+    A recording made before a key existed has the shipped stand's value for it; one whose
+    stand cannot be read is a RecordingError that says so.
+    """
+    recorded = _json(props.get("stand"), None)
+    try:
+        return StandConfig.from_dict(recorded if isinstance(recorded, dict) else {},
+                                     base=embedded_stand())
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise RecordingError(f"{path}: its stand configuration cannot be read "
+                             f"({type(exc).__name__}: {exc})") from None
 
 
 def recording_context(path: Path, needs: tuple[str, ...] = ()) -> Recording:
@@ -48,12 +64,12 @@ def recording_context(path: Path, needs: tuple[str, ...] = ()) -> Recording:
     another program's TDMS) is refused with the names, rather than "diagnosed" as nominal.
     """
     props = read_properties(path)
-    stand = _json(props.get("stand"), None) or embedded_stand()
+    stand = recorded_stand(props, path)
     actuator = str(props.get("actuator", ""))
     if actuator not in ("nominal", "faulty"):
         config = _json(props.get("config"), {})
-        axis = config.get("test_axis", stand["axes"]["faulty"])
-        actuator = "nominal" if axis == stand["axes"]["nominal"] else "faulty"
+        axis = config.get("test_axis", stand.axes.faulty)
+        actuator = "nominal" if axis == stand.axes.nominal else "faulty"
     streams = read_blocks(path)
     missing = [n for n in needs if not streams.get(n)]
     if missing:
@@ -71,7 +87,7 @@ def diagnose_recording(path: Path, model: int = 1, nominal: str | None = None,
     """Diagnose a recording offline, as the run would have; the result as a dict."""
     blocks, stand, actuator, _ = recording_context(path, NEEDS["diagnose"])
     # the recorded stand's environment picks its nominal model, as online
-    environment = stand.get("links", {}).get("environment", "clean")
+    environment = stand.links.environment
     result, events = diagnose(blocks, nominal_model(nominal, environment), model,
                               stand_wiring(stand, actuator),
                               saturation_current=saturation_current(stand), tree=tree,

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from hil.scenario.stand import RecordingSettings, StandConfig
 from hil.stand.profiles import MotionProfile, Profile
 
 if sys.version_info >= (3, 11):
@@ -52,7 +53,7 @@ class Scenario:
     safety: SafetyLimits = field(default_factory=SafetyLimits)
     faults: list[dict] = field(default_factory=list)
     control_rate: float = 100.0
-    stand: dict = field(default_factory=dict)
+    stand: StandConfig = field(default_factory=lambda: default_stand())
     source: str = "<embedded>"
     #: (time, actuator) pairs: the coupling moves the load to that test actuator then
     coupling: list[tuple[float, str]] = field(default_factory=list)
@@ -67,6 +68,11 @@ def embedded_stand() -> dict:
     """The shipped stand file (``data/flea.toml``) as a table."""
     text = resources.files("hil").joinpath("data/flea.toml").read_text()
     return tomllib.loads(text)
+
+
+def default_stand() -> StandConfig:
+    """The shipped stand as a configuration."""
+    return StandConfig.from_dict(embedded_stand())
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -140,7 +146,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
         safety=safety,
         faults=list(data.get("fault", [])),
         control_rate=float(data.get("control_rate", 100.0)),
-        stand=stand,
+        stand=StandConfig.from_dict(stand),
         source=source,
         coupling=sorted((float(c["at"]), c["actuator"]) for c in data.get("coupling", [])),
     )
@@ -328,10 +334,9 @@ def set_environment(scenario: Scenario, environment: str) -> None:
     """
     from hil.scenario import validation as v
 
-    stand = copy.deepcopy(scenario.stand)
-    stand["links"]["environment"] = environment
+    stand = scenario.stand.with_environment(environment)
     problems = v.Problems(scenario.source)
-    _link_checks(stand, problems)
+    _link_checks(stand.as_dict(), problems)
     if problems:
         raise ConfigError("\n".join(problems.items))
     scenario.stand = stand
@@ -359,7 +364,7 @@ class Injections:
     seed: int
     source: str
     #: the stand's ``[recording]`` with the file's ``[stand.recording]`` over it (its policy)
-    recording: dict | None = None
+    recording: RecordingSettings | None = None
 
 
 def load_injections(name_or_path: str | Path, duration: float) -> Injections:
@@ -380,7 +385,7 @@ def load_injections(name_or_path: str | Path, duration: float) -> Injections:
     sc = scenario_from_dict({**data, "profile": {"shape": "sine", "amplitude": 0.0,
                                                  "duration": duration}}, source)
     return Injections(sc.faults, sc.coupling, sc.safety, sc.seed, source,
-                      sc.stand["recording"] if "stand" in data else None)
+                      sc.stand.recording if "stand" in data else None)
 
 
 def shipped_scenarios() -> list[str]:

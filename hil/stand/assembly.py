@@ -45,10 +45,6 @@ class Bench:
         self.closers.clear()
 
 
-#: Seconds an emulated stand's process may take to come up (a cold numba cache compiles).
-START_TIMEOUT = 120.0
-
-
 def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Callable[[], None]]:
     """Run ``hil emulate stand`` in its own process for a real-time run.
 
@@ -71,12 +67,12 @@ def spawn_emulated_stand(scenario: Scenario, speed: float) -> tuple[str, str, Ca
     import sys
     import time
 
-    timeout = float(scenario.stand["links"].get("start_timeout", START_TIMEOUT))
+    timeout = scenario.stand.links.start_timeout
     proc = subprocess.Popen(
         [sys.executable, "-m", "hil.cli", "emulate", "stand", "--listen", "127.0.0.1:0",
          "--can-listen", "127.0.0.1:0", "--seed", str(scenario.seed), "--speed", str(speed),
          "--faults-json", json.dumps(scenario.faults), "--lifeline",
-         "--environment", scenario.stand["links"].get("environment", "clean"),
+         "--environment", scenario.stand.links.environment,
          # only this bridge reaches its cards; "=" because a token may begin with "-"
          f"--token={secrets.token_urlsafe(16)}"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -126,8 +122,8 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
     on one core (:mod:`hil.stand.one_core`); a campaign, whose workers already keep every core
     busy with a stand each, turns it off.
     """
-    links = scenario.stand["links"]
-    galil_link, daq_link = links["galil"], links["daq"]
+    links = scenario.stand.links
+    galil_link, daq_link = links.galil, links.daq
     if "emulated" not in (galil_link, daq_link) and speed != 1.0:
         # lockstep and paced clocks drive emulators; real hardware keeps its own time, and a
         # loop racing ahead of it would stream a minute's setpoints in seconds
@@ -159,7 +155,7 @@ def assemble(scenario: Scenario, speed: float | None = None, one_core: bool = Tr
             closers.append(pin())  # undone last, when every emulator has stopped
         try:
             stand = EmulatedStand(scenario.seed, scenario.faults,
-                                  environment=links.get("environment"))
+                                  environment=links.environment)
         except ValueError as exc:
             raise ConfigError(f"{scenario.source}: {exc}") from None
         stand.attach(clock)

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from drivers.streams import SampleBlock, Stream
+from hil.scenario.stand import StandConfig
 
 COMPONENT_KINDS = ("jam", "spall", "motor_failure")
 
@@ -44,7 +45,7 @@ class HostInjector:
     start: float | None = None  # stand time of the run's start (the first block)
 
     @classmethod
-    def from_scenario(cls, faults: list[dict], stand: dict) -> HostInjector:
+    def from_scenario(cls, faults: list[dict], stand: StandConfig) -> HostInjector:
         """The sensor faults of ``faults`` on the stand's wiring.
 
         A component fault is a ``ValueError`` (the caller refuses the scenario).
@@ -99,25 +100,25 @@ class HostInjector:
         return replace(block, data=data)
 
 
-def _injection(entry: dict, stand: dict) -> _Injection:
+def _injection(entry: dict, stand: StandConfig) -> _Injection:
     """Where a sensor's reading is in the drivers' blocks, and the magnitude in its units."""
     sensor, kind = entry["sensor"], entry["kind"]
-    scales, axes, daq = stand["scales"], stand["axes"], stand["daq"]
+    scales, axes = stand.scales, stand.axes
     role = sensor.rsplit("_", 1)[-1]
     if sensor.startswith("tc_"):
         stream, channel, per_unit = Stream.DAQ_LOW, sensor, 1.0  # K on a °C reading
     elif sensor == "load_cell":
         stream, channel = Stream.DAQ_LOW, "load_cell"
-        per_unit = float(scales["load_cell_volts_per_newton"])
+        per_unit = scales.load_cell_volts_per_newton
     elif sensor.startswith("accel_"):
         stream, channel = Stream.DAQ_HIGH, sensor
-        per_unit = float(daq["high"]["accelerometer_volts_per_g"])
+        per_unit = stand.daq.high.accelerometer_volts_per_g
     elif sensor.startswith("current_"):
-        stream, channel = Stream.DATA_RECORD, f"{axes[role]}.analog_in"
-        per_unit = float(scales["current_monitor_volts_per_amp"])
+        stream, channel = Stream.DATA_RECORD, f"{axes.of(role)}.analog_in"
+        per_unit = scales.current_monitor_volts_per_amp
     elif sensor.startswith("encoder_"):
-        stream, channel = Stream.DATA_RECORD, f"{axes[role]}.motor_position"
-        per_unit = float(scales["counts_per_metre"])
+        stream, channel = Stream.DATA_RECORD, f"{axes.of(role)}.motor_position"
+        per_unit = scales.counts_per_metre
     else:
         raise ValueError(f"{sensor}: no such sensor on the stand")
     magnitude = float(entry.get("magnitude", 0.0))

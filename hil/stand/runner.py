@@ -105,16 +105,15 @@ class StandRun:
         self.recorder = recorder
         self.status = status
         stand = scenario.stand
-        self.axes = stand["axes"]
-        self.scales = stand["scales"]
+        self.axes = stand.axes
+        self.scales = stand.scales
         self.actuator = scenario.actuator
-        self.test_axis = self.axes[scenario.actuator]
-        self.load_axis = self.axes["load"]
+        self.test_axis = self.axes.of(scenario.actuator)
+        self.load_axis = self.axes.load
         self.supervisor = Supervisor(scenario.safety)
-        galil = stand["galil"]
-        self.watchdog = Watchdog(self.axes["nominal"] + self.axes["faulty"], self.load_axis,
-                                 int(galil.get("error_limit", 16384)),
-                                 float(galil.get("watchdog_ms", 100.0)))
+        galil = stand.galil
+        self.watchdog = Watchdog(self.axes.nominal + self.axes.faulty, self.load_axis,
+                                 galil.error_limit, galil.watchdog_ms)
         #: True once the controller's own protection (OE, the watchdog thread) is running
         self._armed = False
         self.blocks: dict[str, list[SampleBlock]] = {}
@@ -128,14 +127,13 @@ class StandRun:
 
     def _setup(self, guard: StopGuard) -> None:
         g = self.bench.galil
-        cfg = self.sc.stand["galil"]
+        cfg = self.sc.stand.galil
         load = self.load_axis
         g.command("AB")  # any motion and program from before stops now
         g.command("MO")
-        g.command(cfg["gains"])
-        g.command(cfg["profiler"])
-        g.command(torque_limits(cfg, "".join(self.axes[r]
-                                             for r in ("nominal", "faulty", "load"))))
+        g.command(cfg.gains)
+        g.command(cfg.profiler)
+        g.command(torque_limits(cfg, self.axes.nominal + self.axes.faulty + self.axes.load))
         # the load axis holds force, not position: no servo gains, its command is OF
         g.command(f"KP{load}=0;KD{load}=0;KI{load}=0;OF{load}=0")
         # the controller's own protection before any motor is on (see hil.stand.watchdog). The
@@ -152,27 +150,25 @@ class StandRun:
             return  # the loop answers it before anything moves
         g.command("SH")
         self._to_start(guard)
-        g.command(f"PT{self.axes['nominal']}=1;PT{self.axes['faulty']}=1")
+        g.command(f"PT{self.axes.nominal}=1;PT{self.axes.faulty}=1")
         self._couple(self.sc.actuator)
-        daq = self.sc.stand["daq"]
+        daq = self.sc.stand.daq
         low = self.bench.daq.task(Stream.DAQ_LOW)
-        d = daq["low"]
-        low.ai_channels.add_ai_voltage_chan(f"{d['device']}/{d['load_cell']}", "load_cell",
+        d = daq.low
+        low.ai_channels.add_ai_voltage_chan(f"{d.device}/{d.load_cell}", "load_cell",
                                             min_val=-10.0, max_val=10.0)
-        for name, ai in d["thermocouples"].items():
-            low.ai_channels.add_ai_thrmcpl_chan(f"{d['device']}/{ai}", name, 0.0, 200.0,
+        for name, ai in d.thermocouples.items():
+            low.ai_channels.add_ai_thrmcpl_chan(f"{d.device}/{ai}", name, 0.0, 200.0,
                                                 thermocouple_type=ThermocoupleType.T,
-                                                cjc_val=float(d["cold_junction"]))
-        low.timing.cfg_samp_clk_timing(float(d["rate"]),
-                                       sample_mode=AcquisitionType.CONTINUOUS)
+                                                cjc_val=d.cold_junction)
+        low.timing.cfg_samp_clk_timing(d.rate, sample_mode=AcquisitionType.CONTINUOUS)
         high = self.bench.daq.task(Stream.DAQ_HIGH)
-        h = daq["high"]
-        span = float(h["accelerometer_range"])
-        for name, ai in h["accelerometers"].items():
-            high.ai_channels.add_ai_voltage_chan(f"{h['device']}/{ai}", name, min_val=-span,
+        h = daq.high
+        span = h.accelerometer_range
+        for name, ai in h.accelerometers.items():
+            high.ai_channels.add_ai_voltage_chan(f"{h.device}/{ai}", name, min_val=-span,
                                                  max_val=span)
-        high.timing.cfg_samp_clk_timing(float(h["rate"]),
-                                        sample_mode=AcquisitionType.CONTINUOUS)
+        high.timing.cfg_samp_clk_timing(h.rate, sample_mode=AcquisitionType.CONTINUOUS)
         self.tasks = [low, high]
         clock = self.bench.clock
         # on the real-time clock every device's clock is put on the host's (lockstep has one
@@ -181,7 +177,7 @@ class StandRun:
         before = clock.now()
         ticks = int(g.number("MG TIME")) if clock.realtime else 0
         at = (before + clock.now()) / 2
-        self.dr = g.data_record_stream(samples=int(cfg["data_record_samples"]),
+        self.dr = g.data_record_stream(samples=cfg.data_record_samples,
                                        background=clock.realtime)
         if clock.realtime:
             self.dr.align(ticks, at)
@@ -204,7 +200,7 @@ class StandRun:
         """
         g, clock = self.bench.galil, self.bench.clock
         axis = self.test_axis
-        target = round(self.sc.profile.position(0.0) * float(self.scales["counts_per_metre"]))
+        target = round(self.sc.profile.position(0.0) * self.scales.counts_per_metre)
         distance = abs(target - g.number(f"MG _TP{axis}"))
         if distance <= START_TOLERANCE:
             return
@@ -221,17 +217,17 @@ class StandRun:
                 allowed = distance / START_SPEED + START_GRACE
                 raise StartMoveTimeout(f"axis {axis} did not reach the profile's start "
                                        f"({target} counts) in {allowed:.1f} s")
-        g.command(self.sc.stand["galil"]["profiler"])  # the profile's own speed again
+        g.command(self.sc.stand.galil.profiler)  # the profile's own speed again
         self._loop_state.start = clock.now()
 
     def _couple(self, actuator: str) -> None:
         """Move the load to ``actuator``: electromagnet off, then on at the other one."""
         g = self.bench.galil
-        outputs = self.sc.stand["coupling_outputs"]
-        g.command(";".join(f"CB {o}" for o in outputs.values()))
-        g.command(f"SB {outputs[actuator]}")
+        outputs = self.sc.stand.coupling_outputs
+        g.command(f"CB {outputs.nominal};CB {outputs.faulty}")
+        g.command(f"SB {outputs.of(actuator)}")
         self.actuator = actuator
-        self.test_axis = self.axes[actuator]
+        self.test_axis = self.axes.of(actuator)
 
     def _teardown(self) -> None:
         """The acquisition closed (the stand itself was stopped by the safe stop)."""
@@ -297,15 +293,15 @@ class StandRun:
         sc, clock, g = self.sc, self.bench.clock, self.bench.galil
         st = self._loop_state
         prof = sc.profile
-        counts_per_m = float(self.scales["counts_per_metre"])
-        vpn = float(self.scales["load_volts_per_newton"])
-        cell = float(self.scales["load_cell_volts_per_newton"])
-        amps_per_volt = 1.0 / float(self.scales["current_monitor_volts_per_amp"])
+        counts_per_m = self.scales.counts_per_metre
+        vpn = self.scales.load_volts_per_newton
+        cell = self.scales.load_cell_volts_per_newton
+        amps_per_volt = 1.0 / self.scales.current_monitor_volts_per_amp
         dt = 1.0 / sc.control_rate
         n_cycles = round(prof.duration * sc.control_rate)
         lateness = st.lateness
-        loop = ForceLoop(vpn, dt, efficiency=float(self.scales.get("load_screw_efficiency", 1.0)),
-                         friction=float(self.scales.get("load_friction", 0.0)))
+        loop = ForceLoop(vpn, dt, efficiency=self.scales.load_screw_efficiency,
+                         friction=self.scales.load_friction)
         x_before = prof.position(0.0)
         force = 0.0
         housings: dict[str, float] = {}
@@ -412,8 +408,8 @@ class StandRun:
             return None, {}, None
         last = record.data[-1]
         currents = [last[record.channels.index(f"{a}.analog_in")] * amps_per_volt
-                    for a in (self.axes["nominal"], self.axes["faulty"], self.load_axis)]
-        positions = {role: last[record.channels.index(f"{self.axes[role]}.motor_position")]
+                    for a in (self.axes.nominal, self.axes.faulty, self.load_axis)]
+        positions = {role: last[record.channels.index(f"{self.axes.of(role)}.motor_position")]
                      / counts_per_m for role in ("nominal", "faulty")}
         stop_code = int(last[record.channels.index(f"{self.test_axis}.stop_code")])
         return currents, positions, stop_code
@@ -430,7 +426,7 @@ class StandRun:
             st.force_err.append(force - f_set)
         if held:
             st.force_peak = max(st.force_peak, abs(force - f_set) / abs(f_set))
-        load_range = float(self.scales["load_range"])
+        load_range = self.scales.load_range
         if (abs(force) > load_range) != beyond:
             beyond = not beyond
             if beyond and self.recorder is not None:
@@ -443,8 +439,8 @@ class StandRun:
         st = self._loop_state
         g = self.bench.galil
         now = st.t if st.t is not None else self.bench.clock.now()
-        outcome = safe_stop(g, self.load_axis, "".join(self.axes[r] for r in
-                                                       ("nominal", "faulty", "load")),
+        outcome = safe_stop(g, self.load_axis,
+                            self.axes.nominal + self.axes.faulty + self.axes.load,
                             reconnect=trip is not None and trip.kind == "link")
         if not outcome.confirmed:
             held = ("what holds the stand now: "

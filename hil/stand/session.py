@@ -45,7 +45,7 @@ def parse_speed(text: str) -> float | None:
 
 
 def _properties(sc: Scenario) -> dict[str, object]:
-    scales = sc.stand["scales"]
+    scales = sc.stand.scales
     profile = asdict(sc.profile) if is_dataclass(sc.profile) else {
         "shape": sc.profile.shape, "duration": sc.profile.duration}
     return {
@@ -57,13 +57,13 @@ def _properties(sc: Scenario) -> dict[str, object]:
         "safety": asdict(sc.safety),
         "faults": sc.faults,
         # on real links the sensor faults are in the host's data path, not in the sensors
-        "faults_injected_in": ("host data path" if sc.faults and "emulated" not in (
-            sc.stand["links"]["galil"], sc.stand["links"]["daq"]) else "plant"),
-        "stand": sc.stand,
-        "config": {"counts_per_metre": scales["counts_per_metre"],
-                   "load_cell_volts_per_newton": scales["load_cell_volts_per_newton"],
+        "faults_injected_in": ("host data path" if sc.faults and not sc.stand.links.emulated
+                               else "plant"),
+        "stand": sc.stand.as_dict(),
+        "config": {"counts_per_metre": scales.counts_per_metre,
+                   "load_cell_volts_per_newton": scales.load_cell_volts_per_newton,
                    "temperature_abort": sc.safety.temperature_abort,
-                   "test_axis": sc.stand["axes"][sc.actuator]},
+                   "test_axis": sc.stand.axes.of(sc.actuator)},
     }
 
 
@@ -109,9 +109,8 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
     clock = "lockstep (as fast as the CPU allows)" if speed is None else f"real time ×{speed:g}"
     console.print(f"[bold]{sc.name}[/]: {sc.profile.shape} profile, {sc.profile.duration:g} s, "
                   f"{sc.actuator} actuator, {clock}; recording {tdms}")
-    links = sc.stand["links"]
     injector = None
-    if sc.faults and "emulated" not in (links["galil"], links["daq"]):
+    if sc.faults and not sc.stand.links.emulated:
         try:  # real links: the plant is real, sensor faults go into the host's data path
             injector = HostInjector.from_scenario(sc.faults, sc.stand)
         except (ValueError, KeyError) as exc:
@@ -132,7 +131,7 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
             recorder = PolicyRecorder(
                 Recorder(tdms, {**_properties(sc), **inputs.properties,
                                 "collection_policy": policy.describe()},
-                         min_free_mb=float(sc.stand["recording"]["min_free_mb"])),
+                         min_free_mb=sc.stand.recording.min_free_mb),
                 policy, sc.actuator)
             for block in inputs.blocks:  # the flight's own streams, beside the stand's
                 recorder.add(block)
@@ -205,10 +204,10 @@ def _conclude(sc: Scenario, run: StandRun, result, reasoning: Reasoning, recorde
         recorder.add(block)
     recorder.close({"end": result.end, "reason": result.reason,
                     "exit_code": result.exit_code, "degraded": result.degraded})
-    counts_per_m = float(sc.stand["scales"]["counts_per_metre"])
+    counts_per_m = sc.stand.scales.counts_per_metre
     if run.blocks.get(Stream.DATA_RECORD) and run.blocks.get(Stream.SETPOINTS):
-        axes = sc.stand["axes"]
-        driven = [(0.0, axes[sc.actuator])] + [(t, axes[a]) for t, a in sc.coupling]
+        axes = sc.stand.axes
+        driven = [(0.0, axes.of(sc.actuator))] + [(t, axes.of(a)) for t, a in sc.coupling]
         result.tracking_rms_m, result.tracking_max_m = tracking_error(run.blocks, driven,
                                                                       counts_per_m)
     report = write_report(tdms, out_dir)

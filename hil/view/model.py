@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers.streams import SampleBlock, Stream
+from hil.scenario.stand import StandConfig
 
 #: rows per second of stand time
 ROW_RATE = 10.0
@@ -45,13 +46,13 @@ class ViewConfig:
     title: str = ""
 
     @classmethod
-    def of(cls, stand: dict, actuator: str, safety, title: str = "") -> ViewConfig:
+    def of(cls, stand: StandConfig, actuator: str, safety, title: str = "") -> ViewConfig:
         """The view's configuration from the stand file, the watched actuator and the limits."""
-        return cls(axes=dict(stand["axes"]), actuator=actuator,
-                   counts_per_metre=float(stand["scales"]["counts_per_metre"]),
-                   amps_per_volt=float(stand["galil"].get("amplifier_amps_per_volt", 1.0)),
-                   load_cell_volts_per_newton=float(
-                       stand["scales"]["load_cell_volts_per_newton"]),
+        axes = stand.axes
+        return cls(axes={"nominal": axes.nominal, "faulty": axes.faulty, "load": axes.load},
+                   actuator=actuator, counts_per_metre=stand.scales.counts_per_metre,
+                   amps_per_volt=stand.galil.amplifier_amps_per_volt,
+                   load_cell_volts_per_newton=stand.scales.load_cell_volts_per_newton,
                    current_limit=float(safety.current_limit),
                    temperature_abort=float(safety.temperature_abort),
                    failure_temperature=85.0 if getattr(safety, "failure_is_end", False)

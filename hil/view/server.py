@@ -110,12 +110,14 @@ def _live(address: str) -> int:
 
 def load_recording(path: str) -> Store:
     """A recording's blocks and events through the view's model, in time order."""
+    from hil.records.offline import recorded_stand
     from hil.records.recording import read_blocks, read_events, read_properties
     from hil.scenario.config import SafetyLimits
 
     props = read_properties(path)
-    stand, limits = (json.loads(v) if isinstance(v, str) else (v or {})
-                     for v in (props.get("stand"), props.get("safety")))
+    stand = recorded_stand(props, path)
+    limits = props.get("safety")
+    limits = json.loads(limits) if isinstance(limits, str) else (limits or {})
     safety = SafetyLimits(**{k: v for k, v in limits.items()
                              if k in SafetyLimits.__dataclass_fields__})
     config = ViewConfig.of(stand, str(props.get("actuator", "faulty")), safety,
