@@ -25,6 +25,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import textwrap
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -46,6 +47,11 @@ PROGNOSIS_RUNS = {"clean": 20, "realistic": 5}
 FLIGHT_MIX = ("--flights", "synthetic", "--scale", "0.2", "--seed", "5")
 HEALTHY_FLIGHTS = ("--flights", "synthetic", "--count", "nominal=60", "--seed", "9")
 LOAD_NAMES = {40.0: "+40 lb push", 50.0: "+50 lb push", -50.0: "−50 lb pull"}
+
+
+def _prose(text: str) -> str:
+    """A paragraph wrapped as the README's are."""
+    return textwrap.fill(text, 92, break_on_hyphens=False)
 
 
 def _machine() -> str:
@@ -111,8 +117,9 @@ def render_calibration(results: dict) -> str:
     f = results["figures"]
     runs = f["runs"]
     seeds = sorted({r["seed"] for r in runs})
-    lines = [f"On {len(seeds)} seeds the fit never saw (seeds {seeds[0]}–{seeds[-1]}; "
-             f"`python scripts/readme_tables.py run calibration`, {results['date']}):", "",
+    lines = [_prose(f"On {len(seeds)} seeds the fit never saw (seeds {seeds[0]}–{seeds[-1]}; "
+                    f"`python scripts/readme_tables.py run calibration`, {results['date']}):"),
+             "",
              f"| load | paper | emulated failure, {len(seeds)} articles | housing at failure |",
              "| --- | --- | --- | --- |"]
     for key, paper in f["paper_min"].items():
@@ -127,10 +134,10 @@ def render_calibration(results: dict) -> str:
                      f"{housing.min():.1f}–{housing.max():.1f} °C |")
     peak = max(r["peak_current"] for r in runs)
     instant = max(r["peak_current_instant"] for r in runs)
-    lines += ["", f"A nominal actuator under +50 lb settles at "
-              f"{f['nominal']['housing_at_end']:.1f} °C. The largest combined current of the "
-              f"three motors was {peak:.2f} A over the supervisor's 0.1 s window and "
-              f"{instant:.2f} A at any control cycle."]
+    lines += ["", _prose(f"A nominal actuator under +50 lb settles at "
+                         f"{f['nominal']['housing_at_end']:.1f} °C. The largest combined "
+                         f"current of the three motors was {peak:.2f} A over the supervisor's "
+                         f"0.1 s window and {instant:.2f} A at any control cycle.")]
     return "\n".join(lines)
 
 
@@ -178,14 +185,15 @@ def render_table8(results: dict) -> str:
         load = float(r["load"].removesuffix("lb"))
         band = ("every prediction" if r["covered"] == r["late"] else
                 f"{r['covered']} of {r['late']}")
-        lines.append(f"| {load:+g} lb, seed {r['seed']} | {r['true_eol'] / 60:.2f} min "
+        name = f"{load:+g}".replace("-", "−")
+        lines.append(f"| {name} lb, seed {r['seed']} | {r['true_eol'] / 60:.2f} min "
                      f"({PAPER_FAILURE_MIN[load]:g}) | {r['prognostic_horizon'] / 60:.2f} min "
                      f"({paper_ph[load]:g}) | {r['inside_cone']} of {r['predictions']} | "
                      f"{band} |")
         cra.append(f"{_percent(r['cra'])} ({_percent(r['cra_crossed'])} over the predictions "
-                   f"that crossed)")
-    lines += ["", f"CRA, +40 / +50 / −50 lb: {'; '.join(cra)} ({results['date']}; "
-              "`python scripts/readme_tables.py run table8`)."]
+                   f"that crossed)".replace("-", "−"))
+    lines += ["", _prose(f"CRA, +40 / +50 / −50 lb: {'; '.join(cra)} ({results['date']}; "
+                         "`python scripts/readme_tables.py run table8`).")]
     return "\n".join(lines)
 
 
@@ -250,10 +258,10 @@ def render_campaigns(results: dict) -> str:
     """The paper, the clean stand and the realistic one, side by side."""
     f = results["figures"]
     clean, real = f["clean"], f["realistic"]
-    lines = [f"Campaigns on seed {CAMPAIGN_SEED}, prognosis campaigns from seed "
-             f"{PROGNOSIS_SEED} ({clean['prognosis']['runs_per_load']} articles per load clean, "
-             f"{real['prognosis']['runs_per_load']} realistic); {results['date']}, "
-             "`python scripts/readme_tables.py run campaigns`:", "",
+    lines = [_prose(f"Campaigns on seed {CAMPAIGN_SEED}, prognosis campaigns from seed "
+                    f"{PROGNOSIS_SEED} ({clean['prognosis']['runs_per_load']} articles per "
+                    f"load clean, {real['prognosis']['runs_per_load']} realistic); "
+                    f"{results['date']}, `python scripts/readme_tables.py run campaigns`:"), "",
              "| | paper | clean stand | realistic stand |", "| --- | --- | --- | --- |"]
 
     def m1(c: dict) -> str:
@@ -294,8 +302,9 @@ def render_campaigns(results: dict) -> str:
     shifts = [100 * (rp[str(k)]["failure_min"] / cp[str(k)]["failure_min"] - 1)
               for k in LOAD_NAMES if rp[str(k)]["failure_min"] and cp[str(k)]["failure_min"]]
     if shifts:
-        lines += ["", f"With the preset on, the failure times move by {min(shifts):+.1f} to "
-                  f"{max(shifts):+.1f} % against the clean stand's."]
+        lines += ["", _prose(f"With the preset on, the failure times move by "
+                             f"{min(shifts):+.1f} to {max(shifts):+.1f} % against the clean "
+                             "stand's.")]
     return "\n".join(lines)
 
 

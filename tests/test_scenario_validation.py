@@ -234,3 +234,31 @@ def test_the_stand_is_frozen_typed_and_round_trips() -> None:
     assert StandConfig.from_dict(old, base=embedded_stand()) == default_stand()
     with pytest.raises(AttributeError):
         stand.scales.counts_per_meter  # noqa: B018 - the misspelling is the test
+
+
+def test_a_run_to_failure_runs_inside_the_100_percent_duty_region() -> None:
+    """The paper's Fig. 10: the shipped runs to failure are inside the actuators' 100 % duty
+    region, so only the jam fails the motor; a run to failure that would overheat a healthy
+    winding, or that the motor cannot follow on the 28 V bus, is refused before anything
+    moves. A 30 s diagnostic run is not held to it."""
+    from hil.scenario.config import ConfigError, default_stand, load_scenario, scenario_from_dict
+    from hil.stand.envelope import operating_point
+
+    rating = default_stand().actuator
+    for name in ("rtf_p40lb", "rtf_p50lb", "rtf_m50lb", "demo"):
+        op = operating_point(load_scenario(name).profile, rating)
+        assert op.inside and op.rms_current < 0.7 * rating.continuous_current, (name, op)
+    base = {"name": "x", "safety": {"failure_is_end": True, "temperature_abort": 95.0},
+            "fault": [{"kind": "jam", "actuator": "faulty", "onset": 0.0}]}
+    hot = {**base, "profile": {"shape": "sine", "amplitude": 0.04, "frequency": 0.25,
+                               "motion": 0.0, "load": 311.0, "duration": 3600.0}}
+    with pytest.raises(ConfigError, match=r"100 % duty region.*RMS current of 1\.4"):
+        scenario_from_dict(hot)
+    fast = {**base, "profile": {"shape": "sine", "amplitude": 0.04, "frequency": 0.6,
+                                "motion": 30.0, "cooldown": 15.0, "load": 100.0,
+                                "duration": 3600.0}}
+    with pytest.raises(ConfigError, match="V more than the bus gives"):
+        scenario_from_dict(fast)
+    short = {k: v for k, v in hot.items() if k != "safety"}
+    short["profile"] = {**hot["profile"], "duration": 30.0}
+    assert scenario_from_dict(short).profile.load == 311.0

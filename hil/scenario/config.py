@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from hil.scenario.stand import RecordingSettings, StandConfig
+from hil.scenario.stand import ActuatorRating, RecordingSettings, StandConfig
 from hil.stand.profiles import MotionProfile, Profile
 
 if sys.version_info >= (3, 11):
@@ -182,6 +182,7 @@ def _cross_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLimit
                   problems) -> None:
     """The rules that tie one value to another: the stand's figures bound the scenario's."""
     _profile_checks(data, stand, profile, safety, problems)
+    _duty_checks(stand, profile, safety, problems)
     _supply_checks(stand, safety, problems)
     _wiring_checks(stand, problems)
     emulated = _link_checks(stand, problems)
@@ -220,6 +221,24 @@ def _profile_checks(data: dict, stand: dict, profile: Profile, safety: SafetyLim
         if entry["at"] >= profile.duration:
             problems.add(f"coupling[{n}].at", f"{entry['at']:g} s is after the run's "
                          f"{profile.duration:g} s")
+
+
+def _duty_checks(stand: dict, profile: Profile, safety: SafetyLimits, problems) -> None:
+    """A run to failure runs inside the actuator's 100 % duty region (the paper's Fig. 10).
+
+    The paper picked its run-to-failure profiles there so that only the injected fault ends
+    the run: outside it a healthy motor would overheat too, and the failure time would be the
+    profile's, not the fault's. A diagnostic run is too short to heat the winding to its limit
+    and is not held to the duty region.
+    """
+    from hil.stand.envelope import operating_point
+
+    if not safety.failure_is_end or not stand.get("actuator"):
+        return
+    op = operating_point(profile, ActuatorRating(**stand["actuator"]))
+    for text in op.problems():
+        problems.add("profile", f"a run to failure outside the actuator's 100 % duty region "
+                     f"(stand.actuator, the paper's Fig. 10): {text}")
 
 
 def _wiring_checks(stand: dict, problems) -> None:

@@ -147,6 +147,23 @@ class DaqCards:
 
 
 @dataclass(frozen=True)
+class ActuatorRating:
+    """A test actuator's datasheet figures: what its 100 % duty region is drawn from."""
+
+    lead: float  # m per screw revolution
+    efficiency: float  # ball screw, either way
+    inertia: float  # kg·m², rotor and screw
+    viscous: float  # N·m·s/rad
+    coulomb: float  # N·m
+    torque_constant: float  # N·m/A
+    resistance: float  # Ω at 25 °C
+    resistance_tempco: float  # 1/K
+    insulation_temperature: float  # °C the winding is rated to
+    continuous_current: float  # A at 100 % duty: the winding at its insulation's limit
+    bus_voltage: float  # V
+
+
+@dataclass(frozen=True)
 class StandConfig:
     """One stand: its links, wiring, scales and the controller's and recording's settings."""
 
@@ -157,6 +174,7 @@ class StandConfig:
     galil: GalilSettings
     recording: RecordingSettings
     daq: DaqCards
+    actuator: ActuatorRating | None = None  # None: a stand file without the datasheet
     schema: int = 1
 
     @classmethod
@@ -186,6 +204,7 @@ class StandConfig:
                                         "thermocouples": dict(daq["low"]["thermocouples"])}),
                          HighRateCard(**{**_known(HighRateCard, daq["high"]),
                                          "accelerometers": dict(daq["high"]["accelerometers"])})),
+            actuator=ActuatorRating(**data["actuator"]) if data.get("actuator") else None,
             schema=int(data.get("schema", 1)))
 
     def as_dict(self) -> dict[str, Any]:
@@ -194,6 +213,8 @@ class StandConfig:
         if out["galil"]["torque_limit"] is None:
             del out["galil"]["torque_limit"]
         out["recording"]["relevant"] = {k: list(v) for k, v in self.recording.relevant.items()}
+        if out["actuator"] is None:
+            del out["actuator"]
         return out
 
     def with_environment(self, environment: str) -> StandConfig:

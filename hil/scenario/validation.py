@@ -212,6 +212,16 @@ STAND = Table({
                         "pre_trigger_seconds": Value(float, 0.0, 60.0),
                         "triggered_seconds": Value(float, 0.0, open_lo=True),
                         "relevant": Table(free=Value(list, check=_channel_names))}),
+    "actuator": Table({k: _positive() for k in (
+        "lead", "inertia", "torque_constant", "resistance", "continuous_current",
+        "bus_voltage")} | {"efficiency": Value(float, 0.0, 1.0, open_lo=True),
+                           "viscous": Value(float, 0.0), "coulomb": Value(float, 0.0),
+                           "resistance_tempco": Value(float, 0.0, 0.01),
+                           "insulation_temperature": Value(float, 0.0, 300.0, open_lo=True)},
+                      required=("lead", "efficiency", "inertia", "viscous", "coulomb",
+                                "torque_constant", "resistance", "resistance_tempco",
+                                "insulation_temperature", "continuous_current",
+                                "bus_voltage")),
     "daq": Table({
         "low": Table({"device": Value(str), "rate": Value(float, 1.0, MAX_AGGREGATE_RATE),
                       "load_cell": Value(str, check=_ai),
