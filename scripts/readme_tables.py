@@ -318,7 +318,7 @@ TABLES: dict[str, tuple[Callable[[], Path], Callable[[dict], str]]] = {
 
 
 def _block(name: str) -> re.Pattern[str]:
-    return re.compile(rf"(<!-- table:{name} -->\n)(.*?)(\n<!-- /table:{name} -->)", re.S)
+    return re.compile(rf"(<!-- table:{name} -->\n)(.*?)(<!-- /table:{name} -->)", re.S)
 
 
 def rendered(text: str) -> str:
@@ -328,7 +328,7 @@ def rendered(text: str) -> str:
         if not pattern.search(text):
             raise SystemExit(f"README.md has no block <!-- table:{name} -->")
         body = render(_load(name))
-        text = pattern.sub(lambda m, body=body: m.group(1) + body + m.group(3), text)
+        text = pattern.sub(lambda m, body=body: m.group(1) + body + "\n" + m.group(3), text)
     return text
 
 
