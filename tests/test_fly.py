@@ -17,21 +17,13 @@ from drivers.mavlink.synthetic import make_tlog
 from hil.records.recording import read_blocks
 
 
-def _patient(folder) -> str:
-    """An injection file that lets a loaded machine's late cycles pass: these tests are about
-    the aircraft link, and a late loop has tests of its own (test_real_time_honesty)."""
-    path = folder / "patient.toml"
-    path.write_text("[safety]\nlate_fraction = 1.0\n")
-    return str(path)
-
-
 def test_hil_fly_follows_a_live_link(tmp_path) -> None:
     flight = make_tlog(tmp_path / "flight.tlog", seconds=5.0, pwm=1700)
     port = free_udp_port()
     fly = subprocess.Popen([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
                             f"udpin:127.0.0.1:{port}", "--duration", "6", "--out",
-                            str(tmp_path), "--faults", _patient(tmp_path)],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                           text=True)
     done = threading.Event()
 
     def send() -> None:  # the flight again and again, paced, until the bridge has finished
@@ -67,8 +59,7 @@ def test_hil_fly_trips_when_the_aircraft_goes_silent(tmp_path) -> None:
     port = free_udp_port()
     fly = subprocess.Popen([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
                             f"udpin:127.0.0.1:{port}", "--duration", "120", "--quiet", "1.5",
-                            "--out", str(tmp_path), "--faults", _patient(tmp_path)],
-                           stdout=subprocess.PIPE,
+                            "--out", str(tmp_path)], stdout=subprocess.PIPE,
                            stderr=subprocess.STDOUT,
                            text=True)
 

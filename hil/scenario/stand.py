@@ -204,7 +204,8 @@ class StandConfig:
                                         "thermocouples": dict(daq["low"]["thermocouples"])}),
                          HighRateCard(**{**_known(HighRateCard, daq["high"]),
                                          "accelerometers": dict(daq["high"]["accelerometers"])})),
-            actuator=ActuatorRating(**data["actuator"]) if data.get("actuator") else None,
+            actuator=(ActuatorRating(**_known(ActuatorRating, data["actuator"]))
+                      if data.get("actuator") else None),
             schema=int(data.get("schema", 1)))
 
     def as_dict(self) -> dict[str, Any]:
@@ -223,12 +224,14 @@ class StandConfig:
 
 
 def _known(cls: type, table: Mapping[str, Any]) -> dict[str, Any]:
-    """The keys of ``table`` that are plain fields of ``cls``.
+    """The keys of ``table`` that are plain fields of ``cls``, a float field's value a float.
 
-    The torque limit and the relevant channels are built as objects of their own.
+    The torque limit and the relevant channels are built as objects of their own; TOML writes
+    ``rate = 1000`` as an integer, which a float field holds as 1000.0.
     """
-    names = {f.name for f in fields(cls)} - {"torque_limit", "relevant"}
-    return {k: v for k, v in table.items() if k in names}
+    kinds = {f.name: f.type for f in fields(cls)}
+    return {k: float(v) if kinds[k] == "float" else v for k, v in table.items()
+            if k in kinds and k not in ("torque_limit", "relevant")}
 
 
 def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
