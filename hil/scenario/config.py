@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from hil.scenario.stand import ActuatorRating, RecordingSettings, StandConfig
+from hil.scenario.stand import ActuatorRating, RecordingSettings, StandConfig, merge_tables
 from hil.stand.profiles import MotionProfile, Profile
 
 if sys.version_info >= (3, 11):
@@ -75,13 +75,6 @@ def default_stand() -> StandConfig:
     return StandConfig.from_dict(embedded_stand())
 
 
-def _merge(base: dict, over: dict) -> dict:
-    out = copy.deepcopy(base)
-    for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
 def parse_daq_link(link: str) -> dict:
     """The DAQ link schemes.
 
@@ -129,7 +122,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
     if not isinstance(over, dict):
         problems.add("stand", "must be a table")
         over = {}
-    stand = _merge(embedded_stand(), over)
+    stand = merge_tables(embedded_stand(), over)
     v.check(stand, v.STAND, "stand", problems)
     if problems:
         raise ConfigError("\n".join(problems.items))

@@ -185,7 +185,7 @@ class StandConfig:
         A validated table has every key the objects need; ``base`` (the shipped stand) fills
         what a recording made before a key existed does not carry.
         """
-        data = _merge(base, table) if base is not None else dict(table)
+        data = merge_tables(base, table) if base is not None else dict(table)
         galil = dict(data["galil"])
         limit = galil.pop("torque_limit", None)
         recording = dict(data.get("recording", {}))
@@ -234,9 +234,10 @@ def _known(cls: type, table: Mapping[str, Any]) -> dict[str, Any]:
             if k in kinds and k not in ("torque_limit", "relevant")}
 
 
-def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+def merge_tables(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` laid over ``base``, table by table; neither is changed."""
     out = copy.deepcopy(dict(base))
     for k, v in over.items():
-        out[k] = (_merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping)
-                  else copy.deepcopy(v))
+        nested = isinstance(v, Mapping) and isinstance(out.get(k), Mapping)
+        out[k] = merge_tables(out[k], v) if nested else copy.deepcopy(v)
     return out
