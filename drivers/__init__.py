@@ -12,7 +12,8 @@ def warm_up() -> None:
     See :func:`drivers.ni6259.frames.warm_up`.
     """
     from .galil import datarecord_stream
-    from .ni6259 import frames
+    from .ni6259 import frames, thermocouple
 
     frames.warm_up()
+    thermocouple.warm_up()
     datarecord_stream.warm_up()

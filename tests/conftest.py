@@ -22,13 +22,11 @@ def pytest_configure(config) -> None:
     if not worker:
         # the compiled code built and cached once, before any worker starts: in a fresh
         # clone two workers compiling it at once starved the first real-time tests
-        from drivers.galil.datarecord_stream import warm_up as warm_records
-        from drivers.ni6259.frames import warm_up as warm_frames
+        import drivers
         from emulators.warm import warm_up
 
         warm_up()
-        warm_frames()
-        warm_records()
+        drivers.warm_up()
     if worker:
         folder = Path(tempfile.gettempdir()) / f"hil-tests-{worker}-{os.getpid()}"
         folder.mkdir(exist_ok=True)

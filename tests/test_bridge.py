@@ -237,13 +237,17 @@ def test_coupling_switches_between_test_actuators(tmp_path) -> None:
     assert any(kind == "coupling" and "nominal" in text for _, kind, text in events)
 
 
-def test_warm_up_loads_the_compiled_data_path() -> None:
+def test_warm_up_loads_the_compiled_data_path(tmp_path) -> None:
     """In a fresh process, after the warm-ups, every compiled function of the data path is
-    loaded: a real-time loop (or servo) never pays numba's start-up at its first deadline."""
+    loaded with every argument type a run gives it: a real-time loop (or servo) never pays
+    numba's start-up, nor a second specialisation's load, at a deadline. A replayed flight,
+    recorded and diagnosed, is the run: a recording's first thermocouple block once loaded
+    a specialisation the warm-up had not, 130 ms into the loop, past the watchdog."""
     import subprocess
     import sys
 
     code = (
+        "import sys\n"
         "import drivers\n"
         "from emulators.warm import warm_up\n"
         "drivers.warm_up(); warm_up()\n"
@@ -256,7 +260,23 @@ def test_warm_up_loads_the_compiled_data_path() -> None:
         "           servo.record_all, records.pack, sensing.readings, channel_map.scan_codes,\n"
         "           frames._pack_words, frames.store_frames, frames.scale_codes,\n"
         "           datarecord_stream._decode]\n"
-        "print([k.__name__ for k in kernels if not k.signatures])\n")
+        "print([k.__name__ for k in kernels if not k.signatures])\n"
+        "from numba.core.registry import CPUDispatcher\n"
+        "every = {f'{m.__name__}.{n}': f for m in list(sys.modules.values())\n"
+        "         if m.__name__.startswith(('drivers', 'emulators'))\n"
+        "         for n, f in vars(m).items() if isinstance(f, CPUDispatcher)}\n"
+        "before = {n: len(f.signatures) for n, f in every.items()}\n"
+        "from hil.cli import main\n"
+        "sys.argv = ['hil', 'replay', 'synthetic:3:3', '--faults', 'flight_jam',\n"
+        f"            '--out', {str(tmp_path)!r}]\n"
+        "try:\n"
+        "    main()\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print({n: len(f.signatures) for n, f in every.items()\n"
+        "       if len(f.signatures) > before[n]})\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300, check=True).stdout
-    assert out.strip() == "[]", out
+    lines = out.strip().splitlines()
+    assert lines[0] == "[]", out
+    assert lines[-1] == "{}", out  # nothing compiled or loaded during the run

@@ -124,3 +124,13 @@ def to_code(celsius: np.ndarray, kind: str, cjc: float, volts_per_code: float) -
     table_t, table_e = emf_table(kind)
     volts = np.interp(np.asarray(celsius, dtype=np.float64), table_t, table_e)
     return np.rint((volts - cold_junction_emf(float(cjc), kind)) / volts_per_code)
+
+
+def warm_up() -> None:
+    """Load the compiled scaling for the float codes :func:`from_code` passes.
+
+    A recording checks its first thermocouple block through :func:`from_code`; that is
+    another specialisation of the compiled scaling than the live path's integer codes, and
+    loading it at the first write stalled a real-time loop past the controller's watchdog.
+    """
+    from_code(np.zeros(2), "T", 25.0, 1e-5)

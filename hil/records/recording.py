@@ -25,10 +25,12 @@ import functools
 import io
 import logging
 import pickle
+import queue
 import shutil
 import signal
 import struct
 import sys
+import threading
 from collections import defaultdict
 from dataclasses import dataclass, replace
 from datetime import datetime, timezone
@@ -45,6 +47,10 @@ from hil.stand.one_core import unpinned
 EVENTS = "events"
 #: Free space (MB) below which a run stops instead of writing on: a few minutes of recording.
 MIN_FREE_MB = 32.0
+#: Segments (seconds of recording) handed over but not yet on the pipe at which the run stops.
+BACKLOG = 10
+#: Seconds the end of a run waits for a writer to take what is still to be written.
+DRAIN_TIMEOUT = 60.0
 log = logging.getLogger(__name__)
 
 
@@ -61,8 +67,11 @@ class Recorder:
 
     The writer is a process of its own (not a thread): building a TDMS segment is a few tens
     of milliseconds of Python, which in a thread would hold the interpreter lock and delay the
-    control loop by as much. The loop only hands over its buffers once a second through a
-    pipe. If the run is killed, the writer sees the pipe close and finishes the file.
+    control loop by as much. The loop only hands over its buffers once a second, to a sender
+    thread that puts them on the pipe: a pipe holds 64 KiB, so while the writer is busy (a slow
+    disk, a starved core) a send from the loop itself would wait for it, and the loop with it.
+    A writer that falls :data:`BACKLOG` segments behind is a failure of the run, like a dead
+    one. If the run is killed, the writer sees the pipe close and finishes the file.
     """
 
     def __init__(self, path: str | Path, properties: dict[str, object],
@@ -92,6 +101,38 @@ class Recorder:
         self._conn = _Pipe(self._process.stdout, self._process.stdin)
         self._conn.send(properties)
         self._expect("ready")
+        self._outbox: queue.Queue[object] = queue.Queue()
+        self._send_error: BaseException | None = None
+        self._sender = threading.Thread(target=self._send_all, name="tdms-sender", daemon=True)
+        self._sender.start()
+
+    def _send_all(self) -> None:
+        """The sender thread: every message of the outbox onto the pipe, in order."""
+        while True:
+            message = self._outbox.get()
+            try:
+                if message is None:
+                    return
+                if self._send_error is None:
+                    self._conn.send(message)
+            except (OSError, ValueError) as exc:  # a dead writer: its pipe is broken
+                self._send_error = exc
+            finally:
+                self._outbox.task_done()
+
+    def _send(self, message: object) -> None:
+        self._outbox.put(message)
+
+    def _drain(self, timeout: float = DRAIN_TIMEOUT) -> None:
+        """Wait until everything handed over is on the pipe (the writer may still be writing)."""
+        with self._outbox.all_tasks_done:
+            if not self._outbox.all_tasks_done.wait_for(
+                    lambda: not self._outbox.unfinished_tasks, timeout):
+                raise RecorderError(f"the TDMS writer took no data for {timeout:g} s; "
+                                    f"{self.path} holds what it wrote before")
+        if self._send_error is not None:
+            raise RecorderError(f"the TDMS writer cannot be reached ({self._send_error}); "
+                                f"{self.path} holds what it wrote before")
 
     def _expect(self, what: str) -> None:
         try:
@@ -117,19 +158,27 @@ class Recorder:
     def tick(self, t: float) -> None:
         """Call with stand time; hands a segment to the writer once a second has gathered."""
         if t - self._last_flush >= self.segment_seconds:
-            self._hand_over()
+            self._hand_over(live=True)
             self._last_flush = t
 
-    def _hand_over(self) -> None:
+    def _hand_over(self, live: bool = False) -> None:
         """One segment to the writer, after checking that it lives and has room to write.
 
-        A dead writer or a disk about to fill is a failure of the run (the loop answers it
-        with the safe stop) found within a second, not a file found short afterwards.
+        A dead writer, one that has fallen behind, or a disk about to fill is a failure of the
+        run (the loop answers it with the safe stop) found within a second, not a file found
+        short afterwards. Once the run has ended (``live`` false) a writer behind is waited for.
         """
         status = self._process.poll()
         if status is not None:
             raise RecorderError(f"the TDMS writer process ended (status {status}); "
                                 f"{self.path} holds what it wrote before")
+        if self._send_error is not None:
+            raise RecorderError(f"the TDMS writer cannot be reached ({self._send_error}); "
+                                f"{self.path} holds what it wrote before")
+        behind = self._outbox.qsize()
+        if live and behind >= BACKLOG:
+            raise RecorderError(f"the TDMS writer is {behind} segments behind the run "
+                                f"(a disk or a core too slow for {self.path})")
         if self.min_free > 0:
             free = shutil.disk_usage(self.path.parent).free
             if free < self.min_free:
@@ -138,13 +187,14 @@ class Recorder:
         if self._pending or self._events:
             batches = {stream: Batch.of(blocks) for stream, blocks in self._pending.items()
                        if blocks}
-            self._conn.send(("segment", batches, self._events))
+            self._send(("segment", batches, self._events))
             self._pending, self._events = defaultdict(list), []
 
     def flush(self) -> None:
         """Write everything gathered so far, and wait until it is on disk."""
         self._hand_over()
-        self._conn.send(("flush",))
+        self._send(("flush",))
+        self._drain()
         self._expect("flushed")
 
     def close(self, properties: dict[str, object] | None = None) -> None:
@@ -152,11 +202,14 @@ class Recorder:
         if self.closed:
             return
         self.closed = True
-        self._hand_over()
-        self._conn.send(("close", properties or {}))
         try:
+            self._hand_over()
+            self._send(("close", properties or {}))
+            self._drain()
             self._expect("closed")
         finally:
+            self._send(None)
+            self._sender.join(timeout=30)
             self._conn.close()
             self._process.wait(timeout=30)
 
@@ -223,6 +276,9 @@ def _writer_main(path: str, properties: dict[str, object], conn) -> None:
     except Exception as exc:
         conn.send(f"cannot create the file: {exc}")
         return
+    # the compiled scaling a thermocouple channel's check loads, before the run starts: a
+    # first segment that loads it (seconds where numba's cache is cold) holds up the next
+    thermocouple.warm_up()
     conn.send("ready")
     try:
         while True:
