@@ -70,17 +70,20 @@ class Recorder:
     control loop by as much. The loop only hands over its buffers once a second, to a sender
     thread that puts them on the pipe: a pipe holds 64 KiB, so while the writer is busy (a slow
     disk, a starved core) a send from the loop itself would wait for it, and the loop with it.
-    A writer that falls :data:`BACKLOG` segments behind is a failure of the run, like a dead
-    one. If the run is killed, the writer sees the pipe close and finishes the file.
+    A writer :data:`BACKLOG` segments behind is a failure of a ``realtime`` run, like a dead
+    one; a lockstep run waits for it instead (its time is its own, and its memory is bounded
+    that way). If the run is killed, the writer sees the pipe close and finishes the file.
     """
 
     def __init__(self, path: str | Path, properties: dict[str, object],
-                 segment_seconds: float = 1.0, min_free_mb: float = MIN_FREE_MB) -> None:
+                 segment_seconds: float = 1.0, min_free_mb: float = MIN_FREE_MB,
+                 realtime: bool = False) -> None:
         import subprocess
         import sys
 
         self.path = Path(path)
         self.segment_seconds = segment_seconds
+        self.realtime = realtime
         self.min_free = min_free_mb * 1e6
         self._pending: dict[str, list[SampleBlock]] = defaultdict(list)
         self._events: list[tuple[float, str, str]] = []
@@ -102,34 +105,51 @@ class Recorder:
         self._conn.send(properties)
         self._expect("ready")
         self._outbox: queue.Queue[object] = queue.Queue()
+        #: messages handed to the sender and not yet on the pipe, and its signal when one is
+        self._in_flight = 0
+        self._sent = threading.Condition()
         self._send_error: BaseException | None = None
         self._sender = threading.Thread(target=self._send_all, name="tdms-sender", daemon=True)
         self._sender.start()
 
     def _send_all(self) -> None:
         """The sender thread: every message of the outbox onto the pipe, in order."""
-        while True:
-            message = self._outbox.get()
+        while (message := self._outbox.get()) is not None:
             try:
-                if message is None:
-                    return
                 if self._send_error is None:
                     self._conn.send(message)
             except (OSError, ValueError) as exc:  # a dead writer: its pipe is broken
                 self._send_error = exc
-            finally:
-                self._outbox.task_done()
+            with self._sent:
+                self._in_flight -= 1
+                self._sent.notify_all()
 
     def _send(self, message: object) -> None:
+        """Queue a message for the pipe (``None`` ends the sender, and is not counted)."""
+        if message is None:
+            self._outbox.put(None)
+            return
+        with self._sent:
+            self._in_flight += 1
         self._outbox.put(message)
+
+    def _wait_sent(self, below: int, timeout: float) -> None:
+        """Wait until fewer than ``below`` messages are still to go on the pipe."""
+        with self._sent:
+            if not self._sent.wait_for(lambda: self._in_flight < below, timeout):
+                raise RecorderError(f"the TDMS writer took no data for {timeout:g} s; "
+                                    f"{self.path} holds what it wrote before")
+
+    def _catch_up(self) -> None:
+        """The writer is BACKLOG segments behind: trip a real-time run, hold a lockstep one."""
+        if self.realtime:
+            raise RecorderError(f"the TDMS writer is {self._in_flight} segments behind the run "
+                                f"(a disk or a core too slow for {self.path})")
+        self._wait_sent(BACKLOG, DRAIN_TIMEOUT)
 
     def _drain(self, timeout: float = DRAIN_TIMEOUT) -> None:
         """Wait until everything handed over is on the pipe (the writer may still be writing)."""
-        with self._outbox.all_tasks_done:
-            if not self._outbox.all_tasks_done.wait_for(
-                    lambda: not self._outbox.unfinished_tasks, timeout):
-                raise RecorderError(f"the TDMS writer took no data for {timeout:g} s; "
-                                    f"{self.path} holds what it wrote before")
+        self._wait_sent(1, timeout)
         if self._send_error is not None:
             raise RecorderError(f"the TDMS writer cannot be reached ({self._send_error}); "
                                 f"{self.path} holds what it wrote before")
@@ -175,10 +195,8 @@ class Recorder:
         if self._send_error is not None:
             raise RecorderError(f"the TDMS writer cannot be reached ({self._send_error}); "
                                 f"{self.path} holds what it wrote before")
-        behind = self._outbox.qsize()
-        if live and behind >= BACKLOG:
-            raise RecorderError(f"the TDMS writer is {behind} segments behind the run "
-                                f"(a disk or a core too slow for {self.path})")
+        if live and self._in_flight >= BACKLOG:
+            self._catch_up()
         if self.min_free > 0:
             free = shutil.disk_usage(self.path.parent).free
             if free < self.min_free:

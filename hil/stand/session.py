@@ -131,7 +131,8 @@ def _execute(sc: Scenario, speed: float | None, out_dir: Path, json_path: Path |
             recorder = PolicyRecorder(
                 Recorder(tdms, {**_properties(sc), **inputs.properties,
                                 "collection_policy": policy.describe()},
-                         min_free_mb=sc.stand.recording.min_free_mb),
+                         min_free_mb=sc.stand.recording.min_free_mb,
+                         realtime=bench.clock.realtime),
                 policy, sc.actuator)
             for block in inputs.blocks:  # the flight's own streams, beside the stand's
                 recorder.add(block)
