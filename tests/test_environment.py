@@ -71,7 +71,7 @@ def test_mains_pickup_reaches_the_card_only_in_the_realistic_environment() -> No
 def test_the_pickup_has_the_mains_its_harmonic_and_the_aliased_switching() -> None:
     """Noise-free, each source at its amplitude: the third harmonic, and the 16 kHz
     switching where a 20 kHz scan clock puts its alias (4 kHz)."""
-    from emulators.ni6259.interference import Pickup
+    from emulators.plant.interference import Pickup
 
     env = load_environment("realistic")
     quiet = EnvironmentParameters(**{**env.__dict__, "spike": 0.0})
@@ -152,3 +152,34 @@ def test_hil_run_in_the_realistic_environment_end_to_end(tmp_path) -> None:
     assert refused.returncode == 2, refused.stdout + refused.stderr
     assert "mains_volts" in refused.stderr and "Traceback" not in refused.stderr
     assert not (tmp_path / "no").exists() or not list((tmp_path / "no").glob("*.tdms"))
+
+
+def test_the_galil_current_monitors_pick_up_the_lines_too() -> None:
+    """The current monitors reach the Galil's analog inputs over a cable of their own: in the
+    realistic environment they carry the mains (sampled at the servo's 1024 Hz) with phases
+    of their own, and a stuck current sensor, injected after the line, stays still."""
+    from emulators.plant.stand import CURRENT_MONITOR, SERVO_RATE
+    from emulators.stand import EmulatedStand
+
+    env = load_environment("realistic")
+    n = int(SERVO_RATE * 20)  # 20 s, a whole number of 60 Hz periods at 1024 Hz: 1200
+    times = np.arange(n) / SERVO_RATE
+    lines = {}
+    for environment in (None, "realistic"):
+        stand = EmulatedStand(5, [], galil=None, cards=False, environment=environment)
+        try:
+            volts = stand.plant.monitor_volts(np.zeros((n, 3)), times)
+        finally:
+            stand.close()
+        lines[environment] = [_line(volts[:, k], 60.0, SERVO_RATE) for k in range(3)]
+        spikes = np.sum(np.abs(volts) > 0.5 * env.spike * CURRENT_MONITOR)
+        assert (spikes > 0) == (environment == "realistic")
+    assert lines["realistic"] == pytest.approx([env.mains] * 3, rel=0.4)
+    assert max(lines[None]) < 0.4 * env.mains
+    stuck = EmulatedStand(5, [{"kind": "stuck", "sensor": "current_faulty", "onset": 1.0}],
+                          galil=None, cards=False, environment="realistic")
+    try:
+        held = stuck.plant.monitor_volts(np.zeros((n, 3)), times)[times >= 1.0, 1]
+    finally:
+        stuck.close()
+    assert np.ptp(held) == 0.0

@@ -24,10 +24,10 @@ import can
 import numpy as np
 
 from drivers.ni6259 import frames
+from emulators.plant.interference import Pickup
 from emulators.plant.parameters import EnvironmentParameters
 
 from .channel_map import CardWiring, Transfers, scan_codes
-from .interference import Pickup
 
 log = logging.getLogger(__name__)
 

@@ -15,11 +15,14 @@ import numpy as np
 from . import kernel, physics, sensing
 from .actuator import TWO_PI, Actuator, initial_state
 from .faults import FaultSchedule
+from .interference import Pickup
 from .parameters import EnvironmentParameters, StandParameters, load_parameters
 from .physics import HISTORY, NO_COUPLING, TRACKS
 
 #: Current monitors on the Galil analog inputs: volts per ampere.
 CURRENT_MONITOR = 1.0
+#: Hz, the rate the Galil samples its analog inputs at (its servo clock, TM 1000)
+SERVO_RATE = 1024.0
 ROLES = ("nominal", "faulty", "load")
 #: Where the stand time and the tick count sit in its record, in 8-byte words.
 _T, _TICKS = (physics.STAND_STATE.fields[f][1] // 8 for f in ("t", "ticks"))
@@ -80,6 +83,8 @@ class Stand:
         self._current_noise = np.zeros(0)
         self._current_i = 0
         self._current_names = tuple(f"current_{r}" for r in ROLES)
+        #: the interference on the cable to the Galil's analog inputs (the current monitors)
+        self._monitor_pickup = Pickup(p.environment, np.random.default_rng(seed + 5_000_011))
         self._encoder_faults = any(f.sensor.startswith("encoder_") for f in self.faults.sensor)
         #: one row per servo sample (:data:`~.physics.TRACKS`), for the DAQ cards
         self._history = np.zeros((HISTORY, len(TRACKS)))
@@ -212,7 +217,9 @@ class Stand:
     def monitor_volts(self, amps: np.ndarray, times: np.ndarray) -> np.ndarray:
         """The three current monitors for ``amps`` (samples × actuators) at ``times``.
 
-        Each reading with its noise and any sensor fault, clamped to the input's ±10 V.
+        Each reading with its noise, the line's interference (the environment's; the sensor
+        fault, injected after the line, holds a stuck reading still) and any sensor fault,
+        clamped to the input's ±10 V.
         """
         return self._monitor(amps, times, (0, 1, 2))
 
@@ -237,6 +244,10 @@ class Stand:
             need -= take
         noise = taken[0] if len(taken) == 1 else np.concatenate(taken)
         readings = amps + noise.reshape(amps.shape)
+        if self._monitor_pickup.active:  # on the line, in amperes' worth of monitor volts
+            pickup = self._monitor_pickup.volts(np.asarray(times, dtype=np.float64),
+                                                SERVO_RATE)
+            readings += pickup[:, None] / CURRENT_MONITOR
         for j, k in enumerate(channels):
             for f in self._sensor_faults.get(self._current_names[k], ()):
                 readings[:, j] = f.apply_block(times, readings[:, j])

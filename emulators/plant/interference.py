@@ -1,11 +1,13 @@
-"""Electromagnetic interference on the cards' analog lines: what a real rack picks up.
+"""Electromagnetic interference on the stand's analog lines: what real wiring picks up.
 
 Mains at its fundamental and third harmonic, the PWM amplifiers' switching (sampled as the
-card samples it: a 16 kHz tone reads as its alias at a 20 kHz scan clock, since a 6259 has
-no anti-alias filter), and single-sample spikes from relays and contactors. All lines of a
-rack share the sources, so they share the pickup's phase and its spikes; a thermocouple
-input, differential and filtered, keeps only a fraction of it (the environment's
-``thermocouple_pickup``).
+input samples it: a 16 kHz tone reads as its alias at a 20 kHz scan clock, since a 6259 has
+no anti-alias filter, and at the Galil's 1024 Hz servo sampling of its analog inputs), and
+single-sample spikes from relays and contactors. All lines of a rack share the sources, so
+they share the pickup's phase and its spikes; a thermocouple input, differential and
+filtered, keeps only a fraction of it (the environment's ``thermocouple_pickup``). The DAQ
+cards (:mod:`emulators.ni6259.card`) and the Galil's current-monitor inputs
+(:mod:`emulators.plant.stand`) each have a pickup of their own: other cables, other phases.
 """
 
 from __future__ import annotations
