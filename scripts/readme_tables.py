@@ -11,6 +11,7 @@ by measuring again.
     python scripts/readme_tables.py run calibration   # 15 runs to failure, about 2 min
     python scripts/readme_tables.py run table8        # hil run rtf on three seeds, about 5 min
     python scripts/readme_tables.py run campaigns     # eight campaigns, about an hour
+    python scripts/readme_tables.py run campaigns-realistic  # the realistic stand's three
     python scripts/readme_tables.py render
     python scripts/readme_tables.py check
 """
@@ -233,6 +234,23 @@ def _prognosis_campaign(environment: str) -> dict:
             "predictions_from_half": s["predictions_from_half"]}
 
 
+def _realistic_campaigns() -> dict:
+    figures: dict = {f"model{m}": _diagnosis_campaign(m, "realistic") for m in (1, 2)}
+    figures["prognosis"] = _prognosis_campaign("realistic")
+    return figures
+
+
+def run_campaigns_realistic() -> Path:
+    """The realistic stand's campaigns again, the rest kept (a change to the environment only)."""
+    results = _load("campaigns")
+    results["figures"]["realistic"] = _realistic_campaigns()
+    results["machine"] = _machine()
+    results.setdefault("dates", {})["realistic"] = datetime.date.today().isoformat()
+    path = RESULTS / "campaigns.json"
+    path.write_text(json.dumps(results, indent=1) + "\n")
+    return path
+
+
 def run_campaigns() -> Path:
     """Model 1 and 2 campaigns and the prognosis campaign, on the clean and realistic stand."""
     figures: dict = {"flight": _diagnosis_campaign(1, "clean", *FLIGHT_MIX),
@@ -258,10 +276,14 @@ def render_campaigns(results: dict) -> str:
     """The paper, the clean stand and the realistic one, side by side."""
     f = results["figures"]
     clean, real = f["clean"], f["realistic"]
+    date = results["date"]
+    if results.get("dates", {}).get("realistic", date) != date:
+        date = (f"{date}, the realistic stand {results['dates']['realistic']} "
+                "(`run campaigns-realistic`)")
     lines = [_prose(f"Campaigns on seed {CAMPAIGN_SEED}, prognosis campaigns from seed "
                     f"{PROGNOSIS_SEED} ({clean['prognosis']['runs_per_load']} articles per "
                     f"load clean, {real['prognosis']['runs_per_load']} realistic); "
-                    f"{results['date']}, `python scripts/readme_tables.py run campaigns`:"), "",
+                    f"{date}, `python scripts/readme_tables.py run campaigns`:"), "",
              "| | paper | clean stand | realistic stand |", "| --- | --- | --- | --- |"]
 
     def m1(c: dict) -> str:
@@ -315,6 +337,10 @@ TABLES: dict[str, tuple[Callable[[], Path], Callable[[dict], str]]] = {
     "table8": (run_table8, render_table8),
     "campaigns": (run_campaigns, render_campaigns),
 }
+#: partial runs: one part of a table measured again, the rest of its results kept
+PARTS: dict[str, tuple[str, Callable[[], Path]]] = {
+    "campaigns-realistic": ("campaigns", run_campaigns_realistic),
+}
 
 
 def _block(name: str) -> re.Pattern[str]:
@@ -336,6 +362,9 @@ def main(argv: list[str]) -> int:
     """``run NAME``, ``render`` or ``check``; returns the exit status."""
     if len(argv) == 2 and argv[0] == "run" and argv[1] in TABLES:
         print(f"wrote {TABLES[argv[1]][0]()}")
+        return 0
+    if len(argv) == 2 and argv[0] == "run" and argv[1] in PARTS:
+        print(f"wrote {PARTS[argv[1]][1]()}")
         return 0
     if argv == ["render"]:
         README.write_text(rendered(README.read_text()))
