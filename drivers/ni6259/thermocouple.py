@@ -129,8 +129,10 @@ def to_code(celsius: np.ndarray, kind: str, cjc: float, volts_per_code: float) -
 def warm_up() -> None:
     """Load the compiled scaling for the float codes :func:`from_code` passes.
 
-    A recording checks its first thermocouple block through :func:`from_code`; that is
-    another specialisation of the compiled scaling than the live path's integer codes, and
-    loading it at the first write stalled a real-time loop past the controller's watchdog.
+    That is another specialisation of the compiled scaling than the live path's integer codes.
+    A recording's writer checks every thermocouple block through it, so it loads it before it
+    says ready: loaded at its first segment (seconds where numba's cache is cold) it held up
+    the loop's next hand-over past the controller's watchdog. Reading a recording back uses it
+    too.
     """
     from_code(np.zeros(2), "T", 25.0, 1e-5)

@@ -150,6 +150,10 @@ class Recorder:
     def _drain(self, timeout: float = DRAIN_TIMEOUT) -> None:
         """Wait until everything handed over is on the pipe (the writer may still be writing)."""
         self._wait_sent(1, timeout)
+        self._check_sent()
+
+    def _check_sent(self) -> None:
+        """A failed send (a broken pipe: the writer is gone) is the run's failure."""
         if self._send_error is not None:
             raise RecorderError(f"the TDMS writer cannot be reached ({self._send_error}); "
                                 f"{self.path} holds what it wrote before")
@@ -192,9 +196,7 @@ class Recorder:
         if status is not None:
             raise RecorderError(f"the TDMS writer process ended (status {status}); "
                                 f"{self.path} holds what it wrote before")
-        if self._send_error is not None:
-            raise RecorderError(f"the TDMS writer cannot be reached ({self._send_error}); "
-                                f"{self.path} holds what it wrote before")
+        self._check_sent()
         if live and self._in_flight >= BACKLOG:
             self._catch_up()
         if self.min_free > 0:
