@@ -241,8 +241,8 @@ def test_warm_up_loads_the_compiled_data_path(tmp_path) -> None:
     """In a fresh process, after the warm-ups, every compiled function of the data path is
     loaded with every argument type a run gives it: a real-time loop (or servo) never pays
     numba's start-up, nor a second specialisation's load, at a deadline. A replayed flight,
-    recorded and diagnosed, is the run: a recording's first thermocouple block once loaded
-    a specialisation the warm-up had not, 130 ms into the loop, past the watchdog."""
+    recorded, diagnosed and reported, is the run: reading the recording back for its report
+    once loaded a specialisation the warm-up had not."""
     import subprocess
     import sys
 
