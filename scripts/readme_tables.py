@@ -234,16 +234,17 @@ def _prognosis_campaign(environment: str) -> dict:
             "predictions_from_half": s["predictions_from_half"]}
 
 
-def _realistic_campaigns() -> dict:
-    figures: dict = {f"model{m}": _diagnosis_campaign(m, "realistic") for m in (1, 2)}
-    figures["prognosis"] = _prognosis_campaign("realistic")
+def _environment_campaigns(environment: str) -> dict:
+    """Model 1, Model 2 and the prognosis campaign on one stand."""
+    figures: dict = {f"model{m}": _diagnosis_campaign(m, environment) for m in (1, 2)}
+    figures["prognosis"] = _prognosis_campaign(environment)
     return figures
 
 
 def run_campaigns_realistic() -> Path:
     """The realistic stand's campaigns again, the rest kept (a change to the environment only)."""
     results = _load("campaigns")
-    results["figures"]["realistic"] = _realistic_campaigns()
+    results["figures"]["realistic"] = _environment_campaigns("realistic")
     results["machine"] = _machine()
     results.setdefault("dates", {})["realistic"] = datetime.date.today().isoformat()
     path = RESULTS / "campaigns.json"
@@ -258,8 +259,7 @@ def run_campaigns() -> Path:
     commands = [f"hil campaign diagnosis --model 1 {' '.join(FLIGHT_MIX)}",
                 f"hil campaign diagnosis --model 1 {' '.join(HEALTHY_FLIGHTS)}"]
     for env in ("clean", "realistic"):
-        figures[env] = {f"model{m}": _diagnosis_campaign(m, env) for m in (1, 2)}
-        figures[env]["prognosis"] = _prognosis_campaign(env)
+        figures[env] = _environment_campaigns(env)
         commands += [f"hil campaign diagnosis --model {m} --seed {CAMPAIGN_SEED} "
                      f"--environment {env}" for m in (1, 2)]
         commands.append(f"hil campaign prognosis --runs {PROGNOSIS_RUNS[env]} --seed "
@@ -338,9 +338,7 @@ TABLES: dict[str, tuple[Callable[[], Path], Callable[[dict], str]]] = {
     "campaigns": (run_campaigns, render_campaigns),
 }
 #: partial runs: one part of a table measured again, the rest of its results kept
-PARTS: dict[str, tuple[str, Callable[[], Path]]] = {
-    "campaigns-realistic": ("campaigns", run_campaigns_realistic),
-}
+PARTS: dict[str, Callable[[], Path]] = {"campaigns-realistic": run_campaigns_realistic}
 
 
 def _block(name: str) -> re.Pattern[str]:
@@ -364,7 +362,7 @@ def main(argv: list[str]) -> int:
         print(f"wrote {TABLES[argv[1]][0]()}")
         return 0
     if len(argv) == 2 and argv[0] == "run" and argv[1] in PARTS:
-        print(f"wrote {PARTS[argv[1]][1]()}")
+        print(f"wrote {PARTS[argv[1]]()}")
         return 0
     if argv == ["render"]:
         README.write_text(rendered(README.read_text()))
