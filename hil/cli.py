@@ -469,7 +469,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run a scenario (a .toml file or a shipped name)")
     run.add_argument("scenario", help="SCENARIO.toml, or one of: demo, sine_60s, rtf_p40lb, "
-                                      "rtf_p50lb, rtf_m50lb; or rtf with --load")
+                                      "rtf_p50lb, rtf_m50lb, example_jam, example_drift; or "
+                                      "rtf with --load")
     run.add_argument("--load", default="", help="with rtf: +40lb, +50lb or -50lb")
     run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     run_options(run)

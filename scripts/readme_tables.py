@@ -252,6 +252,25 @@ def run_campaigns_realistic() -> Path:
     return path
 
 
+def run_campaigns_diagnosis() -> Path:
+    """Every diagnosis campaign again, the prognosis campaigns kept.
+
+    For a change to the diagnoser, or to what a fault does to the sensors, not to the heating.
+    """
+    results = _load("campaigns")
+    f = results["figures"]
+    f["flight"] = _diagnosis_campaign(1, "clean", *FLIGHT_MIX)
+    f["healthy_flights"] = _diagnosis_campaign(1, "clean", *HEALTHY_FLIGHTS)
+    for env in ("clean", "realistic"):
+        for m in (1, 2):
+            f[env][f"model{m}"] = _diagnosis_campaign(m, env)
+    results["machine"] = _machine()
+    results.setdefault("dates", {})["diagnosis"] = datetime.date.today().isoformat()
+    path = RESULTS / "campaigns.json"
+    path.write_text(json.dumps(results, indent=1) + "\n")
+    return path
+
+
 def run_campaigns() -> Path:
     """Model 1 and 2 campaigns and the prognosis campaign, on the clean and realistic stand."""
     figures: dict = {"flight": _diagnosis_campaign(1, "clean", *FLIGHT_MIX),
@@ -338,7 +357,8 @@ TABLES: dict[str, tuple[Callable[[], Path], Callable[[dict], str]]] = {
     "campaigns": (run_campaigns, render_campaigns),
 }
 #: partial runs: one part of a table measured again, the rest of its results kept
-PARTS: dict[str, Callable[[], Path]] = {"campaigns-realistic": run_campaigns_realistic}
+PARTS: dict[str, Callable[[], Path]] = {"campaigns-realistic": run_campaigns_realistic,
+                                        "campaigns-diagnosis": run_campaigns_diagnosis}
 
 
 def _block(name: str) -> re.Pattern[str]:

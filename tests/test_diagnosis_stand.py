@@ -21,7 +21,7 @@ CASES = [
     ("nominal", "sine", 30.0, None, BOTH),
     ("nominal", "trapezoid", -50.0, None, BOTH),
     ("position_sensor_failure", "sine", 20.0,
-     {"kind": "dead", "sensor": "encoder_faulty"}, (1,)),
+     {"kind": "dead", "sensor": "encoder_faulty"}, BOTH),
     ("jam", "sine", 40.0, {"kind": "jam", "actuator": "faulty", "magnitude": 0.25}, (1,)),
     ("spall", "triangle", -30.0, {"kind": "spall", "actuator": "faulty", "magnitude": 2.5},
      (1,)),
@@ -77,8 +77,8 @@ def test_fault_is_detected_and_isolated(results, k):
             assert d["detected_at"] is None, (m, d)
             continue
         truth = kind
-        if m == 1 and kind == "position_sensor_stuck":
-            truth = "position_sensor_failure"
+        # a dead encoder reads zero (D); a stuck one holds its last reading (Z only)
+        assert ("position" in d["dead"]) == (kind == "position_sensor_failure"), (m, d)
         assert d["detected_at"] is not None and d["detected_at"] >= ONSET, (m, d)
         assert truth in d["candidates"], (m, d)
         assert len(d["candidates"]) <= (AMBIGUOUS.get(truth, 1) if m == 1 else 1), (m, d)

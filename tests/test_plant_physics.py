@@ -58,6 +58,32 @@ def test_spall_raises_vibration_energy() -> None:
         spalled.close()
 
 
+def test_a_jam_quiets_the_nut() -> None:
+    """The jammed balls skid: a jam's vibration energy is low (the paper's Table 4), a spall's high.
+
+    Over the jam magnitudes of the diagnosis campaigns (0.1–0.3) and the run to failure's (1),
+    the nut's energy stays between a fifth of a healthy one's and 0.6 of it, never zero: the
+    skidding balls still rub.
+    """
+    healthy = run(None, 6.0)
+    try:
+        reference = vibration_energy(healthy, "faulty")
+        nominal = vibration_energy(healthy, "nominal")
+    finally:
+        healthy.close()
+    ratios = []
+    for magnitude in (0.1, 0.3, 1.0):
+        jammed = run([{"kind": "jam", "actuator": "faulty", "onset": 1.0,
+                       "magnitude": magnitude}], 6.0)
+        try:
+            ratios.append(vibration_energy(jammed, "faulty") / reference)
+            # the other actuator's nut is untouched by this one's jam
+            assert vibration_energy(jammed, "nominal") == pytest.approx(nominal, rel=0.2)
+        finally:
+            jammed.close()
+    assert 0.2 < ratios[2] < ratios[1] < ratios[0] < 0.6
+
+
 def test_motor_failure_removes_torque() -> None:
     rig = run([{"kind": "motor_failure", "actuator": "faulty", "onset": 2.0}], 4.0)
     try:

@@ -66,6 +66,10 @@ class VibrationParameters:
     resonance: float
     #: N of friction at the nut per unit spall magnitude: the balls rolling over the pit
     spall_friction: float = 0.0
+    #: jam magnitude at which half the ball train has stopped recirculating and skids
+    jam_half: float = 0.05
+    #: vibration energy of a skidding ball against a rolling one's
+    skid_energy: float = 0.25
 
 
 @dataclass(frozen=True)

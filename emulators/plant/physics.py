@@ -27,7 +27,7 @@ HISTORY = 1 << 15  # servo samples kept for the DAQ cards (32 s at TM 1000)
 #: The history ring's columns, one row per servo sample.
 TRACKS = ("t", "force", "speed_nominal", "speed_faulty", "phase_nominal", "phase_faulty",
           "tc_nut_nominal", "tc_housing_nominal", "tc_nut_faulty", "tc_housing_faulty",
-          "spall_nominal", "spall_faulty")
+          "spall_nominal", "spall_faulty", "jam_nominal", "jam_faulty")
 NO_COUPLING = -1
 #: Component fault kinds in the compiled fault table (column 0).
 JAM, SPALL, MOTOR_FAILURE = range(3)
@@ -241,6 +241,8 @@ def record_history(acts, s, faults, history) -> None:
     row[9] = acts[1].t_housing
     row[10] = level_sum(faults, SPALL, 0, t)
     row[11] = level_sum(faults, SPALL, 1, t)
+    row[12] = level_sum(faults, JAM, 0, t)
+    row[13] = level_sum(faults, JAM, 1, t)
 
 
 @njit(cache=True)

@@ -9,8 +9,8 @@ seed gives the same readings whatever computes them.
 
 Sensors: the load cell (coupling force, N), thermocouples (°C, the node they touch), and
 the nut accelerometers (g): the ball-pass vibration of the screw, stronger with speed and
-with the load it carries, plus a decaying ring at the nut resonance at each ball pass over
-a spall.
+with the load it carries, weaker where a jam has the balls skid instead of roll, plus a
+decaying ring at the nut resonance at each ball pass over a spall.
 """
 
 from __future__ import annotations
@@ -31,22 +31,24 @@ ROLES = ("nominal", "faulty", "load")
 
 
 def plan(sensor: str, noise: NoiseParameters, vibration: VibrationParameters,
-         structure: float = 0.0) -> tuple[tuple[int, int, int, int], float]:
+         structure: float = 0.0) -> tuple[tuple[int, int, int, int, int], float]:
     """How :func:`readings` computes ``sensor``.
 
-    ((kind, track or speed column, phase column, spall column), its noise σ); a ``KeyError`` names a
+    ((kind, track or speed column, phase column, spall column, jam column), its noise σ); a
+    ``KeyError`` names a
     sensor the stand does not have. ``structure``: g rms of broadband structure-borne vibration,
     which an accelerometer reads on top of its own noise (the two are independent: their variances
     add).
     """
     if sensor == "load_cell":
-        return (TRACK, _COLUMN["force"], 0, 0), noise.load_cell
+        return (TRACK, _COLUMN["force"], 0, 0, 0), noise.load_cell
     if sensor.startswith("tc_") and sensor in _COLUMN:
-        return (TRACK, _COLUMN[sensor], 0, 0), noise.thermocouple
+        return (TRACK, _COLUMN[sensor], 0, 0, 0), noise.thermocouple
     role = sensor[len("accel_"):]
     if sensor.startswith("accel_") and f"speed_{role}" in _COLUMN:
         return ((VIBRATION, _COLUMN[f"speed_{role}"], _COLUMN[f"phase_{role}"],
-                 _COLUMN[f"spall_{role}"]), math.hypot(vibration.noise, structure))
+                 _COLUMN[f"spall_{role}"], _COLUMN[f"jam_{role}"]),
+                math.hypot(vibration.noise, structure))
     raise KeyError(f"no DAQ sensor {sensor!r}")
 
 
@@ -56,13 +58,15 @@ def readings(window, times, plans, sigmas, coupled, noise, vibration, tones, out
 
     Plus ``sigmas[s]·noise[s]`` (``noise`` empty: noise-free). ``coupled[s]``: the accelerometer's
     actuator carries the load. ``vibration``: gain, balls per turn, spall impulse, spall decay,
-    resonance, noise. ``tones``: the structure's tones every accelerometer also reads, rows of (ω,
-    g, phase); each accelerometer sits elsewhere on the frame, so each sees its own phase.
+    resonance, noise, jam half, skid energy. ``tones``: the structure's tones every
+    accelerometer also reads, rows of (ω, g, phase); each accelerometer sits elsewhere on the
+    frame, so each sees its own phase.
     """
     ts = window[:, 0]
     # (vibration[5], the accelerometers' noise, comes with each one's plan as its σ)
     gain, balls, impulse, decay, resonance = (
         vibration[0], vibration[1], vibration[2], vibration[3], vibration[4])
+    jam_half, skid_energy = vibration[6], vibration[7]
     noisy = noise.shape[0] > 0
     for s in range(plans.shape[0]):
         kind, column = plans[s, 0], plans[s, 1]
@@ -80,6 +84,11 @@ def readings(window, times, plans, sigmas, coupled, noise, vibration, tones, out
             amplitude = gain * revs * np.sqrt(1.0 + np.abs(force) / 100.0)
         else:
             amplitude = gain * revs
+        jam = np.interp(times, ts, window[:, plans[s, 4]])
+        if jam.any():
+            # the skidding part of the ball train: it grows with the jam and saturates
+            skidding = jam / (jam + jam_half)
+            amplitude = amplitude * np.sqrt(1.0 - skidding * (1.0 - skid_energy))
         angle = TWO_PI * phase
         signal = amplitude * (np.sin(angle) + 0.3 * np.sin(2 * angle + 0.7))
         spall = np.interp(times, ts, window[:, plans[s, 3]])

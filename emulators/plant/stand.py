@@ -92,7 +92,7 @@ class Stand:
         self._plans: dict[tuple, tuple[np.ndarray, ...]] = {}
         v = p.vibration
         self._vibration = np.array([v.gain, v.balls_per_turn, v.spall_impulse, v.spall_decay,
-                                    v.resonance, v.noise])
+                                    v.resonance, v.noise, v.jam_half, v.skid_energy])
         physics.record_history(self._acts, s, self._faults, self._history)
 
     def _set_environment(self, env: EnvironmentParameters, seed: int) -> None:

@@ -249,7 +249,7 @@ def run_scenario(spec: Spec, model_path: str | None = None, collect: bool = Fals
         d = online.result(m)
         out[f"model{m}"] = {"detected_at": d.detected_at, "candidates": list(d.candidates),
                             "features": d.features, "magnitudes": d.magnitudes,
-                            "slopes": d.slopes, "stuck": d.stuck,
+                            "slopes": d.slopes, "stuck": d.stuck, "dead": d.dead,
                             "isolated_at": d.isolated_at}
     return out
 

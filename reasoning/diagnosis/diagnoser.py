@@ -53,6 +53,7 @@ class Diagnosis:
     magnitudes: dict[str, str] = field(default_factory=dict)
     slopes: dict[str, str] = field(default_factory=dict)
     stuck: list[str] = field(default_factory=list)
+    dead: list[str] = field(default_factory=list)  # sensors reading their zero (D)
     isolated_at: float | None = None  # when the set last shrank
 
     @property
@@ -172,6 +173,9 @@ class Diagnoser:
         elif kind == "slope":
             r.slopes[fact.channel] = fact.slope
             text = f"{fact.channel} slope {fact.slope}"
+        elif kind == "dead":
+            r.dead.append(fact)
+            text = f"{fact} reading dead (D)"
         else:
             r.stuck.append(fact)
             text = f"{fact} reading frozen (Z)"
@@ -187,7 +191,7 @@ class Diagnoser:
         if r.detected_at is None:
             return []
         kept = self.table.prune(r.candidates, self.t, r.detected_at, r.magnitudes, r.slopes,
-                                set(r.stuck), self.mode())
+                                set(r.stuck), self.mode(), set(r.dead))
         if not kept:
             # nothing in the table explains it all: keep the set from before this fact
             # rather than say "no fault" about a detected fault

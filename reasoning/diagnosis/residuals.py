@@ -21,7 +21,7 @@ also carries its mean load, since the current offset's spread grows with the loa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,6 +36,11 @@ HOP = 0.5  # s between tests
 LENGTH = {"current_offset": 4.0, "current_friction": 4.0, "current_shape": 4.0,
           "temperature": 1.0, "position": 1.0, "position_shape": 1.0}
 W_FLAT = 1.0  # s of readings judged for a frozen sensor
+#: What a dead sensor reads: its zero, within this mean absolute value over ``W_FLAT`` (the
+#: encoder counts exactly; an analog line keeps its pickup and noise). A healthy sensor of a
+#: moving actuator never reads this close to zero for a second: the housing is not at 0 °C, and
+#: a moving nut draws its friction current.
+DEAD_LEVEL = {"position": 1e-7, "current": 0.02, "temperature": 0.5}
 #: s of motion each way a current window needs for its offset/friction split. 0.4 s (about
 #: 40 frames a side) pins both; at 0.6 s (the earlier 15 % of the window), a failed motor
 #: under a trapezoid's dwells, back-driven 0.55 s one way before the travel trip, left no
@@ -77,6 +82,8 @@ class Window:
     #: model leaves unexplained (stiction at reversals, the servo's own transients) grows
     #: with it, and a flight's motion has four to seven times a lab profile's
     agility: float = 0.0
+    #: sensors reading their dead level (:data:`DEAD_LEVEL`) all window while the command moves
+    dead: dict[str, bool] = field(default_factory=dict)
 
 
 class ResidualGenerator:
@@ -271,16 +278,18 @@ class ResidualGenerator:
             values["position_shape"] = (float(np.std(e[fine])) if fine.any() else np.nan)
         rt = w["r_temperature"][last(LENGTH["temperature"])]
         values["temperature"] = float(np.nanmean(rt)) if np.isfinite(rt).any() else np.nan
-        flat = {}
+        flat, dead = {}, {}
         recent = last(W_FLAT)
-        for sensor in ("position", "current", "temperature"):
-            s = w[sensor][recent]
-            # frozen to the last bit: bin means of one repeated value differ by rounding only
-            flat[sensor] = bool(s.size >= 10 and np.isfinite(s).all()
-                                and np.ptp(s) <= 1e-9 * max(1.0, float(np.abs(s).max())))
         cmd = w["command"][recent]
         moving = bool(np.isfinite(cmd).any() and np.nanmax(cmd) - np.nanmin(cmd) > 5e-4)
+        for sensor in ("position", "current", "temperature"):
+            s = w[sensor][recent]
+            full = bool(s.size >= 10 and np.isfinite(s).all())
+            # frozen to the last bit: bin means of one repeated value differ by rounding only
+            flat[sensor] = full and np.ptp(s) <= 1e-9 * max(1.0, float(np.abs(s).max()))
+            dead[sensor] = (full and moving
+                            and float(np.mean(np.abs(s))) <= DEAD_LEVEL[sensor])
         F = np.abs(w["load"])
         load = float(np.nanmean(F)) if np.isfinite(F).any() else 0.0
-        return Window(t1, values, flat, moving, load, agility)
+        return Window(t1, values, flat, moving, load, agility, dead)
 

@@ -9,6 +9,9 @@ sensors it leaves stuck. Symbols:
 * slope: ``+``, ``-``, ``0``, ``*``, ``?`` as above, and ``=``: the same sign as the channel's
   magnitude (a drift moves away from zero whichever way it goes).
 * ``Z``: the fault leaves a sensor's reading frozen (the paper's stuck-sensor marker).
+* ``D``: the fault leaves a sensor reading its zero (a dead sensor: ``dead = [...]``). A dead
+  encoder is frozen too, so its fault lists the sensor under ``may_stick``; a stuck sensor's
+  fault does not list ``dead``, and a D marker rules it out.
 * ``<channel>@<mode>``: the prediction in an operating mode (a hybrid system's signatures
   depend on its mode): ``loaded`` is a load of at least ``[modes.loaded] load_above`` newtons,
   under which a current-sensor gain error must also show as an offset.
@@ -44,6 +47,7 @@ class Signature:
     stuck: tuple[str, ...] = ()  # sensors it must leave frozen
     may_stick: tuple[str, ...] = ()  # sensors it may leave frozen
     modes: dict[str, dict[str, str]] = field(default_factory=dict)  # mode → channel → symbol
+    dead: tuple[str, ...] = ()  # sensors it must leave reading zero (D)
 
     def predicts(self, channel: str, mode: str | None) -> str:
         """The symbol the fault predicts on ``channel`` in operating ``mode``."""
@@ -114,7 +118,8 @@ class SignatureTable:
                         raise ValueError(f"fault {name!r}, channel {c}: unknown symbol")
                 table.faults[name] = Signature(name, entry.get("label", name), mag, slope,
                                                tuple(entry.get("stuck", ())),
-                                               tuple(entry.get("may_stick", ())), modes)
+                                               tuple(entry.get("may_stick", ())), modes,
+                                               tuple(entry.get("dead", ())))
         except (KeyError, TypeError) as exc:
             raise ValueError(f"{where}: missing or malformed entry {exc}") from None
         except ValueError as exc:
@@ -124,8 +129,12 @@ class SignatureTable:
     # -- consistency ----------------------------------------------------------------------------
 
     def consistent(self, fault: str, t: float, t_detect: float, magnitudes: dict[str, str],
-                   slopes: dict[str, str], stuck: set[str], mode: str | None = None) -> bool:
-        """Whether ``fault`` explains everything seen by time ``t`` (in ``mode``)."""
+                   slopes: dict[str, str], stuck: set[str], mode: str | None = None,
+                   dead: frozenset[str] | set[str] = frozenset()) -> bool:
+        """Whether ``fault`` explains everything seen by time ``t`` (in ``mode``).
+
+        ``stuck`` and ``dead``: the sensors with a ``Z`` and a ``D`` marker.
+        """
         sig = self.faults[fault]
         for c in self.channels:
             predicted, seen = sig.predicts(c, mode), magnitudes.get(c)
@@ -138,16 +147,18 @@ class SignatureTable:
             s_pred, s_seen = sig.slope[c], slopes.get(c)
             if s_seen is not None and not _slope_ok(s_pred, s_seen, seen):
                 return False
-        if not stuck <= set(sig.stuck) | set(sig.may_stick):
+        if not stuck <= set(sig.stuck) | set(sig.may_stick) or not dead <= set(sig.dead):
             return False
-        return not (set(sig.stuck) - stuck and t - t_detect > self.stuck_delay)
+        late = t - t_detect > self.stuck_delay
+        return not ((set(sig.stuck) - stuck or set(sig.dead) - dead) and late)
 
     def prune(self, candidates: list[str], t: float, t_detect: float,
               magnitudes: dict[str, str], slopes: dict[str, str],
-              stuck: set[str], mode: str | None = None) -> list[str]:
+              stuck: set[str], mode: str | None = None,
+              dead: frozenset[str] | set[str] = frozenset()) -> list[str]:
         """The candidates consistent with the symbols seen so far."""
         return [f for f in candidates
-                if self.consistent(f, t, t_detect, magnitudes, slopes, stuck, mode)]
+                if self.consistent(f, t, t_detect, magnitudes, slopes, stuck, mode, dead)]
 
 
 def _magnitude_ok(predicted: str, seen: str) -> bool:

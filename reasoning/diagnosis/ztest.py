@@ -6,7 +6,9 @@ magnitude symbol is the sign of the deviation (``+``/``−``; ``X`` for an energ
 slope symbol the sign of the trend of the statistic over the ``slope_window`` seconds that
 follow, tested the same way against the spread of that trend on nominal data. A sensor whose
 reading does not change at all for W_stuck (``residuals.W_FLAT``, 1 s; while the command
-moves, for the position) is stuck: the ``Z`` marker.
+moves, for the position) is stuck: the ``Z`` marker. One that reads its zero all that time
+while the command moves (``residuals.DEAD_LEVEL``) is dead: the ``D`` marker. A dead encoder
+is frozen as well; a stuck one holds a reading that is not its zero.
 """
 
 from __future__ import annotations
@@ -75,6 +77,7 @@ class SymbolGenerator:
         self.detected: tuple[float, str, str] | None = None  # (t, channel, mark)
         self.symbols: dict[str, Symbol] = {}
         self.stuck: dict[str, float] = {}  # sensor → time the marker was set
+        self.dead: dict[str, float] = {}  # sensor → time the D marker was set
         self._streak: dict[str, tuple[str, int]] = {}
         self._last: dict[str, str] = {}  # each channel's mark in the latest window
 
@@ -100,7 +103,7 @@ class SymbolGenerator:
         """New facts from one window.
 
         ``("detection", (channel, mark))``, ``("symbol", Symbol)``, ``("slope", Symbol)`` and
-        ``("stuck", sensor)``.
+        ``("stuck", sensor)`` and ``("dead", sensor)``.
         """
         news: list[tuple[str, object]] = []
         for c in self.channels:
@@ -141,6 +144,10 @@ class SymbolGenerator:
             if flat:
                 self.stuck[sensor] = w.t1
                 news.append(("stuck", sensor))
+        for sensor, dead in w.dead.items():
+            if dead and sensor not in self.dead:
+                self.dead[sensor] = w.t1
+                news.append(("dead", sensor))
         return news
 
     def flush(self) -> list[tuple[str, object]]:
