@@ -20,8 +20,11 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from .. import dtypes
 from ..dtypes import field_names, field_offset
+from ..numba_cache import depends_on
 from ..streams import SampleBlock, Stream
+from . import record as record_layout
 from .errors import GalilCommandError, GalilConnectionError, GalilProtocolError, GalilTimeoutError
 from .protocol import REJECT, ReplyFramer
 from .record import (
@@ -36,6 +39,8 @@ from .record import (
     decode_record,
     record_dtype,
 )
+
+depends_on(__file__, dtypes, record_layout)
 
 #: Per-axis channels of a data-record SampleBlock, with their units.
 AXIS_CHANNELS = (

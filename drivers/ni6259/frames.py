@@ -27,7 +27,11 @@ import struct
 import numpy as np
 from numba import njit
 
+from .. import dtypes
 from ..dtypes import field_names, field_offset
+from ..numba_cache import depends_on
+
+depends_on(__file__, dtypes)
 
 CONFIG, STATUS, DATA = 0, 1, 2
 FRAME_BYTES = 64

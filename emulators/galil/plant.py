@@ -18,7 +18,12 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
+from drivers.galil import record as record_layout
+from drivers.numba_cache import depends_on
+
 from . import servo
+
+depends_on(__file__, servo, record_layout)
 
 
 class AxisPlant(Protocol):

@@ -11,7 +11,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from drivers.galil import record as record_layout
 from drivers.galil.record import record_dtype
+from drivers.numba_cache import depends_on
+
+depends_on(__file__, record_layout)
 
 #: Header byte 0 of a record with the general, S and T blocks; the A, B and C axes.
 FULL_HEADER, FULL_AXES = 0x87, 0x07

@@ -23,6 +23,9 @@ import numpy as np
 from numba import njit
 
 from drivers.galil import record as rec
+from drivers.numba_cache import depends_on
+
+depends_on(__file__, rec)
 
 DAC_VOLTS = 20.0 / 65536.0
 #: TV is a moving average over about 0.25 s (256 samples at TM 1000).

@@ -11,12 +11,14 @@ import numpy as np
 from numba import njit
 
 from drivers.ni6259 import thermocouple
+from drivers.numba_cache import depends_on
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
+depends_on(__file__, thermocouple)
 
 #: Transfer functions, as the compiled scan knows them.
 TRANSFERS = ("linear", "thermocouple_t")

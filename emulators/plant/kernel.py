@@ -12,9 +12,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from drivers.galil import record as record_layout
+from drivers.numba_cache import depends_on
 from emulators.galil import servo
 
+from . import physics
 from .physics import encoder, stand_step
+
+depends_on(__file__, physics, servo, record_layout)
 
 
 @njit(cache=True)
