@@ -296,8 +296,14 @@ def render_campaigns(results: dict) -> str:
     f = results["figures"]
     clean, real = f["clean"], f["realistic"]
     date = results["date"]
-    if results.get("dates", {}).get("realistic", date) != date:
-        date = (f"{date}, the realistic stand {results['dates']['realistic']} "
+    dates = results.get("dates", {})
+    if "diagnosis" in dates:
+        date = (f"the diagnosis campaigns {dates['diagnosis']} (`run campaigns-diagnosis`), "
+                f"the prognosis campaigns {date}")
+        if dates.get("realistic", results["date"]) != results["date"]:
+            date += f" (the realistic stand's {dates['realistic']}, `run campaigns-realistic`)"
+    elif dates.get("realistic", date) != date:
+        date = (f"{date}, the realistic stand {dates['realistic']} "
                 "(`run campaigns-realistic`)")
     lines = [_prose(f"Campaigns on seed {CAMPAIGN_SEED}, prognosis campaigns from seed "
                     f"{PROGNOSIS_SEED} ({clean['prognosis']['runs_per_load']} articles per "
