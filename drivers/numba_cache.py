@@ -27,15 +27,12 @@ def depends_on(module_file: str, *modules: ModuleType) -> None:
         digest.update(Path(module.__file__ or "").read_bytes())
     folder = source.parent / "__pycache__"
     stamp = folder / f"{source.stem}.depends"
-    try:
-        if stamp.read_text() == digest.hexdigest():
-            return
-    except OSError:
-        pass
+    if stamp.is_file() and stamp.read_text() == digest.hexdigest():
+        return
     try:
         for cached in folder.glob(f"{source.stem}.*.nb[ic]"):
             cached.unlink(missing_ok=True)
         folder.mkdir(exist_ok=True)
         stamp.write_text(digest.hexdigest())
     except OSError:
-        return
+        return  # a read-only install: its cache is the one it was shipped with

@@ -241,15 +241,20 @@ def _environment_campaigns(environment: str) -> dict:
     return figures
 
 
+def _save_part(results: dict, part: str) -> Path:
+    """The campaigns' results with one part measured again today."""
+    results["machine"] = _machine()
+    results.setdefault("dates", {})[part] = datetime.date.today().isoformat()
+    path = RESULTS / "campaigns.json"
+    path.write_text(json.dumps(results, indent=1) + "\n")
+    return path
+
+
 def run_campaigns_realistic() -> Path:
     """The realistic stand's campaigns again, the rest kept (a change to the environment only)."""
     results = _load("campaigns")
     results["figures"]["realistic"] = _environment_campaigns("realistic")
-    results["machine"] = _machine()
-    results.setdefault("dates", {})["realistic"] = datetime.date.today().isoformat()
-    path = RESULTS / "campaigns.json"
-    path.write_text(json.dumps(results, indent=1) + "\n")
-    return path
+    return _save_part(results, "realistic")
 
 
 def run_campaigns_diagnosis() -> Path:
@@ -264,11 +269,7 @@ def run_campaigns_diagnosis() -> Path:
     for env in ("clean", "realistic"):
         for m in (1, 2):
             f[env][f"model{m}"] = _diagnosis_campaign(m, env)
-    results["machine"] = _machine()
-    results.setdefault("dates", {})["diagnosis"] = datetime.date.today().isoformat()
-    path = RESULTS / "campaigns.json"
-    path.write_text(json.dumps(results, indent=1) + "\n")
-    return path
+    return _save_part(results, "diagnosis")
 
 
 def run_campaigns() -> Path:

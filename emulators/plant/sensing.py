@@ -35,10 +35,9 @@ def plan(sensor: str, noise: NoiseParameters, vibration: VibrationParameters,
     """How :func:`readings` computes ``sensor``.
 
     ((kind, track or speed column, phase column, spall column, jam column), its noise σ); a
-    ``KeyError`` names a
-    sensor the stand does not have. ``structure``: g rms of broadband structure-borne vibration,
-    which an accelerometer reads on top of its own noise (the two are independent: their variances
-    add).
+    ``KeyError`` names a sensor the stand does not have. ``structure``: g rms of broadband
+    structure-borne vibration, which an accelerometer reads on top of its own noise (the two are
+    independent: their variances add).
     """
     if sensor == "load_cell":
         return (TRACK, _COLUMN["force"], 0, 0, 0), noise.load_cell
@@ -84,8 +83,8 @@ def readings(window, times, plans, sigmas, coupled, noise, vibration, tones, out
             amplitude = gain * revs * np.sqrt(1.0 + np.abs(force) / 100.0)
         else:
             amplitude = gain * revs
-        jam = np.interp(times, ts, window[:, plans[s, 4]])
-        if jam.any():
+        if window[:, plans[s, 4]].any():  # (the window's few rows, not the scan's samples)
+            jam = np.interp(times, ts, window[:, plans[s, 4]])
             # the skidding part of the ball train: it grows with the jam and saturates
             skidding = jam / (jam + jam_half)
             amplitude = amplitude * np.sqrt(1.0 - skidding * (1.0 - skid_energy))
