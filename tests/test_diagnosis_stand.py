@@ -42,6 +42,9 @@ CASES = [
     ("temperature_sensor_stuck", "sine", 40.0, {"kind": "stuck", "sensor": "tc_housing_faulty"},
      BOTH),
     ("position_sensor_stuck", "sine", 30.0, {"kind": "stuck", "sensor": "encoder_faulty"}, (2,)),
+    ("current_sensor_failure", "sine", 30.0, {"kind": "dead", "sensor": "current_faulty"}, (1,)),
+    ("temperature_sensor_failure", "sine", 30.0,
+     {"kind": "dead", "sensor": "tc_housing_faulty"}, BOTH),
 ]
 ONSET = 10.0
 #: Faults the residuals and the features cannot tell apart on a short run (see the tables):
@@ -77,8 +80,8 @@ def test_fault_is_detected_and_isolated(results, k):
             assert d["detected_at"] is None, (m, d)
             continue
         truth = kind
-        # a dead encoder reads zero (D); a stuck one holds its last reading (Z only)
-        assert ("position" in d["dead"]) == (kind == "position_sensor_failure"), (m, d)
+        # a dead sensor reads zero (D); a stuck one holds its last reading (Z only)
+        assert bool(d["dead"]) == kind.endswith("_sensor_failure"), (m, d)
         assert d["detected_at"] is not None and d["detected_at"] >= ONSET, (m, d)
         assert truth in d["candidates"], (m, d)
         assert len(d["candidates"]) <= (AMBIGUOUS.get(truth, 1) if m == 1 else 1), (m, d)

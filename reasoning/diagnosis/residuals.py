@@ -82,7 +82,8 @@ class Window:
     #: model leaves unexplained (stiction at reversals, the servo's own transients) grows
     #: with it, and a flight's motion has four to seven times a lab profile's
     agility: float = 0.0
-    #: sensors reading their dead level (:data:`DEAD_LEVEL`) all window while the command moves
+    #: sensors reading their dead level (:data:`DEAD_LEVEL`) all window (while the command
+    #: moves, for the position and the current)
     dead: dict[str, bool] = field(default_factory=dict)
 
 
@@ -287,7 +288,8 @@ class ResidualGenerator:
             full = bool(s.size >= 10 and np.isfinite(s).all())
             # frozen to the last bit: bin means of one repeated value differ by rounding only
             flat[sensor] = full and np.ptp(s) <= 1e-9 * max(1.0, float(np.abs(s).max()))
-            dead[sensor] = (full and moving
+            # a still actuator may read zero counts and draw no current; no housing is at 0 °C
+            dead[sensor] = (full and (moving or sensor == "temperature")
                             and float(np.mean(np.abs(s))) <= DEAD_LEVEL[sensor])
         F = np.abs(w["load"])
         load = float(np.nanmean(F)) if np.isfinite(F).any() else 0.0
