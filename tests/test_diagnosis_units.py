@@ -116,7 +116,11 @@ def test_shipped_tables_load_and_name_the_same_channels_as_the_models():
         table = SignatureTable.shipped(m)
         assert table.model == m and table.faults
     t1 = SignatureTable.shipped(1)
-    assert len(t1.faults) == 12  # the Table 5 fault kinds
+    from hil.campaigns.diagnosis import MIX
+
+    # the Table 5 fault kinds, and the dead sensors' classes beside the stuck ones
+    assert set(t1.faults) == set(MIX[1]) - {"nominal"} | {"current_sensor_failure",
+                                                          "temperature_sensor_failure"}
     assert "current_sensor_bias" in t1.faults and t1.faults["current_sensor_bias"].label.startswith(
         "motor current")
     FeatureTable.shipped()
