@@ -7,7 +7,8 @@ slope symbol the sign of the trend of the statistic over the ``slope_window`` se
 follow, tested the same way against the spread of that trend on nominal data. A sensor whose
 reading does not change at all for W_stuck (``residuals.W_FLAT``, 1 s; while the command
 moves, for the position) is stuck: the ``Z`` marker. One that reads its zero all that time
-while the command moves (``residuals.DEAD_LEVEL``) is dead: the ``D`` marker. A dead encoder
+(``residuals.DEAD_LEVEL``; the position and the current while the command moves) is dead: the
+``D`` marker. A dead encoder
 is frozen as well; a stuck one holds a reading that is not its zero.
 """
 
