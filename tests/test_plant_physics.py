@@ -177,3 +177,29 @@ def test_shipped_scenarios_load() -> None:
     assert kinds == {"bias", "drift", "scaling", "dead", "stuck"}
     with pytest.raises(FileNotFoundError, match="no scenario"):
         load_faults("nope")
+
+
+def test_a_motor_at_its_bus_limit_draws_a_steady_current() -> None:
+    """The load motor driving at a speed whose back-EMF nearly fills the 28 V bus: the bus
+    limit is taken at the sample's new speed, so the current settles where the winding's drop
+    and the back-EMF meet the bus, and a monitor read on any sample reads the current that
+    makes the torque. Taken at the old speed, this winding (Kt²·dt/(J·R) above 1) chattered
+    between its limit and the command on alternate samples."""
+    from emulators.plant.physics import actuator_step
+    from emulators.plant.stand import flea_stand
+
+    stand = flea_stand(seed=1)
+    load, record = stand.actuators[2], stand._acts[2:3]
+    dt, force = 1e-3, 150.0  # N against the motion
+    load.speed = -0.087 / load.metres_per_rad  # the sweep's fastest stroke, rad/s
+    currents, speeds = [], []
+    for _ in range(400):
+        actuator_step(record[0], -1.2, -force, dt)  # the command asks for its whole 1.2 A
+        currents.append(load.current)
+        speeds.append(load.speed)
+    i, w = np.array(currents[200:]), np.array(speeds[200:])
+    assert np.all(np.abs(i) < 1.2)  # the bus, not the command, sets the current
+    assert np.ptp(i) < 0.02  # steady: no sample-to-sample chatter
+    a = record[0]
+    drop = np.abs(i) * a["r_hot"] + a["torque_constant"] * np.abs(w)
+    assert np.allclose(drop, a["bus"], atol=0.05)  # where the drop and the EMF meet the bus

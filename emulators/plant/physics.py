@@ -127,24 +127,37 @@ def actuator_step(a, volts: float, force: float, dt: float) -> None:
     w = a.speed
     r_hot = a.r_hot
     i = a.amplifier_gain * volts
-    limit = a.current_limit
-    if i * w > 0:  # motoring: the bus must cover the back-EMF
-        limit = min(limit, max(0.0, (a.bus - a.torque_constant * abs(w)) / r_hot))
-    if i > limit:
-        i = limit
-    elif i < -limit:
-        i = -limit
-    a.current = i
-    tau_m = 0.0 if a.motor_failed else a.torque_constant * i
-    a.torque = tau_m
+    if i > a.current_limit:
+        i = a.current_limit
+    elif i < -a.current_limit:
+        i = -a.current_limit
     # External force through the screw: the motor needs F·lead/(2π η) to drive a load,
     # and sees only F·lead·η/(2π) when the load drives it.
     tau_f = force * a.metres_per_rad
     tau_f = tau_f / a.efficiency if tau_f * w >= 0 else tau_f * a.efficiency
     fade = w / STICTION_SPEED if abs(w) < STICTION_SPEED else math.copysign(1.0, w)
     tau_c = (a.coulomb + a.jam_force * a.metres_per_rad) * fade
-    # Viscous friction implicit: stable at any sample time.
-    w = (w + dt * (tau_m - tau_f - tau_c) / a.inertia) / (1.0 + dt * a.viscous / a.inertia)
+    # Viscous friction implicit: stable at any sample time. The new speed is
+    # w1 = free + gain·i, with the motor's torque the only term in i.
+    damp = 1.0 + dt * a.viscous / a.inertia
+    free = (w + dt * (-tau_f - tau_c) / a.inertia) / damp
+    gain = 0.0 if a.motor_failed else dt * a.torque_constant / a.inertia / damp
+    if i * w > 0:
+        # Motoring: the bus must cover the winding's drop and the back-EMF, taken at the
+        # sample's *new* speed. Taken at the old one, a winding whose back-EMF swings by more
+        # than its drop in one sample (the load motor: Kt²·dt/(J·R) = 2.2) chattered between
+        # its limit and the command every other sample, and a monitor read on alternate
+        # samples saw only one phase: 1.2 A with the torque of 0.5 A.
+        sign = math.copysign(1.0, i)
+        most = (a.bus - a.torque_constant * sign * free) / (r_hot + a.torque_constant * gain)
+        if most < 0.0:
+            most = 0.0
+        if abs(i) > most:
+            i = sign * most
+    a.current = i
+    tau_m = 0.0 if a.motor_failed else a.torque_constant * i
+    a.torque = tau_m
+    w = free + gain * i
     a.speed = w
     a.angle += w * dt
     friction = abs(a.coulomb * fade * w) + a.viscous * w * w
