@@ -61,9 +61,15 @@ def _spec(k: int, case) -> Spec:
     return Spec(k, kind, shape, load, 0.035, ONSET, 500 + k, fault, models, duration=26.0)
 
 
+#: A fault neither model's tables know, run beside the cases: the load cell reads zero.
+DEAD_LOAD_CELL = Spec(len(CASES), "nominal", "sine", 30.0, 0.035, ONSET, 500 + len(CASES),
+                      {"kind": "dead", "sensor": "load_cell", "onset": ONSET}, BOTH,
+                      duration=26.0)
+
+
 @pytest.fixture(scope="module")
 def results():
-    specs = [_spec(k, c) for k, c in enumerate(CASES)]
+    specs = [*(_spec(k, c) for k, c in enumerate(CASES)), DEAD_LOAD_CELL]
     with ProcessPoolExecutor(2) as ex:
         return list(ex.map(run_scenario, specs))
 
@@ -85,6 +91,16 @@ def test_fault_is_detected_and_isolated(results, k):
         assert d["detected_at"] is not None and d["detected_at"] >= ONSET, (m, d)
         assert truth in d["candidates"], (m, d)
         assert len(d["candidates"]) <= (AMBIGUOUS.get(truth, 1) if m == 1 else 1), (m, d)
+
+
+@pytest.mark.timeout(600)
+def test_model_2_takes_the_load_from_the_load_actuators_current(results):
+    """The paper's eq. 6: Model 2's load on the screw is the load motor's current, so a dead
+    load cell leaves it quiet, while Model 1, which takes the load from the cell, sees the
+    test motor draw a current the cell's zero load does not explain."""
+    r = results[len(CASES)]
+    assert r["model2"]["detected_at"] is None, r["model2"]
+    assert r["model1"]["detected_at"] is not None and r["model1"]["detected_at"] >= ONSET
 
 
 @pytest.mark.timeout(600)

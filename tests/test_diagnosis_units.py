@@ -189,7 +189,8 @@ def test_stuck_marker_from_a_frozen_reading():
 
 def test_frame_builder_bins_dense_streams_and_waits_for_slow_ones():
     w = Wiring(position=Signal("a", "x"), current=Signal("a", "i"), load=Signal("b", "f"),
-               temperature=Signal("b", "T"), command=Signal("a", "x"), accel=Signal("c", "g"))
+               temperature=Signal("b", "T"), command=Signal("a", "x"), accel=Signal("c", "g"),
+               load_current=None, load_position=None)
     fb = FrameBuilder(w)
     t_a = np.arange(0, 2.0, 1 / 128)
     fb.add(SampleBlock("a", 0.0, None, ("x", "i"), ("m", "A"),
@@ -202,6 +203,8 @@ def test_frame_builder_bins_dense_streams_and_waits_for_slow_ones():
     assert np.allclose(fr["load"], 3.0)
     assert np.allclose(fr["temperature"], fr.t, atol=1e-3)  # bin means at the bin centres
     assert np.allclose(fr["position"], fr.t, atol=1e-3)  # interpolated sparse stream
+    assert np.isnan(fr["load_current"]).all()  # not wired: a gap, and frames do not wait
+    assert np.isnan(fr["load_position"]).all()
 
 
 def test_a_dense_timestamped_record_is_averaged_not_sampled_at_one_phase():
@@ -209,7 +212,8 @@ def test_a_dense_timestamped_record_is_averaged_not_sampled_at_one_phase():
     locked to the 100 Hz setpoints: its frames are the bin averages, the mean current, not
     the ripple's value at the bin centre; a 128 Hz record is still interpolated."""
     w = Wiring(position=Signal("dr", "x"), current=Signal("dr", "i"), load=Signal("dr", "x"),
-               temperature=Signal("dr", "x"), command=Signal("dr", "x"), accel=Signal("c", "g"))
+               temperature=Signal("dr", "x"), command=Signal("dr", "x"), accel=Signal("c", "g"),
+               load_current=Signal("dr", "i"), load_position=Signal("dr", "x"))
     for rate, mean in ((512.0, True), (128.0, False)):
         t = np.arange(0, 2.0, 1 / rate)
         ripple = 2.0 + 0.15 * np.cos(2 * np.pi * 100.0 * t)  # at every bin centre: 1.85
@@ -234,7 +238,8 @@ def test_frames_do_not_depend_on_how_the_blocks_were_cut():
     rng = np.random.default_rng(3)
     w = Wiring(position=Signal("dr", "x"), current=Signal("dr", "i"), load=Signal("low", "f"),
                temperature=Signal("low", "T"), command=Signal("sp", "c"),
-               accel=Signal("high", "g"))
+               accel=Signal("high", "g"), load_current=Signal("dr", "i"),
+               load_position=Signal("dr", "x"))
     blocks = []
     for k in range(300):  # 3 s of 10 ms loop cycles
         t0 = k * 0.01
@@ -390,5 +395,32 @@ def test_the_nominal_model_is_fitted_as_an_estimator() -> None:
         estimator.save(path)
         loaded = NominalModel.load(path)
     assert loaded.current == estimator.current_ and loaded.source == ["a", "b"]
+    assert len(estimator.load_force_) == 7 and loaded.load_force == estimator.load_force_
     with pytest.raises(ValueError, match="2 group labels for 1 runs"):
         NominalModelEstimator().fit(runs[:1], groups=["lab", "lab"])
+
+
+def test_eq6_load_comes_back_from_the_load_actuators_current_and_travel() -> None:
+    """Eq. 6's load model fitted on frames whose cell reads a known mix of the load motor's
+    current (two gains, by who drives), the load side's inertia, friction and the coupling's
+    mass: the fit gives the gains back; a model without it is refused by Model 2."""
+    from reasoning.diagnosis.models import NominalModel, fit_load_force, kinematics
+    from reasoning.diagnosis.residuals import ResidualGenerator
+
+    dt, rng = 0.01, np.random.default_rng(5)
+    t = np.arange(0.0, 30.0, dt)
+    x = 0.04 * np.sin(2 * np.pi * 0.3 * t) + 0.01 * np.sin(2 * np.pi * 1.1 * t)
+    y = -x + 1e-5 * np.sin(2 * np.pi * 9.0 * t)  # facing the test nut, through a spring
+    i_load = 0.4 * np.sin(2 * np.pi * 0.17 * t) + 0.05 * rng.standard_normal(t.size)
+    vy, ay = kinematics(y, dt)
+    _, ax = kinematics(x, dt)
+    gains = np.where(i_load * vy >= 0, 350.0, 280.0)
+    cell = gains * i_load - 100.0 * ay - 190.0 * vy - 12.0 * np.tanh(vy / 2e-3) + 0.5 - 50.0 * ax
+    frames = Frames(t, {"position": x, "load": cell + 0.5 * rng.standard_normal(t.size),
+                        "load_current": i_load, "load_position": y})
+    g = fit_load_force([frames], dt)
+    assert g[:2] == pytest.approx([350.0, 280.0], rel=0.02)
+    assert g[2] == pytest.approx(-100.0, rel=0.1) and g[6] == pytest.approx(-50.0, rel=0.1)
+    assert np.isnan(frames["current"]).all()  # a column not given is a gap
+    with pytest.raises(ValueError, match=r"eq\. 6"):
+        ResidualGenerator(NominalModel(), 2)

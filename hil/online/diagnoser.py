@@ -49,7 +49,8 @@ def stand_wiring(stand: StandConfig, actuator: str) -> Wiring:
     return wiring_for(stand.axes.of(actuator), actuator, scales.counts_per_metre,
                       1.0 / scales.current_monitor_volts_per_amp,
                       1.0 / scales.load_cell_volts_per_newton,
-                      1.0 / stand.daq.high.accelerometer_volts_per_g)
+                      1.0 / stand.daq.high.accelerometer_volts_per_g,
+                      load_axis=stand.axes.of("load"))
 
 
 def saturation_current(stand: StandConfig) -> float:

@@ -18,7 +18,15 @@ from scipy.optimize import minimize
 from drivers.streams import SampleBlock
 
 from .frames import FrameBuilder, Frames, Wiring
-from .models import NominalModel, fit_current, fit_thermal, fit_vibration, force_rate, kinematics
+from .models import (
+    NominalModel,
+    fit_current,
+    fit_load_force,
+    fit_thermal,
+    fit_vibration,
+    force_rate,
+    kinematics,
+)
 from .residuals import CHANNELS, ResidualGenerator
 from .ztest import DetectionSettings
 
@@ -43,8 +51,9 @@ class NominalModelEstimator:
     slope spreads are measured over), and ``settle``, the seconds at the start of each run the
     current fit skips (the servo's first transient). :meth:`fit` learns from nominal runs and
     returns the estimator, with what it learnt in attributes ending in ``_``: ``current_``,
-    ``thermal_``, ``thermal_measured_``, ``vibration_``, ``sigma_``, ``slope_sigma_``, and
-    ``model_``, the :class:`~.models.NominalModel` a diagnoser takes and :meth:`save` writes.
+    ``thermal_``, ``thermal_measured_``, ``load_force_``, ``vibration_``, ``sigma_``,
+    ``slope_sigma_``, and ``model_``, the :class:`~.models.NominalModel` a diagnoser takes
+    and :meth:`save` writes.
     """
 
     def __init__(self, settings: DetectionSettings | None = None, settle: float = 1.0) -> None:
@@ -70,13 +79,15 @@ class NominalModelEstimator:
         dt = float(np.median(np.diff(frames[0].t)))
         model = NominalModel(source=list(source or []))
         model.current = [float(c) for c in fit_current(frames, dt, self.settle)]
-        predicted, measured = [], []
+        model.load_force = [float(g) for g in fit_load_force(frames, dt, self.settle)]
+        predicted, measured, estimated = [], [], []
         for fr in frames:
             v, a = kinematics(fr["position"], dt)
             predicted.append(model.predict_current(v, a, fr["load"], force_rate(fr["load"], dt)))
             measured.append(fr["current"])
+            estimated.append(model.predict_load(fr["load_current"], fr["load_position"], dt, a))
         model.thermal = fit_thermal(frames, dt, predicted)
-        model.thermal_measured = fit_thermal(frames, dt, measured, model.thermal)
+        model.thermal_measured = fit_thermal(frames, dt, measured, model.thermal, estimated)
         model.vibration = fit_vibration(frames, [acc for _, acc in runs])
         for which in (1, 2):
             _noise(model, which, frames, s, groups or ["all"] * len(frames))
@@ -84,6 +95,7 @@ class NominalModelEstimator:
         self.current_ = model.current
         self.thermal_ = model.thermal
         self.thermal_measured_ = model.thermal_measured
+        self.load_force_ = model.load_force
         self.vibration_ = model.vibration
         self.sigma_ = model.sigma
         self.slope_sigma_ = model.slope_sigma

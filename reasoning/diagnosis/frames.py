@@ -23,8 +23,11 @@ FRAME_RATE = 100.0  # Hz
 #: A sample this close to a bin edge (in bins) counts as on it: 10 ns at 100 Hz, far below
 #: the 50 µs of the fastest card, far above a time's rounding.
 EDGE_TOLERANCE = 1e-6
-#: The frame's columns, in the units the models use.
-COLUMNS = ("position", "current", "load", "temperature", "command")
+#: The frame's columns, in the units the models use. ``load_current`` and ``load_position`` are
+#: the load actuator's motor current and its own nut's travel, Model 2's load input (the
+#: paper's eq. 6).
+COLUMNS = ("position", "current", "load", "temperature", "command", "load_current",
+           "load_position")
 
 
 @dataclass(frozen=True)
@@ -50,21 +53,27 @@ class Wiring:
     temperature: Signal = Signal(Stream.DAQ_LOW, "tc_housing_faulty")
     command: Signal = Signal(Stream.SETPOINTS, "position_setpoint")
     accel: Signal = Signal(Stream.DAQ_HIGH, "accel_faulty", 1 / 0.1)  # V → g
+    #: the load actuator's current monitor and encoder (axis C); None where they are not
+    #: wired, and then the column is NaN and only Model 1 can run
+    load_current: Signal | None = Signal(Stream.DATA_RECORD, "C.analog_in", 1.0)  # V → A
+    load_position: Signal | None = Signal(Stream.DATA_RECORD, "C.motor_position", 1 / 2.0e6)
 
     def signals(self) -> dict[str, Signal]:
-        """Every column's signal, by name."""
-        return {name: getattr(self, name) for name in COLUMNS}
+        """Every wired column's signal, by name."""
+        return {name: getattr(self, name) for name in COLUMNS if getattr(self, name) is not None}
 
 
 def wiring_for(axis: str, role: str, counts_per_metre: float, amps_per_volt: float,
-               newtons_per_volt: float, g_per_volt: float) -> Wiring:
-    """The wiring of a test actuator: its axis, role and the stand's scales."""
+               newtons_per_volt: float, g_per_volt: float, load_axis: str = "C") -> Wiring:
+    """The wiring of a test actuator: its axis, role, the load's axis and the stand's scales."""
     return Wiring(Signal(Stream.DATA_RECORD, f"{axis}.motor_position", 1 / counts_per_metre),
                   Signal(Stream.DATA_RECORD, f"{axis}.analog_in", amps_per_volt),
                   Signal(Stream.DAQ_LOW, "load_cell", newtons_per_volt),
                   Signal(Stream.DAQ_LOW, f"tc_housing_{role}"),
                   Signal(Stream.SETPOINTS, "position_setpoint"),
-                  Signal(Stream.DAQ_HIGH, f"accel_{role}", g_per_volt))
+                  Signal(Stream.DAQ_HIGH, f"accel_{role}", g_per_volt),
+                  Signal(Stream.DATA_RECORD, f"{load_axis}.analog_in", amps_per_volt),
+                  Signal(Stream.DATA_RECORD, f"{load_axis}.motor_position", 1 / counts_per_metre))
 
 
 @dataclass
@@ -73,6 +82,12 @@ class Frames:
 
     t: np.ndarray
     columns: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        # a column nobody wired (or frames made before it existed) reads as a gap
+        for name in COLUMNS:
+            if name not in self.columns:
+                self.columns[name] = np.full(self.t.shape, np.nan)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]

@@ -17,9 +17,21 @@ housing temperature:
   driven by the *predicted* current, so a current-sensor fault does not leak into the
   temperature residual while a jam (which really draws more current) does.
 
-Model 2 takes the measured current and the load as inputs and predicts the position (the
-same mechanics integrated forward, as a Luenberger observer on the measured position so it
-cannot drift) and the temperature (the thermal model driven by the measured current).
+Model 2 takes the measured currents of the test and the load actuator as inputs and predicts
+the position (the same mechanics integrated forward, as a Luenberger observer on the measured
+position so it cannot drift) and the temperature (the thermal model driven by the measured
+current). The load on the screw comes from the load actuator, as in the paper's eq. 6, not
+from the load cell: the load motor holds the load through its own screw, and the cell between
+the two nuts carries the load motor's force less the load side's inertia and friction,
+``F = g_d i_L⁺ + g_b i_L⁻ + g_a ÿ + g_v ẏ + g_c sgn ẏ + g_0 + g_t ẍ`` with ``y`` the load
+nut's own travel (its encoder) and ``x`` the test nut's. The load motor's current is taken
+with one gain when it drives and another when it is back-driven (its screw's two
+efficiencies); the last term is the coupling's own mass, which the test side accelerates.
+The load side's motion is its own, not the test nut's: through the coupling's compliance
+the two differ at every hard change of direction, and a load taken with the test nut's
+acceleration missed 50 N of a healthy flight's load (13 N with the load's own). With it
+Model 2 needs neither the load cell nor Model 1's current prediction, and a fault of the
+cell does not reach it.
 
 ``fit`` estimates both from nominal frames by least squares (scipy); ``save``/``load`` keep
 them as JSON beside the recordings they came from.
@@ -66,6 +78,23 @@ def current_regressors(v: np.ndarray, a: np.ndarray, force: np.ndarray,
     rate = np.zeros_like(v) if rate is None else rate
     return np.column_stack([a, v, np.tanh(v / SIGN_SPEED), np.where(drive, force, 0.0),
                             np.where(drive, 0.0, force), np.ones_like(v), rate])
+
+
+def load_regressors(i_load: np.ndarray, y: np.ndarray, dt: float,
+                    a_test: np.ndarray) -> np.ndarray:
+    """Eq. 6's regressors: the load motor's current driving or driven, ÿ, ẏ, sgn ẏ, 1, ẍ.
+
+    ``y`` is the load nut's travel. The split is by the sign of ``i_load · ẏ`` (which sign is
+    the load motor driving depends on how the stand mounts it, and the fit's two gains take
+    either), faded as the Coulomb term is below :data:`SIGN_SPEED`: at rest the screw holds
+    the load anywhere between its two efficiencies, and a hard split on a speed that is only
+    noise flipped a held 300 N load by 70 N from frame to frame (a position spread four
+    times the nominal one on a trapezoid's dwells).
+    """
+    v, a = kinematics(y, dt)
+    drive = 0.5 * (1.0 + np.tanh(np.sign(i_load) * v / SIGN_SPEED))
+    return np.column_stack([drive * i_load, (1.0 - drive) * i_load, a, v,
+                            np.tanh(v / SIGN_SPEED), np.ones_like(v), a_test])
 
 
 @dataclass
@@ -130,6 +159,9 @@ class NominalModel:
     thermal: ThermalParameters = field(default_factory=ThermalParameters)
     #: Model 2's thermal model (driven by the measured current) may differ a little
     thermal_measured: ThermalParameters = field(default_factory=ThermalParameters)
+    #: Model 2's load from the load actuator (eq. 6): g_d, g_b, g_a, g_v, g_c, g_0, g_t
+    #: (see :func:`load_regressors`); empty in a model fitted before eq. 6
+    load_force: list[float] = field(default_factory=list)
     #: vibration energy of a healthy nut: g² = v0 + v1 ẋ² + v2 ẋ² |F|, per window
     vibration: list[float] = field(default_factory=lambda: [1e-4, 1.0, 0.0])
     #: standard deviation of each test statistic on nominal windows, by channel name
@@ -153,6 +185,7 @@ class NominalModel:
             return cls(current=current,
                        thermal=ThermalParameters(**data["thermal"]),
                        thermal_measured=ThermalParameters(**data["thermal_measured"]),
+                       load_force=list(data.get("load_force", [])),
                        vibration=list(data["vibration"]), sigma=dict(data["sigma"]),
                        slope_sigma=dict(data["slope_sigma"]), source=list(data.get("source", [])))
         except (OSError, KeyError, TypeError, ValueError) as exc:
@@ -162,6 +195,14 @@ class NominalModel:
                         rate: np.ndarray | None = None) -> np.ndarray:
         """The current the model predicts for the motion and the load."""
         return current_regressors(v, a, force, rate) @ np.asarray(self.current)
+
+    def predict_load(self, i_load: np.ndarray, y: np.ndarray, dt: float,
+                     a_test: np.ndarray) -> np.ndarray:
+        """The load on the screw (N) from the load actuator's current and travel (eq. 6)."""
+        if not self.load_force:
+            raise ValueError("this nominal model has no load-current fit (eq. 6), which "
+                             "Model 2 needs: refit it with `hil campaign fit`")
+        return load_regressors(i_load, y, dt, a_test) @ np.asarray(self.load_force)
 
 
 def fit_current(runs: list[Frames], dt: float, settle: float = 1.0) -> np.ndarray:
@@ -186,15 +227,43 @@ def fit_current(runs: list[Frames], dt: float, settle: float = 1.0) -> np.ndarra
     return fit.x / scale
 
 
+def fit_load_force(runs: list[Frames], dt: float, settle: float = 1.0) -> np.ndarray:
+    """Eq. 6's load model by least squares: the load cell from the load motor's current.
+
+    On the moving frames, as :func:`fit_current`, and soft-L1 for the same reason.
+    """
+    rows, targets = [], []
+    for fr in runs:
+        v, a = kinematics(fr["position"], dt)
+        X = load_regressors(fr["load_current"], fr["load_position"], dt, a)
+        keep = (np.isfinite(X).all(axis=1) & np.isfinite(fr["load"])
+                & (fr.t > fr.t[0] + settle) & (np.abs(v) >= MOVING_SPEED))
+        rows.append(X[keep])
+        targets.append(fr["load"][keep])
+    X, y = np.concatenate(rows), np.concatenate(targets)
+    if y.size == 0:
+        raise ValueError("no moving frames with the load actuator's current to fit eq. 6 on")
+    theta0, *_ = np.linalg.lstsq(X, y, rcond=None)
+    scale = np.maximum(np.abs(X).max(axis=0), 1e-12)
+    fit = least_squares(lambda th: (X / scale) @ th - y, theta0 * scale, loss="soft_l1",
+                        f_scale=5.0)
+    return fit.x / scale
+
+
 def fit_thermal(runs: list[Frames], dt: float, currents: list[np.ndarray],
-                start: ThermalParameters | None = None) -> ThermalParameters:
-    """Fit the two-node model's rates by simulating every run and matching its housing."""
+                start: ThermalParameters | None = None,
+                loads: list[np.ndarray] | None = None) -> ThermalParameters:
+    """Fit the two-node model's rates by simulating every run and matching its housing.
+
+    ``loads`` are the forces its friction work is taken with (N, one array per run; the load
+    cell's where not given).
+    """
     p0 = start or ThermalParameters()
     ambient = float(np.nanmedian([np.nanmean(fr["temperature"][:50]) for fr in runs]))
     works = []
-    for fr in runs:
+    for k, fr in enumerate(runs):
         v, _ = kinematics(fr["position"], dt)
-        works.append(np.abs(fr["load"] * v))
+        works.append(np.abs((fr["load"] if loads is None else loads[k]) * v))
     step = 10  # simulate on 0.1 s steps: the time constants are tens of seconds
 
     def simulate(theta: np.ndarray) -> np.ndarray:

@@ -93,6 +93,9 @@ class ResidualGenerator:
     def __init__(self, model: NominalModel, which: int = 1, dt: float = 0.01) -> None:
         if which not in CHANNELS:
             raise ValueError(f"model must be 1 or 2, not {which!r}")
+        if which == 2 and not model.load_force:
+            raise ValueError("this nominal model has no load-current fit (eq. 6), which "
+                             "Model 2 needs: refit it with `hil campaign fit`")
         self.model = model
         self.which = which
         self.channels = CHANNELS[which]
@@ -115,9 +118,9 @@ class ResidualGenerator:
         (joined into 2 s blocks) and the nominal fit assumed (whole runs). The stateful observers
         see each frame once.
         """
-        v, a = kinematics(fr["position"], self.dt)
+        v_all, a_all = kinematics(fr["position"], self.dt)
         part = slice(skip, len(fr) - 2)
-        v, a = v[part], a[part]
+        v, a = v_all[part], a_all[part]
         F = fr["load"][part]
         i_meas = fr["current"][part]
         T = fr["temperature"][part]
@@ -135,6 +138,9 @@ class ResidualGenerator:
             out["r_current"] = i_meas - i_hat
             heat_current = i_hat
         else:
+            # eq. 6: the load from the load actuator's current, not the cell
+            F = self.model.predict_load(fr["load_current"], fr["load_position"], self.dt,
+                                        a_all)[part]
             out["r_position"] = self._position_innovation(fr["position"][part], i_meas, F)
             heat_current = i_meas
         T_hat = self.thermal.run(heat_current, np.abs(F * v), self.dt, first)
@@ -175,8 +181,9 @@ class ResidualGenerator:
         for k in range(x.size):
             e = x[k] - xh if np.isfinite(x[k]) else 0.0
             out[k] = e
-            drive = F[k] * vh >= 0
-            load = c_d * F[k] if drive else c_b * F[k]
+            f = F[k] if np.isfinite(F[k]) else 0.0
+            drive = f * vh >= 0
+            load = c_d * f if drive else c_b * f
             # current not explained by friction and load accelerates the nut (c_a = A per m/s²);
             # the viscous term is implicit so the step is stable for any fitted c_v
             amps = i[k] if np.isfinite(i[k]) else 0.0
