@@ -12,6 +12,7 @@ by measuring again.
     python scripts/readme_tables.py run table8        # hil run rtf on three seeds, about 5 min
     python scripts/readme_tables.py run campaigns     # eight campaigns, about an hour
     python scripts/readme_tables.py run campaigns-realistic  # the realistic stand's three
+    python scripts/readme_tables.py run campaigns-model2     # Model 2 on both stands
     python scripts/readme_tables.py render
     python scripts/readme_tables.py check
 """
@@ -269,7 +270,16 @@ def run_campaigns_diagnosis() -> Path:
     for env in ("clean", "realistic"):
         for m in (1, 2):
             f[env][f"model{m}"] = _diagnosis_campaign(m, env)
+    results.get("dates", {}).pop("model2", None)  # Model 2's are in this part now
     return _save_part(results, "diagnosis")
+
+
+def run_campaigns_model2() -> Path:
+    """Model 2's campaigns again on both stands, the rest kept (a change to Model 2 only)."""
+    results = _load("campaigns")
+    for env in ("clean", "realistic"):
+        results["figures"][env]["model2"] = _diagnosis_campaign(2, env)
+    return _save_part(results, "model2")
 
 
 def run_campaigns() -> Path:
@@ -306,6 +316,8 @@ def render_campaigns(results: dict) -> str:
     elif dates.get("realistic", date) != date:
         date = (f"{date}, the realistic stand {dates['realistic']} "
                 "(`run campaigns-realistic`)")
+    if "model2" in dates:
+        date += f"; Model 2's campaigns {dates['model2']} (`run campaigns-model2`)"
     lines = [_prose(f"Campaigns on seed {CAMPAIGN_SEED}, prognosis campaigns from seed "
                     f"{PROGNOSIS_SEED} ({clean['prognosis']['runs_per_load']} articles per "
                     f"load clean, {real['prognosis']['runs_per_load']} realistic); "
@@ -365,7 +377,8 @@ TABLES: dict[str, tuple[Callable[[], Path], Callable[[dict], str]]] = {
 }
 #: partial runs: one part of a table measured again, the rest of its results kept
 PARTS: dict[str, Callable[[], Path]] = {"campaigns-realistic": run_campaigns_realistic,
-                                        "campaigns-diagnosis": run_campaigns_diagnosis}
+                                        "campaigns-diagnosis": run_campaigns_diagnosis,
+                                        "campaigns-model2": run_campaigns_model2}
 
 
 def _block(name: str) -> re.Pattern[str]:
