@@ -50,6 +50,9 @@ from .frames import Frames
 
 #: Below this speed (m/s) the Coulomb term fades: the sign of a near-zero speed is noise.
 SIGN_SPEED = 2.0e-3
+#: What Model 2 says of a nominal model fitted before eq. 6.
+NO_LOAD_FIT = ("this nominal model has no load-current fit (eq. 6), which Model 2 needs: "
+               "refit it with `hil campaign fit`")
 #: Frames at least this fast (m/s; the Coulomb term at 96 % of its full value) are the ones the
 #: current model is fitted and judged on. Slower, at rest and through a reversal, the motor
 #: holds the load anywhere inside the stiction band and the switch between the driving and
@@ -200,8 +203,7 @@ class NominalModel:
                      a_test: np.ndarray) -> np.ndarray:
         """The load on the screw (N) from the load actuator's current and travel (eq. 6)."""
         if not self.load_force:
-            raise ValueError("this nominal model has no load-current fit (eq. 6), which "
-                             "Model 2 needs: refit it with `hil campaign fit`")
+            raise ValueError(NO_LOAD_FIT)
         return load_regressors(i_load, y, dt, a_test) @ np.asarray(self.load_force)
 
 
@@ -219,11 +221,19 @@ def fit_current(runs: list[Frames], dt: float, settle: float = 1.0) -> np.ndarra
                 & (fr.t > fr.t[0] + settle) & (np.abs(v) >= MOVING_SPEED))
         rows.append(X[keep])
         targets.append(fr["current"][keep])
-    X, y = np.concatenate(rows), np.concatenate(targets)
+    return _robust_fit(np.concatenate(rows), np.concatenate(targets), 0.1)
+
+
+def _robust_fit(X: np.ndarray, y: np.ndarray, f_scale: float) -> np.ndarray:
+    """Linear least squares, then soft-L1 from there (residuals past ``f_scale`` count less).
+
+    The columns are scaled to their largest value first, so the robust step is not steered
+    by their units.
+    """
     theta0, *_ = np.linalg.lstsq(X, y, rcond=None)
     scale = np.maximum(np.abs(X).max(axis=0), 1e-12)
     fit = least_squares(lambda th: (X / scale) @ th - y, theta0 * scale, loss="soft_l1",
-                        f_scale=0.1)
+                        f_scale=f_scale)
     return fit.x / scale
 
 
@@ -243,11 +253,7 @@ def fit_load_force(runs: list[Frames], dt: float, settle: float = 1.0) -> np.nda
     X, y = np.concatenate(rows), np.concatenate(targets)
     if y.size == 0:
         raise ValueError("no moving frames with the load actuator's current to fit eq. 6 on")
-    theta0, *_ = np.linalg.lstsq(X, y, rcond=None)
-    scale = np.maximum(np.abs(X).max(axis=0), 1e-12)
-    fit = least_squares(lambda th: (X / scale) @ th - y, theta0 * scale, loss="soft_l1",
-                        f_scale=5.0)
-    return fit.x / scale
+    return _robust_fit(X, y, 5.0)
 
 
 def fit_thermal(runs: list[Frames], dt: float, currents: list[np.ndarray],

@@ -26,7 +26,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .frames import Frames
-from .models import MOVING_SPEED, SIGN_SPEED, NominalModel, ThermalObserver, force_rate, kinematics
+from .models import (
+    MOVING_SPEED,
+    NO_LOAD_FIT,
+    SIGN_SPEED,
+    NominalModel,
+    ThermalObserver,
+    force_rate,
+    kinematics,
+)
 
 WINDOW = 4.0  # s of residuals kept for each test
 HOP = 0.5  # s between tests
@@ -94,8 +102,7 @@ class ResidualGenerator:
         if which not in CHANNELS:
             raise ValueError(f"model must be 1 or 2, not {which!r}")
         if which == 2 and not model.load_force:
-            raise ValueError("this nominal model has no load-current fit (eq. 6), which "
-                             "Model 2 needs: refit it with `hil campaign fit`")
+            raise ValueError(NO_LOAD_FIT)
         self.model = model
         self.which = which
         self.channels = CHANNELS[which]
