@@ -34,6 +34,7 @@ import tty
 
 from .controller import Controller
 from .model import Port
+from .turnaround import Turnaround
 
 log = logging.getLogger(__name__)
 
@@ -193,15 +194,19 @@ class GalilServer:
 
     def _serve_tcp(self, port: Port, handle: _TcpHandle) -> None:
         sock = handle.sock
+        turn, fd = Turnaround(), sock.fileno()
         try:
             while not self._closing.is_set() and not port.closed:
+                turn.before_read(fd)
                 data = sock.recv(4096)
+                turn.after_read()
                 if not data:
                     break
                 port.last_heard = time.monotonic()
                 reply = self.controller.receive(data, port)
                 if reply:
                     handle.send_reply(reply)
+                    turn.replied()
                 if handle.close_after_reply:
                     break
         except OSError:
@@ -233,15 +238,19 @@ class GalilServer:
         sock = self._udp
         try:
             sock.settimeout(0.1)
+            turn, fd = Turnaround(), sock.fileno()
         except OSError:  # closed before this thread began: nothing to serve
             return
         while not self._closing.is_set():
             try:
+                turn.before_read(fd)
                 data, peer = sock.recvfrom(2048)
             except TimeoutError:
                 continue
-            except OSError:
+            except (OSError, ValueError):  # closed (a closed socket's fileno is -1)
                 return
+            finally:
+                turn.after_read()
             self._release_idle_udp()
             port = self._udp_ports.get(peer)
             if port is None:
@@ -254,6 +263,7 @@ class GalilServer:
             reply = self.controller.receive(data, port)
             if reply:
                 self._udp_send(reply, peer)
+                turn.replied()
 
     # -- handle management (see the module docstring) ----------------------------------
 
@@ -353,9 +363,12 @@ class PtyServer:
                     return
 
     def _loop(self) -> None:
+        turn = Turnaround()
         while not self._closing.is_set():
             try:
+                turn.before_read(self.master)
                 ready, _, _ = select.select([self.master], [], [], 0.1)
+                turn.after_read()
                 if not ready:
                     continue
                 data = os.read(self.master, 4096)
@@ -365,6 +378,7 @@ class PtyServer:
                 reply = self.controller.receive(data, self.port)
                 if reply:
                     self._write(reply)
+                    turn.replied()
 
     def close(self) -> None:
         """Stop serving the pty."""
