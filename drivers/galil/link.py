@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import serial
 
+from . import turnaround
 from .errors import GalilConnectionError
 
 _BARE_ADDRESS = re.compile(r"^(?P<host>[A-Za-z0-9.\-]+|\[[0-9a-fA-F:]+\])(?::(?P<port>\d+))?$")
@@ -87,6 +88,15 @@ class ByteLink:
             self._fd: int | None = self.port.fileno()
         except Exception:  # loop:// has no descriptor; fall back to polling reads
             self._fd = None
+        #: after a command, poll briefly for a reply that comes quickly (the emulator's)
+        self.turnaround = turnaround.Turnaround()
+        self._endpoint = None
+        sock = getattr(self.port, "_socket", None)
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                self._endpoint = sock.getsockname()[:2]
+                self.turnaround.peer = sock.getpeername()[:2]
+                turnaround.here(self._endpoint)
 
     def write(self, data: bytes) -> None:
         """Write everything or raise; a descriptor-backed port is written directly.
@@ -113,6 +123,7 @@ class ByteLink:
                             f"write to {self.spec.url} timed out (peer not reading)"
                         ) from None
                     select.select([], [self._fd], [], remaining)
+            self.turnaround.spoke()
         except (serial.SerialException, OSError) as exc:
             raise GalilConnectionError(f"write to {self.spec.url} failed: {exc}") from exc
 
@@ -120,7 +131,9 @@ class ByteLink:
         """Whatever arrives within ``timeout`` seconds (b"" if nothing did)."""
         try:
             if self._fd is not None:
+                self.turnaround.before_read(self._fd)
                 ready, _, _ = select.select([self._fd], [], [], max(timeout, 0.0))
+                self.turnaround.after_read()
                 if not ready:
                     return b""
                 # The descriptor is the socket or tty itself and pyserial keeps no buffer of
@@ -153,6 +166,8 @@ class ByteLink:
         The controller gives every connection its own handle, and the sleep was most of a
         campaign scenario's tear-down (and a third of a second of every test's).
         """
+        if self._endpoint is not None:
+            turnaround.gone(self._endpoint)
         sock = getattr(self.port, "_socket", None)
         if sock is not None and self.spec.url.startswith("socket://"):
             with contextlib.suppress(OSError):

@@ -32,9 +32,11 @@ import threading
 import time
 import tty
 
+from drivers.galil import turnaround
+from drivers.galil.turnaround import Turnaround
+
 from .controller import Controller
 from .model import Port
-from .turnaround import Turnaround
 
 log = logging.getLogger(__name__)
 
@@ -123,6 +125,7 @@ class GalilServer:
         self.idle_timeout = idle_timeout
         self._tcp, self._udp = self._bind(host, port, udp)
         self.host, self.port = self._tcp.getsockname()[:2]
+        turnaround.here((self.host, self.port))
         if udp:
             self._udp_ports: dict[tuple[str, int], Port] = {}
         self._connections: dict[Port, _TcpHandle] = {}
@@ -194,7 +197,7 @@ class GalilServer:
 
     def _serve_tcp(self, port: Port, handle: _TcpHandle) -> None:
         sock = handle.sock
-        turn, fd = Turnaround(), sock.fileno()
+        turn, fd = Turnaround(peer=port.peer), sock.fileno()
         try:
             while not self._closing.is_set() and not port.closed:
                 turn.before_read(fd)
@@ -206,7 +209,7 @@ class GalilServer:
                 reply = self.controller.receive(data, port)
                 if reply:
                     handle.send_reply(reply)
-                    turn.replied()
+                    turn.spoke()
                 if handle.close_after_reply:
                     break
         except OSError:
@@ -263,7 +266,7 @@ class GalilServer:
             reply = self.controller.receive(data, port)
             if reply:
                 self._udp_send(reply, peer)
-                turn.replied()
+                turn.spoke()
 
     # -- handle management (see the module docstring) ----------------------------------
 
@@ -312,6 +315,7 @@ class GalilServer:
     def close(self) -> None:
         """Stop serving and close every socket."""
         self._closing.set()
+        turnaround.gone((self.host, self.port))
         # shut down before closing: on Linux that wakes a thread blocked in accept() or
         # recvfrom() at once, where a close alone leaves it to its 0.1 s timeout
         for sock in (self._tcp, self._udp):
@@ -378,7 +382,7 @@ class PtyServer:
                 reply = self.controller.receive(data, self.port)
                 if reply:
                     self._write(reply)
-                    turn.replied()
+                    turn.spoke()
 
     def close(self) -> None:
         """Stop serving the pty."""
