@@ -88,8 +88,10 @@ class ByteLink:
             self._fd: int | None = self.port.fileno()
         except Exception:  # loop:// has no descriptor; fall back to polling reads
             self._fd = None
-        #: after a command, poll briefly for a reply that comes quickly (the emulator's)
-        self.turnaround = turnaround.Turnaround()
+        #: After a command, poll briefly for a reply that comes quickly (the emulator's), but
+        #: only in a process of one thread: a bridge's stream and recorder threads need the
+        #: interpreter lock while the reply is due, and its 100 Hz loop gains nothing.
+        self.turnaround = turnaround.Turnaround(alone=True)
         self._endpoint = None
         sock = getattr(self.port, "_socket", None)
         if sock is not None:

@@ -23,11 +23,16 @@ servers name their endpoints here (:func:`here`), so a link between two of them 
 For a peer nobody named (a bare socket in a test, a pty), a poll that the window ends
 without an answer backs off: the next one, two, four … up to :data:`MOST_SKIPPED` turns are
 not polled for, until a poll catches its answer again.
+
+Between two looks at its descriptor a poll yields its CPU, so it takes only what no other
+runnable thread there wants: a run on the real-time clock beside it is not held back.
 """
 
 from __future__ import annotations
 
+import os
 import select
+import threading
 import time
 from collections.abc import Callable, Hashable
 
@@ -58,13 +63,17 @@ class Turnaround:
     ``spoke`` when this end has sent its turn, ``before_read`` just before the blocking read,
     ``after_read`` when it returned; the read itself stays what it was. ``peer``, the other
     end's TCP address, is checked against this process's own endpoints on every turn (a
-    client may name itself only after the server has accepted it).
+    client may name itself only after the server has accepted it). With ``alone``, a turn is
+    polled for only while the process runs no other thread.
     """
 
     def __init__(self, window: float = WINDOW, peer: Hashable | None = None,
+                 alone: bool = False,
                  clock: Callable[[], float] = time.perf_counter) -> None:
         self.window = window
         self.peer = peer  #: the other end's address, if it may be in this process
+        #: poll only while the process has no other thread (see :class:`ByteLink`'s use)
+        self.alone = alone
         self._clock = clock
         self.polling = False  #: whether the peer answered its last turn within the window
         self._spoke_at: float | None = None
@@ -87,11 +96,14 @@ class Turnaround:
             return
         if self.peer is not None and self.peer in _HERE:
             return  # the peer shares this interpreter's lock: let it run instead
+        if self.alone and threading.active_count() > 1:
+            return
         self._polled = True
         end = since + self.window
         while self._clock() < end:
             if select.select([fd], [], [], 0)[0]:
                 return
+            os.sched_yield()  # a poll takes only what no other runnable thread wants
 
     def after_read(self) -> None:
         """The read returned: poll next time only if the peer answered within the window."""
