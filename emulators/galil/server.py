@@ -117,12 +117,20 @@ def _keep_alive(sock: socket.socket) -> None:
 
 
 class GalilServer:
-    """Serve a :class:`Controller` on TCP + UDP at ``host:port`` (0 picks a free port)."""
+    """Serve a :class:`Controller` on TCP + UDP at ``host:port`` (0 picks a free port).
+
+    ``poll``: after a reply, poll for a quick client's next command by
+    :mod:`drivers.galil.turnaround`'s rule (``hil emulate galil``, where clients of every kind
+    talk to the controller). A stand's controller does not: its process runs the stand's
+    physics and cards in real time beside it, and the bridge talks to it once a cycle.
+    """
 
     def __init__(self, controller: Controller, host: str = "127.0.0.1", port: int = 0,
-                 udp: bool = True, idle_timeout: float = IDLE_TIMEOUT) -> None:
+                 udp: bool = True, idle_timeout: float = IDLE_TIMEOUT,
+                 poll: bool = False) -> None:
         self.controller = controller
         self.idle_timeout = idle_timeout
+        self._window = turnaround.WINDOW if poll else 0.0
         self._tcp, self._udp = self._bind(host, port, udp)
         self.host, self.port = self._tcp.getsockname()[:2]
         turnaround.here((self.host, self.port))
@@ -197,7 +205,7 @@ class GalilServer:
 
     def _serve_tcp(self, port: Port, handle: _TcpHandle) -> None:
         sock = handle.sock
-        turn, fd = Turnaround(peer=port.peer), sock.fileno()
+        turn, fd = Turnaround(self._window, peer=port.peer), sock.fileno()
         try:
             while not self._closing.is_set() and not port.closed:
                 turn.before_read(fd)
@@ -241,7 +249,7 @@ class GalilServer:
         sock = self._udp
         try:
             sock.settimeout(0.1)
-            turn, fd = Turnaround(), sock.fileno()
+            turn, fd = Turnaround(self._window), sock.fileno()
         except OSError:  # closed before this thread began: nothing to serve
             return
         while not self._closing.is_set():
@@ -339,10 +347,14 @@ class GalilServer:
 
 
 class PtyServer:
-    """The controller's RS-232 main port as a pty in raw mode; clients open :attr:`path`."""
+    """The controller's RS-232 main port as a pty in raw mode; clients open :attr:`path`.
 
-    def __init__(self, controller: Controller) -> None:
+    ``poll`` as for :class:`GalilServer`.
+    """
+
+    def __init__(self, controller: Controller, poll: bool = False) -> None:
         self.controller = controller
+        self._window = turnaround.WINDOW if poll else 0.0
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave)  # no line discipline: bytes pass as on a real wire
         # Keeping our own slave fd open means a client closing its end gives no EIO.
@@ -367,7 +379,7 @@ class PtyServer:
                     return
 
     def _loop(self) -> None:
-        turn = Turnaround()
+        turn = Turnaround(self._window)
         while not self._closing.is_set():
             try:
                 turn.before_read(self.master)

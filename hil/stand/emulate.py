@@ -50,10 +50,10 @@ def galil(args: argparse.Namespace) -> int:
     ctl = DMC4030()
     host, _, port = args.listen.rpartition(":")
     server = GalilServer(ctl, host=host or "127.0.0.1", port=int(port or 0),
-                         idle_timeout=args.idle_timeout)
+                         idle_timeout=args.idle_timeout, poll=True)
     print(f"DMC-4030 emulator on TCP/UDP {server.host}:{server.port} "
           f"(url socket://{server.host}:{server.port})", flush=True)
-    pty = PtyServer(ctl) if args.pty else None
+    pty = PtyServer(ctl, poll=True) if args.pty else None
     if pty is not None:
         print(f"RS-232 port on {pty.path}", flush=True)
     ctl.start_realtime(RealTimeClock())
