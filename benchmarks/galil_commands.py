@@ -4,12 +4,11 @@
   real-time servo running), next to a bare TCP echo server (its own process) that answers
   each line with the same reply bytes, driven by a bare socket client; the two are measured
   in interleaved batches and reported as medians;
-* the same against a polling echo: the bare echo and its client with the driver's and the
-  emulator's turnaround rule (:mod:`drivers.galil.turnaround`), so that both ends of the
-  baseline, like both ends of the emulated link, poll for a quick answer instead of sleeping
-  on it. The bare echo sleeps and pays a wake-up on each end of every round trip; the
-  polling echo is the like-for-like floor, and its ratio is the interpreter's and the
-  driver's own cost;
+* the same against a polling echo: the bare echo with the emulator's turnaround rule
+  (:mod:`drivers.galil.turnaround`), so that it polls for its client's next line after each
+  reply, as ``hil emulate galil`` does, and its bare client blocks, as the driver does. The
+  bare echo sleeps and pays a wake-up on every line; the polling echo is the like-for-like
+  floor, and its ratio is the interpreter's and the driver's own cost;
 * QR records/s sustained through the driver;
 * DR at n=2 for 10 s over UDP, with the count of lost records.
 
@@ -25,7 +24,7 @@ import subprocess
 import sys
 import time
 
-from drivers.galil.turnaround import WINDOW, Turnaround
+from drivers.galil.turnaround import WINDOW
 
 ECHO = r"""
 import socket, sys
@@ -49,21 +48,13 @@ def _spawn(code: list[str]) -> tuple[subprocess.Popen, str]:
     return proc, proc.stdout.readline()
 
 
-def _echo_batch(sock: socket.socket, n: int, turn: Turnaround | None = None) -> float:
-    """``n`` round trips of a bare client; with ``turn``, it polls for the reply by that rule."""
-    fd = sock.fileno()
+def _echo_batch(sock: socket.socket, n: int) -> float:
     t = time.perf_counter()
     for _ in range(n):
         sock.sendall(b"MG _TPA\r")
         got = b""
-        if turn is not None:
-            turn.spoke()
         while not got.endswith(b":"):
-            if turn is not None:
-                turn.before_read(fd)
             got += sock.recv(64)
-            if turn is not None:
-                turn.after_read()
     return n / (time.perf_counter() - t)
 
 
@@ -91,7 +82,6 @@ def main() -> None:
     url = emu_line.split("url ")[1].rstrip(")\n")
     try:
         sock, polling_sock = _connect(line), _connect(polling_line)
-        polling_turn = Turnaround()
         with Galil.open(url) as g:
             g.command("SH;JGA=5000;BGA")  # the servo and profiler are busy while we measure
             # This machine is shared and its speed drifts: interleave short batches of the
@@ -99,7 +89,7 @@ def main() -> None:
             echo_rates, polling_rates, cmd_rates = [], [], []
             for _ in range(rounds):
                 echo_rates.append(_echo_batch(sock, batch))
-                polling_rates.append(_echo_batch(polling_sock, batch, polling_turn))
+                polling_rates.append(_echo_batch(polling_sock, batch))
                 cmd_rates.append(_driver_batch(g, batch))
             ratios = [c / e for c, e in zip(cmd_rates, echo_rates, strict=True)]
             polling_ratios = [c / e for c, e in zip(cmd_rates, polling_rates, strict=True)]

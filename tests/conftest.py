@@ -67,14 +67,14 @@ def clock(controller: DMC4030) -> LockstepClock:
 
 @pytest.fixture
 def server(controller: DMC4030):
-    srv = GalilServer(controller, host="127.0.0.1", port=0, poll=True)  # as hil emulate galil
+    srv = GalilServer(controller, host="127.0.0.1", port=0)
     yield srv
     srv.close()
 
 
 @pytest.fixture
 def pty_server(controller: DMC4030):
-    srv = PtyServer(controller, poll=True)
+    srv = PtyServer(controller)
     yield srv
     srv.close()
 

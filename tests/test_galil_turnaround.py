@@ -140,31 +140,8 @@ def test_a_peer_in_this_process_is_never_polled_for() -> None:
 def test_the_driver_and_the_server_name_their_endpoints(server, galil) -> None:
     """An in-process driver on an in-process server: each knows the other is here."""
     link = galil._link
-    assert link.turnaround.peer == (server.host, server.port)
-    assert link.turnaround.peer in turnaround._HERE
+    assert (server.host, server.port) in turnaround._HERE
     assert link._endpoint in turnaround._HERE
     galil.close()
     assert link._endpoint not in turnaround._HERE
 
-
-def test_a_lone_reader_does_not_poll_beside_other_threads() -> None:
-    """The driver's rule: in a process with other threads (a bridge's), no poll."""
-    import threading
-
-    a, b = socket.socketpair()
-    release = threading.Event()
-    other = threading.Thread(target=release.wait, daemon=True)
-    try:
-        clock = SteppedClock(10e-6)
-        turn = Turnaround(window=200e-6, alone=True, clock=clock)
-        turn.polling = True
-        other.start()
-        turn.spoke()
-        before = clock.readings
-        turn.before_read(a.fileno())
-        assert clock.readings == before
-    finally:
-        release.set()
-        other.join(timeout=5.0)
-        a.close()
-        b.close()

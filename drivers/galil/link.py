@@ -88,16 +88,14 @@ class ByteLink:
             self._fd: int | None = self.port.fileno()
         except Exception:  # loop:// has no descriptor; fall back to polling reads
             self._fd = None
-        #: After a command, poll briefly for a reply that comes quickly (the emulator's), but
-        #: only in a process of one thread: a bridge's stream and recorder threads need the
-        #: interpreter lock while the reply is due, and its 100 Hz loop gains nothing.
-        self.turnaround = turnaround.Turnaround(alone=True)
+        # The driver itself never polls for a reply (drivers/galil/turnaround.py says why), but
+        # it names its TCP endpoint, so that an emulator in this process that polls for its
+        # clients knows this one shares its interpreter lock.
         self._endpoint = None
         sock = getattr(self.port, "_socket", None)
         if sock is not None:
             with contextlib.suppress(OSError):
                 self._endpoint = sock.getsockname()[:2]
-                self.turnaround.peer = sock.getpeername()[:2]
                 turnaround.here(self._endpoint)
 
     def write(self, data: bytes) -> None:
@@ -125,7 +123,6 @@ class ByteLink:
                             f"write to {self.spec.url} timed out (peer not reading)"
                         ) from None
                     select.select([], [self._fd], [], remaining)
-            self.turnaround.spoke()
         except (serial.SerialException, OSError) as exc:
             raise GalilConnectionError(f"write to {self.spec.url} failed: {exc}") from exc
 
@@ -133,9 +130,7 @@ class ByteLink:
         """Whatever arrives within ``timeout`` seconds (b"" if nothing did)."""
         try:
             if self._fd is not None:
-                self.turnaround.before_read(self._fd)
                 ready, _, _ = select.select([self._fd], [], [], max(timeout, 0.0))
-                self.turnaround.after_read()
                 if not ready:
                     return b""
                 # The descriptor is the socket or tty itself and pyserial keeps no buffer of

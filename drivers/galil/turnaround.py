@@ -1,44 +1,43 @@
-"""When a Galil link's reader polls for the other side's next bytes instead of sleeping on them.
+"""When the emulator's reader polls for a client's next command instead of sleeping on it.
 
 A controller's processor answers a command within microseconds because it never sleeps. A
 thread that blocks in ``recv`` sleeps, and on a virtual machine whose idle CPUs halt to the
 hypervisor (Linux's ``haltpoll`` governor with ``guest_halt_poll_ns`` 0, as on the project's
 CI kind) every wake-up from that sleep costs tens of microseconds: a bare echo server that
 spends 10 µs on each line answers three times more slowly than one that spends nothing
-(docs/performance.md, issue 20). The emulator's interpreter and the driver each spend about
-that much, so both ends of an emulated link would pay the wake-up on every command.
+(docs/performance.md, issue 20). The emulator's interpreter spends about that much on a
+command, so it paid the wake-up on every one.
 
-So a reader whose peer answered its last turn quickly — within :data:`WINDOW` — polls its
-descriptor for up to that window after its own next turn, and only then blocks. The same
-rule serves both ends: the emulator's readers after each reply (the client's next command is
-due) and the driver after each command (the reply is due). A peer that takes longer than the
-window — a host sending one command per 10 ms control cycle, a real controller across a
-network — switches the poll off after one slow turn, and no reader ever polls a silent link
-for longer than the window.
+So a reader whose client answered its last reply quickly — within :data:`WINDOW` — polls
+its descriptor for up to that window after its next reply, and only then blocks. A client
+that takes longer than the window — a bridge sending one command per 10 ms control cycle —
+switches the poll off after one slow turn, and no reader ever polls a silent link for
+longer than the window. Between two looks at its descriptor a poll yields its CPU.
 
-A peer in the same process is never polled for. It needs the interpreter lock that the
-polling thread holds between two polls, so it could not answer until the poll ended, and
-each of its turns would cost a whole window. The driver's links and the emulator's TCP
-servers name their endpoints here (:func:`here`), so a link between two of them is known.
-For a peer nobody named (a bare socket in a test, a pty), a poll that the window ends
+Only ``hil emulate galil`` polls (``GalilServer(poll=True)``), where clients of every kind
+talk to a bare controller. Not a stand's controller, whose process runs the physics and the
+cards in real time; and not the driver. With the driver polling for replies as well, every
+full run of the suite lost a real-time test to a stall of about a second, and none did
+without (docs/performance.md).
+
+A client in the same process is never polled for. It needs the interpreter lock that the
+polling thread holds between two looks, so it could not answer until the poll ended. The
+driver's links and the emulator's TCP servers name their endpoints here (:func:`here`).
+For a client nobody named (a bare socket in a test, a pty), a poll that the window ends
 without an answer backs off: the next one, two, four … up to :data:`MOST_SKIPPED` turns are
 not polled for, until a poll catches its answer again.
-
-Between two looks at its descriptor a poll yields its CPU, so it takes only what no other
-runnable thread there wants: a run on the real-time clock beside it is not held back.
 """
 
 from __future__ import annotations
 
 import os
 import select
-import threading
 import time
 from collections.abc import Callable, Hashable
 
-#: The longest a reader polls after its turn. A driver in a loop of commands sends its next
-#: one, and the emulator answers, within a few tens of microseconds; this is several times
-#: that, and far below a control cycle.
+#: The longest a reader polls after its reply. A driver in a loop of commands sends its next
+#: one within a few tens of microseconds; this is several times that, and far below a
+#: control cycle.
 WINDOW = 200e-6
 #: The most turns skipped after polls that caught nothing.
 MOST_SKIPPED = 64
@@ -63,17 +62,13 @@ class Turnaround:
     ``spoke`` when this end has sent its turn, ``before_read`` just before the blocking read,
     ``after_read`` when it returned; the read itself stays what it was. ``peer``, the other
     end's TCP address, is checked against this process's own endpoints on every turn (a
-    client may name itself only after the server has accepted it). With ``alone``, a turn is
-    polled for only while the process runs no other thread.
+    client may name itself only after the server has accepted it).
     """
 
     def __init__(self, window: float = WINDOW, peer: Hashable | None = None,
-                 alone: bool = False,
                  clock: Callable[[], float] = time.perf_counter) -> None:
         self.window = window
         self.peer = peer  #: the other end's address, if it may be in this process
-        #: poll only while the process has no other thread (see :class:`ByteLink`'s use)
-        self.alone = alone
         self._clock = clock
         self.polling = False  #: whether the peer answered its last turn within the window
         self._spoke_at: float | None = None
@@ -96,8 +91,6 @@ class Turnaround:
             return
         if self.peer is not None and self.peer in _HERE:
             return  # the peer shares this interpreter's lock: let it run instead
-        if self.alone and threading.active_count() > 1:
-            return
         self._polled = True
         end = since + self.window
         while self._clock() < end:
