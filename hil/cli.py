@@ -362,12 +362,12 @@ def _campaign_prognosis(args: argparse.Namespace) -> int:
     On ``--runs`` articles each, predicted all the way; how often the 90 % EOL band held the actual
     failure.
     """
-    from concurrent.futures import ProcessPoolExecutor
     from pathlib import Path
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     from hil.campaigns import prognosis as pc
+    from hil.campaigns.pool import campaign_pool
     from hil.records import jsonout
 
     if args.runs < 1:
@@ -387,7 +387,7 @@ def _campaign_prognosis(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     results = []
     with Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn()) as progress, ProcessPoolExecutor(args.workers) as pool:
+                  TimeElapsedColumn()) as progress, campaign_pool(args.workers) as pool:
         task = progress.add_task("runs to failure", total=len(todo))
         for r in pool.map(pc.run_case, todo):
             results.append(r)
@@ -409,10 +409,10 @@ def _campaign_prognosis(args: argparse.Namespace) -> int:
 
 def _campaign_fit(args: argparse.Namespace) -> int:
     """``hil campaign fit``: the nominal training set on the emulated stand, fitted."""
-    from concurrent.futures import ProcessPoolExecutor
     from pathlib import Path
 
     from hil.campaigns import diagnosis as campaign
+    from hil.campaigns.pool import campaign_pool
     from hil.online.diagnoser import model_name
     from hil.records import jsonout
 
@@ -421,7 +421,7 @@ def _campaign_fit(args: argparse.Namespace) -> int:
         print("error: --scale must be in (0, 1] for fit", file=sys.stderr)
         return 2
     start = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as ex:
+    with campaign_pool(args.workers) as ex:
         path = campaign.fit_nominal(ex, out, args.scale, args.environment)
     print(f"nominal model fitted in {time.perf_counter() - start:.0f} s: {path}")
     if args.json:

@@ -58,3 +58,14 @@ def test_the_nominal_fit_writes_a_model_the_diagnoser_loads(tmp_path) -> None:
     model = NominalModel.load(tmp_path / "flea_nominal_model.json")
     assert len(model.current) == 7 and len(model.source) == 3
     assert "m1.current_shape.centre_per_agility" in model.sigma
+
+
+def test_campaign_workers_run_below_a_live_runs_priority() -> None:
+    """A campaign beside a run on the real-time clock leaves it the CPU it needs."""
+    import os
+
+    from hil.campaigns.pool import BATCH_NICENESS, campaign_pool
+
+    with campaign_pool(1) as pool:
+        worker = pool.submit(os.nice, 0).result(timeout=60)
+    assert worker == min(os.nice(0) + BATCH_NICENESS, 19)

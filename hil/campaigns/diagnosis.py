@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+
+from hil.campaigns.pool import campaign_pool
 
 LB = 4.4482216
 SHAPES = ("sine", "trapezoid", "triangle", "sweep")
@@ -263,7 +265,7 @@ def executor_for(scheduler: str | None, workers: int | None) -> Executor:
             raise RuntimeError("a Dask scheduler needs the 'distributed' package: "
                                "pip install 'flea-hil-bridge[campaign]'") from None
         return Client(scheduler).get_executor()
-    return ProcessPoolExecutor(max_workers=workers)
+    return campaign_pool(workers)
 
 
 def run_campaign(specs: list[Spec], executor: Executor, model_path: str | None = None,
