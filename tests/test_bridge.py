@@ -151,8 +151,12 @@ def test_real_time_twenty_seconds(tmp_path) -> None:
     # ... and the position-error limit too: off-on-error has its own tests, and a loaded
     # two-core machine (another pytest worker beside this one) once held the setpoints back
     # long enough for the 8 mm ER to turn a motor off
-    sc.stand = replace(sc.stand, galil=replace(sc.stand.galil, watchdog_ms=1000.0,
+    # ... and the machine stalling for about a second (seen in full suites on the CI kind, with
+    # no CPU hog to blame): the stall trip's 1 s and the watchdog's 1 s fired on it. The
+    # cards' own gaps and overflows below are what this test is about.
+    sc.stand = replace(sc.stand, galil=replace(sc.stand.galil, watchdog_ms=3000.0,
                                                error_limit=200_000))
+    sc.safety = replace(sc.safety, stall_timeout=3.0)
     run, result, _ = run_scenario(sc, tmp_path, speed=1.0)
     assert result.end == "complete", result.reason
     for task in run.tasks:

@@ -30,10 +30,15 @@ def _run(scenario, out) -> subprocess.CompletedProcess:
 def test_a_sensor_bias_on_real_links_is_in_the_data_not_in_the_safety_path(tmp_path) -> None:
     stand = start_emulated_stand()
     try:
-        # the abort sits between the housing's real 25 °C and the biased 30 °C reading
+        # the abort sits between the housing's real 25 °C and the biased 30 °C reading. This
+        # test is about where the bias goes, not about keeping time: in full suites on the CI
+        # kind the whole machine stalls for about a second now and then, past the watchdog's
+        # and the stall trip's 1 s and the 8 mm position-error limit, so all three are wider
         scenario = write_scenario(tmp_path, stand, name="biased", duration=6.0,
-                                  safety="late_fraction = 1.0\ntemperature_abort = 28.0",
-                                  extra_stand=BIAS)
+                                  safety="late_fraction = 1.0\ntemperature_abort = 28.0\n"
+                                         "stall_timeout = 3.0",
+                                  extra_stand="error_limit = 200000\n" + BIAS,
+                                  watchdog_ms=3000.0)
         run = _run(scenario, tmp_path)
     finally:
         stand.close()
