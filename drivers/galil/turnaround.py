@@ -22,7 +22,7 @@ without (docs/performance.md).
 
 A client in the same process is never polled for. It needs the interpreter lock that the
 polling thread holds between two looks, so it could not answer until the poll ended. The
-driver's links and the emulator's TCP servers name their endpoints here (:func:`here`).
+driver's links name their endpoints here (:func:`here`).
 For a client nobody named (a bare socket in a test, a pty), a poll that the window ends
 without an answer backs off: the next one, two, four … up to :data:`MOST_SKIPPED` turns are
 not polled for, until a poll catches its answer again.
@@ -42,7 +42,7 @@ WINDOW = 200e-6
 #: The most turns skipped after polls that caught nothing.
 MOST_SKIPPED = 64
 
-#: The TCP endpoints ``(host, port)`` of this process's own Galil servers and driver links.
+#: The TCP endpoints ``(host, port)`` of this process's own driver links.
 _HERE: set[Hashable] = set()
 
 

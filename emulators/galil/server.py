@@ -133,7 +133,6 @@ class GalilServer:
         self._window = turnaround.WINDOW if poll else 0.0
         self._tcp, self._udp = self._bind(host, port, udp)
         self.host, self.port = self._tcp.getsockname()[:2]
-        turnaround.here((self.host, self.port))
         if udp:
             self._udp_ports: dict[tuple[str, int], Port] = {}
         self._connections: dict[Port, _TcpHandle] = {}
@@ -323,7 +322,6 @@ class GalilServer:
     def close(self) -> None:
         """Stop serving and close every socket."""
         self._closing.set()
-        turnaround.gone((self.host, self.port))
         # shut down before closing: on Linux that wakes a thread blocked in accept() or
         # recvfrom() at once, where a close alone leaves it to its 0.1 s timeout
         for sock in (self._tcp, self._udp):
