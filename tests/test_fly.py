@@ -3,6 +3,7 @@ the bridge, in a subprocess, flies the emulated stand from it in real time."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import threading
@@ -81,11 +82,15 @@ def test_hil_fly_trips_when_the_aircraft_goes_silent(tmp_path) -> None:
 
 def test_hil_fly_trips_when_nothing_is_ever_heard(tmp_path) -> None:
     port = free_udp_port()
+    answer = tmp_path / "fly.json"
     fly = subprocess.run([sys.executable, "-m", "hil.cli", "fly", "--mavlink",
-                          f"udpin:127.0.0.1:{port}", "--duration", "60", "--out", str(tmp_path)],
+                          f"udpin:127.0.0.1:{port}", "--duration", "60", "--out", str(tmp_path),
+                          "--json", str(answer)],
                          capture_output=True, text=True, timeout=150)
-    assert fly.returncode == 1, fly.stdout + fly.stderr
-    assert "no MAVLink message in the first 10 s" in " ".join(fly.stdout.split())
+    # the run's own end and reason, whole, if it ended any other way
+    why = json.loads(answer.read_text())["result"] if answer.exists() else fly.stderr
+    assert fly.returncode == 1, why
+    assert "no MAVLink message in the first 10 s" in " ".join(fly.stdout.split()), why
 
 
 def test_a_live_flight_takes_the_vehicle_calibration_and_slews(tmp_path) -> None:
