@@ -29,17 +29,21 @@ from drivers.galil.turnaround import WINDOW
 ECHO = r"""
 import socket, sys
 from drivers.galil.turnaround import Turnaround
-turn = Turnaround(window=float(sys.argv[1]))
+window = float(sys.argv[1])
+turn = Turnaround(window) if window else None  # the bare echo: not even the rule's calls
 srv = socket.create_server(("127.0.0.1", 0)); print(srv.getsockname()[1], flush=True)
 c, _ = srv.accept(); c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
 while True:
-    turn.before_read(c.fileno())
+    if turn:
+        turn.before_read(c.fileno())
     d = c.recv(4096)
-    turn.after_read()
+    if turn:
+        turn.after_read()
     if not d:
         break
     c.sendall(b" 0.0000\r\n:" * d.count(b"\r"))
-    turn.spoke()
+    if turn:
+        turn.spoke()
 """
 
 

@@ -16,9 +16,10 @@ longer than the window. Between two looks at its descriptor a poll yields its CP
 
 Only ``hil emulate galil`` polls (``GalilServer(poll=True)``), where clients of every kind
 talk to a bare controller. Not a stand's controller, whose process runs the physics and the
-cards in real time; and not the driver. With the driver polling for replies as well, every
-full run of the suite lost a real-time test to a stall of about a second, and none did
-without (docs/performance.md).
+cards in real time; and not the driver, which runs beside a bridge's real-time threads. Full
+suites with the driver polling each lost a real-time test to a stall of about a second
+(docs/performance.md); later ones without it did too, so the cause is open, and the driver
+stays the cautious way.
 
 A client in the same process is never polled for. It needs the interpreter lock that the
 polling thread holds between two looks, so it could not answer until the poll ended. The
